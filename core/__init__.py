@@ -1,0 +1,8 @@
+"""Corner Tiles core: corner tilings, tile sets, point sets. Pure Python + numpy/scipy/scikit-image.
+
+This package never imports ``bpy``; the CLI is ``python -m core``.
+"""
+
+from .errors import CornerTilesError, FormatError
+
+__all__ = ["CornerTilesError", "FormatError"]

@@ -1,0 +1,37 @@
+"""Shared pytest setup.
+
+Tests that need Blender are marked ``blender`` (pytest -m "not blender" runs the fast core suite).
+bpy runs in this same process in background mode; the ``bpy_clean`` fixture gives each test factory
+settings with user resources isolated in a temporary folder.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parent.parent
+if str(ROOT) not in sys.path:
+    sys.path.insert(0, str(ROOT))
+
+
+def pytest_configure(config):
+    config.addinivalue_line("markers", "blender: needs bpy (Blender as a Python module)")
+    config.addinivalue_line("markers", "slow: takes more than a few seconds")
+
+
+@pytest.fixture(scope="session")
+def bpy_module(tmp_path_factory):
+    os.environ.setdefault("BLENDER_USER_RESOURCES", str(tmp_path_factory.mktemp("blender_user")))
+    bpy = pytest.importorskip("bpy")
+    return bpy
+
+
+@pytest.fixture
+def bpy_clean(bpy_module):
+    bpy_module.ops.wm.read_factory_settings(use_empty=True)
+    yield bpy_module
+    bpy_module.ops.wm.read_factory_settings(use_empty=True)
