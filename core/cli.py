@@ -34,7 +34,7 @@ def build_parser() -> argparse.ArgumentParser:
         try:
             mod = importlib.import_module(name)
         except ModuleNotFoundError as exc:
-            if exc.name == name:  # feature not present in this checkout
+            if exc.name and name.startswith(exc.name):  # feature not present in this checkout
                 continue
             raise
         mod.add_parser(sub)

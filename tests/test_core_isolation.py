@@ -14,10 +14,13 @@ class Block:
             raise ImportError("bpy is blocked in this test")
 sys.meta_path.insert(0, Block())
 import core
-for m in pkgutil.walk_packages(core.__path__, "core."):
-    importlib.import_module(m.name)
+names = [m.name for m in pkgutil.walk_packages(core.__path__, "core.") if not m.name.endswith("__main__")]
+for n in names:
+    importlib.import_module(n)
+import core.cli
+core.cli.build_parser()  # every sub-command module imports too
 assert "bpy" not in sys.modules
-print("ok", len(list(pkgutil.walk_packages(core.__path__, "core."))))
+print("ok", len(names))
 """
 
 
