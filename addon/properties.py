@@ -1,0 +1,178 @@
+"""Property groups the UI edits: tile-set builder (per scene), scatter layers (per object), job state.
+
+Attached in :func:`attach` (called by ``register``) and removed in :func:`detach`:
+
+* ``bpy.types.Scene.corner_tiles`` -> :class:`CornerTilesTileSetSettings` (saved with the file)
+* ``bpy.types.Object.corner_tiles_scatter`` -> :class:`CornerTilesScatterSettings` (saved)
+* ``bpy.types.WindowManager.corner_tiles_job`` -> :class:`CornerTilesJobState` (not saved: the
+  progress of a running build)
+
+Values are read and written as attributes (Blender 5.0 has no dict-style access to ``bpy.props``).
+Seeds are 32-bit unsigned in ``core``; Blender int properties are signed, so the UI offers
+0 .. 2^31-1.
+"""
+
+from __future__ import annotations
+
+import bpy
+from bpy.props import (
+    BoolProperty,
+    CollectionProperty,
+    EnumProperty,
+    FloatProperty,
+    IntProperty,
+    PointerProperty,
+    StringProperty,
+)
+
+from . import preferences
+
+SEED_MAX = 2**31 - 1
+COLORS_MIN, COLORS_MAX = 2, 8
+
+
+# ----------------------------------------------------------------------------- tile sets
+
+class CornerTilesTileSetSettings(bpy.types.PropertyGroup):
+    """Inputs of **Build Tile Set** (Shader Editor sidebar, tab "Corner Tiles")."""
+
+    source: EnumProperty(
+        name="Source",
+        description="Where the example image comes from",
+        items=(
+            ("IMAGE", "Image in File", "An image already loaded or packed in this .blend file"),
+            ("FILE", "File on Disk", "An image file on disk"),
+        ),
+        default="IMAGE",
+    )
+    image: PointerProperty(name="Example Image", type=bpy.types.Image,
+                           description="Example texture the tiles are cut from")
+    filepath: StringProperty(name="Example File", subtype="FILE_PATH",
+                             description="Example texture file the tiles are cut from")
+    normal_image: PointerProperty(name="Normal Map", type=bpy.types.Image,
+                                  description="Optional normal map cut with the same seams (non-color data)")
+    roughness_image: PointerProperty(name="Roughness Map", type=bpy.types.Image,
+                                     description="Optional roughness map cut with the same seams (non-color data)")
+    height_image: PointerProperty(name="Height Map", type=bpy.types.Image,
+                                  description="Optional height map cut with the same seams (non-color data)")
+    colors: IntProperty(name="Colors", default=2, min=COLORS_MIN, max=COLORS_MAX,
+                        description="Number of corner colors C; the set has C^4 tiles")
+    tile_size: IntProperty(
+        name="Tile Size", default=0, min=0, max=preferences.TILE_SIZE_MAX, subtype="PIXEL",
+        description="Tile size in pixels; 0 uses the default tile size from the add-on preferences",
+    )
+    gutter: IntProperty(name="Gutter", default=4, min=0, max=64, subtype="PIXEL",
+                        description="Padding around each tile in the atlas, against mip-map seams")
+    seed: IntProperty(name="Seed", default=0, min=0, max=SEED_MAX,
+                      description="Random seed of the tile construction")
+
+    def resolved_tile_size(self, context=None) -> int:
+        """The tile size in effect: this scene's value, else the preferences' default."""
+        return int(self.tile_size) if self.tile_size > 0 else preferences.default_tile_size(context)
+
+
+# ----------------------------------------------------------------------------- scatter
+
+class CornerTilesScatterLayer(bpy.types.PropertyGroup):
+    """One scatter on an object (``name`` is the layer's label; ``modifier`` the node modifier)."""
+
+    enabled: BoolProperty(name="Enabled", default=True)
+    modifier: StringProperty(name="Modifier", description="Name of the geometry-nodes modifier of this layer")
+    instance_type: EnumProperty(
+        name="Instance",
+        items=(
+            ("OBJECT", "Object", "Scatter copies of one object"),
+            ("COLLECTION", "Collection", "Scatter the children of a collection, picked by weight"),
+        ),
+        default="OBJECT",
+    )
+    instance_object: PointerProperty(name="Object", type=bpy.types.Object)
+    instance_collection: PointerProperty(name="Collection", type=bpy.types.Collection)
+    mode: EnumProperty(
+        name="Mode",
+        items=(
+            ("WORLD", "World", "Points over the object's XY footprint projected onto it (terrains)"),
+            ("UV", "UV", "Points in UV space, matching the tiled textures"),
+        ),
+        default="WORLD",
+    )
+    spacing: FloatProperty(name="Spacing", default=0.5, min=1e-4, soft_max=100.0, subtype="DISTANCE",
+                           description="Distance between neighbouring instances")
+    seed: IntProperty(name="Seed", default=0, min=0, max=SEED_MAX)
+    density_source: EnumProperty(
+        name="Density",
+        items=(
+            ("CONSTANT", "Constant", "The same density everywhere"),
+            ("VERTEX_GROUP", "Vertex Group", "Density painted in a vertex group"),
+            ("IMAGE", "Image", "Density from an image over the UVs"),
+            ("ATTRIBUTE", "Attribute", "Density from a named attribute"),
+        ),
+        default="CONSTANT",
+    )
+    density: FloatProperty(name="Density", default=1.0, min=0.0, max=1.0, subtype="FACTOR")
+    density_vertex_group: StringProperty(name="Vertex Group")
+    density_image: PointerProperty(name="Density Image", type=bpy.types.Image)
+    density_attribute: StringProperty(name="Attribute")
+    scale_min: FloatProperty(name="Scale Min", default=1.0, min=0.0)
+    scale_max: FloatProperty(name="Scale Max", default=1.0, min=0.0)
+    rotation: EnumProperty(
+        name="Rotation",
+        items=(
+            ("NONE", "None", "No random rotation"),
+            ("NORMAL", "About Normal", "Random rotation about the surface normal"),
+            ("Z", "About Z", "Random rotation about world Z"),
+        ),
+        default="NORMAL",
+    )
+    align_to_normal: FloatProperty(name="Align to Normal", default=1.0, min=0.0, max=1.0, subtype="FACTOR")
+    viewport_percentage: FloatProperty(name="Viewport Display", default=100.0, min=0.0, max=100.0,
+                                       subtype="PERCENTAGE")
+
+
+class CornerTilesScatterSettings(bpy.types.PropertyGroup):
+    """Scatter layers of an object (3D Viewport sidebar, tab "Scatter")."""
+
+    layers: CollectionProperty(type=CornerTilesScatterLayer)
+    active_layer_index: IntProperty(name="Active Layer", default=0, min=0)
+    instance_limit: IntProperty(name="Instance Limit", default=2_000_000, min=1,
+                                description="Warn before creating more instances than this")
+
+
+# ----------------------------------------------------------------------------- running jobs
+
+class CornerTilesJobState(bpy.types.PropertyGroup):
+    """Progress of a running tile-set build (window manager: never saved in the file)."""
+
+    running: BoolProperty(name="Running", default=False)
+    cancel_requested: BoolProperty(name="Cancel Requested", default=False)
+    progress: FloatProperty(name="Progress", default=0.0, min=0.0, max=1.0, subtype="FACTOR")
+    message: StringProperty(name="Status")
+
+
+# Registration order: a group before the groups that point to it.
+CLASSES = (
+    CornerTilesTileSetSettings,
+    CornerTilesScatterLayer,
+    CornerTilesScatterSettings,
+    CornerTilesJobState,
+)
+
+# (owner type, attribute name, property group)
+ATTACHMENTS = (
+    (bpy.types.Scene, "corner_tiles", CornerTilesTileSetSettings),
+    (bpy.types.Object, "corner_tiles_scatter", CornerTilesScatterSettings),
+    (bpy.types.WindowManager, "corner_tiles_job", CornerTilesJobState),
+)
+
+
+def attach() -> None:
+    """Add the pointer properties (after :data:`CLASSES` are registered)."""
+    for owner, attr, group in ATTACHMENTS:
+        setattr(owner, attr, PointerProperty(type=group))
+
+
+def detach() -> None:
+    """Remove the pointer properties (before :data:`CLASSES` are unregistered); safe to repeat."""
+    for owner, attr, _group in reversed(ATTACHMENTS):
+        if hasattr(owner, attr):
+            delattr(owner, attr)
