@@ -1,0 +1,69 @@
+"""Farthest-point optimisation: quality, monotonicity, fixed points and allowed regions."""
+
+import numpy as np
+import pytest
+
+from core.errors import CornerTilesError
+from core.points.fpo import fpo
+from core.points.measures import measure, nearest_distances
+
+
+def test_fpo_reaches_high_mindist_on_torus():
+    pts = np.random.default_rng(0).random((256, 2))
+    out, info = fpo(pts, target=0.9, max_iterations=150, seed=1)
+    m = measure(out)
+    assert out.shape == (256, 2)
+    assert np.all((out >= 0) & (out < 1))
+    assert m["delta_min"] >= 0.9
+    assert m["delta_avg"] >= 0.9
+    assert info["stopped"] == "target"
+    assert info["delta_min"] == pytest.approx(m["delta_min"])
+    assert m["psi6_psa"] < 0.6  # blue noise, not a lattice
+
+
+def test_fpo_mindist_never_decreases_and_is_deterministic():
+    pts = np.random.default_rng(5).random((200, 2))
+    seen = []
+    out, info = fpo(pts, target=2.0, max_iterations=12, seed=3, progress=seen.append)
+    hist = [h[0] for h in info["history"]]
+    assert len(hist) == info["iterations"] > 1
+    assert all(b >= a for a, b in zip(hist, hist[1:]))
+    assert hist[0] >= measure(pts)["delta_min"]
+    assert seen[-1] == 1.0 and all(0 <= f <= 1 for f in seen)
+    again, _ = fpo(pts, target=2.0, max_iterations=12, seed=3)
+    np.testing.assert_array_equal(out, again)
+
+
+@pytest.mark.parametrize("torus", [True, False])
+def test_fpo_fixed_points_and_allowed_region(torus):
+    rng = np.random.default_rng(2)
+    fixed, _ = fpo(rng.random((300, 2)), target=0.85, max_iterations=40)
+    inside = np.all((fixed > 0.3) & (fixed < 0.7), axis=1)
+    fixed = fixed[~inside]
+    mov = rng.uniform(0.3, 0.7, (int(inside.sum()), 2))
+
+    def allowed(c):
+        return np.all((c > 0.3) & (c < 0.7), axis=1)
+
+    before = np.vstack([mov, fixed])
+    out, info = fpo(mov, fixed=fixed.copy(), allowed=allowed, torus=torus, target=0.85,
+                    max_iterations=30)
+    moved = np.any(out != mov, axis=1)
+    assert moved.mean() > 0.5
+    assert allowed(out[moved]).all()
+    # the fixed points are not returned and did not move: distances to them grew for moved points
+    both = np.vstack([out, fixed])
+    nn_after = nearest_distances(both, torus=torus)[: len(out)]
+    nn_before = nearest_distances(before, torus=torus)[: len(out)]
+    assert nn_after.min() >= nn_before.min()
+    assert info["delta_min"] > measure(before)["delta_min"] if torus else True
+    assert info["delta_avg"] > 0.85
+
+
+def test_fpo_bad_arguments():
+    with pytest.raises(CornerTilesError, match="at least 4"):
+        fpo(np.zeros((2, 2)))
+    with pytest.raises(CornerTilesError, match="mode"):
+        fpo(np.random.default_rng(0).random((10, 2)), mode="fast")
+    with pytest.raises(CornerTilesError, match="shape"):
+        fpo(np.zeros((10, 3)))
