@@ -1,0 +1,427 @@
+"""Build a corner-tile texture set from example images (thesis ch. 3.1; details designed here).
+
+Construction (the thesis gives the idea, not the details; everything below is our design, measured
+in bench/texture.py):
+
+1. **Corner patches.** Every corner color c gets one square patch P_c of S = T + ov pixels from an
+   example (T = tile size, ov = overlap). Wherever a lattice point has color c, the texture around it
+   is P_c, centred on the point. Colors are spread over the examples (color c -> example c mod E).
+2. **Edge seams.** Along an edge between lattice points of colors a and b the patches P_a and P_b
+   overlap in a band ov pixels wide around the edge's midpoint. A minimum-error boundary cut
+   (Efros & Freeman's dynamic programme, :func:`core.texture.quilt.min_cut_path`) through that band
+   decides which pixels come from P_a and which from P_b, from the centre of one tile across the
+   edge to the centre of the next. The cut depends only on (a, b) and on the edge direction, so
+   both tiles that share an edge use the same cut: every tile border and every corner is continuous
+   by construction, whatever the neighbours are.
+3. **Centre patch.** The four half-cuts meet inconsistently near the tile centre. An extra patch per
+   tile covers the square [m, T-m)^2 (m = margin kept untouched at the border); it is chosen among
+   all positions of all examples by the smallest masked SSD with the tile on the ring where it
+   overlaps (FFT), with a little randomness (any candidate within ``tolerance`` of the best), never
+   twice from the same place, and is cut in with four more minimum-error cuts (one per side of the
+   ring). The ring is as wide as possible: the patch always covers the centre where the half-cuts
+   meet, and never touches the margin.
+4. **Balance.** With several examples each gets an equal quota of centre patches (``assign =
+   "balanced"``); with ``assign = "by-color"`` color c stands for example c mod E and a tile's centre
+   patch comes from one of its corners' examples: uniform tiles show one example, mixed tiles are
+   transition tiles (for semi-stochastic tilings of a globally varying texture).
+5. **All channels alike.** The build computes a *source map* (example, y, x) for every atlas pixel;
+   every channel (color, normal, roughness, ...) is read through the same map, so all channels share
+   the same cuts and offsets exactly (no blending anywhere, so seams are pixel copies).
+6. **Atlas.** Tiles are laid out in the packing (core.packing); the gutter copies the real
+   neighbouring content of the toroidal packing.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import math
+import os
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import CornerTilesError
+from ..packing import get_packing
+from ..tiles import check_colors, tile_corners
+from . import quilt
+from .imageio import read_image, to_float
+from .tileset_io import FORMAT, VERSION, TileSet, colorspace_for, write_tileset
+
+
+
+def _version() -> str:
+    """The add-on version from blender_manifest.toml (for "created_by")."""
+    try:
+        text = (Path(__file__).resolve().parents[2] / "blender_manifest.toml").read_text()
+        for line in text.splitlines():
+            if line.strip().startswith("version") and "=" in line:
+                return line.split("=", 1)[1].strip().strip('"')
+    except OSError:
+        pass
+    return "unknown"
+
+MIN_TILE = 16
+MAX_COLORS = 4
+
+
+@dataclass
+class Example:
+    """One example texture: its color image and optional extra channels of the same size."""
+
+    color: np.ndarray
+    channels: dict = field(default_factory=dict)
+    name: str = "example"
+    sha256: str = ""
+
+    @property
+    def size(self):
+        return self.color.shape[1], self.color.shape[0]
+
+
+def _sha(path: Path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for block in iter(lambda: fh.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def _as_image(x, what: str) -> tuple[np.ndarray, str, str]:
+    if isinstance(x, (str, os.PathLike)):
+        p = Path(x)
+        img = read_image(p)
+        return img, p.name, _sha(p)
+    a = np.asarray(x)
+    if a.dtype == bool:
+        a = a.astype(np.uint8) * 255
+    if a.dtype not in (np.uint8, np.uint16):
+        raise CornerTilesError(f"{what}: image arrays must be uint8 or uint16, not {a.dtype}")
+    if a.ndim == 2:
+        a = a[:, :, None]
+    if a.ndim != 3 or a.shape[2] not in (1, 3, 4):
+        raise CornerTilesError(f"{what}: image arrays must be (H, W), (H, W, 3) or (H, W, 4), not {a.shape}")
+    return np.ascontiguousarray(a), what, hashlib.sha256(a.tobytes()).hexdigest()
+
+
+def load_example(color, channels=None, name=None) -> Example:
+    """An :class:`Example` from a path or array, plus ``channels`` {name: path or array}."""
+    img, nm, sha = _as_image(color, name or "example")
+    ex = Example(color=img, name=name or nm, sha256=sha)
+    for ch_name, src in (channels or {}).items():
+        if ch_name == "color":
+            raise CornerTilesError('"color" is the example itself; give extra channels other names')
+        if not str(ch_name).replace("_", "").isalnum():
+            raise CornerTilesError(f"channel name {ch_name!r} must be letters, digits or _")
+        ch, ch_nm, _ = _as_image(src, f"{ex.name} {ch_name}")
+        if ch.shape[:2] != img.shape[:2]:
+            raise CornerTilesError(
+                f"{ch_nm}: channel {ch_name!r} is {ch.shape[1]}x{ch.shape[0]} px but its color image "
+                f"{ex.name} is {img.shape[1]}x{img.shape[0]} px; they must be the same size")
+        ex.channels[ch_name] = ch
+    return ex
+
+
+def _work(img: np.ndarray) -> np.ndarray:
+    """Float image used for error measurement (all components, alpha included)."""
+    return to_float(img).astype(np.float64)
+
+
+def default_overlap(tile: int) -> int:
+    return max(4, 2 * round(tile / 8))  # even, ~T/4
+
+
+def default_margin(tile: int) -> int:
+    return max(2, tile // 16)
+
+
+def _available_memory() -> int:
+    try:
+        with open("/proc/meminfo") as fh:
+            for line in fh:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except OSError:
+        pass
+    return 8 << 30
+
+
+def estimate_memory(colors: int, tile: int, gutter: int, examples: list[Example]) -> int:
+    """Rough peak bytes of a build (source maps, atlases, work images)."""
+    side = colors * colors * (tile + 2 * gutter)
+    full = (colors * colors * tile) ** 2
+    comps = sum(4 * 2 for _ in [0]) + sum(4 * 2 for e in examples[:1] for _ in e.channels)
+    ex_bytes = sum(e.color.size * 8 + sum(c.nbytes for c in e.channels.values()) for e in examples)
+    return int(full * 12 * 2 + side * side * (12 + comps) + ex_bytes * 3)
+
+
+def build_tileset(examples, colors: int, tile_size: int, gutter: int = 0, seed: int = 0,
+                  out=None, progress=None, assign: str = "balanced", overlap: int | None = None,
+                  margin: int | None = None, tolerance: float = 0.1) -> TileSet:
+    """Build a texture tile set; write it to ``out`` (atomically) if given. Returns the :class:`TileSet`.
+
+    ``examples``: list of :class:`Example`, paths or arrays. ``progress(stage, fraction)`` is called
+    with stages "read", "corners", "edges", "tiles", "atlas", "write" and fractions in [0, 1].
+    """
+    t0 = time.perf_counter()
+    report = progress or (lambda stage, fraction: None)
+    c = check_colors(colors, 2, MAX_COLORS)
+    try:
+        T = int(tile_size)
+    except (TypeError, ValueError):
+        raise CornerTilesError(f"the tile size must be a whole number of pixels, not {tile_size!r}") from None
+    if T != tile_size or T < MIN_TILE or T % 2:
+        raise CornerTilesError(f"the tile size must be an even number of pixels, at least {MIN_TILE}, not {tile_size}")
+    G = int(gutter)
+    if G != gutter or G < 0 or G > T:
+        raise CornerTilesError(f"the gutter must be between 0 and the tile size ({T} px), not {gutter}")
+    if not 0 <= int(seed) < 2 ** 32:
+        raise CornerTilesError(f"the seed must be a 32-bit unsigned integer, not {seed}")
+    if assign not in ("balanced", "by-color"):
+        raise CornerTilesError(f'assign must be "balanced" or "by-color", not {assign!r}')
+    ov = default_overlap(T) if overlap is None else int(overlap)
+    m = default_margin(T) if margin is None else int(margin)
+    if ov < 2 or ov % 2 or ov > T // 2:
+        raise CornerTilesError(f"the overlap must be even and between 2 and {T // 2} px, not {ov}")
+    b0 = T // 2 - ov // 2           # first column/row of the edge-seam band
+    w = b0 - m                      # width of the centre patch's cut ring
+    if m < 1 or w < 2:
+        raise CornerTilesError(f"the margin {m} px leaves no room for the centre patch cut in a {T} px tile")
+    S = T + ov                      # corner patch size
+    L = T - 2 * m                   # centre patch size
+
+    report("read", 0.0)
+    if not examples:
+        raise CornerTilesError("at least one example image is needed")
+    exs = [e if isinstance(e, Example) else load_example(e) for e in examples]
+    for e in exs:
+        h, wd = e.color.shape[:2]
+        if h < S or wd < S:
+            raise CornerTilesError(
+                f"{e.name}: the example is {wd}x{h} px, too small for {T} px tiles "
+                f"(needs at least {S}x{S} px: tile size + overlap {ov}); use a smaller --tile-size")
+    names = sorted(exs[0].channels)
+    for e in exs[1:]:
+        if sorted(e.channels) != names:
+            raise CornerTilesError(
+                f"{e.name}: has channels {sorted(e.channels) or 'none'} but {exs[0].name} has "
+                f"{names or 'none'}; every example needs the same extra channels")
+    need = estimate_memory(c, T, G, exs)
+    avail = _available_memory()
+    if need > avail * 0.6:
+        raise CornerTilesError(
+            f"{c} colors with {T} px tiles need about {need / 2**30:.1f} GiB of memory, "
+            f"only {avail / 2**30:.1f} GiB are available; use a smaller tile size")
+    E = len(exs)
+    rng = np.random.default_rng(int(seed))
+    work = [_work(e.color) for e in exs]
+    K = work[0].shape[2]
+    if any(wk.shape[2] != K for wk in work):  # mixed gray/RGB/RGBA: compare in RGBA
+        work = [_promote(wk, 4) for wk in work]
+    report("read", 1.0)
+
+    # 1. corner patches -------------------------------------------------------------------------
+    corner_src = np.zeros((c, 3), np.int64)  # example, y0, x0 (top-left of the S x S patch)
+    used = {k: [] for k in range(E)}
+    for col in range(c):
+        e = col % E
+        h, wd = exs[e].color.shape[:2]
+        best, best_d = None, -1.0
+        for _ in range(64):  # spread the patches out in the example (farthest of random candidates)
+            y, x = int(rng.integers(0, h - S + 1)), int(rng.integers(0, wd - S + 1))
+            d = min((max(abs(y - py), abs(x - px)) for py, px in used[e]), default=1e9)
+            if d > best_d:
+                best, best_d = (y, x), d
+            if d >= S:
+                break
+        used[e].append(best)
+        corner_src[col] = (e, best[0], best[1])
+        report("corners", (col + 1) / c)
+
+    def patch(col):
+        e, y, x = corner_src[col]
+        return work[e][y : y + S, x : x + S]
+
+    # 2. edge seams ----------------------------------------------------------------------------
+    # seam_h[a, b]: cut between P_a (west) and P_b (east) across a horizontal tile edge; index
+    # k = rr + T/2 for rows rr in [-T/2, T/2) relative to the edge (positive = south of it); value =
+    # last column (within the band) taken from P_a.
+    # seam_v[a, b]: cut between P_a (north) and P_b (south) across a vertical edge; index k = qq + T/2
+    # for columns qq relative to the edge (positive = east of it); value = last band row from P_a.
+    seam_h = np.zeros((c, c, T), np.int64)
+    seam_v = np.zeros((c, c, T), np.int64)
+    rows = slice(ov // 2, ov // 2 + T)
+    n_pairs = 2 * c * c
+    done = 0
+    for a in range(c):
+        for b in range(c):
+            pa, pb = patch(a), patch(b)
+            err = ((pa[rows, T : T + ov] - pb[rows, 0:ov]) ** 2).sum(axis=2)        # (T, ov)
+            seam_h[a, b] = quilt.min_cut_path(err)
+            err = ((pa[T : T + ov, rows] - pb[0:ov, rows]) ** 2).sum(axis=2).T      # (T, ov)
+            seam_v[a, b] = quilt.min_cut_path(err)
+            done += 2
+            report("edges", done / n_pairs)
+
+    # 3. tiles -----------------------------------------------------------------------------------
+    n_tiles = c ** 4
+    rr = np.arange(T)[:, None]
+    qq = np.arange(T)[None, :]
+    ridx = (np.arange(T) + T // 2) % T
+    north_half = np.arange(T) < T // 2
+    region = slice(m, T - m)
+    ring = np.ones((L, L), bool)
+    ring[w : L - w, w : L - w] = False
+    ssd_sq = [quilt.masked_energy(wk, ring) for wk in work]
+    if assign == "balanced":
+        quota = np.full(E, math.ceil(n_tiles / E))
+    else:
+        quota = np.full(E, n_tiles)
+    example_of_color = np.arange(c) % E
+    counts = np.zeros(E, np.int64)
+    centre_used = {k: [] for k in range(E)}
+    tile_maps = np.zeros((n_tiles, T, T, 3), np.int32)
+    centre_src = np.zeros((n_tiles, 3), np.int64)
+    order = rng.permutation(n_tiles)
+    for done, t in enumerate(order):
+        nw, sw, se, ne = (int(v) for v in tile_corners(t, c))
+        # base: which corner patch each pixel shows
+        cut_lr = np.where(north_half, seam_h[nw, ne][ridx], seam_h[sw, se][ridx])[:, None]   # per row
+        cut_tb = np.where(north_half, seam_v[nw, sw][ridx], seam_v[ne, se][ridx])[None, :]   # per column
+        left = qq <= b0 + cut_lr
+        top = rr <= b0 + cut_tb
+        corner = np.where(top, np.where(left, nw, ne), np.where(left, sw, se))
+        r0 = np.where(top, 0, T)
+        q0 = np.where(left, 0, T)
+        src = corner_src[corner]                                        # (T, T, 3)
+        m_e = src[..., 0]
+        m_y = src[..., 1] + rr - r0 + S // 2
+        m_x = src[..., 2] + qq - q0 + S // 2
+        base = np.empty((T, T, K))
+        for e in range(E):
+            sel = m_e == e
+            if sel.any():
+                base[sel] = work[e][m_y[sel], m_x[sel]]
+        # centre patch: best masked SSD over all allowed examples
+        tmpl = base[region, region]
+        allowed = [e for e in range(E) if counts[e] < quota[e]]
+        if assign == "by-color":
+            allowed = sorted({int(example_of_color[k]) for k in (nw, sw, se, ne)})
+        cands = []
+        for e in allowed:
+            d = quilt.masked_ssd(work[e], tmpl, ring, ssd_sq[e])
+            for py, px in centre_used[e] + [tuple(corner_src[k, 1:] + (S - L) // 2) for k in range(c) if corner_src[k, 0] == e]:
+                d[max(0, py - L // 2) : py + L // 2, max(0, px - L // 2) : px + L // 2] = np.inf
+            if not np.isfinite(d).any():  # example too small to avoid re-use: allow it
+                d = quilt.masked_ssd(work[e], tmpl, ring, ssd_sq[e])
+            cands.append(d)
+        best = min(float(d.min()) for d in cands)
+        thresh = best * (1 + tolerance) + 1e-9
+        pool = [(i, np.argwhere(d <= thresh)) for i, d in enumerate(cands)]
+        total = sum(len(p) for _, p in pool)
+        pick = int(rng.integers(total))
+        for i, p in pool:
+            if pick < len(p):
+                e = allowed[i]
+                py, px = (int(v) for v in p[pick])
+                break
+            pick -= len(p)
+        counts[e] += 1
+        centre_used[e].append((py, px))
+        centre_src[t] = (e, py, px)
+        cand = work[e][py : py + L, px : px + L]
+        d2 = ((tmpl - cand) ** 2).sum(axis=2)                            # (L, L)
+        inside = np.ones((L, L), bool)
+        li = np.arange(L)
+        p_n = quilt.min_cut_path(d2[:w, :].T)                           # row per column
+        inside &= li[:, None] > p_n[None, :]
+        p_s = quilt.min_cut_path(d2[::-1][:w, :].T)
+        inside &= (L - 1 - li)[:, None] > p_s[None, :]
+        p_w = quilt.min_cut_path(d2[:, :w])                             # column per row
+        inside &= li[None, :] > p_w[:, None]
+        p_e = quilt.min_cut_path(d2[:, ::-1][:, :w])
+        inside &= (L - 1 - li)[None, :] > p_e[:, None]
+        tm = np.stack([m_e, m_y, m_x], axis=-1).astype(np.int32)
+        sub = tm[region, region]
+        sub[inside, 0] = e
+        sub[inside, 1] = (py + li[:, None] + 0 * li[None, :])[inside]
+        sub[inside, 2] = (px + li[None, :] + 0 * li[:, None])[inside]
+        tile_maps[t] = tm
+        report("tiles", (done + 1) / n_tiles)
+
+    # 4. atlas -----------------------------------------------------------------------------------
+    packing = np.asarray(get_packing(c))
+    M = c * c
+    full = tile_maps[packing].transpose(0, 2, 1, 3, 4).reshape(M * T, M * T, 3)
+    cell = T + 2 * G
+    idx = (np.arange(M)[:, None] * T + np.arange(-G, T + G)[None, :]).ravel() % (M * T)
+    amap = full[np.ix_(idx, idx)]
+    report("atlas", 0.3)
+    images, chans = {}, []
+    for k, name in enumerate(["color"] + names):
+        srcs = [e.color if name == "color" else e.channels[name] for e in exs]
+        depth = 16 if any(s.dtype == np.uint16 for s in srcs) else 8
+        comps = max(s.shape[2] for s in srcs)
+        if comps == 2:
+            comps = 4
+        dt = np.uint16 if depth == 16 else np.uint8
+        img = np.zeros(amap.shape[:2] + (comps,), dt)
+        for e, s in enumerate(srcs):
+            s = _promote_int(s, comps, depth)
+            sel = amap[..., 0] == e
+            img[sel] = s[amap[..., 1][sel], amap[..., 2][sel]]
+        images[name] = img
+        chans.append({"name": name, "file": f"{name}.png", "colorspace": colorspace_for(name),
+                      "bit_depth": depth, "components": int(comps)})
+        report("atlas", 0.3 + 0.7 * (k + 1) / (len(names) + 1))
+    meta = {
+        "format": FORMAT, "version": VERSION, "colors": c, "tile_size": T, "gutter": G,
+        "cell_size": cell, "packing": packing.tolist(), "atlas_size": [M * cell, M * cell],
+        "channels": chans,
+        "sources": [{"file": Path(e.name).name, "size": [int(e.size[0]), int(e.size[1])], "sha256": e.sha256} for e in exs],
+        "seed": int(seed),
+        "method": {
+            "name": "corner-patch quilting (Efros-Freeman min-error cuts)",
+            "overlap": ov, "margin": m, "corner_patch_size": S, "centre_patch_size": L,
+            "tolerance": tolerance, "assign": assign,
+            "corner_patches": [{"color": k, "example": int(corner_src[k, 0]), "x": int(corner_src[k, 2]),
+                                "y": int(corner_src[k, 1])} for k in range(c)],
+            "centre_patches_per_example": counts.tolist(),
+            "build_seconds": round(time.perf_counter() - t0, 3),
+        },
+        "created_by": f"corner-tiles {_version()}",
+    }
+    ts = TileSet(meta=meta, images=images, source_map=amap)
+    ts.tile_maps = tile_maps            # (C^4, T, T, 3) source map per tile (for tests / analysis)
+    ts.seams = {"h": seam_h, "v": seam_v, "corner_src": corner_src, "centre_src": centre_src}
+    if out is not None:
+        report("write", 0.0)
+        write_tileset(ts, out)
+        report("write", 1.0)
+    return ts
+
+
+def _promote(wk: np.ndarray, comps: int) -> np.ndarray:
+    k = wk.shape[2]
+    if k == comps:
+        return wk
+    if k == 1:
+        wk = np.repeat(wk, 3, axis=2)
+    if wk.shape[2] == 3 and comps == 4:
+        wk = np.concatenate([wk, np.ones(wk.shape[:2] + (1,))], axis=2)
+    return wk
+
+
+def _promote_int(s: np.ndarray, comps: int, depth: int) -> np.ndarray:
+    if depth == 16 and s.dtype == np.uint8:
+        s = s.astype(np.uint16) * 257
+    k = s.shape[2]
+    if k == comps:
+        return s
+    if k == 1:
+        s = np.repeat(s, 3, axis=2)
+    if s.shape[2] == 3 and comps == 4:
+        top = 65535 if s.dtype == np.uint16 else 255
+        s = np.concatenate([s, np.full(s.shape[:2] + (1,), top, s.dtype)], axis=2)
+    return s

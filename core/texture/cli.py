@@ -1,0 +1,98 @@
+"""``python -m core texture build|preview``."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from ..errors import CornerTilesError
+
+
+class _Ordered(argparse.Action):
+    """Keep --example and --channel in command-line order (a channel belongs to the example before it)."""
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        items = getattr(namespace, self.dest, None) or []
+        items.append((self.const, values))
+        setattr(namespace, self.dest, items)
+
+
+def add_parser(subparsers) -> None:
+    p = subparsers.add_parser("texture", help="texture tile sets: build from examples, preview")
+    sub = p.add_subparsers(dest="texture_command", metavar="ACTION", parser_class=type(p))
+    p.set_defaults(func=lambda args: (p.print_help(), 2)[1])
+
+    b = sub.add_parser("build", help="build a corner-tile texture set from example images")
+    b.add_argument("--example", dest="inputs", action=_Ordered, const="example", required=True,
+                   metavar="IMAGE", help="example texture (PNG/JPEG/TIFF, 8/16 bit, gray/RGB/RGBA); repeatable")
+    b.add_argument("--channel", dest="inputs", action=_Ordered, const="channel", metavar="NAME=IMAGE",
+                   help="extra channel of the preceding example (normal=N.png, roughness=R.png, ...)")
+    b.add_argument("--colors", type=int, required=True, help="corner colors C (2..4)")
+    b.add_argument("--tile-size", type=int, required=True, help="tile size in pixels (even)")
+    b.add_argument("--gutter", type=int, default=0, help="gutter in pixels around each tile in the atlas")
+    b.add_argument("--seed", type=int, default=0)
+    b.add_argument("--assign", choices=("balanced", "by-color"), default="balanced",
+                   help="balanced: examples share the tiles equally; by-color: color c stands for example c mod E")
+    b.add_argument("--out", required=True, metavar="DIR")
+    b.add_argument("--quiet", action="store_true")
+    b.set_defaults(func=_build)
+
+    v = sub.add_parser("preview", help="render a tile set with the CPU reference renderer")
+    v.add_argument("dir", metavar="DIR")
+    v.add_argument("--cells", type=int, nargs=2, default=(8, 8), metavar=("W", "H"))
+    v.add_argument("--scale", type=int, default=64, metavar="K", help="output pixels per cell")
+    v.add_argument("--mode", choices=("deterministic", "stochastic", "periodic"), default="deterministic")
+    v.add_argument("--seed", type=int, default=0)
+    v.add_argument("--origin", type=int, nargs=2, default=(0, 0), metavar=("I", "J"))
+    v.add_argument("--filter", choices=("nearest", "bilinear"), default="nearest")
+    v.add_argument("--channel", default="color")
+    v.add_argument("--out", required=True, metavar="PREVIEW.png")
+    v.set_defaults(func=_preview)
+
+
+def _build(args) -> int:
+    from .build import build_tileset, load_example
+
+    groups: list[tuple[str, dict]] = []
+    for kind, value in args.inputs or []:
+        if kind == "example":
+            groups.append((value, {}))
+        else:
+            if not groups:
+                raise CornerTilesError(f"--channel {value}: give the --example it belongs to first")
+            if "=" not in value:
+                raise CornerTilesError(f"--channel {value}: expected NAME=IMAGE, e.g. normal=normal.png")
+            name, path = value.split("=", 1)
+            if name in groups[-1][1]:
+                raise CornerTilesError(f"--channel {name} given twice for {groups[-1][0]}")
+            groups[-1][1][name] = path
+    exs = [load_example(path, chans, name=path) for path, chans in groups]
+
+    def progress(stage, fraction):
+        if not args.quiet and fraction >= 1.0:
+            print(f"{stage} done", file=sys.stderr)
+
+    ts = build_tileset(exs, args.colors, args.tile_size, gutter=args.gutter, seed=args.seed,
+                       out=args.out, progress=progress, assign=args.assign)
+    print(f"wrote {ts.path} ({ts.colors ** 4} tiles of {ts.tile_size} px, atlas "
+          f"{ts.meta['atlas_size'][0]}x{ts.meta['atlas_size'][1]}, channels {', '.join(ts.channel_names)}, "
+          f"{ts.meta['method']['build_seconds']} s)")
+    return 0
+
+
+def _preview(args) -> int:
+    from .imageio import from_float, write_png
+    from .preview import render
+    from .tileset_io import read_tileset
+
+    ts = read_tileset(args.dir)
+    img = render(ts, cells=tuple(args.cells), origin=tuple(args.origin), px_per_cell=args.scale,
+                 mode=args.mode, seed=args.seed, filter=args.filter, channel=args.channel)
+    depth = next(ch["bit_depth"] for ch in ts.meta["channels"] if ch["name"] == args.channel)
+    out = Path(args.out)
+    if out.parent and not out.parent.exists():
+        out.parent.mkdir(parents=True, exist_ok=True)
+    write_png(out, from_float(img, depth))
+    print(f"wrote {out} ({img.shape[1]}x{img.shape[0]} px, {args.mode}, {args.filter})")
+    return 0

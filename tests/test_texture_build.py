@@ -1,0 +1,243 @@
+"""Texture tile set construction: exact seamlessness, shared cuts across channels, balance, errors."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import skimage.data
+
+from core.errors import CornerTilesError
+from core.packing import get_packing
+from core.texture import build_tileset, load_example, read_tileset
+from core.texture import build as build_mod
+from core.texture.imageio import write_png
+from core.tiles import tile_corners
+
+T = 32
+
+
+@pytest.fixture(scope="module")
+def gravel():
+    return skimage.data.gravel()[:200, :200]
+
+
+@pytest.fixture(scope="module")
+def set2(gravel):
+    return build_tileset([load_example(gravel, name="gravel")], 2, T, gutter=0, seed=7)
+
+
+@pytest.fixture(scope="module")
+def set3():
+    g = skimage.data.grass()[:160, :240]
+    return build_tileset([load_example(g, name="grass")], 3, T, gutter=0, seed=3)
+
+
+def _strips(ts, m):
+    c = ts.colors
+    out = {}
+    for t in range(c ** 4):
+        tile = ts.tile(t)
+        nw, sw, se, ne = (int(v) for v in tile_corners(t, c))
+        out[t] = dict(
+            north=((nw, ne), tile[:m]), south=((sw, se), tile[-m:]),
+            west=((nw, sw), tile[:, :m]), east=((ne, se), tile[:, -m:]),
+            c_nw=(nw, tile[:m, :m]), c_ne=(ne, tile[:m, -m:]), c_sw=(sw, tile[-m:, :m]), c_se=(se, tile[-m:, -m:]))
+    return out
+
+
+@pytest.mark.parametrize("which", ["set2", "set3"])
+def test_border_strips_depend_only_on_the_border_colors(which, request):
+    ts = request.getfixturevalue(which)
+    m = ts.meta["method"]["margin"]
+    strips = _strips(ts, m)
+    for side in ("north", "south", "west", "east", "c_nw", "c_ne", "c_sw", "c_se"):
+        ref = {}
+        for t, s in strips.items():
+            key, px = s[side]
+            if key in ref:
+                assert np.array_equal(ref[key], px), f"tile {t} {side} strip differs for colors {key}"
+            else:
+                ref[key] = px
+        n_keys = ts.colors ** (1 if side.startswith("c_") else 2)
+        assert len(ref) == n_keys
+
+
+@pytest.mark.parametrize("which", ["set2", "set3"])
+def test_every_matching_neighbour_pair_is_continuous_in_the_source(which, request):
+    """Across every border of every matching pair, the pixels on both sides are neighbours in the
+    example (same example, source offset exactly one pixel), except at the one column/row where the
+    edge's seam crosses the border."""
+    ts = request.getfixturevalue(which)
+    c = ts.colors
+    maps = ts.tile_maps
+    nw, sw, se, ne = (np.asarray(v) for v in tile_corners(np.arange(c ** 4), c))
+    checked = 0
+    for x in range(c ** 4):
+        # Y below X needs (nw, ne)_Y = (sw, se)_X; Z east of X needs (nw, sw)_Z = (ne, se)_X
+        for y in np.flatnonzero((nw == sw[x]) & (ne == se[x])):
+            a, b = maps[x][-1], maps[y][0]
+            ok = (a[:, 0] == b[:, 0]) & (b[:, 1] - a[:, 1] == 1) & (b[:, 2] == a[:, 2])
+            assert (~ok).sum() <= 1, (x, y)
+            checked += 1
+        for z in np.flatnonzero((nw == ne[x]) & (sw == se[x])):
+            a, b = maps[x][:, -1], maps[z][:, 0]
+            ok = (a[:, 0] == b[:, 0]) & (b[:, 2] - a[:, 2] == 1) & (b[:, 1] == a[:, 1])
+            assert (~ok).sum() <= 1, (x, z)
+            checked += 1
+    assert checked == 2 * c ** 4 * c ** 2
+
+
+def test_atlas_is_the_packing_and_pixels_come_from_the_example(set2, gravel):
+    ts = set2
+    rows = get_packing(2)
+    atlas = ts.images["color"]
+    for r in range(4):
+        for col in range(4):
+            assert np.array_equal(atlas[r * T : (r + 1) * T, col * T : (col + 1) * T], ts.tile(rows[r, col]))
+    smap = ts.source_map
+    assert np.array_equal(atlas[..., 0], gravel[smap[..., 1], smap[..., 2]])
+
+
+def test_gutter_holds_the_neighbouring_packing_content(gravel):
+    ex = load_example(gravel, name="gravel")
+    plain = build_tileset([ex], 2, T, gutter=0, seed=11).images["color"]
+    g = 5
+    padded = build_tileset([ex], 2, T, gutter=g, seed=11)
+    cell = T + 2 * g
+    assert padded.images["color"].shape[:2] == (4 * cell, 4 * cell)
+    n = 4 * T
+    for r in range(4):
+        for c in range(4):
+            idx_r = (np.arange(-g, T + g) + r * T) % n
+            idx_c = (np.arange(-g, T + g) + c * T) % n
+            want = plain[np.ix_(idx_r, idx_c)]
+            got = padded.images["color"][r * cell : (r + 1) * cell, c * cell : (c + 1) * cell]
+            assert np.array_equal(got, want)
+
+
+def test_extra_channels_share_exactly_the_same_cuts():
+    rng = np.random.default_rng(0)
+    color = (skimage.data.gravel()[:150, :150, None] * np.ones(3, np.uint8)).astype(np.uint8)
+    yy, xx = np.mgrid[0:150, 0:150]
+    coord = np.stack([yy, xx, np.full_like(yy, 7)], axis=-1).astype(np.uint16) * 300  # 16-bit channel
+    rough = rng.integers(0, 255, (150, 150), dtype=np.uint8)
+    ex = load_example(color, {"normal": coord, "roughness": rough}, name="ex")
+    ts = build_tileset([ex], 2, T, gutter=3, seed=5)
+    assert ts.channel_names == ["color", "normal", "roughness"]
+    chans = {ch["name"]: ch for ch in ts.meta["channels"]}
+    assert chans["color"]["colorspace"] == "sRGB" and chans["normal"]["colorspace"] == "Non-Color"
+    assert chans["normal"]["bit_depth"] == 16 and chans["roughness"]["bit_depth"] == 8
+    smap = ts.source_map
+    n = ts.images["normal"]
+    assert np.array_equal(n[..., 0] // 300, smap[..., 1]) and np.array_equal(n[..., 1] // 300, smap[..., 2])
+    assert np.array_equal(ts.images["roughness"][..., 0], rough[smap[..., 1], smap[..., 2]])
+
+
+def test_balanced_selection_over_two_examples():
+    a = load_example(skimage.data.gravel()[:128, :128], name="a")
+    b = load_example(skimage.data.gravel()[300:460, 250:500], name="b")
+    ts = build_tileset([a, b], 2, T, seed=2)
+    assert ts.meta["method"]["centre_patches_per_example"] == [8, 8]
+    assert [cp["example"] for cp in ts.meta["method"]["corner_patches"]] == [0, 1]
+    used = set(np.unique(ts.source_map[..., 0]))
+    assert used == {0, 1}
+
+
+def test_by_color_assignment_makes_uniform_tiles_from_their_example():
+    a = load_example(skimage.data.gravel()[:128, :128], name="a")
+    b = load_example(skimage.data.grass()[:128, :128], name="b")
+    ts = build_tileset([a, b], 2, T, seed=2, assign="by-color")
+    for t, ex in ((0, 0), (15, 1)):  # all corners 0 / all corners 1
+        assert set(np.unique(ts.tile_maps[t][..., 0])) == {ex}
+
+
+def test_same_seed_same_pixels_and_other_seed_differs(gravel):
+    ex = load_example(gravel, name="g")
+    a = build_tileset([ex], 2, T, seed=9).images["color"]
+    b = build_tileset([ex], 2, T, seed=9).images["color"]
+    c = build_tileset([ex], 2, T, seed=10).images["color"]
+    assert np.array_equal(a, b) and not np.array_equal(a, c)
+
+
+def test_progress_reports_every_stage(gravel, tmp_path):
+    seen = []
+    build_tileset([load_example(gravel)], 2, T, seed=1, out=tmp_path / "s",
+                  progress=lambda stage, f: seen.append((stage, f)))
+    stages = [s for s, _ in seen]
+    for st in ("read", "corners", "edges", "tiles", "atlas", "write"):
+        assert st in stages
+    assert all(0.0 <= f <= 1.0 for _, f in seen)
+
+
+def test_written_set_reads_back_identically_16_bit_rgba(tmp_path):
+    rng = np.random.default_rng(1)
+    base = skimage.data.gravel()[:120, :120].astype(np.uint16) * 257
+    img = np.stack([base, base // 2, 65535 - base, rng.integers(0, 65535, base.shape).astype(np.uint16)], -1)
+    src = tmp_path / "ex16.png"
+    write_png(src, img)
+    ts = build_tileset([load_example(src)], 2, T, gutter=2, seed=4, out=tmp_path / "set")
+    back = read_tileset(tmp_path / "set")
+    assert back.meta["channels"][0]["bit_depth"] == 16 and back.meta["channels"][0]["components"] == 4
+    assert back.images["color"].dtype == np.uint16
+    assert np.array_equal(back.images["color"], ts.images["color"])
+    assert back.meta["sources"][0]["file"] == "ex16.png"
+    assert len(back.meta["sources"][0]["sha256"]) == 64
+
+
+# ------------------------------------------------------------------ bad input and atomic output
+
+def test_bad_colors_and_tile_sizes(gravel):
+    ex = load_example(gravel)
+    for c in (1, 5, 2.5):
+        with pytest.raises(CornerTilesError, match="colors"):
+            build_tileset([ex], c, T)
+    for t in (15, 33, 8):
+        with pytest.raises(CornerTilesError, match="tile size"):
+            build_tileset([ex], 2, t)
+
+
+def test_example_too_small_names_the_file(tmp_path):
+    p = tmp_path / "tiny.png"
+    write_png(p, np.zeros((30, 30), np.uint8))
+    with pytest.raises(CornerTilesError, match=r"tiny\.png.*too small"):
+        build_tileset([load_example(p)], 2, T)
+
+
+def test_unreadable_and_truncated_files_name_the_file(tmp_path, gravel):
+    junk = tmp_path / "junk.png"
+    junk.write_bytes(b"this is not an image at all")
+    with pytest.raises(CornerTilesError, match="junk.png"):
+        load_example(junk)
+    good = tmp_path / "good.png"
+    write_png(good, gravel)
+    cut = tmp_path / "cut.png"
+    cut.write_bytes(good.read_bytes()[: len(good.read_bytes()) // 2])
+    with pytest.raises(CornerTilesError, match="cut.png.*truncated"):
+        load_example(cut)
+
+
+def test_channel_size_mismatch(gravel):
+    with pytest.raises(CornerTilesError, match="normal.*same size"):
+        load_example(gravel, {"normal": np.zeros((10, 10, 3), np.uint8)}, name="g")
+
+
+def test_memory_limit(gravel, monkeypatch):
+    monkeypatch.setattr(build_mod, "_available_memory", lambda: 1 << 20)
+    with pytest.raises(CornerTilesError, match="memory"):
+        build_tileset([load_example(gravel)], 2, T)
+
+
+def test_nothing_is_written_when_the_build_fails(tmp_path, gravel, monkeypatch):
+    out = tmp_path / "set"
+    with pytest.raises(CornerTilesError):
+        build_tileset([load_example(gravel)], 2, 196, out=out)
+    from core.texture import tileset_io
+
+    def boom(path, img):
+        raise OSError("disk full")
+
+    monkeypatch.setattr(tileset_io, "write_png", boom)
+    with pytest.raises(OSError):
+        build_tileset([load_example(gravel)], 2, T, out=out)
+    assert not out.exists()
+    assert list(tmp_path.iterdir()) == []
