@@ -34,7 +34,6 @@ from __future__ import annotations
 import numpy as np
 
 from ..errors import CornerTilesError
-from .imageio import to_float
 from .tileset_io import TileSet, read_tileset
 
 MODES = ("deterministic", "stochastic", "periodic", "semi")
@@ -77,7 +76,8 @@ def render_tiles(tileset, tiles: np.ndarray, px_per_cell: int, filter: str = "ne
         raise CornerTilesError(f"a preview of {w * k}x{h * k} px is too large")
     if channel not in ts.images:
         raise CornerTilesError(f"the tile set has no channel {channel!r} (has {', '.join(ts.images)})")
-    atlas = to_float(ts.images[channel]).astype(np.float64)
+    raw = ts.images[channel]
+    atlas = raw.astype(np.float64) / (65535.0 if raw.dtype == np.uint16 else 255.0)
     ah, aw = atlas.shape[:2]
     M, T, G, cell = ts.colors ** 2, ts.tile_size, ts.gutter, ts.cell_size
     lut = ts.lut
