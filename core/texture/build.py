@@ -41,6 +41,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+from scipy import ndimage
 
 from ..errors import CornerTilesError
 from ..packing import get_packing
@@ -133,7 +134,7 @@ def default_overlap(tile: int) -> int:
 
 
 def default_margin(tile: int) -> int:
-    return max(2, tile // 16)
+    return max(2, tile // 32)
 
 
 def _available_memory() -> int:
@@ -158,7 +159,8 @@ def estimate_memory(colors: int, tile: int, gutter: int, examples: list[Example]
 
 def build_tileset(examples, colors: int, tile_size: int, gutter: int = 0, seed: int = 0,
                   out=None, progress=None, assign: str = "balanced", overlap: int | None = None,
-                  margin: int | None = None, tolerance: float = 0.1) -> TileSet:
+                  margin: int | None = None, tolerance: float = 0.1,
+                  coverage_bias: float = 1.5) -> TileSet:
     """Build a texture tile set; write it to ``out`` (atomically) if given. Returns the :class:`TileSet`.
 
     ``examples``: list of :class:`Example`, paths or arrays. ``progress(stage, fraction)`` is called
@@ -223,20 +225,31 @@ def build_tileset(examples, colors: int, tile_size: int, gutter: int = 0, seed: 
 
     # 1. corner patches -------------------------------------------------------------------------
     corner_src = np.zeros((c, 3), np.int64)  # example, y0, x0 (top-left of the S x S patch)
+    # Content around a corner repeats wherever that color occurs, so a corner patch should be
+    # unremarkable: among random candidates (spread out in the example) take the one whose centre
+    # region has the example's own mean and contrast (no dark blotch or bright stone that would be
+    # seen repeating on the lattice).
     used = {k: [] for k in range(E)}
+    q = max(8, T // 4)
+    plain = []
+    for wk in work:
+        g = wk.mean(axis=2)
+        mu = ndimage.uniform_filter(g, q, mode="nearest")
+        sd = np.sqrt(np.maximum(ndimage.uniform_filter(g * g, q, mode="nearest") - mu * mu, 0))
+        gs = g.std() + 1e-9
+        plain.append(np.abs(mu - g.mean()) / gs + np.abs(sd - gs) / gs)
     for col in range(c):
         e = col % E
         h, wd = exs[e].color.shape[:2]
-        best, best_d = None, -1.0
-        for _ in range(64):  # spread the patches out in the example (farthest of random candidates)
+        cands = []
+        for _ in range(96):
             y, x = int(rng.integers(0, h - S + 1)), int(rng.integers(0, wd - S + 1))
             d = min((max(abs(y - py), abs(x - px)) for py, px in used[e]), default=1e9)
-            if d > best_d:
-                best, best_d = (y, x), d
-            if d >= S:
-                break
-        used[e].append(best)
-        corner_src[col] = (e, best[0], best[1])
+            cands.append((d, float(plain[e][y + S // 2, x + S // 2]), y, x))
+        far = [cd for cd in cands if cd[0] >= S // 2] or [max(cands)]
+        _, _, y, x = min(far, key=lambda cd: cd[1])
+        used[e].append((y, x))
+        corner_src[col] = (e, y, x)
         report("corners", (col + 1) / c)
 
     def patch(col):
@@ -271,6 +284,7 @@ def build_tileset(examples, colors: int, tile_size: int, gutter: int = 0, seed: 
     ridx = (np.arange(T) + T // 2) % T
     north_half = np.arange(T) < T // 2
     region = slice(m, T - m)
+    li = np.arange(L)
     ring = np.ones((L, L), bool)
     ring[w : L - w, w : L - w] = False
     ssd_sq = [quilt.masked_energy(wk, ring) for wk in work]
@@ -332,8 +346,13 @@ def build_tileset(examples, colors: int, tile_size: int, gutter: int = 0, seed: 
         centre_src[t] = (e, py, px)
         cand = work[e][py : py + L, px : px + L]
         d2 = ((tmpl - cand) ** 2).sum(axis=2)                            # (L, L)
+        # bias the ring cuts outwards, so the tile's own patch covers as much as the errors allow
+        # (less of the shared corner content shows, which is what repeats); cost in units of the
+        # mean error, + coverage_bias per ring width of depth
+        ring_depth = np.minimum(np.minimum(li[:, None], L - 1 - li[:, None]),
+                                np.minimum(li[None, :], L - 1 - li[None, :])).astype(np.float64)
+        d2 = d2 / (d2[ring].mean() + 1e-12) + coverage_bias * ring_depth / w
         inside = np.ones((L, L), bool)
-        li = np.arange(L)
         p_n = quilt.min_cut_path(d2[:w, :].T)                           # row per column
         inside &= li[:, None] > p_n[None, :]
         p_s = quilt.min_cut_path(d2[::-1][:w, :].T)
@@ -384,7 +403,7 @@ def build_tileset(examples, colors: int, tile_size: int, gutter: int = 0, seed: 
         "method": {
             "name": "corner-patch quilting (Efros-Freeman min-error cuts)",
             "overlap": ov, "margin": m, "corner_patch_size": S, "centre_patch_size": L,
-            "tolerance": tolerance, "assign": assign,
+            "tolerance": tolerance, "coverage_bias": coverage_bias, "assign": assign,
             "corner_patches": [{"color": k, "example": int(corner_src[k, 0]), "x": int(corner_src[k, 2]),
                                 "y": int(corner_src[k, 1])} for k in range(c)],
             "centre_patches_per_example": counts.tolist(),
