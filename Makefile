@@ -29,7 +29,7 @@ bench: $(STAMP)
 	$(PY) bench/tiling.py
 
 extension: $(STAMP)
-	$(PY) tools/build_extension.py
+	$(PY) tools/build_extension.py $(if $(PLATFORM),--platform $(PLATFORM))
 
 clean:
 	rm -rf out dist .pytest_cache
