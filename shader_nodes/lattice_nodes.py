@@ -1,0 +1,105 @@
+"""Lattice math as nodes: corner colors and tile index of a cell, built from ``core.formula``.
+
+Nothing here re-states the math: the color functions of :mod:`core.formula` are called with a
+:class:`NodeOps` backend and so *build* the nodes. Works in shader trees and geometry-node trees
+(only ``ShaderNodeMath`` is used), which is how the scatter reuses it.
+"""
+
+from __future__ import annotations
+
+from ..core import formula
+from ..core.errors import CornerTilesError
+from ..core.tiles import check_colors
+from .ops import NodeOps, NodeValue
+
+COORD_LIMIT = 2 ** 21 - 2  # |i|, |j| for which even i+1 stays in the GPU-safe range of ops.mod
+SEED_MAX = formula.SEED_LIMIT_NODES - 1
+
+MODES = ("deterministic", "stochastic", "semi-stochastic")
+_CORE_MODE = {"deterministic": "deterministic", "stochastic": "stochastic", "semi-stochastic": "semi",
+              "semi": "semi"}
+
+
+def normalize_mode(mode: str) -> str:
+    m = str(mode).lower().replace("_", "-")
+    if m not in _CORE_MODE:
+        raise CornerTilesError(f"unknown color mode {mode!r}; choose one of {', '.join(MODES)}")
+    return "semi-stochastic" if m == "semi" else m
+
+
+def available_modes() -> list[str]:
+    """The color distribution modes that ``core.formula`` provides right now."""
+    out = []
+    for mode in MODES:
+        try:
+            color_function(mode, 2, weights_fn=(lambda ops, i, j: [1, 1]))
+        except CornerTilesError:
+            continue
+        out.append(mode)
+    return out
+
+
+def color_function(mode: str, colors: int, seed=0, weights_fn=None):
+    """``fn(ops) -> color_fn(i, j)``: the corner color function of ``core.formula`` for a backend.
+
+    ``weights_fn(ops, i, j)`` gives the semi-stochastic integer weights (0..255 per color) at a
+    lattice point; the other modes take none.
+    """
+    c = check_colors(colors)
+    mode = normalize_mode(mode)
+    core_mode = _CORE_MODE[mode]
+    entry = getattr(formula, "corner_color", None)
+    if entry is None or core_mode not in getattr(formula, "MODES", ()):
+        raise CornerTilesError(f"the {mode} color mode is not available in core.formula yet")
+    if core_mode == "semi" and weights_fn is None:
+        raise CornerTilesError("the semi-stochastic mode needs a color probability map (weights)")
+
+    def bind(ops):
+        def color_fn(i, j):
+            w = weights_fn(ops, i, j) if core_mode == "semi" else None
+            return entry(ops, i, j, c, core_mode, seed, weights=w)
+        return color_fn
+    return bind
+
+
+def cell_tile_index(ops, i, j, colors: int, mode: str, seed, weights_fn=None):
+    """Tile index of cell (i, j) on any backend: ``core.formula.cell_tile_index``."""
+    bind = color_function(mode, colors, seed, weights_fn)
+    return formula.cell_tile_index(ops, i, j, colors, bind(ops))
+
+
+def _seed_value(ops: NodeOps, seed_socket, depth: int = 0):
+    if seed_socket is None:
+        return 0
+    if isinstance(seed_socket, (int, float)):
+        s = int(seed_socket)
+        if not 0 <= s <= SEED_MAX:
+            raise CornerTilesError(f"seed {seed_socket} is out of range: node math takes seeds 0..{SEED_MAX}")
+        return s
+    return ops.input(seed_socket, 0, SEED_MAX, depth)
+
+
+def build_tile_index_nodes(tree, i_socket, j_socket, colors: int, mode: str = "stochastic",
+                           seed_socket=None, location=(0.0, 0.0), parent=None,
+                           coord_limit: int = COORD_LIMIT, ops: NodeOps | None = None, weights_fn=None):
+    """Add nodes computing the tile index of lattice cell (i, j) to ``tree``; return the socket.
+
+    ``i_socket``/``j_socket`` must carry whole numbers (e.g. the output of a Floor node) with
+    ``|i|, |j| <= coord_limit``; ``seed_socket`` is a socket carrying a whole seed in 0..2**24-1 or
+    a Python int (then the seed math is folded into constants at build time). Works in
+    ShaderNodeTree and GeometryNodeTree. The returned socket's value equals
+    ``cell_tile_index(core.formula.NP, i, j, colors, mode, seed)`` exactly.
+    """
+    ops = ops or NodeOps(tree, location=location, parent=parent, label="")
+    i = ops.input(i_socket, -coord_limit, coord_limit)
+    j = ops.input(j_socket, -coord_limit, coord_limit)
+    seed = _seed_value(ops, seed_socket)
+    t = cell_tile_index(ops, i, j, colors, mode, seed, weights_fn)
+    sock = ops.socket(t)
+    ops.finish()
+    return sock, ops
+
+
+def value_socket(ops: NodeOps, v):
+    """Socket of a backend value (Python numbers become constant nodes)."""
+    return v.socket if isinstance(v, NodeValue) else ops.socket(v)

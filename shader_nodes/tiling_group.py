@@ -1,0 +1,199 @@
+"""The node group users see: a texture tile set mapped onto the UV grid (Cycles and EEVEE).
+
+``build_tiling_group(tileset_dir)`` composes the builders, one per idea:
+
+    UV (or the active UV map) -> lattice cell (builders) -> corner colors + tile index (lattice_nodes,
+    i.e. core.formula through NodeOps) -> packing position (atlas_nodes, lookup image) -> atlas UV
+    with gutter -> one Image Texture per channel -> group outputs.
+
+Building again with the same name updates the group in place: the interface sockets are kept (so
+links in materials survive), the nodes are rebuilt, the group's images are replaced under the same
+names (no ``.001`` copies).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from ..core.errors import CornerTilesError
+from ..core.texture.tileset_io import META_FILE, read_tileset
+from .atlas_nodes import build_atlas_lookups, build_atlas_uv, build_packing_lookup, make_lut_image
+from .builders import UNLINKED_Z, build_lattice_cell, link, math, node, uv_or_default
+from .lattice_nodes import COORD_LIMIT, SEED_MAX, build_tile_index_nodes, color_function, normalize_mode
+from .ops import NodeOps
+
+OWNER_KEY = "corner_tiles_group"  # custom property on our images: the group that owns them
+GROUP_KEY = "corner_tiles_tileset"  # custom property on our groups: the tile set folder
+
+
+def _channel_socket_name(name: str) -> str:
+    return "Color" if name == "color" else name.replace("_", " ").title()
+
+
+def _interface_spec(meta: dict):
+    """[(name, in_out, socket_type, settings)] in display order."""
+    spec = [
+        ("Vector", "INPUT", "NodeSocketVector", {"hide_value": True, "default_value": (0.0, 0.0, UNLINKED_Z),
+                                                 "description": "UV coordinates (the active UV map when unconnected)"}),
+        ("Scale", "INPUT", "NodeSocketFloat", {"default_value": 4.0, "min_value": 0.0, "max_value": 1.0e5,
+                                               "description": "Tiles per UV unit"}),
+        ("Seed", "INPUT", "NodeSocketFloat", {"default_value": 0.0, "min_value": 0.0, "max_value": float(SEED_MAX),
+                                              "description": f"Whole number 0..{SEED_MAX}: which tiling"}),
+        ("Color", "OUTPUT", "NodeSocketColor", {}),
+        ("Alpha", "OUTPUT", "NodeSocketFloat", {}),
+    ]
+    for ch in meta["channels"][1:]:
+        kind = "NodeSocketFloat" if int(ch.get("components", 3)) == 1 else "NodeSocketColor"
+        spec.append((_channel_socket_name(ch["name"]), "OUTPUT", kind, {}))
+    spec += [
+        ("Tile Index", "OUTPUT", "NodeSocketFloat", {"description": "Index of the corner tile under the point"}),
+        ("Tile UV", "OUTPUT", "NodeSocketVector", {"description": "Position inside the tile, [0, 1)^2"}),
+        ("Atlas UV", "OUTPUT", "NodeSocketVector", {"description": "Where the atlas images are sampled"}),
+    ]
+    return spec
+
+
+def _sync_interface(ng, spec):
+    """Make the interface match ``spec`` keeping existing matching sockets (their links survive)."""
+    want = {(n, io): (t, s) for n, io, t, s in spec}
+    for item in list(ng.interface.items_tree):
+        if item.item_type != "SOCKET":
+            ng.interface.remove(item)
+            continue
+        key = (item.name, item.in_out)
+        if key not in want or want[key][0] != item.socket_type:
+            ng.interface.remove(item)
+    have = {(it.name, it.in_out): it for it in ng.interface.items_tree if it.item_type == "SOCKET"}
+    for name, io, stype, settings in spec:
+        item = have.get((name, io)) or ng.interface.new_socket(name=name, in_out=io, socket_type=stype)
+        for key, value in settings.items():
+            setattr(item, key, value)
+    # order: outputs, then inputs, each as listed
+    order = [s for s in spec if s[1] == "OUTPUT"] + [s for s in spec if s[1] == "INPUT"]
+    for pos, (name, io, _, _) in enumerate(order):
+        item = next(it for it in ng.interface.items_tree
+                    if it.item_type == "SOCKET" and it.name == name and it.in_out == io)
+        if item.position != pos:
+            ng.interface.move(item, pos)
+
+
+def _load_images(bpy, folder: Path, meta: dict, group_name: str):
+    images = {}
+    for ch in meta["channels"]:
+        path = folder / ch["file"]
+        try:
+            img = bpy.data.images.load(str(path), check_existing=False)
+        except RuntimeError as exc:
+            raise CornerTilesError(f"{path}: Blender cannot load this image ({exc})") from None
+        img.name = f"{group_name} {ch['name']}"
+        space = ch.get("colorspace", "sRGB" if ch["name"] == "color" else "Non-Color")
+        img.colorspace_settings.name = "sRGB" if space == "sRGB" else "Non-Color"
+        if ch["name"] != "color" or int(ch.get("components", 3)) != 4:
+            img.alpha_mode = "CHANNEL_PACKED"
+        img.pack()
+        img[OWNER_KEY] = group_name
+        images[ch["name"]] = img
+    return images
+
+
+def _remove_owned_images(bpy, group_name: str):
+    for img in list(bpy.data.images):
+        if img.get(OWNER_KEY) == group_name:
+            bpy.data.images.remove(img)
+
+
+def build_tiling_group(tileset_dir, name: str | None = None, mode: str = "deterministic",
+                       interpolation: str = "Linear", **params):
+    """Build (or update in place) the shader node group tiling ``tileset_dir`` on the UV grid.
+
+    Inputs: ``Vector`` (UV; active UV map when unconnected), ``Scale`` (tiles per UV unit), ``Seed``
+    (whole number 0..2**24-1). Outputs: ``Color``, ``Alpha``, one per further channel (``Normal``
+    as a color ready for a Normal Map node, ``Roughness``...), ``Tile Index``, ``Tile UV``,
+    ``Atlas UV``. ``mode`` picks the color distribution of ``core.formula`` at build time.
+    """
+    import bpy
+
+    folder = Path(tileset_dir)
+    ts = read_tileset(folder, load_images=False)
+    meta = ts.meta
+    for ch in meta["channels"]:
+        if not (folder / ch["file"]).is_file():
+            raise CornerTilesError(f"{folder / ch['file']}: atlas image of channel {ch['name']!r} is missing")
+    colors = ts.colors
+    mode = normalize_mode(mode)
+    if mode == "semi-stochastic":
+        raise CornerTilesError("the semi-stochastic mode is not offered by the shader group yet")
+    color_function(mode, colors)  # fails early for a mode core does not provide
+    if interpolation not in ("Linear", "Closest", "Cubic", "Smart"):
+        raise CornerTilesError(f"interpolation must be Linear, Closest, Cubic or Smart, not {interpolation!r}")
+    name = name or f"Corner Tiles {folder.resolve().name}"
+
+    ng = bpy.data.node_groups.get(name)
+    created = ng is None
+    if ng is not None:
+        if ng.bl_idname != "ShaderNodeTree" or GROUP_KEY not in ng:
+            raise CornerTilesError(f"a node group named {name!r} exists and was not made by Corner Tiles; "
+                                   "pick another name")
+    else:
+        ng = bpy.data.node_groups.new(name, "ShaderNodeTree")
+    try:
+        _remove_owned_images(bpy, name)
+        images = _load_images(bpy, folder, meta, name)
+        lut_img = make_lut_image(bpy, f"{name} packing", ts.lut)
+        lut_img[OWNER_KEY] = name
+        _sync_interface(ng, _interface_spec(meta))
+        ng.nodes.clear()
+        _build_nodes(ng, meta, colors, mode, images, lut_img, interpolation, params)
+    except BaseException:
+        if created:
+            bpy.data.node_groups.remove(ng)
+            _remove_owned_images(bpy, name)
+        raise
+    ng[GROUP_KEY] = str(folder.resolve())
+    ng["corner_tiles_mode"] = mode
+    return ng
+
+
+def _build_nodes(ng, meta, colors, mode, images, lut_img, interpolation, params):
+    gin = node(ng, "NodeGroupInput", (-900, 0))
+    gout = node(ng, "NodeGroupOutput", (0, 0))  # placed at the end
+
+    uv = uv_or_default(ng, gin.outputs["Vector"], (-700, 0))
+    i, j, fx, fy, tile_uv = build_lattice_cell(ng, uv, gin.outputs["Scale"], (-300, 0))
+    # the seed: a whole number in 0..2**24-1 whatever is plugged in
+    seed = math(ng, "FLOOR", gin.outputs["Seed"], 0.0, 0.0, (-700, -300), "seed")
+    seed = math(ng, "MAXIMUM", seed, 0.0, 0.0, (-540, -300), "seed >= 0")
+    seed = math(ng, "MINIMUM", seed, float(SEED_MAX), 0.0, (-380, -300), "seed <= max")
+    # lattice coordinates clamped to the exact range of the node math
+    i = math(ng, "MINIMUM", math(ng, "MAXIMUM", i, -COORD_LIMIT, 0, (100, 0)), COORD_LIMIT, 0, (260, 0), "i")
+    j = math(ng, "MINIMUM", math(ng, "MAXIMUM", j, -COORD_LIMIT, 0, (100, -40)), COORD_LIMIT, 0, (260, -40), "j")
+
+    frame = node(ng, "NodeFrame", (400, 100), "tile index (core.formula)")
+    ops = NodeOps(ng, location=(450, 0), parent=frame)
+    t, ops = build_tile_index_nodes(ng, i, j, colors, mode, seed, ops=ops)
+    x = 450 + ops.width + 100
+
+    tiles = colors ** 4
+    row, col = build_packing_lookup(ng, t, lut_img, tiles, (x, 0))
+    x += 1100
+    atlas_uv = build_atlas_uv(ng, row, col, fx, fy, meta, (x, 0))
+    x += 500
+    texs = build_atlas_lookups(ng, atlas_uv, images, (x, 0), interpolation=interpolation)
+    x += 350
+
+    gout.location = (x, 0)
+    link(ng, texs["color"].outputs["Color"], gout.inputs["Color"])
+    link(ng, texs["color"].outputs["Alpha"], gout.inputs["Alpha"])
+    for ch in meta["channels"][1:]:
+        tex = texs[ch["name"]]
+        sock_name = _channel_socket_name(ch["name"])
+        if int(ch.get("components", 3)) == 1:
+            sep = node(ng, "ShaderNodeSeparateColor", (x - 170, -280), hide=True)
+            link(ng, tex.outputs["Color"], sep.inputs[0])
+            link(ng, sep.outputs[0], gout.inputs[sock_name])
+        else:
+            link(ng, tex.outputs["Color"], gout.inputs[sock_name])
+    link(ng, t, gout.inputs["Tile Index"])
+    link(ng, tile_uv, gout.inputs["Tile UV"])
+    link(ng, atlas_uv, gout.inputs["Atlas UV"])
+    ng["corner_tiles_notes"] = "; ".join(ops.notes)

@@ -1,0 +1,179 @@
+"""The shader tiling group in real Cycles: exact tile indices, pixels vs the CPU preview, seams,
+in-place rebuilds, and a saved .blend rendering without the add-on."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import corner_tiles.shader_nodes as sn
+from corner_tiles.core import formula
+from corner_tiles.core.packing import get_packing, packing_to_torus
+from corner_tiles.core.texture.imageio import write_png
+
+pytestmark = pytest.mark.blender
+
+
+# ----------------------------------------------------------------------------- a synthetic tile set
+
+def _content(X, Yd, vertex, tile_size, palette):
+    """Seamless content over the packing plane (X east, Yd south, in tiles) of a vertex torus.
+
+    Each corner color c owns a smooth pattern of the offset from its lattice point; a point's value
+    blends the patterns of its cell's four corners with bilinear weights, so along an edge only the
+    edge's two corners matter and every pair of tiles sharing an edge agrees there.
+    """
+    m = vertex.shape[0]
+    c0 = np.floor(X).astype(np.int64)
+    r0 = np.floor(Yd).astype(np.int64)
+    fx = X - c0
+    fd = Yd - r0
+    out = 0.0
+    for dc, dr, w in ((0, 0, (1 - fx) * (1 - fd)), (1, 0, fx * (1 - fd)), (0, 1, (1 - fx) * fd), (1, 1, fx * fd)):
+        col = vertex[(r0 + dr) % m, (c0 + dc) % m]
+        ox, oy = X - (c0 + dc), Yd - (r0 + dr)
+        a, b, ph, base = (palette[k][col] for k in range(4))
+        pat = base + 0.18 * np.sin(2 * np.pi * (a * ox + b * oy)[..., None] + ph[..., None] + np.arange(3))
+        out = out + w[..., None] * pat
+    return np.clip(out, 0, 1)
+
+
+def make_tileset(folder: Path, colors: int, tile_size: int = 16, gutter: int = 2, seed: int = 1) -> Path:
+    """A tile set in the texture engineer's format (tileset.json + color/roughness/normal PNGs)."""
+    rows = get_packing(colors)
+    vertex = packing_to_torus(rows, colors)
+    m, cell = colors * colors, tile_size + 2 * gutter
+    rng = np.random.default_rng(seed)
+    palette = [rng.uniform(0.6, 2.2, colors), rng.uniform(0.6, 2.2, colors),
+               rng.uniform(0, 2 * np.pi, colors), rng.uniform(0.25, 0.75, (colors, 3))]
+    pix = np.arange(m * cell)
+    # atlas pixel centre -> packing-plane coordinates (gutter pixels reach into the neighbour tile)
+    X = (pix // cell) + ((pix % cell) - gutter + 0.5) / tile_size
+    Yd = (pix // cell) + ((pix % cell) - gutter + 0.5) / tile_size
+    XX, YY = np.meshgrid(X, Yd)
+    rgb = _content(XX, YY, vertex, tile_size, palette)
+    folder.mkdir(parents=True, exist_ok=True)
+    write_png(folder / "color.png", np.round(rgb * 255).astype(np.uint8))
+    write_png(folder / "roughness.png", np.round(rgb[..., 1:2] * 65535).astype(np.uint16))
+    write_png(folder / "normal.png", np.round(rgb[..., ::-1] * 255).astype(np.uint8))
+    meta = {"format": "corner-tiles-texture-set", "version": 1, "colors": colors, "tile_size": tile_size,
+            "gutter": gutter, "cell_size": cell, "packing": rows.tolist(), "atlas_size": [m * cell, m * cell],
+            "channels": [{"name": "color", "file": "color.png", "colorspace": "sRGB", "bit_depth": 8, "components": 3},
+                         {"name": "roughness", "file": "roughness.png", "colorspace": "Non-Color", "bit_depth": 16,
+                          "components": 1},
+                         {"name": "normal", "file": "normal.png", "colorspace": "Non-Color", "bit_depth": 8,
+                          "components": 3}],
+            "sources": [], "seed": seed, "method": {"name": "synthetic test pattern"}}
+    (folder / "tileset.json").write_text(json.dumps(meta))
+    return folder
+
+
+@pytest.fixture(scope="module")
+def tilesets(tmp_path_factory):
+    root = tmp_path_factory.mktemp("tilesets")
+    return {c: make_tileset(root / f"c{c}", c) for c in (2, 3, 4)}
+
+
+# ----------------------------------------------------------------------------- baking
+
+def _plane(bpy, uv0=(0.0, 0.0), uv1=(1.0, 1.0)):
+    """A 2x2 plane with UV map "UVMap" over [0, 1]^2 (baking needs it) and "Tiling" over uv0..uv1."""
+    me = bpy.data.meshes.new("plane")
+    me.from_pydata([(-1, -1, 0), (1, -1, 0), (1, 1, 0), (-1, 1, 0)], [], [(0, 1, 2, 3)])
+    for name, (u0, v0), (u1, v1) in (("UVMap", (0, 0), (1, 1)), ("Tiling", uv0, uv1)):
+        uv = me.uv_layers.new(name=name)
+        uv.data.foreach_set("uv", np.array([u0, v0, u1, v0, u1, v1, u0, v1], np.float32))
+    me.uv_layers.active_index = 0
+    me.uv_layers["UVMap"].active_render = True
+    ob = bpy.data.objects.new("plane", me)
+    bpy.context.scene.collection.objects.link(ob)
+    bpy.context.view_layer.objects.active = ob
+    ob.select_set(True)
+    return ob
+
+
+def _emit_material(bpy, ob, group, output: str, scale: float, seed: float, uv_map: str | None = "Tiling"):
+    """Emission material showing one group output; the group's Vector comes from ``uv_map``
+    (``None``: left unconnected, i.e. the active UV map)."""
+    mat = bpy.data.materials.new("m")
+    ob.data.materials.append(mat)
+    nt = mat.node_tree
+    for n in list(nt.nodes):
+        nt.nodes.remove(n)
+    g = nt.nodes.new("ShaderNodeGroup")
+    g.node_tree = group
+    g.inputs["Scale"].default_value = scale
+    g.inputs["Seed"].default_value = seed
+    if uv_map:
+        uvn = nt.nodes.new("ShaderNodeUVMap")
+        uvn.uv_map = uv_map
+        nt.links.new(uvn.outputs["UV"], g.inputs["Vector"])
+    em = nt.nodes.new("ShaderNodeEmission")
+    out = nt.nodes.new("ShaderNodeOutputMaterial")
+    nt.links.new(g.outputs[output], em.inputs["Color"])
+    nt.links.new(em.outputs[0], out.inputs["Surface"])
+    return mat, g
+
+
+def bake(bpy, ob, mat, res: int) -> np.ndarray:
+    """EMIT-bake the material of ``ob`` into a float image; (res, res, 4), row 0 = bottom."""
+    scene = bpy.context.scene
+    scene.render.engine = "CYCLES"
+    scene.cycles.device = "CPU"
+    scene.cycles.samples = 1
+    scene.cycles.use_denoising = False
+    img = bpy.data.images.get("bake") or bpy.data.images.new("bake", res, res, float_buffer=True)
+    img.colorspace_settings.name = "Non-Color"
+    nt = mat.node_tree
+    tex = nt.nodes.new("ShaderNodeTexImage")
+    tex.image = img
+    tex.interpolation = "Closest"
+    nt.nodes.active = tex
+    bpy.ops.object.bake(type="EMIT", margin=0)
+    nt.nodes.remove(tex)
+    px = np.empty(res * res * 4, np.float32)
+    img.pixels.foreach_get(px)
+    return px.reshape(res, res, 4)
+
+
+def expected_tiles(colors, mode, seed, uv0, scale, cells, k):
+    """Tile index per bake pixel (row 0 = south) from core.formula on numpy."""
+    i0, j0 = int(round(uv0[0] * scale)), int(round(uv0[1] * scale))
+    i = i0 + np.arange(cells * k) // k
+    j = j0 + np.arange(cells * k) // k
+    ii, jj = np.meshgrid(i, j)
+    return sn.cell_tile_index(formula.NP, ii, jj, colors, mode, seed)
+
+
+SEEDS = (0, 7, 2 ** 24 - 1)
+
+
+@pytest.mark.parametrize("colors", [2, 3, 4])
+def test_tile_index_bake_is_exact(bpy_clean, tilesets, colors):
+    bpy = bpy_clean
+    cells, k = 64, 4
+    scale = float(cells)
+    # lattice coordinates i in [-48, 16), j in [-1312, -1248): negative and far from the origin
+    uv0 = (-0.75, -20.5)
+    ob = _plane(bpy, uv0, (uv0[0] + 1, uv0[1] + 1))
+    modes = [m for m in sn.available_modes() if m != "semi-stochastic"]
+    assert "stochastic" in modes
+    checked = 0
+    for mode in modes:
+        group = sn.build_tiling_group(tilesets[colors], name="CT test", mode=mode)
+        mat, gnode = _emit_material(bpy, ob, group, "Tile Index", scale, 0)
+        for seed in SEEDS:
+            gnode.inputs["Seed"].default_value = seed
+            got = bake(bpy, ob, mat, cells * k)[..., 0]
+            want = expected_tiles(colors, mode, seed, uv0, scale, cells, k)
+            assert np.array_equal(got, want.astype(np.float32)), (
+                f"C={colors} {mode} seed {seed}: {int(np.sum(got != want))} mismatches")
+            checked += 1
+        ob.data.materials.clear()
+    assert checked == len(modes) * len(SEEDS)
