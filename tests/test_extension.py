@@ -134,6 +134,9 @@ def state():
         "object_prop": "corner_tiles_scatter" in bpy.types.Object.bl_rna.properties.keys(),
         "wm_prop": "corner_tiles_job" in bpy.types.WindowManager.bl_rna.properties.keys(),
         "modules": sorted(m for m in sys.modules if m == PKG or m.startswith(PKG + ".")),
+        # operators (corner_tiles.*) and panels/menus/etc. (CORNER_TILES_*) as later work adds them
+        "ops": sorted(dir(bpy.ops.corner_tiles)),
+        "types": sorted(n for n in dir(bpy.types) if n.upper().startswith("CORNER_TILES")),
     }
 
 bpy.ops.wm.read_factory_settings(use_empty=True)
@@ -188,7 +191,7 @@ print("RESULT " + json.dumps(out))
 """
 
 NOTHING = {"in_addons": False, "check": [False, False], "scene_prop": False, "object_prop": False,
-           "wm_prop": False, "modules": []}
+           "wm_prop": False, "modules": [], "ops": [], "types": []}
 BUNDLED_TOP_LEVEL = {"scipy", "skimage", "PIL", "imageio", "tifffile", "networkx", "lazy_loader", "packaging"}
 
 
