@@ -1,0 +1,547 @@
+"""Corner-tile point sets: blue-noise points per corner tile that stay blue noise across any tiling.
+
+Construction (thesis digest §4.4 outlines the idea; the thesis' own procedure was not available, so
+the region geometry and the ranking below are our design, measured in docs/pointtiles.md):
+
+Tile = unit square, cell (i, j) of the colored lattice. Three kinds of regions, each generated once
+and shared by every tile that touches it, so neighbouring tiles always see the *same* points:
+
+* **corner square** ``max(|x - i|, |y - j|) < a`` around lattice point (i, j): depends only on the
+  color of that point (C variants); each of the 4 tiles meeting there holds one quarter.
+* **edge strip** along the edge between two lattice points, ``a <= along < 1 - a``, ``|across| < w``:
+  depends on the 2 corner colors of the edge (C**2 per orientation); each of the 2 tiles holds half.
+* **interior**: the rest of the tile, one per tile (C**4).
+
+``w < a``: the two strips meeting at a corner square are separated by the square (distance
+``sqrt(2) (a - w)``), so regions optimised independently never touch. Regions are optimised in order
+corner -> edge -> interior, each with everything it touches already fixed:
+
+1. corner color c: a toroidal optimisation of ``n`` points on the unit torus, cut to the square
+   around the torus origin (so its border looks like the inside of a blue-noise set);
+2. edge (c0, c1): the strip plus a margin window around it is optimised (plane, not torus) with
+   both corner squares fixed; only the strip is kept (the margin is a stand-in for whatever the
+   neighbouring interiors will hold);
+3. interior of tile t: optimised with its whole ring of 4 squares and 4 strips (full, both halves)
+   fixed.
+
+Progressive rank: in the same order each region's points get ranks ``(k + u) / m`` (k = 0..m-1, u a
+per-region offset) by greedy farthest-point order against the already ranked fixed surroundings at
+the same rank, so ``rank < rho`` keeps a well spaced subset across tile borders too.
+
+Positions are quantised to ``2**-20`` tile units, so ``1 + p`` is exact and every tile-local
+coordinate is exact in float32.
+
+Rebuild the bundled sets: ``.venv/bin/python -m core.points.tiled --rebuild``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import itertools
+import math
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from ..errors import CornerTilesError
+from ..tiles import check_colors, tile_corners
+from .pointtiles_io import QUANTUM, PointTiles, load, save
+
+DATA = Path(__file__).resolve().parent.parent / "data"
+SQRT3 = math.sqrt(3.0)
+
+# region codes (pointtiles_io.REGION_NAMES)
+INTERIOR, C_SW, C_SE, C_NW, C_NE, E_S, E_E, E_N, E_W = range(9)
+
+
+def d_max(n: float) -> float:
+    """Nearest-neighbour distance of a hexagonal packing with ``n`` points per unit area."""
+    return math.sqrt(2.0 / (SQRT3 * n))
+
+
+@dataclass(frozen=True)
+class Layout:
+    """Region geometry in tile units (see module docstring)."""
+
+    n: int          # target points per unit tile
+    a: float        # corner square half-size
+    w: float        # edge strip half-width
+    margin: float   # extra window around an edge strip while optimising it
+
+    @classmethod
+    def for_points(cls, n: int, corner: float = 1.9, edge: float = 0.8, margin: float = 2.5) -> "Layout":
+        d = d_max(n)
+        a, w = corner * d, edge * d
+        if not (0 < w < a < 0.5 - d):
+            raise CornerTilesError(f"{n} points per tile are too few for corner/edge/interior regions")
+        return cls(int(n), a, w, margin * d)
+
+    def params(self) -> dict:
+        return {"corner_half_size": self.a, "edge_half_width": self.w, "edge_window_margin": self.margin}
+
+    # areas (tile units)
+    def corner_area(self) -> float:
+        return (2 * self.a) ** 2
+
+    def edge_area(self) -> float:
+        return (1 - 2 * self.a) * 2 * self.w
+
+    def interior_area(self) -> float:
+        return 1.0 - self.corner_area() - 2 * self.edge_area()
+
+
+def quantise(p: np.ndarray) -> np.ndarray:
+    return np.round(np.asarray(p, np.float64) / QUANTUM) * QUANTUM
+
+
+def _in_square(p, cx, cy, a):
+    return (np.abs(p[:, 0] - cx) < a) & (np.abs(p[:, 1] - cy) < a)
+
+
+def _strip_mask(p, orient, lay: Layout):
+    """Points of a strip whose edge starts at the origin; orient 'h' (east) or 'v' (north)."""
+    along, across = (p[:, 0], p[:, 1]) if orient == "h" else (p[:, 1], p[:, 0])
+    return (along >= lay.a) & (along < 1 - lay.a) & (np.abs(across) < lay.w)
+
+
+def _interior_mask(p, lay: Layout):
+    x, y = p[:, 0], p[:, 1]
+    m = (x >= lay.w) & (x < 1 - lay.w) & (y >= lay.w) & (y < 1 - lay.w)
+    for cx, cy in ((0, 0), (1, 0), (0, 1), (1, 1)):
+        m &= ~_in_square(p, cx, cy, lay.a)
+    return m
+
+
+def _random_in(rng, count, lo, hi, allowed):
+    """``count`` uniform points in the box [lo, hi) where ``allowed`` is true (rejection)."""
+    lo, hi = np.asarray(lo, float), np.asarray(hi, float)
+    out = np.empty((0, 2))
+    while out.shape[0] < count:
+        cand = lo + (hi - lo) * rng.random((max(64, 2 * count), 2))
+        out = np.vstack([out, cand[allowed(cand)]])
+    return out[:count]
+
+
+def _optimise_window(optimiser, movable, fixed, allowed, lo, hi, seed, iterations):
+    """Run ``optimiser`` (the fpo/ccvt API, plane) on a window, mapped uniformly into [0.05, 0.95]^2."""
+    lo, hi = np.asarray(lo, float), np.asarray(hi, float)
+    allp = np.vstack([fixed, movable, [lo, hi]])
+    blo, bhi = allp.min(axis=0), allp.max(axis=0)
+    scale = 0.9 / float(np.max(bhi - blo))
+    off = 0.05 - blo * scale
+
+    def fwd(p):
+        return p * scale + off
+
+    def back(q):
+        return (q - off) / scale
+
+    res, _info = optimiser(
+        fwd(movable), fixed=fwd(fixed) if len(fixed) else None,
+        allowed=lambda q: allowed(back(np.asarray(q, float).reshape(-1, 2))),
+        torus=False, target=1.0, max_iterations=iterations, seed=seed,
+    )
+    out = back(np.asarray(res, float))
+    if out.shape != movable.shape:
+        raise RuntimeError("optimiser changed the number of points")
+    return out
+
+
+def _periodic_frame(filler, lo, hi, width, rng):
+    """Points of the periodic ``filler`` (random shift) in the band of ``width`` around the box [lo, hi)."""
+    lo, hi = np.asarray(lo, float), np.asarray(hi, float)
+    f = (filler + rng.random(2)) % 1.0
+    blo, bhi = lo - width, hi + width
+    ox = np.arange(math.floor(blo[0]), math.ceil(bhi[0]))
+    oy = np.arange(math.floor(blo[1]), math.ceil(bhi[1]))
+    shifts = np.array([(a, b) for a in ox for b in oy], float)
+    p = (f[None, :, :] + shifts[:, None, :]).reshape(-1, 2)
+    in_band = np.all((p >= blo) & (p < bhi), axis=1) & ~np.all((p >= lo) & (p < hi), axis=1)
+    return p[in_band]
+
+
+def greedy_ranks(points, fixed=None, fixed_rank=None, rng=None):
+    """Progressive ranks ``(k + u)/m`` for ``points``, farthest-point order against ranked ``fixed``.
+
+    Ranks are handed out in increasing order ``t``; each goes to the free point with the largest
+    *scale-normalised* clearance: distance to an already chosen point times ``sqrt(t)``, distance to
+    a fixed point times ``sqrt(max(t, r_f))``. ``1/sqrt(rank)`` is the spacing scale of the thinned
+    set, so a fixed point that only appears at a later rank ``r_f`` is judged at that (denser) scale:
+    the pair must be well spaced from the moment both are present.
+    """
+    rng = rng if rng is not None else np.random.default_rng(0)
+    p = np.asarray(points, float)
+    m = p.shape[0]
+    times = (np.arange(m) + rng.random()) / m
+    out = np.empty(m)
+    if m == 0:
+        return out
+    if fixed is not None and len(fixed):
+        fp, fr = np.asarray(fixed, float), np.asarray(fixed_rank, float)
+        dfix = np.sqrt(((p[:, None, :] - fp[None, :, :]) ** 2).sum(-1))
+    else:
+        fr = np.empty(0)
+        dfix = np.empty((m, 0))
+    dself = np.full(m, np.inf)  # distance to the nearest chosen point
+    free = np.ones(m, bool)
+    for k in range(m):
+        t = times[k]
+        s = np.sqrt(t) * dself
+        if dfix.shape[1]:
+            s = np.minimum(s, (dfix * np.sqrt(np.maximum(t, fr))[None, :]).min(axis=1))
+        s = np.where(free, s, -1.0)
+        if np.isinf(s).any():
+            choices = np.flatnonzero(np.isinf(s))
+            i = int(choices[rng.integers(choices.size)])
+        else:
+            i = int(np.argmax(s))
+        out[i] = t
+        free[i] = False
+        dself = np.minimum(dself, np.sqrt(((p - p[i]) ** 2).sum(-1)))
+    return out
+
+
+# ----------------------------------------------------------------------------- construction
+
+def _default_optimiser(method: str):
+    if method == "fpo":
+        from .fpo import fpo
+        return fpo
+    if method == "ccvt":
+        from .ccvt import ccvt
+        return ccvt
+    raise CornerTilesError(f"unknown point tile method {method!r} (use 'fpo' or 'ccvt')")
+
+
+def build(colors: int = 2, n: int = 128, method: str = "fpo", seed: int = 0, *, optimiser=None,
+          iterations: int = 60, layout: Layout | None = None, progress=None) -> PointTiles:
+    """Build a corner-tile point set with ``colors`` colors and about ``n`` points per tile.
+
+    ``optimiser`` defaults to ``core.points.fpo.fpo`` / ``core.points.ccvt.ccvt`` (by ``method``) and
+    must follow their API: ``opt(points, *, fixed, allowed, torus, target, max_iterations, seed)
+    -> (points, info)``.
+    """
+    c = check_colors(colors, 2, 4)
+    lay = layout or Layout.for_points(n)
+    opt = optimiser or _default_optimiser(method)
+    t0 = time.perf_counter()
+    regions = optimise_regions(c, lay, opt, seed, iterations, progress)
+    pt = assemble(c, regions, rank_regions(c, regions, seed))
+    pt.method = method
+    pt.points_per_tile = lay.n
+    pt.parameters = {**lay.params(), "seed": int(seed), "iterations": int(iterations),
+                     "build_seconds": round(time.perf_counter() - t0, 2)}
+    return pt.validate()
+
+
+def optimise_regions(c, lay: Layout, opt, seed=0, iterations=60, progress=None) -> dict:
+    """Positions of all regions: ``corners[c]`` (relative to the lattice point), ``edges[o, c0, c1]``
+    (relative to the edge's first lattice point), ``interiors[t]`` (tile-local)."""
+    say = progress or (lambda msg: None)
+    ss = np.random.SeedSequence([int(seed) & 0xFFFFFFFF, c, lay.n])
+    rngs = iter(np.random.default_rng(s) for s in ss.spawn(10 * c ** 4 + 10))
+    t0 = time.perf_counter()
+
+    # 1. corners: toroidal optimisation, cut around the torus origin
+    corners = []
+    for col in range(c):
+        rng = next(rngs)
+        pts, _ = opt(rng.random((lay.n, 2)), torus=True, target=1.0, max_iterations=iterations,
+                     seed=int(rng.integers(2 ** 31)))
+        p = quantise(((np.asarray(pts, float) + 0.5) % 1.0) - 0.5)
+        corners.append(p[_in_square(p, 0, 0, lay.a)])
+    # a toroidal blue-noise set repeated periodically: a fixed frame around each edge window, so the
+    # optimiser does not pile points up against the window's outer border
+    rng = next(rngs)
+    filler, _ = opt(rng.random((lay.n, 2)), torus=True, target=1.0, max_iterations=iterations,
+                    seed=int(rng.integers(2 ** 31)))
+    filler = np.asarray(filler, float) % 1.0
+    say(f"corners done ({time.perf_counter() - t0:.1f} s)")
+
+    # 2. edges: window around the strip, both corner squares fixed
+    edges = {}
+    for orient in ("h", "v"):
+        e = np.array([1.0, 0.0]) if orient == "h" else np.array([0.0, 1.0])
+        half = np.array([lay.w + lay.margin, lay.w + lay.margin])
+        lo = np.where(e > 0, -lay.a - lay.margin, -half)
+        hi = np.where(e > 0, 1 + lay.a + lay.margin, half)
+
+        def allowed(q, lo=lo, hi=hi, e=e):
+            inside = np.all((q >= lo) & (q < hi), axis=1)
+            return inside & ~_in_square(q, 0, 0, lay.a) & ~_in_square(q, e[0], e[1], lay.a)
+
+        area = float(np.prod(hi - lo)) - 2 * lay.corner_area()
+        for c0, c1 in itertools.product(range(c), repeat=2):
+            rng = next(rngs)
+            fixed = np.vstack([corners[c0], corners[c1] + e])
+            frame = _periodic_frame(filler, lo, hi, 2.0 * d_max(lay.n), rng)
+            init = _random_in(rng, int(round(lay.n * area)), lo, hi, allowed)
+            res = quantise(_optimise_window(opt, init, np.vstack([fixed, frame]), allowed, lo, hi,
+                                            int(rng.integers(2 ** 31)), iterations))
+            edges[orient, c0, c1] = res[_strip_mask(res, orient, lay) & allowed(res)]
+    say(f"edges done ({time.perf_counter() - t0:.1f} s)")
+
+    # 3. interiors: whole ring fixed
+    interiors = []
+    count_in = int(round(lay.n * lay.interior_area()))
+    for t in range(c ** 4):
+        nw, sw, se, ne = (int(v) for v in tile_corners(t, c))
+        fixed = np.vstack([r[0] for r in _ring(corners, None, edges, None, nw, sw, se, ne)])
+        rng = next(rngs)
+
+        def allowed(q):
+            return _interior_mask(q, lay)
+
+        init = _random_in(rng, count_in, (0, 0), (1, 1), allowed)
+        res = quantise(_optimise_window(opt, init, fixed, allowed, (0, 0), (1, 1),
+                                        int(rng.integers(2 ** 31)), iterations))
+        interiors.append(res[_interior_mask(res, lay)])
+        if t % 16 == 15:
+            say(f"interiors {t + 1}/{c ** 4} ({time.perf_counter() - t0:.1f} s)")
+    return {"corners": corners, "edges": edges, "interiors": interiors}
+
+
+def rank_regions(c, regions, seed=0) -> dict:
+    """Progressive ranks in the order corner -> edge -> interior (:func:`greedy_ranks`)."""
+    rng = np.random.default_rng(np.random.SeedSequence([int(seed) & 0xFFFFFFFF, c, 0x5A4B]))
+    corners, edges, interiors = regions["corners"], regions["edges"], regions["interiors"]
+    corner_rank = [greedy_ranks(p, rng=rng) for p in corners]
+    edge_rank = {}
+    for (orient, c0, c1), strip in edges.items():
+        e = np.array([1.0, 0.0]) if orient == "h" else np.array([0.0, 1.0])
+        fixed = np.vstack([corners[c0], corners[c1] + e])
+        frank = np.concatenate([corner_rank[c0], corner_rank[c1]])
+        edge_rank[orient, c0, c1] = greedy_ranks(strip, fixed, frank, rng)
+    interior_rank = []
+    for t, p in enumerate(interiors):
+        nw, sw, se, ne = (int(v) for v in tile_corners(t, c))
+        ring = _ring(corners, corner_rank, edges, edge_rank, nw, sw, se, ne)
+        interior_rank.append(greedy_ranks(p, np.vstack([r[0] for r in ring]),
+                                          np.concatenate([r[1] for r in ring]), rng))
+    return {"corners": corner_rank, "edges": edge_rank, "interiors": interior_rank}
+
+
+def assemble(c, regions, ranks) -> PointTiles:
+    """Cut the shared regions into the C**4 tiles (tile-local [0, 1)^2, half-open)."""
+    xs, ys, rs, regs, offsets = [], [], [], [], [0]
+    for t in range(c ** 4):
+        nw, sw, se, ne = (int(v) for v in tile_corners(t, c))
+        ring = _ring(regions["corners"], ranks["corners"], regions["edges"], ranks["edges"], nw, sw, se, ne)
+        res = regions["interiors"][t]
+        p = np.vstack([res] + [r[0] for r in ring])
+        rk = np.concatenate([ranks["interiors"][t]] + [r[1] for r in ring])
+        rg = np.concatenate([np.full(len(res), INTERIOR)] + [np.full(len(r[0]), r[2]) for r in ring])
+        inside = np.all((p >= 0.0) & (p < 1.0), axis=1)
+        xs.append(p[inside, 0])
+        ys.append(p[inside, 1])
+        rs.append(rk[inside])
+        regs.append(rg[inside])
+        offsets.append(offsets[-1] + int(inside.sum()))
+    return PointTiles(
+        colors=c, offsets=np.array(offsets, np.int64), x=np.concatenate(xs), y=np.concatenate(ys),
+        rank=np.concatenate(rs), region=np.concatenate(regs).astype(np.int8))
+
+
+def _ring(corners, corner_rank, edges, edge_rank, nw, sw, se, ne):
+    """The fixed surroundings of a tile interior: (points in tile-local coords, ranks, region code)."""
+    out = []
+    for col, (cx, cy), code in ((sw, (0, 0), C_SW), (se, (1, 0), C_SE), (nw, (0, 1), C_NW), (ne, (1, 1), C_NE)):
+        out.append((corners[col] + (cx, cy), None if corner_rank is None else corner_rank[col], code))
+    for key, (ox, oy), code in ((("h", sw, se), (0, 0), E_S), (("h", nw, ne), (0, 1), E_N),
+                                (("v", sw, nw), (0, 0), E_W), (("v", se, ne), (1, 0), E_E)):
+        out.append((edges[key] + (ox, oy), None if edge_rank is None else edge_rank[key], code))
+    return out
+
+
+# ----------------------------------------------------------------------------- tilings & measures
+
+def tiling_points(pt: PointTiles, grid: np.ndarray, density: float | None = None) -> np.ndarray:
+    """World points (tile units) of a tile grid (rows = j from south, columns = i); ``(k, 3)`` x, y, rank.
+
+    ``density`` keeps only points with ``rank < density``.
+    """
+    g = np.asarray(grid, np.int64)
+    jj, ii = np.indices(g.shape)
+    t = g.ravel()
+    cnt = pt.counts[t]
+    start = pt.offsets[t]
+    cell = np.repeat(np.arange(t.size), cnt)
+    k = np.arange(cnt.sum()) - np.repeat(np.cumsum(cnt) - cnt, cnt)
+    src = start[cell] + k
+    out = np.column_stack([pt.x[src] + ii.ravel()[cell], pt.y[src] + jj.ravel()[cell], pt.rank[src]])
+    if density is not None:
+        out = out[out[:, 2] < density]
+    return out
+
+
+def open_mindist(points: np.ndarray, density: float, lo, hi, margin: float):
+    """δX and δ̄X of a non-periodic set in the box [lo, hi], queries at least ``margin`` from its border.
+
+    Normalised by ``d_max(density)`` (density = points per unit area). Returns (δX, δ̄X, count).
+    """
+    p = np.asarray(points, float)[:, :2]
+    tree = cKDTree(p)
+    lo, hi = np.asarray(lo, float), np.asarray(hi, float)
+    q = np.all((p >= lo + margin) & (p <= hi - margin), axis=1)
+    d, _ = tree.query(p[q], k=2)
+    nn = d[:, 1] / d_max(density)
+    return float(nn.min()), float(nn.mean()), int(q.sum())
+
+
+def measure_tiling(pt: PointTiles, grid: np.ndarray, density: float | None = None, psi: bool = True) -> dict:
+    """δX, δ̄X (and ψ6 when ``core.points.measures`` is available) of a whole tiling, border margin 1 d."""
+    g = np.asarray(grid)
+    pts = tiling_points(pt, g, density)
+    rho = pt.mean_points * (density if density is not None else 1.0)
+    margin = d_max(rho)
+    dx, dxa, k = open_mindist(pts, rho, (0, 0), (g.shape[1], g.shape[0]), margin)
+    out = {"points": int(pts.shape[0]), "delta_x": dx, "avg_delta_x": dxa, "measured": k}
+    psi6 = _psi6(pts[:, :2], g.shape, margin) if psi else None
+    if psi6 is not None:
+        out.update(psi6)
+    return out
+
+
+def _psi6(points, shape, margin):
+    """ψ6 both ways (thesis bond angles, PSA ring edges) over the open Delaunay triangulation."""
+    try:
+        from .measures import psi6_bond, psi6_psa
+    except ImportError:  # measures not in this checkout
+        return None
+    return {"psi6_bond": float(psi6_bond(points, torus=False)),
+            "psi6_psa": float(psi6_psa(points, torus=False))}
+
+
+def worst_case_mindist(pt: PointTiles) -> dict:
+    """Exact smallest distance between two points over ALL valid tilings (normalised by d_max).
+
+    Any two points closer than a tile lie in the same tile or in two tiles that are edge or corner
+    neighbours; all compatible neighbour pairs are enumerated (C**6 per edge direction, C**7 per
+    diagonal). Returns the minimum per kind and overall.
+    """
+    c = pt.colors
+    dm = d_max(pt.mean_points)
+    r = 2.5 * dm
+    tiles = np.arange(c ** 4)
+    nw, sw, se, ne = tile_corners(tiles, c)
+    pts = [pt.tile_points(t) for t in tiles]
+    trees = [cKDTree(p) for p in pts]
+    res = {}
+    res["within"] = min(float(tr.query(p, k=2)[0][:, 1].min()) for tr, p in zip(trees, pts)) / dm
+
+    def pair_min(kind, shift, match):
+        best = np.inf
+        sx, sy = shift
+        for a in tiles:
+            pa = pts[a]
+            # points of a near the side facing b
+            sel = np.ones(len(pa), bool)
+            if sx > 0:
+                sel &= pa[:, 0] > 1 - r
+            if sx < 0:
+                sel &= pa[:, 0] < r
+            if sy > 0:
+                sel &= pa[:, 1] > 1 - r
+            qa = pa[sel] - shift
+            if not len(qa):
+                continue
+            for b in tiles[match(a)]:
+                d, _ = trees[b].query(qa, k=1, distance_upper_bound=r)
+                best = min(best, float(d.min()))
+        res[kind] = best / dm
+
+    pair_min("east", (1, 0), lambda a: (nw == ne[a]) & (sw == se[a]))
+    pair_min("north", (0, 1), lambda a: (sw == nw[a]) & (se == ne[a]))
+    pair_min("northeast", (1, 1), lambda a: sw == ne[a])
+    pair_min("northwest", (-1, 1), lambda a: se == nw[a])
+    res["overall"] = min(res.values())
+    return res
+
+
+# ----------------------------------------------------------------------------- bundled sets
+
+BUNDLED = (  # (file, colors, n, method)
+    ("pointtiles_c2_fpo.npz", 2, 128, "fpo"),
+    ("pointtiles_c2_ccvt.npz", 2, 128, "ccvt"),
+    ("pointtiles_c3_fpo.npz", 3, 128, "fpo"),
+)
+
+
+def bundled_path(colors: int = 2, method: str = "fpo") -> Path:
+    return DATA / f"pointtiles_c{int(colors)}_{method}.npz"
+
+
+def load_bundled(colors: int = 2, method: str = "fpo") -> PointTiles:
+    """The shipped point tile set for ``colors`` and ``method`` (validated)."""
+    path = bundled_path(colors, method)
+    if not path.is_file():
+        have = sorted(p.name for p in DATA.glob("pointtiles_*.npz"))
+        raise CornerTilesError(f"no bundled point tile set {path.name}; available: {', '.join(have) or 'none'}")
+    return load(path)
+
+
+def random_grid(width, height, colors, seed=0):
+    """Tile grid from i.i.d. random corner colors (for validation; the lattice functions live in core.lattice)."""
+    from ..tiles import tiles_from_corners
+    rng = np.random.default_rng(seed)
+    return tiles_from_corners(rng.integers(0, colors, (height + 1, width + 1)), colors)
+
+
+def quality_report(pt: PointTiles, size: int = 16, seed: int = 0) -> dict:
+    """Figures stored in the header: single tile, random tiling, lattice tilings, worst case."""
+    from ..tiles import tiles_from_corners
+    q = {"worst_case_delta_x": worst_case_mindist(pt)["overall"]}
+    q["random_16x16"] = measure_tiling(pt, random_grid(size, size, pt.colors, seed))
+    q["constant_16x16"] = measure_tiling(pt, tiles_from_corners(np.zeros((size + 1, size + 1), int), pt.colors))
+    try:
+        from ..lattice import tile_grid
+        for mode in ("deterministic", "stochastic"):
+            q[f"{mode}_16x16"] = measure_tiling(pt, tile_grid(0, 0, size, size, pt.colors, mode, seed))
+    except ImportError:
+        pass
+    for rho in (0.5, 0.25):
+        q[f"random_16x16_density_{rho}"] = measure_tiling(pt, random_grid(size, size, pt.colors, seed), rho)
+    return q
+
+
+def rebuild(out_dir: Path = DATA, which=None, progress=print) -> list[Path]:
+    written = []
+    for name, c, n, method in BUNDLED:
+        if which and name not in which:
+            continue
+        progress(f"building {name} (C={c}, n={n}, {method})")
+        pt = build(c, n, method, seed=0, progress=lambda m: progress("  " + m))
+        pt.quality = _rounded(quality_report(pt))
+        written.append(save(pt, Path(out_dir) / name))
+        progress(f"  wrote {written[-1]} ({written[-1].stat().st_size / 1024:.0f} KiB), "
+                 f"worst case δX {pt.quality['worst_case_delta_x']:.3f}")
+    return written
+
+
+def _rounded(obj):
+    if isinstance(obj, dict):
+        return {k: _rounded(v) for k, v in obj.items()}
+    if isinstance(obj, float):
+        return round(obj, 4)
+    return obj
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m core.points.tiled", description=__doc__.split("\n")[0])
+    ap.add_argument("--rebuild", action="store_true", help="regenerate the bundled sets in core/data/")
+    ap.add_argument("--only", nargs="*", help="file names to rebuild (default: all)")
+    ap.add_argument("--out-dir", default=str(DATA))
+    args = ap.parse_args(argv)
+    if not args.rebuild:
+        ap.print_help()
+        return 2
+    rebuild(Path(args.out_dir), args.only)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
