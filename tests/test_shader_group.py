@@ -177,3 +177,138 @@ def test_tile_index_bake_is_exact(bpy_clean, tilesets, colors):
             checked += 1
         ob.data.materials.clear()
     assert checked == len(modes) * len(SEEDS)
+
+
+def _srgb_to_linear(c):
+    c = np.asarray(c, np.float64)
+    return np.where(c <= 0.04045, c / 12.92, ((c + 0.055) / 1.055) ** 2.4)
+
+
+def _border_mask(n, k):
+    x = np.arange(n) % k
+    edge = (x == 0) | (x == k - 1)
+    return edge[None, :] | edge[:, None]
+
+
+@pytest.mark.parametrize("colors", [3])
+def test_pixels_match_the_cpu_preview(bpy_clean, tilesets, colors):
+    from corner_tiles.core.texture.preview import render_tiles
+
+    bpy = bpy_clean
+    cells, k, seed = 16, 8, 5
+    mode = sn.available_modes()[0]
+    group = sn.build_tiling_group(tilesets[colors], mode=mode)
+    ob = _plane(bpy)
+    tiles = expected_tiles(colors, mode, seed, (0, 0), cells, cells, 1)  # rows south -> north
+    report = {}
+    for output, channel, tol in (("Roughness", "roughness", 2e-3), ("Normal", "normal", 2e-3),
+                                 ("Color", "color", 2e-3)):
+        ob.data.materials.clear()
+        # Vector left unconnected: the active UV map ([0, 1]^2) is used
+        mat, _ = _emit_material(bpy, ob, group, output, cells, seed, uv_map=None)
+        got = bake(bpy, ob, mat, cells * k)[::-1, :, :3]  # row 0 = north, as the preview
+        ref = render_tiles(tilesets[colors], tiles, k, "bilinear", channel)
+        ref = np.broadcast_to(ref[..., :3] if ref.shape[2] >= 3 else ref[..., :1], got.shape)
+        if channel == "color":
+            ref = _srgb_to_linear(ref)
+        diff = np.abs(got - ref).max(axis=2)
+        border = _border_mask(cells * k, k)
+        report[output] = (diff.max(), diff[border].mean(), diff[~border].mean())
+        assert diff.max() < tol, report
+        # no seam structure: the error along tile borders is no larger than inside the tiles
+        assert diff[border].mean() <= 2 * diff[~border].mean() + 1e-4, report
+
+
+def test_rebuild_updates_in_place(bpy_clean, tilesets, tmp_path):
+    from corner_tiles.core.errors import CornerTilesError
+
+    bpy = bpy_clean
+    mode = "stochastic"
+    cells, k = 16, 2
+    ob = _plane(bpy)
+    g1 = sn.build_tiling_group(tilesets[2], name="CT rebuild", mode=mode)
+    ptr = g1.as_pointer()
+    mat, gnode = _emit_material(bpy, ob, g1, "Tile Index", cells, 3, uv_map=None)
+    got = bake(bpy, ob, mat, cells * k)[..., 0]
+    assert np.array_equal(got, expected_tiles(2, mode, 3, (0, 0), cells, cells, k))
+    n_images = len(bpy.data.images)
+
+    g2 = sn.build_tiling_group(tilesets[3], name="CT rebuild", mode=mode)  # another set, same name
+    assert g2.as_pointer() == ptr
+    assert not [d.name for d in list(bpy.data.node_groups) + list(bpy.data.images) if ".00" in d.name]
+    assert len(bpy.data.images) == n_images
+    assert gnode.node_tree == g2 and gnode.outputs["Tile Index"].is_linked
+    got = bake(bpy, ob, mat, cells * k)[..., 0]
+    assert np.array_equal(got, expected_tiles(3, mode, 3, (0, 0), cells, cells, k))
+
+    # a foreign group of that name is never overwritten; a broken folder leaves nothing behind
+    bpy.data.node_groups.new("mine", "ShaderNodeTree")
+    with pytest.raises(CornerTilesError, match="not made by Corner Tiles"):
+        sn.build_tiling_group(tilesets[2], name="mine")
+    before = (len(bpy.data.node_groups), len(bpy.data.images))
+    (tmp_path / "broken").mkdir()
+    (tmp_path / "broken" / "tileset.json").write_text("{not json")
+    with pytest.raises(CornerTilesError, match="tileset.json"):
+        sn.build_tiling_group(tmp_path / "broken")
+    assert (len(bpy.data.node_groups), len(bpy.data.images)) == before
+
+
+RENDER_SCRIPT = textwrap.dedent("""
+    import sys, bpy
+    bpy.ops.wm.open_mainfile(filepath=sys.argv[1])
+    scene = bpy.context.scene
+    scene.render.filepath = sys.argv[2]
+    bpy.ops.render.render(write_still=True)
+    assert not any(m.startswith("corner_tiles") for m in sys.modules), "the add-on was imported"
+    print("RENDERED", len(bpy.data.images), [i.packed_file is not None for i in bpy.data.images if i.source == 'FILE'])
+""")
+
+
+def _camera_scene(bpy, ob, res=64):
+    scene = bpy.context.scene
+    cam = bpy.data.objects.new("cam", bpy.data.cameras.new("cam"))
+    cam.data.type = "ORTHO"
+    cam.data.ortho_scale = 2.0
+    cam.location = (0, 0, 3)
+    scene.collection.objects.link(cam)
+    scene.camera = cam
+    scene.render.engine = "CYCLES"
+    scene.cycles.device = "CPU"
+    scene.cycles.samples = 4
+    scene.cycles.use_denoising = False
+    scene.render.resolution_x = scene.render.resolution_y = res
+    scene.render.resolution_percentage = 100
+    scene.render.image_settings.file_format = "PNG"
+    scene.render.image_settings.color_depth = "16"
+    scene.render.image_settings.color_mode = "RGB"
+    scene.view_settings.view_transform = "Standard"
+
+
+def test_saved_blend_renders_identically_without_the_addon(bpy_clean, tilesets, tmp_path):
+    import shutil
+
+    from corner_tiles.core.texture.imageio import read_image
+
+    bpy = bpy_clean
+    folder = tmp_path / "set"
+    shutil.copytree(tilesets[2], folder)
+    group = sn.build_tiling_group(folder, mode="stochastic")
+    shutil.rmtree(folder)  # the .blend must not need the files
+    ob = _plane(bpy, (-3.3, 1.7), (-2.3, 2.7))
+    mat, _ = _emit_material(bpy, ob, group, "Color", 6, 11)
+    _camera_scene(bpy, ob)
+    blend = tmp_path / "scene.blend"
+    bpy.context.scene.render.filepath = str(tmp_path / "here.png")
+    bpy.ops.render.render(write_still=True)
+    bpy.ops.wm.save_as_mainfile(filepath=str(blend))
+    script = tmp_path / "render.py"
+    script.write_text(RENDER_SCRIPT)
+    env = dict(__import__("os").environ, BLENDER_USER_RESOURCES=str(tmp_path / "user"))
+    res = subprocess.run([sys.executable, str(script), str(blend), str(tmp_path / "there.png")],
+                         cwd=tmp_path, env=env, capture_output=True, text=True, timeout=120)
+    assert "RENDERED" in res.stdout, res.stdout[-2000:] + res.stderr[-2000:]
+    assert "False" not in res.stdout.split("RENDERED")[1]  # every file image is packed
+    here = read_image(tmp_path / "here.png")
+    there = read_image(tmp_path / "there.png")
+    assert here.std() > 0  # a real texture, not a flat color
+    assert np.array_equal(here, there)
