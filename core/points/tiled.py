@@ -56,6 +56,7 @@ SQRT3 = math.sqrt(3.0)
 
 # region codes (pointtiles_io.REGION_NAMES)
 INTERIOR, C_SW, C_SE, C_NW, C_NE, E_S, E_E, E_N, E_W = range(9)
+DEFAULT_LEVELS = (1.0,)  # nested optimisation levels (cumulative rank fractions); see docs/pointtiles.md
 
 
 def d_max(n: float) -> float:
@@ -164,10 +165,10 @@ def _periodic_frame(filler, lo, hi, width, rng):
     return p[in_band]
 
 
-def greedy_ranks(points, fixed=None, fixed_rank=None, rng=None):
+def greedy_ranks(points, fixed=None, fixed_rank=None, rng=None, lo=0.0, hi=1.0):
     """Progressive ranks ``(k + u)/m`` for ``points``, farthest-point order against ranked ``fixed``.
 
-    Ranks are handed out in increasing order ``t``; each goes to the free point with the largest
+    Ranks ``lo + (hi - lo) (k + u)/m`` are handed out in increasing order ``t``; each goes to the free point with the largest
     *scale-normalised* clearance: distance to an already chosen point times ``sqrt(t)``, distance to
     a fixed point times ``sqrt(max(t, r_f))``. ``1/sqrt(rank)`` is the spacing scale of the thinned
     set, so a fixed point that only appears at a later rank ``r_f`` is judged at that (denser) scale:
@@ -176,7 +177,7 @@ def greedy_ranks(points, fixed=None, fixed_rank=None, rng=None):
     rng = rng if rng is not None else np.random.default_rng(0)
     p = np.asarray(points, float)
     m = p.shape[0]
-    times = (np.arange(m) + rng.random()) / m
+    times = lo + (hi - lo) * (np.arange(m) + rng.random()) / m
     out = np.empty(m)
     if m == 0:
         return out
@@ -218,7 +219,8 @@ def _default_optimiser(method: str):
 
 
 def build(colors: int = 2, n: int = 128, method: str = "fpo", seed: int = 0, *, optimiser=None,
-          iterations: int = 60, layout: Layout | None = None, progress=None) -> PointTiles:
+          iterations: int = 60, layout: Layout | None = None, progress=None,
+          levels=DEFAULT_LEVELS) -> PointTiles:
     """Build a corner-tile point set with ``colors`` colors and about ``n`` points per tile.
 
     ``optimiser`` defaults to ``core.points.fpo.fpo`` / ``core.points.ccvt.ccvt`` (by ``method``) and
@@ -229,31 +231,64 @@ def build(colors: int = 2, n: int = 128, method: str = "fpo", seed: int = 0, *, 
     lay = layout or Layout.for_points(n)
     opt = optimiser or _default_optimiser(method)
     t0 = time.perf_counter()
-    regions = optimise_regions(c, lay, opt, seed, iterations, progress)
+    regions = optimise_regions(c, lay, opt, seed, iterations, progress, tuple(levels))
     pt = assemble(c, regions, rank_regions(c, regions, seed))
     pt.method = method
     pt.points_per_tile = lay.n
     pt.parameters = {**lay.params(), "seed": int(seed), "iterations": int(iterations),
+                     "levels": [float(v) for v in levels],
                      "build_seconds": round(time.perf_counter() - t0, 2)}
     return pt.validate()
 
 
-def optimise_regions(c, lay: Layout, opt, seed=0, iterations=60, progress=None) -> dict:
-    """Positions of all regions: ``corners[c]`` (relative to the lattice point), ``edges[o, c0, c1]``
-    (relative to the edge's first lattice point), ``interiors[t]`` (tile-local)."""
+def _level_sizes(count: int, levels) -> list[int]:
+    b = np.round(np.asarray(levels, float) * count).astype(int)
+    return np.diff(np.concatenate([[0], b])).tolist()
+
+
+def optimise_regions(c, lay: Layout, opt, seed=0, iterations=60, progress=None,
+                     levels=DEFAULT_LEVELS) -> dict:
+    """Positions of all regions, each as ``(points, level)``: ``corners[c]`` (relative to the lattice
+    point), ``edges[o, c0, c1]`` (relative to the edge's first lattice point), ``interiors[t]``
+    (tile-local). ``levels`` are cumulative rank fractions (last 1.0): every region is optimised
+    level by level, each level with the earlier ones fixed, so the points of rank below a level
+    boundary form an optimised set of their own (nested, progressive).
+    """
     say = progress or (lambda msg: None)
+    if abs(levels[-1] - 1.0) > 1e-12 or any(b <= a for a, b in zip(levels, levels[1:])):
+        raise CornerTilesError(f"levels must increase and end with 1.0, not {levels}")
     ss = np.random.SeedSequence([int(seed) & 0xFFFFFFFF, c, lay.n])
     rngs = iter(np.random.default_rng(s) for s in ss.spawn(10 * c ** 4 + 10))
     t0 = time.perf_counter()
+
+    def nested(count, base, sample, allowed, lo, hi, rng, torus=False):
+        """Optimise ``count`` points level by level against the fixed ``base``."""
+        pts, lvl = np.zeros((0, 2)), []
+        for k, size in enumerate(_level_sizes(count, levels)):
+            if size == 0:
+                continue
+            init = sample(rng, size)
+            fixed = np.vstack([base, pts])
+            sd = int(rng.integers(2 ** 31))
+            if torus:
+                res, _ = opt(init, fixed=fixed if len(fixed) else None, torus=True, target=1.0,
+                             max_iterations=iterations, seed=sd)
+                res = np.asarray(res, float) % 1.0
+            else:
+                res = _optimise_window(opt, init, fixed, allowed, lo, hi, sd, iterations)
+            pts = np.vstack([pts, res])
+            lvl += [k] * size
+        return pts, np.array(lvl, np.int64)
 
     # 1. corners: toroidal optimisation, cut around the torus origin
     corners = []
     for col in range(c):
         rng = next(rngs)
-        pts, _ = opt(rng.random((lay.n, 2)), torus=True, target=1.0, max_iterations=iterations,
-                     seed=int(rng.integers(2 ** 31)))
-        p = quantise(((np.asarray(pts, float) + 0.5) % 1.0) - 0.5)
-        corners.append(p[_in_square(p, 0, 0, lay.a)])
+        pts, lvl = nested(lay.n, np.zeros((0, 2)), lambda r, k: r.random((k, 2)), None, None, None,
+                          rng, torus=True)
+        p = quantise(((pts + 0.5) % 1.0) - 0.5)
+        m = _in_square(p, 0, 0, lay.a)
+        corners.append((p[m], lvl[m]))
     # a toroidal blue-noise set repeated periodically: a fixed frame around each edge window, so the
     # optimiser does not pile points up against the window's outer border
     rng = next(rngs)
@@ -277,50 +312,73 @@ def optimise_regions(c, lay: Layout, opt, seed=0, iterations=60, progress=None) 
         area = float(np.prod(hi - lo)) - 2 * lay.corner_area()
         for c0, c1 in itertools.product(range(c), repeat=2):
             rng = next(rngs)
-            fixed = np.vstack([corners[c0], corners[c1] + e])
+            fixed = np.vstack([corners[c0][0], corners[c1][0] + e])
             frame = _periodic_frame(filler, lo, hi, 2.0 * d_max(lay.n), rng)
-            init = _random_in(rng, int(round(lay.n * area)), lo, hi, allowed)
-            res = quantise(_optimise_window(opt, init, np.vstack([fixed, frame]), allowed, lo, hi,
-                                            int(rng.integers(2 ** 31)), iterations))
-            edges[orient, c0, c1] = res[_strip_mask(res, orient, lay) & allowed(res)]
+            res, lvl = nested(int(round(lay.n * area)), np.vstack([fixed, frame]),
+                              lambda r, k, lo=lo, hi=hi, al=allowed: _random_in(r, k, lo, hi, al),
+                              allowed, lo, hi, rng)
+            res = quantise(res)
+            m = _strip_mask(res, orient, lay) & allowed(res)
+            edges[orient, c0, c1] = (res[m], lvl[m])
     say(f"edges done ({time.perf_counter() - t0:.1f} s)")
 
     # 3. interiors: whole ring fixed
     interiors = []
     count_in = int(round(lay.n * lay.interior_area()))
+    cpos = {k: v[0] for k, v in edges.items()}
     for t in range(c ** 4):
         nw, sw, se, ne = (int(v) for v in tile_corners(t, c))
-        fixed = np.vstack([r[0] for r in _ring(corners, None, edges, None, nw, sw, se, ne)])
+        ring = _ring([p for p, _ in corners], None, cpos, None, nw, sw, se, ne)
+        fixed = np.vstack([r[0] for r in ring])
         rng = next(rngs)
 
         def allowed(q):
             return _interior_mask(q, lay)
 
-        init = _random_in(rng, count_in, (0, 0), (1, 1), allowed)
-        res = quantise(_optimise_window(opt, init, fixed, allowed, (0, 0), (1, 1),
-                                        int(rng.integers(2 ** 31)), iterations))
-        interiors.append(res[_interior_mask(res, lay)])
+        res, lvl = nested(count_in, fixed, lambda r, k: _random_in(r, k, (0, 0), (1, 1), allowed),
+                          allowed, (0, 0), (1, 1), rng)
+        res = quantise(res)
+        m = _interior_mask(res, lay)
+        interiors.append((res[m], lvl[m]))
         if t % 16 == 15:
             say(f"interiors {t + 1}/{c ** 4} ({time.perf_counter() - t0:.1f} s)")
-    return {"corners": corners, "edges": edges, "interiors": interiors}
+    return {"corners": corners, "edges": edges, "interiors": interiors, "levels": list(levels)}
+
+
+def _level_ranks(points, level, levels, fixed, fixed_rank, rng):
+    """Ranks within each level's interval [levels[k-1], levels[k]) by :func:`greedy_ranks`."""
+    out = np.empty(len(points))
+    lo = 0.0
+    for k, hi in enumerate(levels):
+        m = level == k
+        if m.any():
+            own = ~m & (level < k)
+            fp = np.vstack([fixed, points[own]]) if fixed is not None else points[own]
+            fr = np.concatenate([fixed_rank, out[own]]) if fixed is not None else out[own]
+            out[m] = greedy_ranks(points[m], fp, fr, rng, lo, hi)
+        lo = hi
+    return out
 
 
 def rank_regions(c, regions, seed=0) -> dict:
-    """Progressive ranks in the order corner -> edge -> interior (:func:`greedy_ranks`)."""
+    """Progressive ranks in the order corner -> edge -> interior, level by level (:func:`greedy_ranks`)."""
     rng = np.random.default_rng(np.random.SeedSequence([int(seed) & 0xFFFFFFFF, c, 0x5A4B]))
+    levels = regions.get("levels", [1.0])
     corners, edges, interiors = regions["corners"], regions["edges"], regions["interiors"]
-    corner_rank = [greedy_ranks(p, rng=rng) for p in corners]
+    corner_rank = [_level_ranks(p, lv, levels, None, None, rng) for p, lv in corners]
+    cpos = [p for p, _ in corners]
+    epos = {k: v[0] for k, v in edges.items()}
     edge_rank = {}
-    for (orient, c0, c1), strip in edges.items():
+    for (orient, c0, c1), (strip, lv) in edges.items():
         e = np.array([1.0, 0.0]) if orient == "h" else np.array([0.0, 1.0])
-        fixed = np.vstack([corners[c0], corners[c1] + e])
+        fixed = np.vstack([cpos[c0], cpos[c1] + e])
         frank = np.concatenate([corner_rank[c0], corner_rank[c1]])
-        edge_rank[orient, c0, c1] = greedy_ranks(strip, fixed, frank, rng)
+        edge_rank[orient, c0, c1] = _level_ranks(strip, lv, levels, fixed, frank, rng)
     interior_rank = []
-    for t, p in enumerate(interiors):
+    for t, (p, lv) in enumerate(interiors):
         nw, sw, se, ne = (int(v) for v in tile_corners(t, c))
-        ring = _ring(corners, corner_rank, edges, edge_rank, nw, sw, se, ne)
-        interior_rank.append(greedy_ranks(p, np.vstack([r[0] for r in ring]),
+        ring = _ring(cpos, corner_rank, epos, edge_rank, nw, sw, se, ne)
+        interior_rank.append(_level_ranks(p, lv, levels, np.vstack([r[0] for r in ring]),
                                           np.concatenate([r[1] for r in ring]), rng))
     return {"corners": corner_rank, "edges": edge_rank, "interiors": interior_rank}
 
@@ -330,8 +388,9 @@ def assemble(c, regions, ranks) -> PointTiles:
     xs, ys, rs, regs, offsets = [], [], [], [], [0]
     for t in range(c ** 4):
         nw, sw, se, ne = (int(v) for v in tile_corners(t, c))
-        ring = _ring(regions["corners"], ranks["corners"], regions["edges"], ranks["edges"], nw, sw, se, ne)
-        res = regions["interiors"][t]
+        ring = _ring([p for p, _ in regions["corners"]], ranks["corners"],
+                     {k: v[0] for k, v in regions["edges"].items()}, ranks["edges"], nw, sw, se, ne)
+        res = regions["interiors"][t][0]
         p = np.vstack([res] + [r[0] for r in ring])
         rk = np.concatenate([ranks["interiors"][t]] + [r[1] for r in ring])
         rg = np.concatenate([np.full(len(res), INTERIOR)] + [np.full(len(r[0]), r[2]) for r in ring])

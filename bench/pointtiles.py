@@ -1,0 +1,151 @@
+"""Benchmark of the corner-tile point sets: single tile vs 16x16 tilings, thinning, region throughput.
+
+Run from the repo root: ``.venv/bin/python bench/pointtiles.py``; writes section "pointtiles" of
+docs/benchmarks.md.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+if str(ROOT) not in sys.path:
+    sys.path.insert(0, str(ROOT))
+
+import numpy as np  # noqa: E402
+from scipy.spatial import cKDTree  # noqa: E402
+
+from bench._report import write_section  # noqa: E402
+from core.points import region, tiled  # noqa: E402
+from core.tiles import tiles_from_corners  # noqa: E402
+
+SIZE = 16
+
+
+def single_tile(pt):
+    """Each tile alone (an open set): δX = min within-tile NN, δ̄X over points >= 1 d_max from its border."""
+    dm = tiled.d_max(pt.mean_points)
+    mins, avgs = [], []
+    for t in range(pt.tiles):
+        p = pt.tile_points(t)
+        d, _ = cKDTree(p).query(p, k=2)
+        nn = d[:, 1] / dm
+        inner = np.all((p >= dm) & (p <= 1 - dm), axis=1)
+        mins.append(nn.min())
+        avgs.append(nn[inner])
+    return float(min(mins)), float(np.concatenate(avgs).mean())
+
+
+def grids(c):
+    yield "i.i.d. random corner colors", tiled.random_grid(SIZE, SIZE, c, seed=1)
+    try:
+        from core.lattice import tile_grid
+    except ImportError:
+        tile_grid = None
+    if tile_grid is not None:
+        for mode in ("deterministic", "stochastic"):
+            yield f"lattice `{mode}`, seed 0", tile_grid(0, 0, SIZE, SIZE, c, mode, 0)
+    yield "constant color 0 (adversarial)", tiles_from_corners(np.zeros((SIZE + 1, SIZE + 1), int), c)
+    j, i = np.indices((SIZE + 1, SIZE + 1))
+    yield "checkerboard colors (adversarial)", tiles_from_corners((i + j) % 2, c)
+
+
+def f3(v):
+    return f"{v:.3f}"
+
+
+def set_section(name, pt):
+    rows = []
+    dx, dxa = single_tile(pt)
+    rows.append(f"| single tile (each tile alone, open) | {pt.mean_points:.1f}/tile | {f3(dx)} | {f3(dxa)} | – | – |")
+    lat_grid = None
+    for gname, g in grids(pt.colors):
+        m = tiled.measure_tiling(pt, g)
+        rows.append(f"| {SIZE}x{SIZE} tiling, {gname} | {m['points']} | {f3(m['delta_x'])} | "
+                    f"{f3(m['avg_delta_x'])} | {f3(m.get('psi6_bond', float('nan')))} | "
+                    f"{f3(m.get('psi6_psa', float('nan')))} |")
+        if lat_grid is None or "deterministic" in gname:
+            lat_grid = (gname, g)
+    w = tiled.worst_case_mindist(pt)
+    rows.append(f"| **every valid tiling** (exact min over all neighbour pairs) | – | **{f3(w['overall'])}** | – | – | – |")
+    thin = []
+    gname, g = lat_grid
+    full = tiled.tiling_points(pt, g)
+    for rho in (0.5, 0.25):
+        m = tiled.measure_tiling(pt, g, rho)
+        thin.append(f"| {int(rho * 100)} % | {m['points']} ({m['points'] / len(full):.3f} of {len(full)}) | "
+                    f"{f3(m['delta_x'])} | {f3(m['avg_delta_x'])} | {f3(m['psi6_psa'])} |"
+                    if "psi6_psa" in m else
+                    f"| {int(rho * 100)} % | {m['points']} ({m['points'] / len(full):.3f}) | "
+                    f"{f3(m['delta_x'])} | {f3(m['avg_delta_x'])} | – |")
+    size = pt.x.size
+    out = [
+        f"### `{name}` (C = {pt.colors}, {pt.tiles} tiles, {size} points, method {pt.method})",
+        "",
+        "δX, δ̄X relative to d_max of the tiling's density; open sets, points closer than one d_max to "
+        "the outer border of the tiling left out as queries (neighbours still count). ψ6 over the "
+        "open Delaunay triangulation (border included), thesis bond-angle variant and PSA's variant.",
+        "",
+        "| set | points | δX | δ̄X | ψ6 (bond) | ψ6 (PSA) |",
+        "|---|---|---|---|---|---|",
+        *rows,
+        "",
+        f"Density thinning (keep rank < ρ) on the {gname} tiling; δX, δ̄X relative to d_max of the kept density:",
+        "",
+        "| ρ | kept points | δX | δ̄X | ψ6 (PSA) |",
+        "|---|---|---|---|---|",
+        *thin,
+        "",
+    ]
+    return "\n".join(out)
+
+
+def throughput(pt):
+    lines = ["| query | points | best of 3 | points/s |", "|---|---|---|---|"]
+    try:
+        import core.lattice  # noqa: F401
+    except ImportError:
+        return "(core.lattice not available: region throughput not measured)"
+    s = 0.05
+    box = (0.0, 0.0, 100.0, 100.0)
+    for label, dens in (("100x100, spacing 0.05, full density", None),
+                        ("same, density callable 0.5", lambda x, y: np.full_like(x, 0.5)),
+                        ("same, 256x256 density image", np.linspace(0, 1, 256 * 256).reshape(256, 256))):
+        best = np.inf
+        for _ in range(3):
+            t0 = time.perf_counter()
+            a = region.points_in_region(pt, *box, s, seed=1, density=dens)
+            best = min(best, time.perf_counter() - t0)
+        lines.append(f"| {label} | {len(a):,} | {best:.3f} s | {len(a) / best / 1e6:.1f} M |")
+    t0 = time.perf_counter()
+    a = region.points_in_region(pt, 3.0, 7.0, 8.0, 9.0, s, seed=1)
+    dt = time.perf_counter() - t0
+    lines.append(f"| small query 5x2 (latency) | {len(a):,} | {dt * 1e3:.1f} ms | – |")
+    return "\n".join(lines)
+
+
+def main():
+    parts = [
+        "Corner-tile point sets (docs/pointtiles.md). Reference figures (reference-figures.md, not "
+        "measured by this script): FPO on the torus 1024 points δX 0.925 / δ̄X 0.933 / ψ6(PSA) 0.414; "
+        "Blender's Distribute Points on Faces (Poisson) δX 0.722 / δ̄X 0.791; random thinning of it "
+        "at 0.5 reaches ρ 0.54.",
+        "",
+    ]
+    for name, *_ in tiled.BUNDLED:
+        path = tiled.DATA / name
+        if path.is_file():
+            print("measuring", name, flush=True)
+            parts.append(set_section(name, tiled.load(path)))
+    pt = tiled.load_bundled(2, "fpo")
+    parts += ["### Region query throughput (`points_in_region`, C = 2 FPO set, one thread)", "",
+              throughput(pt), ""]
+    body = "\n".join(parts)
+    print(body)
+    write_section("pointtiles", "Corner-tile point sets", ".venv/bin/python bench/pointtiles.py", body)
+
+
+if __name__ == "__main__":
+    main()
