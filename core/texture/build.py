@@ -287,7 +287,7 @@ def build_tileset(examples, colors: int, tile_size: int, gutter: int = 0, seed: 
     li = np.arange(L)
     ring = np.ones((L, L), bool)
     ring[w : L - w, w : L - w] = False
-    ssd_sq = [quilt.masked_energy(wk, ring) for wk in work]
+    corr = [quilt.Correlator(wk, ring) for wk in work]
     if assign == "balanced":
         quota = np.full(E, math.ceil(n_tiles / E))
     else:
@@ -324,11 +324,12 @@ def build_tileset(examples, colors: int, tile_size: int, gutter: int = 0, seed: 
             allowed = sorted({int(example_of_color[k]) for k in (nw, sw, se, ne)})
         cands = []
         for e in allowed:
-            d = quilt.masked_ssd(work[e], tmpl, ring, ssd_sq[e])
+            d = corr[e].ssd(tmpl)
+            full_d = d.copy()
             for py, px in centre_used[e] + [tuple(corner_src[k, 1:] + (S - L) // 2) for k in range(c) if corner_src[k, 0] == e]:
                 d[max(0, py - L // 2) : py + L // 2, max(0, px - L // 2) : px + L // 2] = np.inf
             if not np.isfinite(d).any():  # example too small to avoid re-use: allow it
-                d = quilt.masked_ssd(work[e], tmpl, ring, ssd_sq[e])
+                d = full_d
             cands.append(d)
         best = min(float(d.min()) for d in cands)
         thresh = best * (1 + tolerance) + 1e-9

@@ -25,14 +25,17 @@ def min_cut_path(err: np.ndarray) -> np.ndarray:
     back = np.zeros((n, w), np.int8)  # -1, 0, +1: where the path came from in the row above
     cost[0] = e[0]
     big = np.inf
+    left = np.full(w, big)
+    right = np.full(w, big)
     for i in range(1, n):
         prev = cost[i - 1]
-        left = np.concatenate(([big], prev[:-1]))
-        right = np.concatenate((prev[1:], [big]))
-        stack = np.stack([left, prev, right])
-        k = np.argmin(stack, axis=0)  # ties prefer the left-most (deterministic)
-        cost[i] = e[i] + stack[k, np.arange(w)]
-        back[i] = k - 1
+        left[1:] = prev[:-1]
+        right[:-1] = prev[1:]
+        take_l = (left <= prev) & (left <= right)        # ties prefer the left-most (deterministic)
+        take_m = ~take_l & (prev <= right)
+        best = np.where(take_l, left, np.where(take_m, prev, right))
+        cost[i] = e[i] + best
+        back[i] = np.where(take_l, -1, np.where(take_m, 0, 1))
     path = np.empty(n, np.int64)
     path[-1] = int(np.argmin(cost[-1]))
     for i in range(n - 1, 0, -1):
@@ -70,3 +73,39 @@ def masked_energy(source: np.ndarray, mask: np.ndarray) -> np.ndarray:
     for k in range(source.shape[2]):
         total = total + fftconvolve(source[:, :, k].astype(np.float64) ** 2, mf, mode="valid")
     return total
+
+
+class Correlator:
+    """Masked SSD of many templates against one source image, reusing the source's FFT.
+
+    Same result as :func:`masked_ssd` for templates of one fixed ``shape`` and ``mask``.
+    """
+
+    def __init__(self, source: np.ndarray, mask: np.ndarray):
+        from scipy import fft as sfft
+
+        self._fft = sfft
+        self.mask = np.asarray(mask, np.float64)
+        h, w = self.mask.shape
+        H, W, K = source.shape
+        self.valid = (H - h + 1, W - w + 1)
+        self.hw = (h, w)
+        self.shape = (sfft.next_fast_len(H + h - 1, real=True), sfft.next_fast_len(W + w - 1, real=True))
+        self.src = [sfft.rfft2(source[:, :, k].astype(np.float64), self.shape) for k in range(K)]
+        mf = sfft.rfft2(self.mask[::-1, ::-1], self.shape)
+        sq = sum(sfft.rfft2(source[:, :, k].astype(np.float64) ** 2, self.shape) for k in range(K))
+        self.energy = self._valid(sfft.irfft2(sq * mf, self.shape))
+
+    def _valid(self, full):
+        h, w = self.hw
+        return full[h - 1 : h - 1 + self.valid[0], w - 1 : w - 1 + self.valid[1]]
+
+    def ssd(self, template: np.ndarray) -> np.ndarray:
+        sfft = self._fft
+        m = self.mask
+        acc = 0
+        for k, fs in enumerate(self.src):
+            acc = acc + fs * sfft.rfft2((template[:, :, k] * m)[::-1, ::-1], self.shape)
+        cross = self._valid(sfft.irfft2(acc, self.shape))
+        const = float((template ** 2 * m[:, :, None]).sum())
+        return np.maximum(self.energy - 2.0 * cross + const, 0.0)

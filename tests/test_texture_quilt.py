@@ -1,0 +1,87 @@
+"""Quilting primitives and image I/O used by the texture build."""
+
+from __future__ import annotations
+
+import itertools
+
+import numpy as np
+import pytest
+
+from core.errors import FormatError
+from core.texture import quilt
+from core.texture.imageio import read_image, write_png
+
+
+def test_min_cut_path_is_the_cheapest_connected_path():
+    rng = np.random.default_rng(1)
+    for _ in range(60):
+        e = rng.random((5, 4))
+        p = quilt.min_cut_path(e)
+        assert np.all(np.abs(np.diff(p)) <= 1)
+        best = min(sum(e[i, q[i]] for i in range(5))
+                   for q in itertools.product(range(4), repeat=5)
+                   if all(abs(q[i] - q[i - 1]) <= 1 for i in range(1, 5)))
+        assert quilt.path_cost(e, p) == pytest.approx(best, abs=1e-12)
+
+
+def test_min_cut_path_follows_a_zero_valley():
+    e = np.ones((20, 9))
+    cols = (np.arange(20) // 3) % 9
+    e[np.arange(20), cols] = 0.0
+    assert np.array_equal(quilt.min_cut_path(e), cols)
+
+
+def test_masked_ssd_and_correlator_match_brute_force():
+    rng = np.random.default_rng(0)
+    src = rng.random((60, 70, 3))
+    tmpl = rng.random((15, 12, 3))
+    mask = rng.random((15, 12)) > 0.4
+    a = quilt.masked_ssd(src, tmpl, mask)
+    b = quilt.Correlator(src, mask).ssd(tmpl)
+    assert a.shape == b.shape == (46, 59)
+    for y, x in ((0, 0), (45, 58), (17, 33)):
+        brute = (((src[y : y + 15, x : x + 12] - tmpl) ** 2).sum(axis=2) * mask).sum()
+        assert a[y, x] == pytest.approx(brute, rel=1e-9)
+        assert b[y, x] == pytest.approx(brute, rel=1e-9)
+
+
+@pytest.mark.parametrize("shape,dtype", [((9, 7), np.uint8), ((9, 7, 3), np.uint16), ((9, 7, 4), np.uint16),
+                                         ((9, 7, 4), np.uint8), ((9, 7), np.uint16)])
+def test_png_round_trip_keeps_depth_and_components(tmp_path, shape, dtype):
+    rng = np.random.default_rng(3)
+    img = rng.integers(0, np.iinfo(dtype).max, shape, endpoint=True).astype(dtype)
+    p = tmp_path / "x.png"
+    write_png(p, img)
+    back = read_image(p)
+    assert back.dtype == dtype
+    assert np.array_equal(back, img.reshape(9, 7, -1))
+
+
+def test_tiff_16_bit_and_jpeg_are_read(tmp_path):
+    import imageio.v3 as iio
+
+    rng = np.random.default_rng(4)
+    t16 = rng.integers(0, 65535, (12, 10, 3)).astype(np.uint16)
+    iio.imwrite(tmp_path / "a.tif", t16)
+    assert np.array_equal(read_image(tmp_path / "a.tif"), t16)
+    jpg = np.full((16, 16, 3), 128, np.uint8)
+    iio.imwrite(tmp_path / "b.jpg", jpg)
+    got = read_image(tmp_path / "b.jpg")
+    assert got.shape == (16, 16, 3) and got.dtype == np.uint8 and abs(int(got.mean()) - 128) <= 2
+
+
+def test_gray_alpha_becomes_rgba(tmp_path):
+    import imageio.v3 as iio
+
+    la = np.stack([np.full((5, 5), 10, np.uint8), np.full((5, 5), 200, np.uint8)], axis=-1)
+    iio.imwrite(tmp_path / "la.png", la)
+    got = read_image(tmp_path / "la.png")
+    assert got.shape == (5, 5, 4) and got[0, 0].tolist() == [10, 10, 10, 200]
+
+
+def test_unsupported_and_missing_files(tmp_path):
+    with pytest.raises(FormatError, match="no such file"):
+        read_image(tmp_path / "none.png")
+    (tmp_path / "a.bmp").write_bytes(b"BM")
+    with pytest.raises(FormatError, match="unsupported image type"):
+        read_image(tmp_path / "a.bmp")
