@@ -238,16 +238,30 @@ def build_tileset(examples, colors: int, tile_size: int, gutter: int = 0, seed: 
         sd = np.sqrt(np.maximum(ndimage.uniform_filter(g * g, q, mode="nearest") - mu * mu, 0))
         gs = g.std() + 1e-9
         plain.append(np.abs(mu - g.mean()) / gs + np.abs(sd - gs) / gs)
+    band = slice(ov // 2, ov // 2 + T)
+
+    def fit(pa, pb):
+        """Mean squared difference in the four overlap bands where P_a and P_b meet (a west of /
+        north of b and the other way round): how hard the edge seams between them will be."""
+        return float(((pa[band, T:] - pb[band, :ov]) ** 2).mean() + ((pb[band, T:] - pa[band, :ov]) ** 2).mean()
+                     + ((pa[T:, band] - pb[:ov, band]) ** 2).mean() + ((pb[T:, band] - pa[:ov, band]) ** 2).mean())
+
     for col in range(c):
         e = col % E
         h, wd = exs[e].color.shape[:2]
         cands = []
-        for _ in range(96):
+        for _ in range(64):
             y, x = int(rng.integers(0, h - S + 1)), int(rng.integers(0, wd - S + 1))
             d = min((max(abs(y - py), abs(x - px)) for py, px in used[e]), default=1e9)
-            cands.append((d, float(plain[e][y + S // 2, x + S // 2]), y, x))
+            pc = work[e][y : y + S, x : x + S]
+            seam = fit(pc, pc) + sum(fit(pc, work[k_e][k_y : k_y + S, k_x : k_x + S])
+                                     for k_e, k_y, k_x in corner_src[:col])
+            cands.append((d, float(plain[e][y + S // 2, x + S // 2]), seam / (col + 1), y, x))
         far = [cd for cd in cands if cd[0] >= S // 2] or [max(cands)]
-        _, _, y, x = min(far, key=lambda cd: cd[1])
+        # plainness and seam fit, each in units of its median over the candidates
+        mp = np.median([cd[1] for cd in far]) + 1e-12
+        ms = np.median([cd[2] for cd in far]) + 1e-12
+        _, _, _, y, x = min(far, key=lambda cd: cd[1] / mp + cd[2] / ms)
         used[e].append((y, x))
         corner_src[col] = (e, y, x)
         report("corners", (col + 1) / c)
