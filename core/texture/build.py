@@ -149,12 +149,14 @@ def _available_memory() -> int:
 
 
 def estimate_memory(colors: int, tile: int, gutter: int, examples: list[Example]) -> int:
-    """Rough peak bytes of a build (source maps, atlases, work images)."""
+    """Rough peak bytes of a build: per-tile and packed source maps (int32 x 3, twice), the atlas
+    source map and up to 8 bytes per atlas pixel and channel, float64 work copies of the examples
+    and their FFTs (about 4x the work copy)."""
+    n_channels = 1 + len(examples[0].channels) if examples else 1
+    packed = (colors * colors * tile) ** 2
     side = colors * colors * (tile + 2 * gutter)
-    full = (colors * colors * tile) ** 2
-    comps = sum(4 * 2 for _ in [0]) + sum(4 * 2 for e in examples[:1] for _ in e.channels)
-    ex_bytes = sum(e.color.size * 8 + sum(c.nbytes for c in e.channels.values()) for e in examples)
-    return int(full * 12 * 2 + side * side * (12 + comps) + ex_bytes * 3)
+    work = sum(e.color.shape[0] * e.color.shape[1] * e.color.shape[2] * 8 for e in examples)
+    return int(packed * 12 * 2 + side * side * (12 + 8 * n_channels) + work * 5)
 
 
 def build_tileset(examples, colors: int, tile_size: int, gutter: int = 0, seed: int = 0,
