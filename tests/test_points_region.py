@@ -49,8 +49,8 @@ def test_sub_region_is_exactly_part_of_larger_query(pt):
     for (x0, y0, x1, y1) in ((0.0, 0.0, 5.0, 5.0), (-4.3, 1.17, 2.2, 9.99), (7.123, -5.0, 15.0, -1.0)):
         sub = region.points_in_region(pt, x0, y0, x1, y1, 0.07, seed=3)
         m = (big[:, 0] >= x0) & (big[:, 0] < x1) & (big[:, 1] >= y0) & (big[:, 1] < y1)
-        key = lambda a: a[np.lexsort((a[:, 1], a[:, 0]))]  # noqa: E731
-        np.testing.assert_array_equal(key(sub), key(big[m]))
+        # same rows in the same order (rows are in a global order: tile, cell, index)
+        np.testing.assert_array_equal(sub, big[m])
         assert len(sub) > 0
 
 

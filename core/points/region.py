@@ -111,23 +111,36 @@ def sample_image(img: np.ndarray, x, y, rect) -> np.ndarray:
     return img[np.clip(row, 0, h - 1), np.clip(col, 0, w - 1)]
 
 
-def _gather(pt: PointTiles, grid, i0, j0, L, x0, y0, x1, y1):
-    """All points of the grid's cells inside the half-open rectangle; returns arrays."""
+def _gather(pt: PointTiles, grid, i0, j0, L, x0, y0, x1, y1, dens_fn):
+    """Pieces ``(x, y, rank, tile, cell i, cell j, k)`` of the grid's points inside the rectangle.
+
+    Works tile by tile: the cells showing tile t (row-major order) times the points of t, by
+    broadcasting, so no per-point gather is needed. Row order: tile id, then cell (j, i), then the
+    point's index k in its tile -- a global order, so sub-queries keep it.
+    """
     g = np.asarray(grid, np.int64)
     h, w = g.shape
-    t = g.ravel()
-    cnt = pt.counts[t]
-    total = int(cnt.sum())
-    cell = np.repeat(np.arange(t.size, dtype=np.int64), cnt)
-    first = np.cumsum(cnt) - cnt
-    k = np.arange(total, dtype=np.int64) - first[cell]
-    src = pt.offsets[t][cell] + k
-    ci = i0 + cell % w
-    cj = j0 + cell // w
-    x = (ci + pt.x[src]) * L
-    y = (cj + pt.y[src]) * L
-    keep = (x >= x0) & (x < x1) & (y >= y0) & (y < y1)
-    return x[keep], y[keep], pt.rank[src[keep]], t[cell[keep]], ci[keep], cj[keep], k[keep]
+    flat = g.ravel()
+    order = np.argsort(flat, kind="stable")
+    bounds = np.searchsorted(flat[order], np.arange(pt.tiles + 1))
+    cells_i = (i0 + order % w).astype(np.float64)
+    cells_j = (j0 + order // w).astype(np.float64)
+    for t in range(pt.tiles):
+        a, b = bounds[t], bounds[t + 1]
+        if a == b:
+            continue
+        s = slice(int(pt.offsets[t]), int(pt.offsets[t + 1]))
+        x = (cells_i[a:b, None] + pt.x[None, s]) * L
+        y = (cells_j[a:b, None] + pt.y[None, s]) * L
+        keep = (x >= x0) & (x < x1) & (y >= y0) & (y < y1)
+        cell_idx, k = np.nonzero(keep)
+        x, y, r = x[keep], y[keep], pt.rank[s][k]
+        if dens_fn is not None:
+            d = np.broadcast_to(np.asarray(dens_fn(x, y), np.float64), x.shape)
+            sel = r < d
+            x, y, r, cell_idx, k = x[sel], y[sel], r[sel], cell_idx[sel], k[sel]
+        cell = order[a:b][cell_idx]
+        yield x, y, r, t, cell % w + i0, cell // w + j0, k
 
 
 def points_in_region(pointtiles, x0, y0, x1, y1, spacing, seed=0, mode="deterministic",
@@ -136,8 +149,9 @@ def points_in_region(pointtiles, x0, y0, x1, y1, spacing, seed=0, mode="determin
     """Tiled blue-noise points in the world rectangle ``[x0, x1) x [y0, y1)``.
 
     Returns an ``(k, 4)`` float64 array with columns x, y, rank, tile id (and, with
-    ``return_ids=True``, also the int64 ids of :func:`point_ids`). Rows are ordered by cell (row-major
-    from the south-west cell of the covering grid) and by index within the tile.
+    ``return_ids=True``, also the int64 ids of :func:`point_ids`). Rows are ordered by tile id, then
+    by cell (j, then i), then by the point's index in its tile: a global order, so the rows of a
+    sub-query come in the same order as in the larger query.
 
     ``pointtiles``: a :class:`PointTiles`, a path, or None (bundled set for ``colors``). ``seed`` and
     ``mode`` go to ``core.lattice.tile_grid``. ``max_points``: refuse requests whose expected count
@@ -164,22 +178,28 @@ def points_in_region(pointtiles, x0, y0, x1, y1, spacing, seed=0, mode="determin
     from ..lattice import tile_grid
     # rows of cells at a time keep memory bounded for large regions
     rows_per_chunk = max(1, int(2_000_000 // max(1.0, (i1 - i0 + 1) * pt.mean_points)))
-    parts = []
+    pieces = []
     for ja in range(j0, j1 + 1, rows_per_chunk):
         hb = min(rows_per_chunk, j1 + 1 - ja)
         grid = tile_grid(i0, ja, i1 - i0 + 1, hb, pt.colors, mode, seed)
-        x, y, r, t, ci, cj, k = _gather(pt, grid, i0, ja, L, x0, y0, x1, y1)
-        if dens_fn is not None:
-            d = np.asarray(dens_fn(x, y), np.float64)
-            if d.shape != x.shape:
-                d = np.broadcast_to(d, x.shape)
-            sel = r < d
-            x, y, r, t, ci, cj, k = x[sel], y[sel], r[sel], t[sel], ci[sel], cj[sel], k[sel]
-        parts.append((x, y, r, t, ci, cj, k))
-    x, y, r, t, ci, cj, k = (np.concatenate([p[m] for p in parts]) for m in range(7))
-    out = np.column_stack([x, y, r, t.astype(np.float64)])
+        pieces.extend(_gather(pt, grid, i0, ja, L, x0, y0, x1, y1, dens_fn))
+    # tile-major over the whole query (chunks are rows of cells: restore the global order)
+    pieces.sort(key=lambda p: p[3])
+    total = sum(p[0].size for p in pieces)
+    out = np.empty((total, 4))
+    ids = np.empty(total, np.int64) if return_ids else None
+    pos = 0
+    for x, y, r, t, ci, cj, k in pieces:
+        m = x.size
+        out[pos:pos + m, 0] = x
+        out[pos:pos + m, 1] = y
+        out[pos:pos + m, 2] = r
+        out[pos:pos + m, 3] = t
+        if return_ids:
+            ids[pos:pos + m] = point_ids(ci, cj, k)
+        pos += m
     if return_ids:
-        return out, point_ids(ci, cj, k)
+        return out, ids
     return out
 
 
