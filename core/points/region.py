@@ -145,7 +145,7 @@ def _gather(pt: PointTiles, grid, i0, j0, L, x0, y0, x1, y1, dens_fn):
 
 def points_in_region(pointtiles, x0, y0, x1, y1, spacing, seed=0, mode="deterministic",
                      density=None, colors=None, *, density_rect=None, return_ids=False,
-                     max_points=DEFAULT_MAX_POINTS):
+                     max_points=DEFAULT_MAX_POINTS, probability=None):
     """Tiled blue-noise points in the world rectangle ``[x0, x1) x [y0, y1)``.
 
     Returns an ``(k, 4)`` float64 array with columns x, y, rank, tile id (and, with
@@ -154,7 +154,7 @@ def points_in_region(pointtiles, x0, y0, x1, y1, spacing, seed=0, mode="determin
     sub-query come in the same order as in the larger query.
 
     ``pointtiles``: a :class:`PointTiles`, a path, or None (bundled set for ``colors``). ``seed`` and
-    ``mode`` go to ``core.lattice.tile_grid``. ``max_points``: refuse requests whose expected count
+    ``mode`` (and ``probability`` for ``mode="semi"``) go to ``core.lattice.tile_grid``. ``max_points``: refuse requests whose expected count
     (at full density) exceeds it (None: no limit).
     """
     x0, y0, x1, y1, spacing = _check_query(x0, y0, x1, y1, spacing)
@@ -181,7 +181,7 @@ def points_in_region(pointtiles, x0, y0, x1, y1, spacing, seed=0, mode="determin
     pieces = []
     for ja in range(j0, j1 + 1, rows_per_chunk):
         hb = min(rows_per_chunk, j1 + 1 - ja)
-        grid = tile_grid(i0, ja, i1 - i0 + 1, hb, pt.colors, mode, seed)
+        grid = tile_grid(i0, ja, i1 - i0 + 1, hb, pt.colors, mode, seed, probability)
         pieces.extend(_gather(pt, grid, i0, ja, L, x0, y0, x1, y1, dens_fn))
     # tile-major over the whole query (chunks are rows of cells: restore the global order)
     pieces.sort(key=lambda p: p[3])
@@ -238,7 +238,8 @@ def add_region_parser(sub):
     p.add_argument("--spacing", type=float, required=True, help="d_max of the point density (world units)")
     p.add_argument("--region", type=float, nargs=4, required=True, metavar=("X0", "Y0", "X1", "Y1"))
     p.add_argument("--density", metavar="IMG", help="grayscale image stretched over the region (row 0 = north)")
-    p.add_argument("--mode", default="deterministic", help="lattice color function (deterministic|stochastic)")
+    p.add_argument("--mode", default="deterministic", choices=("deterministic", "stochastic"),
+                   help="lattice color function (default: deterministic)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--colors", type=int, default=None, help="number of corner colors (default: the set's)")
     p.add_argument("--tiles", metavar="NPZ", default=None, help="point tile set (default: bundled FPO set)")
