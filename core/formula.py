@@ -83,15 +83,18 @@ def seed_digits(ops, seed):
 def seed_offset(ops, seed, k: int):
     """The k-th offset in Z_P derived from a seed (k = 0, 1, 2, ...).
 
-    ``(lo*A_k + (hi mod P)*B_k + k*K) mod P`` with per-k odd multipliers; lo*A_k < 2**24.
+    ``(lo*A_k + (hi mod P)*B_k + 977*k + 311) mod P`` with fixed multipliers below 2**12, so
+    ``lo*A_k < 2**24``; every seed digit influences every offset.
     """
     lo, hi = seed_digits(ops, seed)
-    a, b = _SEED_MUL[k]
+    a, b = _seed_multipliers(k)
     t = ops.add(ops.mul(lo, a), ops.mul(ops.mod(hi, P), b))
     return ops.mod(ops.add(t, 977 * k + 311), P)
 
 
-_SEED_MUL = [(1021, 1531), (2029, 613), (739, 1777), (1301, 419), (1913, 857), (433, 1201)]
+def _seed_multipliers(k: int) -> tuple[int, int]:
+    # any fixed numbers below 4096 coprime to P will do; these are generated, not tuned
+    return 1021 + (k * 1543) % 3001, 613 + (k * 2711) % 3301
 
 
 # ----------------------------------------------------------------------------- hashing
@@ -119,8 +122,7 @@ def lattice_hash(ops, i, j, offsets):
 
 def hash_offsets(ops, seed, stream: int = 0):
     """Three seed offsets for hash stream ``stream`` (independent streams for independent uses)."""
-    return tuple(seed_offset(ops, seed, (3 * stream + k) % len(_SEED_MUL)) for k in range(3)) if stream < 2 \
-        else tuple(ops.mod(ops.add(seed_offset(ops, seed, k), 101 * stream + 13 * k), P) for k in range(3))
+    return tuple(seed_offset(ops, seed, 3 * stream + k) for k in range(3))
 
 
 def to_color(ops, h, colors: int):
@@ -130,9 +132,138 @@ def to_color(ops, h, colors: int):
 
 # ----------------------------------------------------------------------------- color functions
 
+MODES = ("stochastic", "deterministic", "semi")
+STREAM_STOCHASTIC, STREAM_DETERMINISTIC, STREAM_SEMI = 0, 1, 2
+
+
 def stochastic_color(ops, i, j, colors: int, seed):
     """Stochastic color distribution: an i.i.d.-like uniform color per lattice point."""
-    return to_color(ops, lattice_hash(ops, i, j, hash_offsets(ops, seed, 0)), colors)
+    return to_color(ops, lattice_hash(ops, i, j, hash_offsets(ops, seed, STREAM_STOCHASTIC)), colors)
+
+
+# Deterministic color distribution (ours; the thesis' exact Halton formula is not available, and the
+# Halton/CRT reconstruction of the digest repeats tiles 4x more often than chance, see
+# docs/tiling.md). Idea: a *high-pass filtered* random vector field. Two integer fields a, b per
+# lattice point (from one hash), each filtered with the kernel 5*centre - (sum of 4 neighbours); the
+# filtered vectors of 4-neighbours are anti-correlated (correlation -10/29 = -0.34), so they tend to point in
+# opposite directions. The color is the angular sector of the vector (C equal-probability sectors),
+# so 4-neighbours rarely share a color: same-color clusters stay small, while the field has no period
+# below P and no long-range structure, so tiles do not repeat at any offset more than chance allows.
+CENTRE_WEIGHT = 5
+SPLIT = 45  # one hash in [0, P) -> two values in [-22, 22] (45*45 = 2025 <= P)
+# Sector boundaries in "pseudo-angle" A = quadrant + u, u = y'/(x'+y') in the quadrant's own frame;
+# boundary k of C sits in quadrant q_k at u = t_k/256, t_k chosen so all C colors are equally likely
+# (found by sampling the field's exact construction, tools/sector_thresholds.py; tests check the
+# frequencies). C = 2, 4, 8 need no tuning: the field is exactly symmetric under the 8 symmetries of
+# the square, so quadrants and half-quadrants are equally likely by construction.
+SECTOR_DEN = 256
+SECTOR_BOUNDS = {
+    2: [(2, 0)],
+    3: [(1, 100), (2, 156)],
+    4: [(1, 0), (2, 0), (3, 0)],
+    5: [(0, 186), (1, 145), (2, 112), (3, 70)],
+    6: [(0, 156), (1, 100), (2, 0), (2, 156), (3, 100)],
+    7: [(0, 140), (1, 55), (1, 166), (2, 90), (2, 201), (3, 116)],
+    8: [(0, 128), (1, 0), (1, 128), (2, 0), (2, 128), (3, 0), (3, 128)],
+}
+
+
+def _field_pair(ops, i, j, offsets):
+    """Two independent values in [-22, 22] at lattice point (i, j), from one hash.
+
+    h in [0, 2025) is split into base-45 digits; the 14 values h >= 2025 map to (0, 0). The joint
+    distribution is therefore exactly symmetric under sign flips and swapping the two values.
+    """
+    h = lattice_hash(ops, i, j, offsets)
+    b = ops.floordiv(h, SPLIT)
+    a = ops.sub(h, ops.mul(b, SPLIT))
+    rest = ops.greater(h, SPLIT * SPLIT - 1)
+    half = SPLIT // 2
+    a = ops.sub(ops.sub(a, ops.mul(rest, a)), ops.sub(half, ops.mul(rest, half)))
+    b = ops.sub(ops.sub(b, ops.mul(rest, b)), ops.sub(half, ops.mul(rest, half)))
+    return a, b
+
+
+def _filtered(ops, centre, neighbours, tie):
+    """2*(5*c - sum(n)) + tie, tie = +-1: odd, so never zero; |value| <= 2*9*22 + 1."""
+    s = ops.add(ops.add(neighbours[0], neighbours[1]), ops.add(neighbours[2], neighbours[3]))
+    return ops.add(ops.mul(ops.sub(ops.mul(centre, CENTRE_WEIGHT), s), 2), tie)
+
+
+def sector_color(ops, x, y, colors: int):
+    """Color = angular sector of the odd integer vector (x, y), with exact integer tests."""
+    sx = ops.greater(x, 0)
+    sy = ops.greater(y, 0)
+    xor = ops.sub(ops.add(sx, sy), ops.mul(ops.mul(sx, sy), 2))  # 1 in quadrants 1 and 3
+    q = ops.add(ops.mul(ops.sub(1, sy), 2), xor)  # quadrant 0..3, counter-clockwise from +x
+    ax = ops.mul(x, ops.sub(ops.mul(sx, 2), 1))  # |x|
+    ay = ops.mul(y, ops.sub(ops.mul(sy, 2), 1))  # |y|
+    # rotate into the quadrant's own frame: (x', y') = (|x|, |y|) in quadrants 0, 2, swapped in 1, 3
+    d = ops.mul(xor, ops.sub(ax, ay))
+    xp = ops.sub(ax, d)
+    yp = ops.add(ay, d)
+    total = ops.add(xp, yp)
+    color = 0
+    for qk, tk in SECTOR_BOUNDS[colors]:
+        q2 = ops.mul(q, 2)
+        past = ops.greater(q2, 2 * qk + 1)  # quadrant after the boundary's
+        if tk == 0:
+            color = ops.add(color, ops.greater(q2, 2 * qk - 1))
+            continue
+        same = ops.sub(ops.greater(q2, 2 * qk - 1), past)
+        # u >= tk/DEN  <=>  DEN*y' - tk*(x'+y') >= 0  <=> (...)*2 + 1 > 0; |.| < 2**24
+        ge = ops.greater(ops.add(ops.mul(ops.sub(ops.mul(yp, SECTOR_DEN), ops.mul(total, tk)), 2), 1), 0)
+        color = ops.add(color, ops.add(past, ops.mul(same, ge)))
+    return color
+
+
+def deterministic_color(ops, i, j, colors: int, seed):
+    """Our deterministic color distribution: sector of a high-pass filtered random vector field."""
+    offsets = hash_offsets(ops, seed, STREAM_DETERMINISTIC)
+    pts = [(0, 0), (1, 0), (-1, 0), (0, 1), (0, -1)]
+    vals = [_field_pair(ops, ops.add(i, dx), ops.add(j, dy), offsets) for dx, dy in pts]
+    # ties (filtered value 0) break up on even and down on odd lattice points: symmetric overall
+    tie = ops.sub(ops.mul(ops.mod(ops.add(i, j), 2), 2), 1)
+    x = _filtered(ops, vals[0][0], [v[0] for v in vals[1:]], tie)
+    y = _filtered(ops, vals[0][1], [v[1] for v in vals[1:]], tie)
+    return sector_color(ops, x, y, colors)
+
+
+# Semi-stochastic: per-color integer weights W_c in 0..255 at the lattice point (from a user color
+# probability function, quantised as round(255*p)); the color is drawn by inverse-CDF sampling of a
+# per-point hash h in [0, P): color = #{c < C-1 : h*T >= cum_c*P}, T = sum of weights. All products
+# stay below 2**24 (h*T < 2039*255*8). Where all weights are zero the color is uniform.
+
+def semi_color(ops, i, j, colors: int, seed, weights):
+    """Semi-stochastic color from integer weights ``weights[c]`` (backend values, 0..255)."""
+    h = lattice_hash(ops, i, j, hash_offsets(ops, seed, STREAM_SEMI))
+    total = weights[0]
+    for w in weights[1:]:
+        total = ops.add(total, w)
+    # zero total -> fall back to equal weights (every W_c := 1)
+    empty = ops.sub(1, ops.greater(total, 0))
+    ws = [ops.add(w, empty) for w in weights]
+    total = ops.add(total, ops.mul(empty, colors))
+    ht = ops.mul(h, total)
+    color = 0
+    cum = 0
+    for w in ws[:-1]:
+        cum = ops.add(cum, w)
+        color = ops.add(color, ops.greater(ops.add(ops.mul(ops.sub(ht, ops.mul(cum, P)), 2), 1), 0))
+    return color
+
+
+def corner_color(ops, i, j, colors: int, mode: str, seed, weights=None):
+    """The color distribution function of ``mode`` at lattice point(s) (i, j)."""
+    if mode == "stochastic":
+        return stochastic_color(ops, i, j, colors, seed)
+    if mode == "deterministic":
+        return deterministic_color(ops, i, j, colors, seed)
+    if mode == "semi":
+        if weights is None:
+            raise ValueError("semi-stochastic colors need weights")
+        return semi_color(ops, i, j, colors, seed, weights)
+    raise ValueError(f"unknown mode {mode!r}")
 
 
 # ----------------------------------------------------------------------------- tiles
@@ -143,12 +274,8 @@ def tile_index(ops, nw, sw, se, ne, colors: int):
     return ops.add(ops.add(nw, ops.mul(sw, c)), ops.add(ops.mul(se, c * c), ops.mul(ne, c * c * c)))
 
 
-def cell_tile(ops, color_fn, i, j):
-    """Tile index of cell (i, j) for a corner color function ``color_fn(i, j)``."""
+def cell_tile_index(ops, i, j, colors: int, color_fn):
+    """Tile index of cell (i, j): ``color_fn(i, j)`` gives the corner color at a lattice point."""
     i1 = ops.add(i, 1)
     j1 = ops.add(j, 1)
-    sw = color_fn(i, j)
-    se = color_fn(i1, j)
-    nw = color_fn(i, j1)
-    ne = color_fn(i1, j1)
-    return sw, se, nw, ne
+    return tile_index(ops, color_fn(i, j1), color_fn(i, j), color_fn(i1, j), color_fn(i1, j1), colors)

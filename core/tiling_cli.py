@@ -1,0 +1,124 @@
+"""``python -m core tiling`` and ``python -m core packing``."""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from .errors import CornerTilesError
+from .tiles import check_colors
+
+
+def add_parser(sub) -> None:
+    p = sub.add_parser("tiling", help="evaluate a color distribution function on a lattice window")
+    p.add_argument("--colors", type=int, required=True, help="number of corner colors C (2..8)")
+    p.add_argument("--mode", choices=["stochastic", "deterministic", "semi"], default="deterministic")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--origin", type=int, nargs=2, default=(0, 0), metavar=("I", "J"))
+    p.add_argument("--size", type=int, nargs=2, required=True, metavar=("W", "H"))
+    p.add_argument("--what", choices=["corners", "tiles"], default="tiles")
+    p.add_argument("--probability", nargs="+", metavar="IMG",
+                   help="semi mode: one grayscale image per color, stretched over the window")
+    p.add_argument("--out", required=True, help="output .npy (row = j, column = i, from the origin)")
+    p.set_defaults(func=run_tiling)
+
+    q = sub.add_parser("packing", help="print, write or check a tile packing")
+    q.add_argument("--colors", type=int, help="number of colors C (2..8)")
+    q.add_argument("--out", help="write the packing as JSON")
+    q.add_argument("--check", metavar="FILE.json", help="validate a packing file")
+    q.add_argument("--generate", action="store_true", help="construct instead of reading the shipped one")
+    q.set_defaults(func=run_packing)
+
+
+def load_probability_images(paths, shape_hint=None) -> np.ndarray:
+    from skimage import io
+
+    imgs = []
+    for path in paths:
+        if not Path(path).is_file():
+            raise CornerTilesError(f"probability image {path}: no such file")
+        try:
+            img = np.asarray(io.imread(path), dtype=np.float64)
+        except Exception as exc:  # any decoder failure is the file's fault
+            raise CornerTilesError(f"probability image {path}: cannot be read ({exc})") from None
+        if img.ndim == 3:
+            img = img[..., :3].mean(axis=2) if img.shape[2] >= 3 else img[..., 0]
+        if img.ndim != 2:
+            raise CornerTilesError(f"probability image {path}: not a 2-D image")
+        imgs.append(img)
+    shapes = {im.shape for im in imgs}
+    if len(shapes) > 1:
+        raise CornerTilesError(
+            "probability images have different sizes: "
+            + ", ".join(f"{p} {im.shape[1]}x{im.shape[0]}" for p, im in zip(paths, imgs))
+        )
+    return np.stack(imgs)
+
+
+def run_tiling(args) -> int:
+    from .lattice import ProbabilityMap, check_mode, check_seed, corner_grid, tile_grid
+
+    c = check_colors(args.colors)
+    check_mode(args.mode)
+    check_seed(args.seed)
+    w, h = args.size
+    if w <= 0 or h <= 0:
+        raise CornerTilesError(f"--size must be positive, not {w} {h}")
+    i0, j0 = args.origin
+    prob = None
+    if args.mode == "semi":
+        if not args.probability:
+            raise CornerTilesError("--mode semi needs --probability with one image per color")
+        if len(args.probability) != c:
+            raise CornerTilesError(f"--probability needs {c} images (one per color), got {len(args.probability)}")
+        prob = ProbabilityMap(load_probability_images(args.probability), (i0, j0, i0 + w + 1, j0 + h + 1))
+    elif args.probability:
+        raise CornerTilesError("--probability only applies to --mode semi")
+    fn = corner_grid if args.what == "corners" else tile_grid
+    arr = fn(i0, j0, w, h, c, args.mode, args.seed, prob)
+    _save_npy(args.out, arr.astype(np.int32))
+    print(f"wrote {args.out}: {args.what} {arr.shape[1]}x{arr.shape[0]} ({args.mode}, C={c}, seed {args.seed})")
+    return 0
+
+
+def _save_npy(path, arr) -> None:
+    out = Path(path)
+    if out.parent and not out.parent.exists():
+        raise CornerTilesError(f"output folder {out.parent} does not exist")
+    tmp = out.with_name(out.name + ".part")
+    with open(tmp, "wb") as fh:
+        np.save(fh, arr)
+    tmp.replace(out)
+
+
+def run_packing(args) -> int:
+    from .packing import explain_packing, generate_packing, get_packing, read_packing_file, write_packing_file
+
+    if args.check:
+        colors, rows, _ = read_packing_file(args.check)
+        check_colors(colors)
+        problems = explain_packing(rows, colors)
+        if problems:
+            print(f"{args.check}: INVALID packing of {colors} colors:", file=sys.stderr)
+            for line in problems:
+                print(f"  - {line}", file=sys.stderr)
+            return 1
+        print(f"{args.check}: valid packing of {colors} colors ({colors ** 4} tiles, {rows.shape[0]}x{rows.shape[1]})")
+        return 0
+    if args.colors is None:
+        raise CornerTilesError("packing needs --colors C (or --check FILE)")
+    c = check_colors(args.colors)
+    if args.generate:
+        rows, method = generate_packing(c)
+    else:
+        rows, method = get_packing(c), "shipped"
+    width = len(str(c ** 4 - 1))
+    for r in rows:
+        print(" ".join(f"{int(t):>{width}d}" for t in r))
+    if args.out:
+        write_packing_file(args.out, rows, c, method=method)
+        print(f"wrote {args.out}", file=sys.stderr)
+    return 0

@@ -1,0 +1,236 @@
+"""Color distribution functions, tile index convention, packings, measures and the tiling CLI."""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from core import formula, lattice, packing, tiles
+from core.errors import CornerTilesError
+from core.tiling_measures import cluster_stats, repetition, tiling_report
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def test_index_roundtrip_all_colors():
+    for c in range(2, 9):
+        t = np.arange(c ** 4)
+        assert np.array_equal(tiles.tile_index(*tiles.tile_corners(t, c), c), t)
+
+
+def test_thesis_packing_is_valid_and_matches_digest_decoding():
+    rows = packing.get_packing(2)
+    assert rows.tolist() == [[2, 12, 7, 6], [5, 14, 15, 11], [8, 9, 13, 3], [0, 4, 10, 1]]
+    assert packing.explain_packing(rows, 2) == []
+    nw, sw, se, ne = tiles.tile_corners(2, 2)  # digest: tile 2 = NW NE / SW SE = 00 / 10
+    assert (nw, ne, sw, se) == (0, 0, 1, 0)
+
+
+@pytest.mark.parametrize("c", [2, 3, 4])
+def test_shipped_packings_valid(c):
+    rows = packing.get_packing(c)
+    assert rows.shape == (c * c, c * c)
+    assert packing.explain_packing(rows, c) == []
+    lut = packing.packing_lut(c)
+    assert np.array_equal(rows[lut[:, 0], lut[:, 1]], np.arange(c ** 4))
+
+
+@pytest.mark.parametrize("c", [3, 5, 7, 6])
+def test_constructed_packings_valid(c):
+    rows, method = packing.generate_packing(c)
+    assert packing.explain_packing(rows, c) == [], method
+
+
+def test_validator_explains_problems():
+    rows = packing.get_packing(2).copy()
+    rows[0, 0], rows[0, 1] = rows[0, 1], rows[0, 0]
+    problems = packing.explain_packing(rows, 2)
+    assert problems and any("east neighbour" in p for p in problems)
+    rows[0, 0] = rows[0, 1]
+    assert any("more than once" in p for p in packing.explain_packing(rows, 2))
+    assert "has shape" in packing.explain_packing(np.zeros((3, 4)), 2)[0]
+
+
+def test_shift_construction_refuses_even():
+    with pytest.raises(CornerTilesError):
+        packing.shift_torus(4)
+
+
+@pytest.mark.parametrize("mode", ["stochastic", "deterministic"])
+def test_colors_in_range_deterministic_and_translation_consistent(mode):
+    for c in (2, 3, 5, 8):
+        g = lattice.corner_grid(-40, -25, 60, 50, c, mode, seed=12345)
+        assert g.min() >= 0 and g.max() == c - 1
+        again = lattice.corner_grid(-40, -25, 60, 50, c, mode, seed=12345)
+        assert np.array_equal(g, again)
+        sub = lattice.corner_grid(-10, 0, 20, 10, c, mode, seed=12345)  # a window inside the first
+        assert np.array_equal(sub, g[25:36, 30:51])
+        other = lattice.corner_grid(-40, -25, 60, 50, c, mode, seed=12346)
+        assert np.mean(other == g) < 0.5 + 1.0 / c
+
+
+def test_tile_grid_matches_cell_tiles_and_corners():
+    g = lattice.corner_grid(-7, 3, 30, 20, 3, "deterministic", 9)
+    t = lattice.tile_grid(-7, 3, 30, 20, 3, "deterministic", 9)
+    assert np.array_equal(t, tiles.tiles_from_corners(g, 3))
+    j, i = np.mgrid[3:23, -7:23]
+    assert np.array_equal(lattice.cell_tiles(i, j, 3, "deterministic", 9), t)
+
+
+def test_formula_values_stay_exact_in_float32():
+    """Every value the formula produces is an integer below 2**24: float32 node math is exact."""
+
+    class Tracking(formula.NumpyOps):
+        peak = 0
+
+        def _t(self, v):
+            Tracking.peak = max(Tracking.peak, int(np.max(np.abs(v))))
+            return v
+
+        def add(self, a, b): return self._t(super().add(a, b))
+        def sub(self, a, b): return self._t(super().sub(a, b))
+        def mul(self, a, b): return self._t(super().mul(a, b))
+
+    ops = Tracking()
+    j, i = np.mgrid[-3000:3000:37, -3000:3000:41]
+    seed = np.int64(2 ** 24 - 1)
+    for c in (2, 3, 4, 8):
+        for mode in ("stochastic", "deterministic"):
+            formula.corner_color(ops, i, j, c, mode, seed)
+        w = [np.full(i.shape, 255)] * c
+        formula.corner_color(ops, i, j, c, "semi", seed, w)
+    assert 0 < Tracking.peak < 2 ** 24
+
+
+def test_cube_is_a_permutation():
+    x = np.arange(formula.P)
+    assert len(np.unique(formula.cube_mod(formula.NP, x))) == formula.P
+
+
+@pytest.mark.parametrize("c", [2, 3, 4, 5, 8])
+def test_deterministic_color_frequencies_balanced(c):
+    g = lattice.corner_grid(0, 0, 400, 400, c, "deterministic", 3)
+    freq = np.bincount(g.ravel(), minlength=c) / g.size
+    assert np.all(np.abs(freq - 1 / c) < 0.012), freq
+
+
+def test_deterministic_beats_stochastic_on_clusters_without_repetition():
+    """Issue #2 targets on a 513x513 window, C = 2 and 3 (C = 4 is reported by bench/tiling.py)."""
+    for c in (2, 3):
+        det = tiling_report(lattice.corner_grid(0, 0, 512, 512, c, "deterministic", 1), c, radius=8)
+        sto = tiling_report(lattice.corner_grid(0, 0, 512, 512, c, "stochastic", 1), c, radius=8)
+        assert det["cluster_mean"] < 0.75 * sto["cluster_mean"]
+        assert det["cluster_max"] <= 0.6 * sto["cluster_max"]
+        assert det["worst_vs_chance"] <= 2.0
+        assert sto["worst_vs_chance"] <= 1.3
+        assert det["equal_neighbour_fraction"] < 0.85 / c  # chance is 1/c
+
+
+def test_semi_stochastic_follows_probabilities_and_prunes():
+    h, w = 8, 64
+    x = np.linspace(0, 1, w)
+    imgs = np.stack([np.tile(np.clip(1 - abs(x * 3 - c), 0, 1), (h, 1)) for c in range(4)])
+    imgs[imgs < 0.35] = 0
+    pm = lattice.ProbabilityMap(imgs, (0, 0, 64, 8))
+    g = lattice.corner_grid(0, 0, 63, 7, 4, "semi", 11, pm)
+    weights = pm(*np.meshgrid(np.arange(64), np.arange(8)))
+    assert np.all(np.take_along_axis(weights, g[None], 0)[0] > 0)  # never a color of weight zero
+    pr = lattice.pruned_set_for(pm, 4)
+    assert pr["count"] < 256 and 0 < pr["memory_saved"] < 1
+    t = lattice.tile_grid(0, 0, 63, 7, 4, "semi", 11, pm)
+    assert np.isin(t, pr["tiles"]).all()  # every tile that occurs is in the pruned set
+    uniform = lattice.ProbabilityMap(np.ones((3, 4, 4)), (0, 0, 100, 100))
+    gu = lattice.corner_grid(0, 0, 99, 99, 3, "semi", 2, uniform)
+    assert np.all(np.abs(np.bincount(gu.ravel()) / gu.size - 1 / 3) < 0.02)
+
+
+def test_bad_inputs_raise_clear_errors():
+    with pytest.raises(CornerTilesError, match="between 2 and 8"):
+        lattice.corner_colors(0, 0, 9)
+    with pytest.raises(CornerTilesError, match="seed"):
+        lattice.corner_colors(0, 0, 2, seed=-1)
+    with pytest.raises(CornerTilesError, match="mode"):
+        lattice.corner_colors(0, 0, 2, mode="halton")
+    with pytest.raises(CornerTilesError, match="probability"):
+        lattice.corner_colors(0, 0, 2, mode="semi")
+
+
+def test_measures_on_known_patterns():
+    checker = np.indices((20, 20)).sum(0) % 2
+    st = cluster_stats(checker, 2)
+    assert st["cluster_max"] == 1 and st["equal_neighbour_fraction"] == 0
+    t = tiles.tiles_from_corners(checker, 2)
+    rep = repetition(t, 2, radius=4)
+    assert rep["worst_fraction"] == 1.0  # a checkerboard repeats at every even offset
+
+
+def _cli(*args):
+    return subprocess.run([sys.executable, "-m", "core", *args], cwd=ROOT, capture_output=True, text=True)
+
+
+def test_cli_tiling_matches_api(tmp_path):
+    out = tmp_path / "t.npy"
+    r = _cli("tiling", "--colors", "3", "--mode", "stochastic", "--seed", "5", "--origin", "-4", "7",
+             "--size", "10", "6", "--what", "corners", "--out", str(out))
+    assert r.returncode == 0, r.stderr
+    assert np.array_equal(np.load(out), lattice.corner_grid(-4, 7, 10, 6, 3, "stochastic", 5))
+
+
+def test_cli_semi_with_images(tmp_path):
+    from skimage import io
+
+    a = np.zeros((4, 8), np.uint8); a[:, :4] = 255
+    b = 255 - a
+    io.imsave(tmp_path / "a.png", a, check_contrast=False)
+    io.imsave(tmp_path / "b.png", b, check_contrast=False)
+    out = tmp_path / "s.npy"
+    r = _cli("tiling", "--colors", "2", "--mode", "semi", "--size", "15", "7", "--what", "corners",
+             "--probability", str(tmp_path / "a.png"), str(tmp_path / "b.png"), "--out", str(out))
+    assert r.returncode == 0, r.stderr
+    g = np.load(out)
+    assert (g[:, :6] == 0).all() and (g[:, 10:] == 1).all()  # west half color 0, east half color 1
+
+
+@pytest.mark.parametrize("args,needle", [
+    (["tiling", "--colors", "1", "--size", "4", "4", "--out", "x.npy"], "between 2 and 8"),
+    (["tiling", "--colors", "9", "--size", "4", "4", "--out", "x.npy"], "between 2 and 8"),
+    (["tiling", "--colors", "2", "--size", "-4", "4", "--out", "x.npy"], "positive"),
+    (["tiling", "--colors", "2", "--mode", "semi", "--size", "4", "4", "--probability", "nope1.png",
+      "nope2.png", "--out", "x.npy"], "no such file"),
+])
+def test_cli_errors_are_one_line(args, needle, tmp_path):
+    r = subprocess.run([sys.executable, "-m", "core", *args], cwd=tmp_path, capture_output=True, text=True,
+                       env={"PYTHONPATH": str(ROOT)})
+    assert r.returncode == 2
+    assert needle in r.stderr and "Traceback" not in r.stderr and len(r.stderr.strip().splitlines()) == 1
+
+
+def test_cli_semi_images_of_different_sizes(tmp_path):
+    from skimage import io
+
+    io.imsave(tmp_path / "a.png", np.zeros((4, 8), np.uint8), check_contrast=False)
+    io.imsave(tmp_path / "b.png", np.zeros((5, 8), np.uint8), check_contrast=False)
+    r = _cli("tiling", "--colors", "2", "--mode", "semi", "--size", "4", "4", "--probability",
+             str(tmp_path / "a.png"), str(tmp_path / "b.png"), "--out", str(tmp_path / "x.npy"))
+    assert r.returncode == 2 and "different sizes" in r.stderr
+
+
+def test_cli_packing_print_write_check(tmp_path):
+    out = tmp_path / "p3.json"
+    r = _cli("packing", "--colors", "3", "--out", str(out))
+    assert r.returncode == 0, r.stderr
+    assert [list(map(int, line.split())) for line in r.stdout.strip().splitlines()] == packing.get_packing(3).tolist()
+    doc = json.loads(out.read_text())
+    assert doc["colors"] == 3 and doc["rows"] == packing.get_packing(3).tolist()
+    assert _cli("packing", "--check", str(out)).returncode == 0
+    doc["rows"][0][0], doc["rows"][0][1] = doc["rows"][0][1], doc["rows"][0][0]
+    out.write_text(json.dumps(doc))
+    bad = _cli("packing", "--check", str(out))
+    assert bad.returncode == 1 and "neighbour" in bad.stderr
+    broken = tmp_path / "b.json"
+    broken.write_text("{not json")
+    r = _cli("packing", "--check", str(broken))
+    assert r.returncode == 2 and "JSON" in r.stderr
