@@ -231,7 +231,11 @@ def build(colors: int = 2, n: int = 128, method: str = "fpo", seed: int = 0, *, 
     lay = layout or Layout.for_points(n)
     opt = optimiser or _default_optimiser(method)
     t0 = time.perf_counter()
-    regions = optimise_regions(c, lay, opt, seed, iterations, progress, tuple(levels))
+    if method == "ccvt":
+        regions = optimise_regions_ccvt(c, lay, opt, seed, iterations, progress)
+        levels = (1.0,)
+    else:
+        regions = optimise_regions(c, lay, opt, seed, iterations, progress, tuple(levels))
     pt = assemble(c, regions, rank_regions(c, regions, seed))
     pt.method = method
     pt.points_per_tile = lay.n
@@ -343,6 +347,107 @@ def optimise_regions(c, lay: Layout, opt, seed=0, iterations=60, progress=None,
         if t % 16 == 15:
             say(f"interiors {t + 1}/{c ** 4} ({time.perf_counter() - t0:.1f} s)")
     return {"corners": corners, "edges": edges, "interiors": interiors, "levels": list(levels)}
+
+
+def optimise_regions_ccvt(c, lay: Layout, ccvt_fn, seed=0, iterations=100, progress=None,
+                          points_per_site: int = 256) -> dict:
+    """Like :func:`optimise_regions` with CCVT (``core.points.ccvt.ccvt``), single level.
+
+    CCVT has no ``allowed`` region: its samples fill the unit square and every site, fixed or not,
+    takes an equal share. Each window is therefore a square box mapped onto the unit square and
+    covered completely at density n: the region's movable sites, the fixed regions it touches and,
+    everywhere else in the box, fixed points of a periodic CCVT filler (a stand-in for the regions
+    optimised later). Fixed sites own samples too, so movable sites stay in their region.
+    """
+    say = progress or (lambda msg: None)
+    ss = np.random.SeedSequence([int(seed) & 0xFFFFFFFF, c, lay.n, 0xCC])
+    rngs = iter(np.random.default_rng(s) for s in ss.spawn(10 * c ** 4 + 10))
+    t0 = time.perf_counter()
+    d = d_max(lay.n)
+
+    def run(movable, fixed, box_lo, side, rng, torus=False):
+        if torus:
+            res, _ = ccvt_fn(movable, torus=True, points_per_site=points_per_site,
+                             max_iterations=iterations, seed=int(rng.integers(2 ** 31)))
+            return np.asarray(res, float) % 1.0
+        fwd = lambda p: (np.asarray(p, float) - box_lo) / side  # noqa: E731
+        res, _ = ccvt_fn(fwd(movable), fixed=fwd(fixed), torus=False, points_per_site=points_per_site,
+                         max_iterations=iterations, seed=int(rng.integers(2 ** 31)))
+        return np.asarray(res, float) * side + box_lo
+
+    def filler_in(box_lo, side, exclude, rng):
+        f = (filler + rng.random(2)) % 1.0
+        ox = np.arange(math.floor(box_lo[0]), math.ceil(box_lo[0] + side))
+        oy = np.arange(math.floor(box_lo[1]), math.ceil(box_lo[1] + side))
+        p = (f[None] + np.array([(a, b) for a in ox for b in oy], float)[:, None]).reshape(-1, 2)
+        inside = np.all((p >= box_lo) & (p < box_lo + side), axis=1)
+        p = p[inside]
+        return p[~exclude(p)]
+
+    corners = []
+    for col in range(c):
+        rng = next(rngs)
+        p = quantise(((run(rng.random((lay.n, 2)), None, None, None, rng, torus=True) + 0.5) % 1.0) - 0.5)
+        m = _in_square(p, 0, 0, lay.a)
+        corners.append((p[m], np.zeros(int(m.sum()), np.int64)))
+    rng = next(rngs)
+    filler = run(rng.random((lay.n, 2)), None, None, None, rng, torus=True)
+    say(f"corners done ({time.perf_counter() - t0:.1f} s)")
+
+    edges = {}
+    for orient in ("h", "v"):
+        e = np.array([1.0, 0.0]) if orient == "h" else np.array([0.0, 1.0])
+        half = np.array([lay.w + lay.margin, lay.w + lay.margin])
+        lo = np.where(e > 0, -lay.a - lay.margin, -half)
+        hi = np.where(e > 0, 1 + lay.a + lay.margin, half)
+        side = float(np.max(hi - lo)) + 4 * d
+        box_lo = (lo + hi) / 2 - side / 2
+
+        def allowed(q, lo=lo, hi=hi, e=e):
+            inside = np.all((q >= lo) & (q < hi), axis=1)
+            return inside & ~_in_square(q, 0, 0, lay.a) & ~_in_square(q, e[0], e[1], lay.a)
+
+        def window(q, lo=lo, hi=hi):
+            return np.all((q >= lo) & (q < hi), axis=1)
+
+        area = float(np.prod(hi - lo)) - 2 * lay.corner_area()
+        for c0, c1 in itertools.product(range(c), repeat=2):
+            rng = next(rngs)
+            fixed = np.vstack([corners[c0][0], corners[c1][0] + e, filler_in(box_lo, side, window, rng)])
+            init = _random_in(rng, int(round(lay.n * area)), lo, hi, allowed)
+            res = quantise(run(init, fixed, box_lo, side, rng))
+            m = _strip_mask(res, orient, lay)
+            edges[orient, c0, c1] = (res[m], np.zeros(int(m.sum()), np.int64))
+    say(f"edges done ({time.perf_counter() - t0:.1f} s)")
+
+    def ring_area(q):
+        tile = np.all((q >= 0) & (q < 1), axis=1)
+        m = tile.copy()
+        for cx, cy in ((0, 0), (1, 0), (0, 1), (1, 1)):
+            m |= _in_square(q, cx, cy, lay.a)
+        for ox, oy, o in ((0, 0, "h"), (0, 1, "h"), (0, 0, "v"), (1, 0, "v")):
+            m |= _strip_mask(q - (ox, oy), o, lay)
+        return m
+
+    interiors = []
+    count_in = int(round(lay.n * lay.interior_area()))
+    cpos = [p for p, _ in corners]
+    epos = {k: v[0] for k, v in edges.items()}
+    side = 1 + 2 * lay.a + 4 * d
+    box_lo = np.array([0.5 - side / 2, 0.5 - side / 2])
+    for t in range(c ** 4):
+        nw, sw, se, ne = (int(v) for v in tile_corners(t, c))
+        ring = np.vstack([r[0] for r in _ring(cpos, None, epos, None, nw, sw, se, ne)])
+        rng = next(rngs)
+        fixed = np.vstack([ring, filler_in(box_lo, side, ring_area, rng)])
+        init = _random_in(rng, count_in, (0, 0), (1, 1), lambda q: _interior_mask(q, lay))
+        res = quantise(run(init, fixed, box_lo, side, rng))
+        # CCVT has no region constraint: sites that drifted out of the interior are dropped
+        m = _interior_mask(res, lay)
+        interiors.append((res[m], np.zeros(int(m.sum()), np.int64)))
+        if t % 16 == 15:
+            say(f"interiors {t + 1}/{c ** 4} ({time.perf_counter() - t0:.1f} s)")
+    return {"corners": corners, "edges": edges, "interiors": interiors, "levels": [1.0]}
 
 
 def _level_ranks(points, level, levels, fixed, fixed_rank, rng):
