@@ -115,7 +115,8 @@ def _default_allowed(torus: bool):
 def fpo(points, *, fixed=None, allowed=None, torus: bool = True, target: float = 0.925,
         max_iterations: int = 200, seed: int = 0, progress=None, d_max: float | None = None,
         mode: str = "hybrid", batch: float = 0.125, local_radius: float = 2.5,
-        hybrid_switch: float = 0.93, patience: int = 10):
+        hybrid_switch: float = 0.93, patience: int = 10, engine: str = "knn", neighbours: int = 8,
+        worst_fraction: float = 0.02):
     """Farthest-point optimisation of ``points`` (batched, see the module docstring).
 
     Parameters
@@ -208,7 +209,13 @@ def fpo(points, *, fixed=None, allowed=None, torus: bool = True, target: float =
     if n == 0:
         return finish("nothing to move")
 
+    if engine not in ("knn", "delaunay"):
+        raise CornerTilesError(f"unknown FPO engine {engine!r}; use 'knn' or 'delaunay'.")
+    kk = int(min(neighbours, total - 1))
+    if kk < 3:
+        raise CornerTilesError(f"FPO needs at least 3 neighbours per point, got {neighbours}.")
     nrounds = max(1, int(math.ceil(1.0 / batch)))
+    extra_worst = int(round(worst_fraction * n)) if n > 8 else 0
     best = own.min()
     stale = 0
     stopped = "max_iterations"
@@ -218,14 +225,28 @@ def fpo(points, *, fixed=None, allowed=None, torus: bool = True, target: float =
             stopped = "target"
             break
         use_global = mode == "global" or (mode == "hybrid" and davg < hybrid_switch)
+        holes = None
+        if engine == "knn" and use_global:
+            hc, hr = empty_circles(allp, torus)
+            if allow is not None and len(hc):
+                ok = np.asarray(allow(hc), dtype=bool).reshape(-1)
+                hc, hr = hc[ok], hr[ok]
+            holes = (hc, hr, np.zeros(len(hr), dtype=bool))
         order = rng.permutation(n)
         for R in np.array_split(order, min(nrounds, n)):
             if total - len(R) < 3:
                 R = R[: total - 3]
             if len(R) == 0:
                 continue
-            allp, own, tree, moved = _round(allp, own, tree, R, n, torus, allow, dm,
-                                            use_global, local_radius)
+            if extra_worst and engine == "knn":
+                worst = np.argpartition(own, min(extra_worst, n - 1))[:extra_worst]
+                R = np.union1d(R, worst)
+            if engine == "knn":
+                allp, own, tree, moved = _round_knn(allp, own, tree, R, n, torus, allow, holes,
+                                                    kk)
+            else:
+                allp, own, tree, moved = _round(allp, own, tree, R, n, torus, allow, dm,
+                                                use_global, local_radius)
             info["rounds"] += 1
             info["moves"] += moved
         info["iterations"] = it + 1
@@ -291,7 +312,9 @@ def _round(allp, own, tree, R, n, torus, allow, dm, use_global, local_radius):
     chosen_rad = loc_rad.copy()
     if len(holes):
         if use_global:
-            k = min(len(holes), 3 * nR)
+            holes = holes[rad[holes] > own_R.min()]  # only circles that can beat someone
+        if use_global and len(holes):
+            k = min(len(holes), 2 * nR)
             top = holes[np.argpartition(-rad[holes], k - 1)[:k]] if k < len(holes) else holes
             top = top[np.argsort(-rad[top], kind="stable")]
             c, r = cen[top], rad[top]
@@ -305,7 +328,7 @@ def _round(allp, own, tree, R, n, torus, allow, dm, use_global, local_radius):
             better = rad[top[:t]] > loc_rad[pts_i]
             choice[pts_i[better]] = top[:t][better]
             chosen_rad[pts_i[better]] = rad[top[:t]][better]
-        else:
+        elif not use_global:
             htree = _tree(np.mod(cen[holes], 1.0) if torus else cen[holes], torus)
             sd = rtree.sparse_distance_matrix(htree, local_radius * dm, output_type="ndarray")
             if len(sd):
@@ -360,3 +383,142 @@ def _firsts(sorted_keys):
 def own_radius_of(tree, pts, n):
     d, _ = tree.query(pts[:n], k=2)
     return d[:, 1]
+
+
+# --------------------------------------------------------------------------------------------------
+# k-nearest-neighbour engine (default): no triangulation per round
+# --------------------------------------------------------------------------------------------------
+_TRIPLES = {}
+
+
+def _triples(k):
+    if k not in _TRIPLES:
+        idx = np.array([(a, b, c) for a in range(k) for b in range(a + 1, k) for c in range(b + 1, k)],
+                       dtype=np.intp)
+        _TRIPLES[k] = (idx[:, 0], idx[:, 1], idx[:, 2])
+    return _TRIPLES[k]
+
+
+def _local_best(allp, tree, R, torus, allow, k, own_R=None, chunk=1024):
+    """Largest empty circle near each point of R, with that point taken out.
+
+    Candidates are the circumcentres of all triples of the point's k nearest neighbours (these
+    include the Voronoi vertices of the neighbourhood, so the best local empty circle is among
+    them); a candidate's radius is its distance to the nearest of the k neighbours, and it counts
+    only if that circle provably holds no point beyond the k neighbours
+    (``|c − p| + r <= distance to the k-th neighbour``). Candidates whose circumradius does not beat
+    the point's own circle (``own_R``) are skipped. Returns ``(centres (r,2), radii (r,))``
+    (radius -inf where no candidate is valid).
+    """
+    ta, tb, tc = _triples(k)
+    out_c = allp[R].copy()
+    out_r = np.full(len(R), -np.inf)
+    for s in range(0, len(R), chunk):
+        Rs = R[s:s + chunk]
+        p = allp[Rs]
+        d, idx = tree.query(p, k=k + 1)
+        nb = idx[:, 1:]  # drop the point itself (the first hit)
+        dk = d[:, -1]
+        vec = allp[nb] - p[:, None, :]
+        if torus:
+            vec -= np.round(vec)
+        A, B, C = vec[:, ta], vec[:, tb], vec[:, tc]
+        bx, by = B[..., 0] - A[..., 0], B[..., 1] - A[..., 1]
+        cx, cy = C[..., 0] - A[..., 0], C[..., 1] - A[..., 1]
+        den = 2.0 * (bx * cy - by * cx)
+        b2 = bx * bx + by * by
+        c2 = cx * cx + cy * cy
+        with np.errstate(divide="ignore", invalid="ignore"):
+            ox = (cy * b2 - by * c2) / den
+            oy = (bx * c2 - cx * b2) / den
+            rho = np.hypot(ox, oy)
+            ux = A[..., 0] + ox
+            uy = A[..., 1] + oy
+            dist_c = np.hypot(ux, uy)
+            floor = own_R[s:s + chunk, None] if own_R is not None else 0.0
+            keep = np.isfinite(rho) & (rho > floor) & (dist_c < dk[:, None])
+        row, tri = np.nonzero(keep)
+        if len(row) == 0:
+            continue
+        cxs, cys = ux[row, tri], uy[row, tri]
+        v = vec[row]  # (c, k, 2)
+        dx = cxs[:, None] - v[:, :, 0]
+        dy = cys[:, None] - v[:, :, 1]
+        f = np.sqrt((dx * dx + dy * dy).min(axis=1))
+        ok = (np.hypot(cxs, cys) + f <= dk[row]) & (f > (own_R[s:s + chunk][row]
+                                                      if own_R is not None else 0.0))
+        if allow is not None and ok.any():
+            pos = np.stack([cxs[ok] + p[row[ok], 0], cys[ok] + p[row[ok], 1]], axis=1)
+            if torus:
+                pos = np.mod(pos, 1.0)
+            res = np.asarray(allow(pos), dtype=bool).reshape(-1)
+            if res.shape != (len(pos),):
+                raise CornerTilesError("the 'allowed' callable must return one boolean per position.")
+            sub = np.flatnonzero(ok)
+            ok[sub[~res]] = False
+        row, cxs, cys, f = row[ok], cxs[ok], cys[ok], f[ok]
+        if len(row) == 0:
+            continue
+        o = np.lexsort((-f, row))
+        row, cxs, cys, f = row[o], cxs[o], cys[o], f[o]
+        first = _firsts(row)
+        row, cxs, cys, f = row[first], cxs[first], cys[first], f[first]
+        out_r[s + row] = f
+        out_c[s + row, 0] = p[row, 0] + cxs
+        out_c[s + row, 1] = p[row, 1] + cys
+    return out_c, out_r
+
+
+def _round_knn(allp, own, tree, R, n, torus, allow, holes, k):
+    """One batch of the kNN engine: local best circle per point, optionally global holes."""
+    own_R = own[R]
+    cen, rad = _local_best(allp, tree, R, torus, allow, k, own_R)
+    if holes is not None:
+        hc, hr, used = holes
+        free = np.flatnonzero(~used)
+        if len(free):
+            m = min(len(free), 2 * len(R))
+            top = free[np.argpartition(-hr[free], m - 1)[:m]] if m < len(free) else free
+            # current empty radius at the stored centres (earlier rounds may have filled them)
+            cur, _ = tree.query(hc[top], k=1)
+            keep = cur > own_R.min()
+            top, cur = top[keep], cur[keep]
+            o = np.argsort(-cur, kind="stable")
+            top, cur = top[o], cur[o]
+            if len(top):
+                dist = _wrapdist(hc[top], hc[top], torus)
+                earlier = np.tri(len(top), len(top), -1, dtype=bool)
+                blocked = np.any(earlier & (dist < cur[None, :]), axis=1)
+                top, cur = top[~blocked], cur[~blocked]
+                byown = np.argsort(own_R, kind="stable")
+                t = min(len(top), len(R))
+                pi = byown[:t]
+                better = cur[:t] > rad[pi]
+                cen[pi[better]] = hc[top[:t][better]]
+                rad[pi[better]] = cur[:t][better]
+                used[top[:t][better]] = True
+    go = rad > own_R
+    if not go.any():
+        return allp, own, tree, 0
+    moving = R[go]
+    new_pos = cen[go]
+    if torus:
+        new_pos = np.mod(new_pos, 1.0)
+        new_pos[new_pos >= 1.0] = 0.0
+    cand = allp.copy()
+    cand[moving] = new_pos
+    # exact check against everything; two new points that came too close both go back. A point
+    # sent back is at least its circle's radius from every other new point (each candidate circle
+    # was empty of the old positions), so reverting never creates a new violation.
+    while True:
+        ctree = _tree(cand, torus)
+        d, _ = ctree.query(cand[moving], k=2)
+        bad = d[:, 1] <= own[moving]
+        if not bad.any():
+            break
+        back = moving[bad]
+        cand[back] = allp[back]
+        moving = moving[~bad]
+        if len(moving) == 0:
+            return allp, own, tree, 0
+    return cand, own_radius_of(ctree, cand, n), ctree, len(moving)

@@ -1,0 +1,278 @@
+"""Capacity-constrained Voronoi tessellation (CCVT; Balzer, Schlömer & Deussen 2009; digest §4.2).
+
+Discrete variant: the density (uniform here) is represented by ``points_per_site`` sample points
+per site; every site owns exactly that many samples from the start, so all capacities are equal at
+all times. An iteration
+
+1. triangulates the sites (toroidal Delaunay) and splits its edges into matchings (sets of site
+   pairs that share no site, found by random keys: an edge is taken when its key is the smallest
+   among the remaining edges at both of its sites);
+2. for every pair (i, j) of a matching, all at once: pools the 2m samples of both sites and gives
+   site i the m samples with the smallest ``|x − s_i|² − |x − s_j|²`` and site j the rest. This is
+   the fixed point of the paper's heap-based swapping for that pair (swap the two tops while the
+   sum of their gains is positive), i.e. the lowest-energy split with both capacities kept;
+3. moves every movable site to the (toroidal) centroid of its samples.
+
+It stops when an iteration swaps nothing (the paper's "stable") or after ``max_iterations``.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from ..errors import CornerTilesError
+from .measures import TorusDelaunay, as_points, d_max as _d_max
+
+__all__ = ["ccvt"]
+
+
+def _sq_dist(x: np.ndarray, s: np.ndarray, torus: bool) -> np.ndarray:
+    d = x - s
+    if torus:
+        d -= np.round(d)
+    return (d * d).sum(axis=-1)
+
+
+def _site_edges(sites: np.ndarray, torus: bool) -> np.ndarray:
+    tri = TorusDelaunay(sites, torus=torus)
+    a, b = tri.edge_src, tri.nbr
+    e = np.stack([np.minimum(a, b), np.maximum(a, b)], axis=1)
+    e = e[e[:, 0] != e[:, 1]]
+    return np.unique(e, axis=0)
+
+
+def _matchings_idx(edges: np.ndarray, active: np.ndarray, nsites: int, rng: np.random.Generator):
+    """Split the edges ``edges[active]`` into matchings; yields index arrays into ``edges``."""
+    remaining = active
+    while len(remaining):
+        e = edges[remaining]
+        key = rng.random(len(remaining))
+        best = np.full(nsites, np.inf)
+        np.minimum.at(best, e[:, 0], key)
+        np.minimum.at(best, e[:, 1], key)
+        take = (key == best[e[:, 0]]) & (key == best[e[:, 1]])
+        yield remaining[take]
+        remaining = remaining[~take]
+
+
+def _initial_assignment(samples: np.ndarray, sites: np.ndarray, m: int, torus: bool,
+                        rng: np.random.Generator, k: int = 8) -> np.ndarray:
+    """Members matrix (nsites, m): each sample to one of its nearest sites with room left."""
+    ns = len(sites)
+    tree = cKDTree(sites, boxsize=1.0 if torus else None)
+    kk = min(k, ns)
+    dist, near = tree.query(samples, k=kk)
+    if kk == 1:
+        dist, near = dist[:, None], near[:, None]
+    owner = np.full(len(samples), -1, dtype=np.intp)
+    room = np.full(ns, m, dtype=np.intp)
+    for r in range(kk):
+        un = np.flatnonzero(owner < 0)
+        if len(un) == 0:
+            break
+        site = near[un, r]
+        o = np.lexsort((dist[un, r], site))
+        un, site = un[o], site[o]
+        # rank within each site's group of candidates
+        start = np.searchsorted(site, site, side="left")
+        rank = np.arange(len(site)) - start
+        ok = rank < room[site]
+        owner[un[ok]] = site[ok]
+        room -= np.bincount(site[ok], minlength=ns)
+    un = np.flatnonzero(owner < 0)
+    if len(un):
+        slots = np.repeat(np.arange(ns), room)
+        owner[un] = slots[rng.permutation(len(slots))[: len(un)]]
+    order = np.argsort(owner, kind="stable")
+    return order.reshape(ns, m)
+
+
+def _stratified_samples(count: int, rng: np.random.Generator) -> np.ndarray:
+    """``count`` jittered-grid samples of the unit square (a random subset of a G×G jittered grid,
+    G = ceil(sqrt(count))): far less area noise per site than uniform random samples."""
+    g = int(math.ceil(math.sqrt(count)))
+    cells = rng.permutation(g * g)[:count]
+    cells.sort()
+    xy = np.stack([cells % g, cells // g], axis=1).astype(np.float64)
+    out = (xy + rng.random((count, 2))) / g
+    out[out >= 1.0] = np.nextafter(1.0, 0.0)
+    return out
+
+
+def _centroids(samples: np.ndarray, members: np.ndarray, sites: np.ndarray, torus: bool):
+    x = samples[members]  # (ns, m, 2)
+    if torus:
+        d = x - sites[:, None, :]
+        d -= np.round(d)
+        c = sites + d.mean(axis=1)
+        c = np.mod(c, 1.0)
+        c[c >= 1.0] = 0.0
+        return c
+    return x.mean(axis=1)
+
+
+def _solve(sites, n, ns, m, torus, rng, max_iterations, progress, done, total_budget, tolerance):
+    """Run the swapping iterations at capacity m from the given sites; returns state."""
+    samples = _stratified_samples(ns * m, rng)
+    members = _initial_assignment(samples, sites, m, torus, rng)
+    if n:
+        sites[:n] = _centroids(samples, members[:n], sites[:n], torus)
+    swaps_hist = []
+    stopped = "max_iterations"
+    it = 0
+    step = 1
+    last_change = np.ones(ns, dtype=np.int64)  # step at which a site's samples (or place) changed
+    cert_keys = np.zeros(0, dtype=np.int64)  # edges found stable, and the step they were checked
+    cert_step = np.zeros(0, dtype=np.int64)
+    for it in range(1, max_iterations + 1):
+        edges = _site_edges(sites, torus)
+        keys = edges[:, 0].astype(np.int64) * ns + edges[:, 1]
+        # an edge found stable stays stable while neither site's samples change: skip those
+        pos = np.searchsorted(cert_keys, keys)
+        pos[pos >= len(cert_keys)] = 0
+        known = (len(cert_keys) > 0) & (cert_keys[pos] == keys) if len(cert_keys) else \
+            np.zeros(len(keys), dtype=bool)
+        checked = np.where(known, cert_step[pos] if len(cert_keys) else 0, 0)
+        need = ~known | (np.maximum(last_change[edges[:, 0]], last_change[edges[:, 1]]) >= checked)
+        edge_step = np.where(need, 0, checked)
+        active_edges = np.flatnonzero(need)
+        swaps = 0
+        changed = np.zeros(ns, dtype=bool)
+        for match_idx in _matchings_idx(edges, active_edges, ns, rng):
+            step += 1
+            i, j = edges[match_idx, 0], edges[match_idx, 1]
+            pool = np.concatenate([members[i], members[j]], axis=1)  # (P, 2m)
+            x = samples[pool]
+            g = _sq_dist(x, sites[i][:, None, :], torus) - _sq_dist(x, sites[j][:, None, :], torus)
+            # only pairs that can improve: some sample of i gains more than one of j loses
+            act = g[:, :m].max(axis=1) > g[:, m:].min(axis=1) + 1e-15
+            edge_step[match_idx[~act]] = step
+            if not act.any():
+                continue
+            pool, g = pool[act], g[act]
+            part = np.argpartition(g, m - 1, axis=1)
+            newpool = np.take_along_axis(pool, part, axis=1)
+            swaps += int((part[:, :m] >= m).sum())
+            ia, ja = i[act], j[act]
+            members[ia] = newpool[:, :m]
+            members[ja] = newpool[:, m:]
+            last_change[ia] = step
+            last_change[ja] = step
+            changed[ia] = True
+            changed[ja] = True
+        step += 1
+        mv = np.flatnonzero(changed[:n])
+        if len(mv):
+            sites[mv] = _centroids(samples, members[mv], sites[mv], torus)
+            last_change[mv] = step
+        ok = edge_step > 0
+        o = np.argsort(keys[ok])
+        cert_keys, cert_step = keys[ok][o], edge_step[ok][o]
+        swaps_hist.append(swaps)
+        if progress is not None:
+            progress(min(1.0, (done + it) / max(1, total_budget)))
+        if swaps <= tolerance * ns * m:
+            stopped = "stable" if swaps == 0 else "tolerance"
+            break
+    else:
+        it = max_iterations
+    return sites, members, samples, swaps_hist, stopped, it
+
+
+def ccvt(points, *, fixed=None, torus: bool = True, points_per_site: int = 512,
+         max_iterations: int = 100, seed: int = 0, progress=None, d_max: float | None = None,
+        coarse_to_fine: bool = True, tolerance: float = 1e-5):
+    """Capacity-constrained Voronoi tessellation of ``points`` (sites), discrete and vectorised.
+
+    Parameters
+    ----------
+    points : (n, 2) array
+        Initial movable sites (e.g. uniform random). On the torus they are wrapped into [0,1)².
+    fixed : (m, 2) array, optional
+        Sites that never move but own samples like the others (their Voronoi cells take part in the
+        capacity constraint, as the tile construction of digest §4.4 needs). Must lie in the unit
+        square when ``torus=False``.
+    torus : bool
+        True: unit torus. False: the unit square without wrap-around (samples fill [0,1)²).
+    points_per_site : int
+        Capacity m: samples per site. The samples (``(n+m)·points_per_site`` of them, uniform
+        jittered) represent the uniform density over the unit square. Higher gives smoother results
+        and costs about linearly more; the reference implementation uses 1024.
+    max_iterations : int
+        Upper bound on iterations per level (each iteration visits every Delaunay edge once).
+    coarse_to_fine : bool
+        Converge first with m/16 and m/4 samples per site (at least 16), then with m: the coarse
+        levels do the long-range moves cheaply, the last one only polishes.
+    tolerance : float
+        A level ends when an iteration swaps at most ``tolerance`` of all samples (coarse levels:
+        10x that); 0 runs to the exact fixed point ("stable").
+    seed : int
+        Seed for the samples and the matchings; deterministic for a given seed.
+    progress : callable ``(fraction) -> None``, optional
+        Called after every iteration, and with 1.0 at the end.
+    d_max : float, optional
+        Normalisation of the reported δX/δ̄X (default: hexagonal spacing of n + m points).
+
+    Returns
+    -------
+    points : (n, 2) array of the optimised movable sites (input order).
+    info : dict with ``iterations, swaps`` (per iteration), ``stopped`` ("stable", "tolerance" or
+        "max_iterations"), ``delta_min, delta_avg`` (movable sites against all sites),
+        ``capacities`` (samples per site, all equal), ``energy`` (mean squared sample-site distance
+        at the end) and ``seconds``.
+    """
+    t0 = time.perf_counter()
+    mov = as_points(points, name="points", min_points=0, torus=torus)
+    fix = np.zeros((0, 2)) if fixed is None else as_points(fixed, name="fixed sites", min_points=0,
+                                                             torus=torus)
+    n, nf = len(mov), len(fix)
+    ns = n + nf
+    if ns < 4:
+        raise CornerTilesError(f"CCVT needs at least 4 sites (movable + fixed), got {ns}.")
+    m = int(points_per_site)
+    if m < 4:
+        raise CornerTilesError(f"points_per_site must be at least 4, got {points_per_site}.")
+    if ns * m > 50_000_000:
+        raise CornerTilesError(
+            f"{ns} sites x {m} samples per site is too many samples ({ns * m}); lower points_per_site.")
+    if max_iterations < 0:
+        raise CornerTilesError(f"max_iterations must be >= 0, got {max_iterations}.")
+    rng = np.random.default_rng(seed)
+    sites = np.vstack([mov, fix])
+    levels = [m] if not coarse_to_fine else sorted({max(16, m // 16), max(16, m // 4), m})
+    swaps_hist, it_total = [], 0
+    stopped, members, samples = "max_iterations", None, None
+    for lvl in levels:
+        sites, members, samples, sw, stopped, it = _solve(
+            sites, n, ns, lvl, torus, rng, max_iterations, progress, it_total,
+            max_iterations * len(levels), tolerance if lvl == levels[-1] else 10 * tolerance)
+        swaps_hist += sw
+        it_total += it
+    m = levels[-1]
+    it = it_total
+    dm = float(d_max) if d_max is not None else _d_max(ns)
+    tree = cKDTree(sites, boxsize=1.0 if torus else None)
+    dd, _ = tree.query(sites[:n], k=2) if n else (np.zeros((1, 2)), None)
+    own = dd[:, 1]
+    owner = np.empty(ns * m, dtype=np.intp)
+    owner[members.ravel()] = np.repeat(np.arange(ns), m)
+    info = {
+        "iterations": it if max_iterations else 0,
+        "swaps": swaps_hist,
+        "energy": float(_sq_dist(samples[members], sites[:, None, :], torus).mean()),
+        "stopped": stopped if max_iterations else "max_iterations",
+        "points_per_site": m,
+        "capacities": np.bincount(owner, minlength=ns),
+        "samples_assigned_once": bool(np.all(np.bincount(members.ravel(), minlength=ns * m) == 1)),
+        "d_max": dm,
+        "delta_min": float(own.min() / dm),
+        "delta_avg": float(own.mean() / dm),
+        "seconds": time.perf_counter() - t0,
+    }
+    if progress is not None:
+        progress(1.0)
+    return sites[:n].copy(), info
