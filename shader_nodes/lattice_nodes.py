@@ -103,3 +103,94 @@ def build_tile_index_nodes(tree, i_socket, j_socket, colors: int, mode: str = "s
 def value_socket(ops: NodeOps, v):
     """Socket of a backend value (Python numbers become constant nodes)."""
     return v.socket if isinstance(v, NodeValue) else ops.socket(v)
+
+
+# ----------------------------------------------------------------------------- the index map
+
+def index_map(colors: int, mode: str, seed: int):
+    """Tile indices of one full period of the tiling: (P, P) array, row = j mod P, column = i mod P.
+
+    The hash of ``core.formula`` reads the lattice only through ``i mod P`` and ``j mod P``
+    (P = 2039); when a color function keeps that period (checked by :func:`is_periodic`, else
+    :class:`CornerTilesError`) this map holds the whole infinite tiling. Computed by
+    ``core.lattice`` (numpy, the same formula).
+    """
+    from ..core import lattice
+
+    core_mode = _CORE_MODE[normalize_mode(mode)]
+    if core_mode == "semi":
+        raise CornerTilesError("the index map cannot hold semi-stochastic tilings (their colors are not periodic)")
+    p = formula.P
+    c = check_colors(colors)
+    seed = lattice.check_seed(seed)
+    if not is_periodic(c, core_mode, seed):
+        raise CornerTilesError(f"the {mode} tiling of core.formula is not periodic with period {p}, so an "
+                               "index map cannot hold it; use index_source='nodes'")
+    return lattice.tile_grid(0, 0, p, p, c, core_mode, seed)
+
+
+def is_periodic(colors: int, core_mode: str, seed: int, samples: int = 4096) -> bool:
+    """Check on random lattice points that the tiling repeats with period P in i and in j."""
+    import numpy as np
+
+    from ..core import lattice
+
+    rng = np.random.default_rng(12345)
+    i, j = rng.integers(-COORD_LIMIT, COORD_LIMIT - formula.P, (2, samples))
+    base = lattice.cell_tiles(i, j, colors, core_mode, seed)
+    return bool(np.array_equal(base, lattice.cell_tiles(i + formula.P, j, colors, core_mode, seed))
+                and np.array_equal(base, lattice.cell_tiles(i, j + formula.P, colors, core_mode, seed)))
+
+
+def make_index_map_image(bpy, name: str, colors: int, mode: str, seed: int):
+    """A packed P x P image (8-bit gray for C <= 4, else 16-bit) holding the tile index map."""
+    import os
+    import tempfile
+
+    import numpy as np
+
+    from ..core.texture.imageio import write_png
+
+    t = index_map(colors, mode, seed)
+    top = 255 if colors ** 4 <= 256 else 65535
+    arr = t[::-1, :, None].astype(np.uint8 if top == 255 else np.uint16)  # PNG rows: top (north) first
+    fd, path = tempfile.mkstemp(suffix=".png", prefix="ct-index-")
+    os.close(fd)
+    try:
+        write_png(path, arr)
+        img = bpy.data.images.load(path, check_existing=False)
+        img.name = name
+        img.colorspace_settings.name = "Non-Color"
+        img.alpha_mode = "CHANNEL_PACKED"
+        img.pack()
+        img.filepath = ""  # nothing on disk: the packed copy is the image
+    finally:
+        os.unlink(path)
+    img["corner_tiles_scale"] = top
+    return img
+
+
+def build_tile_index_map_nodes(tree, i_socket, j_socket, image, location=(0.0, 0.0), parent=None):
+    """Tile index of cell (i, j) read from an index map image (one Closest lookup); returns socket."""
+    from .builders import link, math, node
+
+    x, y = location
+    ops = NodeOps(tree, location=(x, y), parent=parent)
+    p = formula.P
+    im = ops.mod(ops.input(i_socket, -COORD_LIMIT, COORD_LIMIT), p)
+    jm = ops.mod(ops.input(j_socket, -COORD_LIMIT, COORD_LIMIT), p)
+    ops.finish()
+    u = math(tree, "MULTIPLY_ADD", ops.socket(im), 1.0 / p, 0.5 / p, (x + 200, y), "map u", parent)
+    v = math(tree, "MULTIPLY_ADD", ops.socket(jm), 1.0 / p, 0.5 / p, (x + 200, y - 40), "map v", parent)
+    uv = node(tree, "ShaderNodeCombineXYZ", (x + 360, y), "map coord", parent, hide=True)
+    link(tree, u, uv.inputs[0])
+    link(tree, v, uv.inputs[1])
+    tex = node(tree, "ShaderNodeTexImage", (x + 520, y), "tile index map", parent,
+               interpolation="Closest", extension="REPEAT")
+    tex.image = image
+    link(tree, uv.outputs[0], tex.inputs["Vector"])
+    sep = node(tree, "ShaderNodeSeparateColor", (x + 800, y), parent=parent, hide=True)
+    link(tree, tex.outputs["Color"], sep.inputs[0])
+    scale = float(image.get("corner_tiles_scale", 255))
+    t = math(tree, "MULTIPLY", sep.outputs[0], scale, 0.0, (x + 960, y), "index", parent)
+    return math(tree, "ROUND", t, 0.0, 0.0, (x + 1120, y), "tile index", parent)

@@ -19,7 +19,8 @@ from ..core.errors import CornerTilesError
 from ..core.texture.tileset_io import META_FILE, read_tileset
 from .atlas_nodes import build_atlas_lookups, build_atlas_uv, build_packing_lookup, make_lut_image
 from .builders import UNLINKED_Z, build_lattice_cell, link, math, node, uv_or_default
-from .lattice_nodes import COORD_LIMIT, SEED_MAX, build_tile_index_nodes, color_function, normalize_mode
+from .lattice_nodes import (COORD_LIMIT, SEED_MAX, build_tile_index_map_nodes, build_tile_index_nodes,
+                            color_function, make_index_map_image, normalize_mode)
 from .ops import NodeOps
 
 OWNER_KEY = "corner_tiles_group"  # custom property on our images: the group that owns them
@@ -30,18 +31,21 @@ def _channel_socket_name(name: str) -> str:
     return "Color" if name == "color" else name.replace("_", " ").title()
 
 
-def _interface_spec(meta: dict):
+def _interface_spec(meta: dict, live_seed: bool = True, seed: int = 0):
     """[(name, in_out, socket_type, settings)] in display order."""
     spec = [
         ("Vector", "INPUT", "NodeSocketVector", {"hide_value": True, "default_value": (0.0, 0.0, UNLINKED_Z),
                                                  "description": "UV coordinates (the active UV map when unconnected)"}),
         ("Scale", "INPUT", "NodeSocketFloat", {"default_value": 4.0, "min_value": 0.0, "max_value": 1.0e5,
                                                "description": "Tiles per UV unit"}),
-        ("Seed", "INPUT", "NodeSocketFloat", {"default_value": 0.0, "min_value": 0.0, "max_value": float(SEED_MAX),
+        ("Seed", "INPUT", "NodeSocketFloat", {"default_value": float(seed), "min_value": 0.0,
+                                              "max_value": float(SEED_MAX),
                                               "description": f"Whole number 0..{SEED_MAX}: which tiling"}),
         ("Color", "OUTPUT", "NodeSocketColor", {}),
         ("Alpha", "OUTPUT", "NodeSocketFloat", {}),
     ]
+    if not live_seed:
+        spec = [s for s in spec if s[0] != "Seed"]
     for ch in meta["channels"][1:]:
         kind = "NodeSocketFloat" if int(ch.get("components", 3)) == 1 else "NodeSocketColor"
         spec.append((_channel_socket_name(ch["name"]), "OUTPUT", kind, {}))
@@ -103,13 +107,18 @@ def _remove_owned_images(bpy, group_name: str):
 
 
 def build_tiling_group(tileset_dir, name: str | None = None, mode: str = "deterministic",
-                       interpolation: str = "Linear", **params):
+                       interpolation: str = "Linear", index_source: str = "nodes", seed: int = 0):
     """Build (or update in place) the shader node group tiling ``tileset_dir`` on the UV grid.
 
     Inputs: ``Vector`` (UV; active UV map when unconnected), ``Scale`` (tiles per UV unit), ``Seed``
     (whole number 0..2**24-1). Outputs: ``Color``, ``Alpha``, one per further channel (``Normal``
     as a color ready for a Normal Map node, ``Roughness``...), ``Tile Index``, ``Tile UV``,
     ``Atlas UV``. ``mode`` picks the color distribution of ``core.formula`` at build time.
+
+    ``index_source``: ``"nodes"`` computes the tile index with Math nodes built from core.formula
+    (live ``Seed`` input, default value ``seed``); ``"map"`` reads it from a packed 2039 x 2039
+    index image holding one full period of the tiling for ``seed`` (computed by core.lattice; much
+    faster to render, seed fixed at build time, no ``Seed`` input; any uint32 seed).
     """
     import bpy
 
@@ -124,6 +133,11 @@ def build_tiling_group(tileset_dir, name: str | None = None, mode: str = "determ
     if mode == "semi-stochastic":
         raise CornerTilesError("the semi-stochastic mode is not offered by the shader group yet")
     color_function(mode, colors)  # fails early for a mode core does not provide
+    if index_source not in ("nodes", "map"):
+        raise CornerTilesError(f"index_source must be 'nodes' or 'map', not {index_source!r}")
+    if index_source == "nodes" and not 0 <= int(seed) <= SEED_MAX:
+        raise CornerTilesError(f"seed {seed} is out of range: live node math takes seeds 0..{SEED_MAX} "
+                               "(index_source='map' takes any 32-bit seed)")
     if interpolation not in ("Linear", "Closest", "Cubic", "Smart"):
         raise CornerTilesError(f"interpolation must be Linear, Closest, Cubic or Smart, not {interpolation!r}")
     name = name or f"Corner Tiles {folder.resolve().name}"
@@ -141,9 +155,13 @@ def build_tiling_group(tileset_dir, name: str | None = None, mode: str = "determ
         images = _load_images(bpy, folder, meta, name)
         lut_img = make_lut_image(bpy, f"{name} packing", ts.lut)
         lut_img[OWNER_KEY] = name
-        _sync_interface(ng, _interface_spec(meta))
+        map_img = None
+        if index_source == "map":
+            map_img = make_index_map_image(bpy, f"{name} index map", colors, mode, seed)
+            map_img[OWNER_KEY] = name
+        _sync_interface(ng, _interface_spec(meta, live_seed=map_img is None, seed=int(seed)))
         ng.nodes.clear()
-        _build_nodes(ng, meta, colors, mode, images, lut_img, interpolation, params)
+        _build_nodes(ng, meta, colors, mode, images, lut_img, interpolation, map_img)
     except BaseException:
         if created:
             bpy.data.node_groups.remove(ng)
@@ -151,27 +169,34 @@ def build_tiling_group(tileset_dir, name: str | None = None, mode: str = "determ
         raise
     ng[GROUP_KEY] = str(folder.resolve())
     ng["corner_tiles_mode"] = mode
+    ng["corner_tiles_index_source"] = index_source
+    ng["corner_tiles_seed"] = str(int(seed))
     return ng
 
 
-def _build_nodes(ng, meta, colors, mode, images, lut_img, interpolation, params):
+def _build_nodes(ng, meta, colors, mode, images, lut_img, interpolation, map_img):
     gin = node(ng, "NodeGroupInput", (-900, 0))
     gout = node(ng, "NodeGroupOutput", (0, 0))  # placed at the end
 
     uv = uv_or_default(ng, gin.outputs["Vector"], (-700, 0))
     i, j, fx, fy, tile_uv = build_lattice_cell(ng, uv, gin.outputs["Scale"], (-300, 0))
-    # the seed: a whole number in 0..2**24-1 whatever is plugged in
-    seed = math(ng, "FLOOR", gin.outputs["Seed"], 0.0, 0.0, (-700, -300), "seed")
-    seed = math(ng, "MAXIMUM", seed, 0.0, 0.0, (-540, -300), "seed >= 0")
-    seed = math(ng, "MINIMUM", seed, float(SEED_MAX), 0.0, (-380, -300), "seed <= max")
     # lattice coordinates clamped to the exact range of the node math
     i = math(ng, "MINIMUM", math(ng, "MAXIMUM", i, -COORD_LIMIT, 0, (100, 0)), COORD_LIMIT, 0, (260, 0), "i")
     j = math(ng, "MINIMUM", math(ng, "MAXIMUM", j, -COORD_LIMIT, 0, (100, -40)), COORD_LIMIT, 0, (260, -40), "j")
-
-    frame = node(ng, "NodeFrame", (400, 100), "tile index (core.formula)")
-    ops = NodeOps(ng, location=(450, 0), parent=frame)
-    t, ops = build_tile_index_nodes(ng, i, j, colors, mode, seed, ops=ops)
-    x = 450 + ops.width + 100
+    if map_img is not None:
+        t = build_tile_index_map_nodes(ng, i, j, map_img, (450, 0))
+        x = 450 + 1300
+        notes = []
+    else:
+        # the seed: a whole number in 0..2**24-1 whatever is plugged in
+        seed = math(ng, "FLOOR", gin.outputs["Seed"], 0.0, 0.0, (-700, -300), "seed")
+        seed = math(ng, "MAXIMUM", seed, 0.0, 0.0, (-540, -300), "seed >= 0")
+        seed = math(ng, "MINIMUM", seed, float(SEED_MAX), 0.0, (-380, -300), "seed <= max")
+        frame = node(ng, "NodeFrame", (400, 100), "tile index (core.formula)")
+        ops = NodeOps(ng, location=(450, 0), parent=frame)
+        t, ops = build_tile_index_nodes(ng, i, j, colors, mode, seed, ops=ops)
+        x = 450 + ops.width + 100
+        notes = ops.notes
 
     tiles = colors ** 4
     row, col = build_packing_lookup(ng, t, lut_img, tiles, (x, 0))
@@ -196,4 +221,4 @@ def _build_nodes(ng, meta, colors, mode, images, lut_img, interpolation, params)
     link(ng, t, gout.inputs["Tile Index"])
     link(ng, tile_uv, gout.inputs["Tile UV"])
     link(ng, atlas_uv, gout.inputs["Atlas UV"])
-    ng["corner_tiles_notes"] = "; ".join(ops.notes)
+    ng["corner_tiles_notes"] = "; ".join(notes)

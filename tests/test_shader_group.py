@@ -312,3 +312,36 @@ def test_saved_blend_renders_identically_without_the_addon(bpy_clean, tilesets, 
     there = read_image(tmp_path / "there.png")
     assert here.std() > 0  # a real texture, not a flat color
     assert np.array_equal(here, there)
+
+
+@pytest.mark.parametrize("colors,mode,seed", [(2, "stochastic", 3), (3, "stochastic", 2 ** 32 - 1),
+                                              (4, "stochastic", 12)])
+def test_index_map_bake_is_exact(bpy_clean, tilesets, colors, mode, seed):
+    bpy = bpy_clean
+    if mode not in sn.available_modes():
+        pytest.skip(f"core.formula has no {mode} mode yet")
+    cells, k = 64, 4
+    uv0 = (-31.25, 5.5)  # i in [-2000, -1936): crosses a period boundary of the map (-2039)
+    ob = _plane(bpy, uv0, (uv0[0] + 1, uv0[1] + 1))
+    from corner_tiles.shader_nodes.lattice_nodes import is_periodic
+
+    if not is_periodic(colors, mode, seed):
+        pytest.skip(f"the {mode} tiling is not periodic with period P")
+    group = sn.build_tiling_group(tilesets[colors], mode=mode, index_source="map", seed=seed)
+    assert "Seed" not in group.interface.items_tree
+    mat = bpy.data.materials.new("m")
+    ob.data.materials.append(mat)
+    nt = mat.node_tree
+    g = nt.nodes.new("ShaderNodeGroup")
+    g.node_tree = group
+    g.inputs["Scale"].default_value = cells
+    uvn = nt.nodes.new("ShaderNodeUVMap")
+    uvn.uv_map = "Tiling"
+    nt.links.new(uvn.outputs["UV"], g.inputs["Vector"])
+    em = nt.nodes.new("ShaderNodeEmission")
+    nt.links.new(g.outputs["Tile Index"], em.inputs["Color"])
+    out = next(n for n in nt.nodes if n.bl_idname == "ShaderNodeOutputMaterial")
+    nt.links.new(em.outputs[0], out.inputs["Surface"])
+    got = bake(bpy, ob, mat, cells * k)[..., 0]
+    want = expected_tiles(colors, mode, seed, uv0, cells, cells, k)
+    assert int(np.sum(got != want)) == 0
