@@ -1,0 +1,294 @@
+"""`make demo`: a texture tile set, CPU previews, a Cycles render, a tiled point set and its spectrum.
+
+Run from the repository root::
+
+    .venv/bin/python -m examples.demo [--out out] [--quick] [--no-render]
+
+Writes to ``--out`` (default ``out/``):
+
+* ``tileset/``                                   corner-tile texture set (C=2) built from scikit-image's
+                                                 bundled ``gravel`` texture (tinted to a warm RGB)
+* ``compare_periodic_stochastic_deterministic.png``  CPU previews side by side (thesis figs. 3.4/3.5)
+* ``render_tiled.png``                           Cycles CPU render of a ground plane at a grazing angle
+                                                 whose material uses the tiling node group
+* ``demo.blend``                                 that scene, images packed (opens without the add-on)
+* ``points.png``                                 a region query of the bundled point tiles | its
+                                                 power spectrum (log scale)
+
+The geometry-nodes scatter render is skipped until the scatter exists (issue 6).
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib.util
+import os
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parent.parent
+if str(ROOT) not in sys.path:
+    sys.path.insert(0, str(ROOT))
+
+TINT = np.array([1.0, 0.9, 0.76])  # warm sand: the bundled textures are gray
+PANEL_GAP = 8  # px of white between side-by-side panels
+# sizes of the full demo and of --quick (tests read these)
+SIZES = {
+    "full": dict(tile_size=128, cells=10, px_per_cell=48, render=(640, 360), samples=8, points=4096, points_px=512),
+    "quick": dict(tile_size=64, cells=6, px_per_cell=16, render=(192, 108), samples=4, points=1000, points_px=256),
+}
+
+
+def alias_package(name: str = "corner_tiles"):
+    """Import the repository as the package ``corner_tiles`` (as Blender installs it), so the
+    relative imports of ``shader_nodes`` (``from ..core import ...``) resolve."""
+    if name in sys.modules:
+        return sys.modules[name]
+    spec = importlib.util.spec_from_file_location(name, ROOT / "__init__.py",
+                                                  submodule_search_locations=[str(ROOT)])
+    mod = importlib.util.module_from_spec(spec)
+    sys.modules[name] = mod
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def _to_u8(img: np.ndarray) -> np.ndarray:
+    img = np.asarray(img, np.float64)
+    if img.ndim == 3 and img.shape[2] == 1:
+        img = img[..., 0]
+    return np.round(np.clip(img, 0.0, 1.0) * 255.0).astype(np.uint8)
+
+
+def _save_png(path: Path, img_u8: np.ndarray) -> None:
+    import skimage.io
+    skimage.io.imsave(str(path), img_u8, check_contrast=False)
+
+
+def _side_by_side(panels, gap=PANEL_GAP) -> np.ndarray:
+    h = max(p.shape[0] for p in panels)
+    rgb = [np.repeat(p[..., None], 3, axis=2) if p.ndim == 2 else p[..., :3] for p in panels]
+    cols = []
+    for i, p in enumerate(rgb):
+        pad = np.full((h, p.shape[1], 3), 255, np.uint8)
+        pad[:p.shape[0]] = p
+        cols.append(pad)
+        if i + 1 < len(rgb):
+            cols.append(np.full((h, gap, 3), 255, np.uint8))
+    return np.concatenate(cols, axis=1)
+
+
+# ---------------------------------------------------------------------------------------- 1. tile set
+def build_texture(out: Path, tile_size: int, seed: int):
+    import skimage.data
+
+    from core.texture import build_tileset, load_example
+
+    gray = skimage.data.gravel().astype(np.float64)  # 512x512 uint8, bundled (no download)
+    rgb = np.round(np.clip(gray[..., None] * TINT, 0, 255)).astype(np.uint8)
+    ex = load_example(rgb, name="skimage-gravel")
+    return build_tileset([ex], colors=2, tile_size=tile_size, gutter=4, seed=seed, out=out / "tileset")
+
+
+# ---------------------------------------------------------------------------------------- 2. previews
+def previews(out: Path, tileset, cells: int, px: int, seed: int) -> Path:
+    from core.texture import render
+
+    panels = [_to_u8(render(tileset, cells=(cells, cells), px_per_cell=px, mode=m, seed=seed, filter="bilinear"))
+              for m in ("periodic", "stochastic", "deterministic")]
+    path = out / "compare_periodic_stochastic_deterministic.png"
+    _save_png(path, _side_by_side(panels))
+    return path
+
+
+# ---------------------------------------------------------------------------------------- 3. Cycles
+def blender_scene(out: Path, tileset_dir: Path, res: tuple[int, int], samples: int, seed: int):
+    os.environ.setdefault("BLENDER_USER_RESOURCES", str(out / ".blender_user"))
+    import bpy
+
+    alias_package()
+    from corner_tiles.shader_nodes import build_tiling_group
+
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    scene = bpy.context.scene
+    group = build_tiling_group(tileset_dir, name="Corner Tiles gravel", mode="deterministic")
+
+    # ground: 60 m x 60 m, UV [0,1]^2, 0.5 m per tile
+    size, tile_m = 60.0, 0.5
+    me = bpy.data.meshes.new("ground")
+    h = size / 2
+    me.from_pydata([(-h, -h, 0), (h, -h, 0), (h, h, 0), (-h, h, 0)], [], [(0, 1, 2, 3)])
+    uv = me.uv_layers.new(name="UVMap")
+    uv.data.foreach_set("uv", np.array([0, 0, 1, 0, 1, 1, 0, 1], np.float32))
+    ground = bpy.data.objects.new("ground", me)
+    scene.collection.objects.link(ground)
+
+    mat = bpy.data.materials.new("Corner Tiles gravel")
+    ground.data.materials.append(mat)
+    nt = mat.node_tree
+    for n in list(nt.nodes):
+        nt.nodes.remove(n)
+    g = nt.nodes.new("ShaderNodeGroup")
+    g.node_tree = group
+    g.location = (-600, 0)
+    g.inputs["Scale"].default_value = size / tile_m
+    g.inputs["Seed"].default_value = float(seed)
+    bsdf = nt.nodes.new("ShaderNodeBsdfPrincipled")
+    bsdf.location = (-100, 0)
+    bsdf.inputs["Roughness"].default_value = 0.85
+    # no Bump node: Cycles would evaluate the whole tiling group three times per shading point
+    outn = nt.nodes.new("ShaderNodeOutputMaterial")
+    outn.location = (200, 0)
+    nt.links.new(g.outputs["Color"], bsdf.inputs["Base Color"])
+    nt.links.new(bsdf.outputs["BSDF"], outn.inputs["Surface"])
+
+    # camera 1.5 m above the ground, looking 18 degrees below the horizon (grazing)
+    cam = bpy.data.objects.new("camera", bpy.data.cameras.new("camera"))
+    cam.data.lens = 35.0
+    cam.location = (0.0, -20.0, 1.5)
+    cam.rotation_euler = (np.radians(72.0), 0.0, 0.0)
+    scene.collection.objects.link(cam)
+    scene.camera = cam
+
+    sun = bpy.data.objects.new("sun", bpy.data.lights.new("sun", "SUN"))
+    sun.data.energy = 3.5
+    sun.data.angle = np.radians(2.0)
+    sun.rotation_euler = (np.radians(55.0), 0.0, np.radians(-35.0))  # low sun
+    scene.collection.objects.link(sun)
+
+    world = bpy.data.worlds.new("sky")
+    scene.world = world
+    bg = world.node_tree.nodes.get("Background") or world.node_tree.nodes.new("ShaderNodeBackground")
+    bg.inputs["Color"].default_value = (0.55, 0.65, 0.8, 1.0)
+    bg.inputs["Strength"].default_value = 0.6
+
+    scene.render.engine = "CYCLES"
+    scene.cycles.device = "CPU"
+    scene.cycles.samples = samples
+    scene.cycles.use_denoising = False
+    scene.cycles.use_adaptive_sampling = False
+    scene.render.threads_mode = "AUTO"
+    scene.render.resolution_x, scene.render.resolution_y = res
+    scene.render.resolution_percentage = 100
+    scene.render.image_settings.file_format = "PNG"
+    scene.render.image_settings.color_mode = "RGB"
+    scene.render.image_settings.color_depth = "8"
+    scene.view_settings.view_transform = "Standard"
+
+    render_path = out / "render_tiled.png"
+    scene.render.filepath = str(render_path)
+    t = time.perf_counter()
+    bpy.ops.render.render(write_still=True)
+    render_s = time.perf_counter() - t
+    for img in bpy.data.images:
+        if img.source in ("FILE", "GENERATED") and img.packed_file is None and img.has_data:
+            img.pack()
+    blend_path = out / "demo.blend"
+    bpy.ops.wm.save_as_mainfile(filepath=str(blend_path), compress=True)
+    return render_path, blend_path, render_s
+
+
+# ---------------------------------------------------------------------------------------- 4. points
+def draw_points(pts: np.ndarray, rect, px: int, radius: float) -> np.ndarray:
+    """White image with each point as a black anti-aliased disc (y up: row 0 = top)."""
+    x0, y0, x1, y1 = rect
+    sx = px / (x1 - x0)
+    cx = (pts[:, 0] - x0) * sx
+    cy = (y1 - pts[:, 1]) * sx
+    img = np.ones((px, px))
+    r = int(np.ceil(radius + 1))
+    offs = np.arange(-r, r + 1)
+    for dy in offs:
+        for dx in offs:
+            ix = np.floor(cx).astype(np.int64) + dx
+            iy = np.floor(cy).astype(np.int64) + dy
+            ok = (ix >= 0) & (ix < px) & (iy >= 0) & (iy < px)
+            d = np.hypot(ix[ok] + 0.5 - cx[ok], iy[ok] + 0.5 - cy[ok])
+            cover = np.clip(radius + 0.5 - d, 0.0, 1.0)
+            np.minimum.at(img, (iy[ok], ix[ok]), 1.0 - cover)
+    return img
+
+
+def points_figure(out: Path, n_target: int, px: int, seed: int):
+    from core.points.measures import open_measures, power_spectrum
+    from core.points.region import points_in_region
+
+    # a unit square holding ~n_target points: spacing = d_max of that density
+    spacing = float(np.sqrt(2.0 / (np.sqrt(3.0) * n_target)))
+    rect = (0.0, 0.0, 1.0, 1.0)
+    pts = points_in_region(None, *rect, spacing, seed=seed, mode="deterministic", colors=2)[:, :2]
+    m = open_measures(pts, rect=rect)
+    spec = power_spectrum(pts)  # the query covers the unit square: integer frequencies, no window leak
+    c = spec.shape[0] // 2
+    spec[c, c] = np.nan
+    logs = np.log10(np.maximum(spec, 1e-3))
+    lo, hi = -1.0, np.nanpercentile(logs, 99.9)
+    s = np.clip((np.nan_to_num(logs, nan=lo) - lo) / (hi - lo), 0, 1)
+    idx = np.arange(px) * s.shape[0] // px  # nearest-neighbour resize to the plot's size
+    s = s[idx][:, idx]
+    dots = draw_points(pts, rect, px, radius=max(1.0, 0.28 * spacing * px))
+    path = out / "points.png"
+    _save_png(path, _side_by_side([_to_u8(dots), _to_u8(s)]))
+    return path, pts.shape[0], m
+
+
+# ---------------------------------------------------------------------------------------- main
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m examples.demo", description=__doc__.split("\n")[0])
+    ap.add_argument("--out", default="out", help="output folder (default: out)")
+    ap.add_argument("--quick", action="store_true", help="smaller sizes (for tests)")
+    ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--no-render", action="store_true", help="skip the bpy scene")
+    ap.add_argument("--samples", type=int, help="Cycles samples (default 8, quick 4)")
+    ap.add_argument("--resolution", type=int, nargs=2, metavar=("W", "H"), help="render size")
+    args = ap.parse_args(argv)
+    out = Path(args.out).resolve()
+    out.mkdir(parents=True, exist_ok=True)
+    z = dict(SIZES["quick" if args.quick else "full"])
+    if args.samples:
+        z["samples"] = args.samples
+    if args.resolution:
+        z["render"] = tuple(args.resolution)
+    times, files, notes = {}, [], []
+
+    t = time.perf_counter()
+    ts = build_texture(out, tile_size=z["tile_size"], seed=args.seed)
+    times["tile set build"] = time.perf_counter() - t
+    files.append(("tile set (C=2)", out / "tileset"))
+
+    t = time.perf_counter()
+    files.append(("previews periodic | stochastic | deterministic",
+                  previews(out, ts, cells=z["cells"], px=z["px_per_cell"], seed=args.seed)))
+    times["CPU previews"] = time.perf_counter() - t
+
+    if not args.no_render:
+        t = time.perf_counter()
+        rp, bp, rs = blender_scene(out, out / "tileset", res=z["render"], samples=z["samples"], seed=args.seed)
+        times["bpy scene + save"] = time.perf_counter() - t
+        times["  of which Cycles render"] = rs
+        files += [("Cycles render (tiling node group)", rp), ("scene, images packed", bp)]
+    notes.append("scatter render skipped: the geometry-nodes scatter does not exist yet (issue 6)")
+
+    t = time.perf_counter()
+    pp, n, m = points_figure(out, n_target=z["points"], px=z["points_px"], seed=args.seed)
+    times["point region + spectrum"] = time.perf_counter() - t
+    files.append(("points | power spectrum", pp))
+
+    print("Corner Tiles demo")
+    for what, p in files:
+        print(f"  {what:50s} {p}")
+    print(f"  points: n = {n}, δX = {m['delta_min']:.3f}, δ̄X = {m['delta_avg']:.3f} "
+          f"(open measures, {m['n_inner']} interior points)")
+    for note in notes:
+        print(f"  note: {note}")
+    print("Times:")
+    for k, v in times.items():
+        print(f"  {k:30s} {v:6.1f} s")
+    print(f"  {'total':30s} {sum(v for k, v in times.items() if not k.startswith(' ')):6.1f} s")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,93 @@
+"""`make demo` (examples/demo.py) in its --quick form: every file, real pixels, a reloadable .blend."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+pytestmark = [pytest.mark.blender, pytest.mark.slow]
+
+
+@pytest.fixture(scope="module")
+def demo_out(tmp_path_factory, bpy_module):
+    from examples import demo
+
+    out = tmp_path_factory.mktemp("demo_out")
+    assert demo.main(["--quick", "--out", str(out)]) == 0
+    yield out, demo.SIZES["quick"], demo.PANEL_GAP
+    bpy_module.ops.wm.read_factory_settings(use_empty=True)
+
+
+def _read(path: Path) -> np.ndarray:
+    import skimage.io
+    return np.asarray(skimage.io.imread(str(path)))
+
+
+def test_every_file_is_written(demo_out):
+    out, _, _ = demo_out
+    for name in ("tileset/tileset.json", "tileset/color.png", "compare_periodic_stochastic_deterministic.png",
+                 "render_tiled.png", "demo.blend", "points.png"):
+        assert (out / name).is_file(), name
+        assert (out / name).stat().st_size > 0, name
+
+
+def test_previews_are_three_different_panels(demo_out):
+    out, z, gap = demo_out
+    img = _read(out / "compare_periodic_stochastic_deterministic.png").astype(np.float64) / 255
+    side = z["cells"] * z["px_per_cell"]
+    assert img.shape == (side, 3 * side + 2 * gap, 3)
+    panels = [img[:, k * (side + gap):k * (side + gap) + side] for k in range(3)]
+    for p in panels:
+        assert p.std() > 0.05  # textured, not flat
+    for a in range(3):
+        for b in range(a + 1, 3):
+            assert np.abs(panels[a] - panels[b]).mean() > 0.02, (a, b)
+    # the periodic panel repeats one tile: shifting by one cell gives the same pixels
+    per, k = panels[0], z["px_per_cell"]
+    assert np.abs(per[:, k:] - per[:, :-k]).max() < 1.5 / 255
+    assert np.abs(panels[2][:, k:] - panels[2][:, :-k]).mean() > 0.02
+
+
+def test_render_is_not_blank(demo_out):
+    out, z, _ = demo_out
+    img = _read(out / "render_tiled.png").astype(np.float64) / 255
+    w, h = z["render"]
+    assert img.shape[:2] == (h, w) and img.shape[2] in (3, 4)
+    rgb = img[..., :3]
+    assert rgb.std() > 0.03
+    assert 0.05 < rgb.mean() < 0.95  # neither black nor blown out
+    # the ground fills the frame (no sky): every row carries texture
+    assert (rgb.std(axis=(1, 2)) > 0.01).all()
+
+
+def test_points_plot_and_spectrum(demo_out):
+    out, z, gap = demo_out
+    img = _read(out / "points.png")
+    px = z["points_px"]
+    assert img.shape == (px, 2 * px + gap, 3)
+    dots = img[:, :px, 0].astype(np.float64) / 255
+    ink = 1.0 - dots.mean()
+    assert 0.05 < ink < 0.6  # points drawn, not a solid block
+    spec = img[:, px + gap:, 0].astype(np.float64) / 255
+    c = px // 2
+    r = px // 16
+    # blue noise: low power around the centre, more power farther out
+    assert spec[c - r:c + r, c - r:c + r].mean() < 0.5 * spec.mean()
+
+
+def test_blend_reloads_with_material_and_packed_images(demo_out, bpy_module):
+    out, _, _ = demo_out
+    bpy = bpy_module
+    bpy.ops.wm.open_mainfile(filepath=str(out / "demo.blend"))
+    mat = bpy.data.materials.get("Corner Tiles gravel")
+    assert mat is not None
+    groups = [n for n in mat.node_tree.nodes if n.bl_idname == "ShaderNodeGroup"]
+    assert groups and groups[0].node_tree is not None
+    tex_images = [n.image for n in groups[0].node_tree.nodes if n.bl_idname == "ShaderNodeTexImage"]
+    assert tex_images and all(im is not None for im in tex_images)
+    for im in tex_images:
+        assert im.packed_file is not None, im.name
+    assert bpy.data.objects["ground"].active_material == mat
+    assert bpy.context.scene.camera is not None
