@@ -67,3 +67,73 @@ def test_fpo_bad_arguments():
         fpo(np.random.default_rng(0).random((10, 2)), mode="fast")
     with pytest.raises(CornerTilesError, match="shape"):
         fpo(np.zeros((10, 3)))
+
+
+# ---- progressive ranks (of an FPO set) --------------------------------------------------------
+from core.points.progressive import prefix_quality, progressive_order, progressive_rank  # noqa: E402
+
+
+def test_progressive_prefixes_are_well_spaced():
+    pts, _ = fpo(np.random.default_rng(7).random((512, 2)), target=0.9, max_iterations=100)
+    ranks = progressive_rank(pts)
+    assert sorted(ranks.tolist()) == list(range(512))
+    np.testing.assert_array_equal(np.argsort(ranks), progressive_order(pts))
+    q = prefix_quality(pts, ranks, fractions=(0.125, 0.25, 0.5))
+    rnd = np.random.default_rng(1).random((512, 2))
+    rq = prefix_quality(rnd, np.arange(512), fractions=(0.125, 0.25, 0.5))  # random order
+    for f in (0.125, 0.25, 0.5):
+        assert q[f]["delta_min"] > 0.55, q
+        assert q[f]["delta_avg"] > 0.7, q
+        assert q[f]["delta_min"] > 2.5 * rq[f]["delta_min"]
+
+
+def test_progressive_order_is_farthest_point():
+    pts = np.random.default_rng(3).random((60, 2))
+    order = progressive_order(pts, torus=False)
+    taken = [order[0]]
+    for nxt in order[1:6]:
+        d = np.linalg.norm(pts[:, None] - pts[taken][None], axis=-1).min(axis=1)
+        d[taken] = -1
+        assert nxt == int(np.argmax(d))
+        taken.append(nxt)
+
+
+# ---- CLI: optimize --------------------------------------------------------------------------
+from core.cli import main  # noqa: E402
+from core.points.cli import load_points  # noqa: E402
+
+
+def test_cli_optimize_round_trip(tmp_path, capsys):
+    out = tmp_path / "fpo.txt"
+    assert main(["points", "optimize", "--method", "fpo", "--n", "128", "--seed", "4",
+                 "--out", str(out)]) == 0
+    pts = load_points(str(out))
+    assert pts.shape == (128, 2)
+    assert np.all((pts >= 0) & (pts < 1))
+    m = measure(pts)
+    assert m["delta_min"] >= 0.9
+    # file is in rank order: its first quarter is well spaced
+    assert prefix_quality(pts, np.arange(128), fractions=(0.25,))[0.25]["delta_min"] > 0.5
+    assert "delta_X" in capsys.readouterr().out
+    out2 = tmp_path / "ccvt.txt"
+    assert main(["points", "optimize", "--method", "ccvt", "--n", "64", "--seed", "1",
+                 "--points-per-site", "32", "--out", str(out2)]) == 0
+    assert load_points(str(out2)).shape == (64, 2)
+
+
+@pytest.mark.parametrize("argv,msg", [
+    (["--method", "lloyd", "--n", "10"], "unknown method 'lloyd'"),
+    (["--method", "fpo", "--n", "1"], "--n must be at least"),
+    (["--method", "fpo", "--n", "10", "--seed", "-1"], "--seed"),
+])
+def test_cli_optimize_errors(tmp_path, capsys, argv, msg):
+    assert main(["points", "optimize", *argv, "--out", str(tmp_path / "x.txt")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("error:") and msg in err[0]
+    assert not (tmp_path / "x.txt").exists()
+
+
+def test_cli_optimize_missing_folder(tmp_path, capsys):
+    assert main(["points", "optimize", "--method", "fpo", "--n", "16",
+                 "--out", str(tmp_path / "no" / "x.txt")]) == 2
+    assert "does not exist" in capsys.readouterr().err

@@ -107,3 +107,40 @@ def test_bad_input_raises_clear_errors():
         measure(np.zeros((2, 2)))
     with pytest.raises(CornerTilesError, match="NaN"):
         measure(np.array([[0.1, np.nan], [0.2, 0.3], [0.5, 0.5]]))
+
+
+# ---- CLI: measure -----------------------------------------------------------------------------
+from core.cli import main  # noqa: E402
+
+
+def test_cli_measure_text_and_npy(tmp_path, capsys):
+    lat = hex_lattice(26, 30)
+    txt = tmp_path / "hex.txt"
+    np.savetxt(txt, lat, fmt="%.17g")
+    assert main(["points", "measure", str(txt)]) == 0
+    out = capsys.readouterr().out
+    assert "points: 780" in out
+    line = [ln for ln in out.splitlines() if ln.startswith("global mindist")][0]
+    assert float(line.split(":")[1]) == pytest.approx(1.0, abs=2e-3)
+    assert "psi6 ring edges (PSA): 1.0000" in out
+    npy = tmp_path / "rnd.npy"
+    np.save(npy, np.random.default_rng(0).random((300, 2)))
+    assert main(["points", "measure", str(npy), "--spectrum"]) == 0
+    assert "radial power peak" in capsys.readouterr().out
+    assert main(["points", "measure", str(npy), "--open"]) == 0
+    assert "away from the border" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("content,msg", [
+    (None, "not found"),
+    ("0.1 0.2\n0.3\n", "two numbers"),
+    ("0.1 0.2\nabc def\n0.5 0.5\n", "cannot read"),
+    ("0.1 0.2\n1.5 0.2\n0.5 0.5\n", "[0,1)"),
+])
+def test_cli_measure_errors(tmp_path, capsys, content, msg):
+    f = tmp_path / "p.txt"
+    if content is not None:
+        f.write_text(content)
+    assert main(["points", "measure", str(f)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("error:") and msg in err[0]

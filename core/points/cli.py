@@ -1,0 +1,163 @@
+"""``python -m core points ...``: measure and optimise point sets.
+
+- ``points measure FILE [--open [--rect X0 Y0 X1 Y1] [--margin M]] [--spectrum]``: FILE holds one
+  "x y" line per point (text) or an (n, 2) ``.npy`` array; prints δX, δ̄X, ψ6 (thesis bond-angle form
+  and PSA's ring-edge form) on the torus, or the border-corrected distances with ``--open``.
+- ``points optimize --method fpo|ccvt --n N --seed S --out FILE.txt``: optimises N uniform random
+  points on the unit torus and writes one "x y" line per point in [0,1), in progressive rank order
+  (every prefix of the file is well spaced).
+
+Other point commands (``points region``) plug in through ``core.points.region.add_region_parser``.
+"""
+
+from __future__ import annotations
+
+import os
+import time
+
+import numpy as np
+
+from ..errors import CornerTilesError
+
+METHODS = ("fpo", "ccvt")
+
+
+def load_points(path: str) -> np.ndarray:
+    """Read an (n, 2) point array from a ``.npy`` file or a text file of "x y" lines."""
+    if not os.path.exists(path):
+        raise CornerTilesError(f"point file not found: {path}")
+    if os.path.isdir(path):
+        raise CornerTilesError(f"{path} is a folder, not a point file.")
+    try:
+        if path.lower().endswith(".npy"):
+            pts = np.load(path, allow_pickle=False)
+        else:
+            with open(path) as fh:
+                rows = [ln.replace(",", " ").split() for ln in fh if ln.strip() and not ln.lstrip().startswith("#")]
+            if any(len(r) < 2 for r in rows):
+                raise CornerTilesError(f"{path}: every line must hold two numbers 'x y'.")
+            pts = np.array([[float(r[0]), float(r[1])] for r in rows], dtype=np.float64).reshape(-1, 2)
+    except CornerTilesError:
+        raise
+    except (ValueError, OSError) as exc:
+        raise CornerTilesError(f"cannot read points from {path}: {exc}") from None
+    pts = np.asarray(pts, dtype=np.float64)
+    if pts.ndim != 2 or pts.shape[1] < 2:
+        raise CornerTilesError(f"{path}: expected an (n, 2) array of points, got shape {pts.shape}.")
+    return pts[:, :2]
+
+
+def save_points(path: str, pts: np.ndarray) -> None:
+    """Write one "x y" line per point (round-trip exact)."""
+    folder = os.path.dirname(os.path.abspath(path))
+    if not os.path.isdir(folder):
+        raise CornerTilesError(f"cannot write {path}: folder {folder} does not exist.")
+    np.savetxt(path, pts, fmt="%.17g")
+
+
+def _cmd_measure(args) -> int:
+    from .measures import measure
+
+    pts = load_points(args.file)
+    if args.open:
+        m = measure(pts, torus=False, rect=args.rect, margin=args.margin)
+        print(f"points: {m['n']} ({m['n_inner']} away from the border)")
+        print(f"d_max: {m['d_max']:.6g}")
+        print(f"global mindist (delta_X): {m['delta_min']:.4f}")
+        print(f"average mindist (mean delta_X): {m['delta_avg']:.4f}")
+        return 0
+    if pts.min() < 0 or pts.max() >= 1:
+        raise CornerTilesError(
+            f"{args.file}: coordinates must lie in [0,1) for toroidal measures; use --open for "
+            "other sets.")
+    if len(pts) < 3:
+        raise CornerTilesError(f"{args.file}: need at least 3 points, got {len(pts)}.")
+    m = measure(pts, spectrum=args.spectrum)
+    print(f"points: {m['n']}")
+    print(f"d_max: {m['d_max']:.6g}")
+    print(f"global mindist (delta_X): {m['delta_min']:.4f}")
+    print(f"average mindist (mean delta_X): {m['delta_avg']:.4f}")
+    print(f"psi6 bond angles (thesis eq. 4.3): {m['psi6_bond']:.4f}")
+    print(f"psi6 ring edges (PSA): {m['psi6_psa']:.4f}")
+    if args.spectrum:
+        print(f"radial power peak at frequency: {m['peak_frequency']}")
+        low = m["radial_power"][: max(1, m["peak_frequency"] // 2)]
+        print(f"mean power below half the peak frequency: {float(np.mean(low)):.4f}")
+        print(f"mean anisotropy (dB): {float(np.nanmean(m['anisotropy_db'])):.2f}")
+    return 0
+
+
+def optimize(method: str, n: int, seed: int, iterations: int | None = None,
+             points_per_site: int | None = None):
+    """Optimise n uniform random points with ``method``; returns (points in rank order, info)."""
+    from .ccvt import ccvt
+    from .fpo import fpo
+    from .progressive import progressive_rank
+
+    if method not in METHODS:
+        raise CornerTilesError(f"unknown method {method!r}; use one of: {', '.join(METHODS)}.")
+    if n < 4:
+        raise CornerTilesError(f"--n must be at least 4 points, got {n}.")
+    if n > 1_000_000:
+        raise CornerTilesError(f"--n {n} is too large (at most 1,000,000 points).")
+    if seed < 0 or seed >= 2 ** 32:
+        raise CornerTilesError(f"--seed must be a 32-bit unsigned integer, got {seed}.")
+    rng = np.random.default_rng(seed)
+    init = rng.random((n, 2))
+    if method == "fpo":
+        kw = {} if iterations is None else {"max_iterations": iterations}
+        pts, info = fpo(init, seed=seed, **kw)
+    else:
+        kw = {} if iterations is None else {"max_iterations": iterations}
+        if points_per_site is not None:
+            kw["points_per_site"] = points_per_site
+        pts, info = ccvt(init, seed=seed, **kw)
+    ranks = progressive_rank(pts, seed=seed)
+    return pts[np.argsort(ranks)], info
+
+
+def _cmd_optimize(args) -> int:
+    from .measures import measure
+
+    t0 = time.perf_counter()
+    pts, info = optimize(args.method, args.n, args.seed, args.iterations, args.points_per_site)
+    save_points(args.out, pts)
+    m = measure(pts)
+    print(f"{args.method}: {len(pts)} points, {info['iterations']} iterations "
+          f"({info['stopped']}), {time.perf_counter() - t0:.2f} s")
+    print(f"delta_X {m['delta_min']:.4f}  mean delta_X {m['delta_avg']:.4f}  "
+          f"psi6 (thesis) {m['psi6_bond']:.4f}  psi6 (PSA) {m['psi6_psa']:.4f}")
+    print(f"wrote {args.out} (rank order)")
+    return 0
+
+
+def add_parser(subparsers):
+    p = subparsers.add_parser("points", help="measure and optimise blue-noise point sets")
+    p.set_defaults(func=lambda args: (p.print_help(), 2)[1])
+    points_sub = p.add_subparsers(dest="points_command", metavar="ACTION")
+
+    pm = points_sub.add_parser("measure", help="print delta_X, mean delta_X, psi6 of a point file")
+    pm.add_argument("file", help='text file of "x y" lines, or an (n, 2) .npy array')
+    pm.add_argument("--open", action="store_true",
+                    help="not periodic: a set in a rectangle (border points left out)")
+    pm.add_argument("--rect", type=float, nargs=4, metavar=("X0", "Y0", "X1", "Y1"),
+                    help="rectangle of an --open set (default: bounding box)")
+    pm.add_argument("--margin", type=float, help="border margin of an --open set (default 2 d_max)")
+    pm.add_argument("--spectrum", action="store_true", help="also the radial power spectrum")
+    pm.set_defaults(func=_cmd_measure)
+
+    po = points_sub.add_parser("optimize", help="make a blue-noise set on the unit torus")
+    po.add_argument("--method", required=True, help="fpo or ccvt")
+    po.add_argument("--n", type=int, required=True, help="number of points")
+    po.add_argument("--seed", type=int, default=0, help="32-bit seed (default 0)")
+    po.add_argument("--out", required=True, help='output text file, one "x y" line per point')
+    po.add_argument("--iterations", type=int, help="maximum iterations")
+    po.add_argument("--points-per-site", type=int, help="CCVT samples per site (default 512)")
+    po.set_defaults(func=_cmd_optimize)
+
+    try:
+        from .region import add_region_parser
+        add_region_parser(points_sub)
+    except ImportError:
+        pass
+    return p
