@@ -58,8 +58,19 @@ def autocorr_peak(img: np.ndarray, exclude: int) -> tuple[float, tuple[int, int]
     ac[cy + qy + 1 :] = -np.inf
     ac[:, : cx - qx] = -np.inf
     ac[:, cx + qx + 1 :] = -np.inf
-    idx = np.unravel_index(int(np.argmax(ac)), ac.shape)
+    yy, xx = np.mgrid[0 : ac.shape[0], 0 : ac.shape[1]]
+    tie = 1e-9 * (np.abs(yy - cy) + np.abs(xx - cx))       # among equal peaks report the nearest shift
+    idx = np.unravel_index(int(np.argmax(ac - tie)), ac.shape)
     return float(ac[idx]), (int(idx[1] - cx), int(idx[0] - cy))
+
+
+def local_peak(img: np.ndarray, window: int, exclude: int) -> float:
+    """Mean over non-overlapping windows of the strongest off-centre autocorrelation peak inside each
+    window: local repetition (e.g. from clusters of one corner color), which a global measure averages out."""
+    g = gray(img)
+    peaks = [autocorr_peak(g[y : y + window, x : x + window], exclude)[0]
+             for y in range(0, g.shape[0] - window + 1, window) for x in range(0, g.shape[1] - window + 1, window)]
+    return float(np.mean(peaks))
 
 
 def clusters(colors_grid: np.ndarray) -> tuple[float, int, float]:
@@ -146,27 +157,30 @@ def main() -> None:
 
     # ---------------------------------------------------------------- repetition
     lines.append("\n### Repetition\n")
-    lines.append("Height of the strongest off-centre peak of the normalised autocorrelation of a "
-                 "32x32-cell image (64 px tiles, nearest, 2048x2048 px; shifts within 32 px of the "
-                 "centre and beyond 512 px excluded; `example` = the 512 px example itself, its own "
-                 "structure, e.g. the brick rows), its shift, and corner-color cluster statistics of the 33x33 "
-                 "lattice points (mean / largest 4-connected cluster of one color, share of "
-                 "same-color neighbour pairs). Periodic = tile 0 repeated (a seamless periodic "
-                 "texture from the same set); lower peaks = less visible repetition. Mean over "
-                 "seeds 1..4 (peak: mean and max).\n")
-    lines.append("| example | C | tiling | AC peak mean | AC peak max | shift of max | cluster mean | cluster max | same-color pairs |")
-    lines.append("|---|---|---|---|---|---|---|---|---|")
+    lines.append("Height of the strongest off-centre peak of the normalised (circular) autocorrelation "
+                 "of a 32x32-cell image (64 px tiles, nearest, 2048x2048 px; shifts within 32 px of "
+                 "the centre and beyond 512 px excluded) and its shift; `example` = the 512 px example "
+                 "itself (its own structure, e.g. the brick rows). Local AC peak: the same measure in "
+                 "each 512x512 px (8x8-cell) window, averaged over the 16 windows (local repetition, "
+                 "e.g. inside a cluster of one color). Corner-color clusters of the 33x33 lattice "
+                 "points: mean / largest 4-connected cluster of one color, share of same-color "
+                 "neighbour pairs. Periodic = tile 0 repeated (a seamless periodic texture from the "
+                 "same set). Lower peaks = less repetition. Means over seeds 1..4 (AC peak: mean and "
+                 "max).\n")
+    lines.append("| example | C | tiling | AC peak mean | AC peak max | shift of max | local AC peak (8x8-cell windows) | cluster mean | cluster max | same-color pairs |")
+    lines.append("|---|---|---|---|---|---|---|---|---|---|")
     for name in ("gravel", "grass", "brick"):
         p, s = autocorr_peak(examples[name].astype(np.float64), 32)
-        lines.append(f"| {name} | - | example | {p:.3f} | {p:.3f} | {s} | - | - | - |")
+        lines.append(f"| {name} | - | example | {p:.3f} | {p:.3f} | {s} | - | - | - | - |")
     for (name, c), ts in sets.items():
         for mode in ("periodic", "stochastic", "deterministic"):
-            peaks, shifts, cl = [], [], []
+            peaks, shifts, cl, loc = [], [], [], []
             for seed in (1, 2, 3, 4):
                 img = render(ts, cells=(32, 32), px_per_cell=64, mode=mode, seed=seed)
                 p, s = autocorr_peak(img, 32)
                 peaks.append(p)
                 shifts.append(s)
+                loc.append(local_peak(img, 512, 32))
                 if mode == "periodic":
                     cl.append(clusters(np.zeros((33, 33), int)))
                 else:
@@ -176,7 +190,7 @@ def main() -> None:
             cm = np.mean([x[0] for x in cl]); cx = max(x[1] for x in cl); sp = np.mean([x[2] for x in cl])
             k = int(np.argmax(peaks))
             lines.append(f"| {name} | {c} | {mode} | {np.mean(peaks):.3f} | {max(peaks):.3f} | "
-                         f"{shifts[k]} | {cm:.2f} | {cx} | {sp:.3f} |")
+                         f"{shifts[k]} | {np.mean(loc):.3f} | {cm:.2f} | {cx} | {sp:.3f} |")
             print(lines[-1], flush=True)
 
     # ---------------------------------------------------------------- previews
@@ -193,6 +207,26 @@ def main() -> None:
     lines.append("\n### Previews\n")
     lines.append("Gravel, C = 2, 128 px tiles, 10x10 cells at 64 px per cell, bilinear, seed 1: "
                  + ", ".join(f"`{w}`" for w in written) + ".\n")
+    # semi-stochastic: gravel (colors 0, 2) turning into grass (colors 1, 3) from west to east
+    t0 = time.perf_counter()
+    mixed = build_tileset([load_example(examples["gravel"], name="gravel"),
+                           load_example(examples["grass"], name="grass")], 4, 64, seed=1, assign="by-color")
+    secs = time.perf_counter() - t0
+
+    def prob(i, j):
+        g = np.clip((np.asarray(i, float) - 6) / 12, 0, 1)
+        return np.stack([1 - g, g, 1 - g, g])
+
+    img = render(mixed, cells=(24, 10), px_per_cell=48, mode="semi", seed=2, filter="bilinear", probability=prob)
+    write_png(PREVIEWS / "texture_semi_gravel_grass_c4.png", from_float(img, 8))
+    lines.append("Semi-stochastic (`assign=\"by-color\"`, C = 4, colors 0 and 2 = gravel, 1 and 3 = grass, "
+                 "64 px tiles, built in "
+                 f"{secs:.1f} s; probability of the grass colors rising from 0 at i = 6 to 1 at i = 18), "
+                 "24x10 cells at 48 px: `docs/previews/texture_semi_gravel_grass_c4.png`.\n")
+    grass = build_tileset([load_example(examples["grass"], name="grass")], 2, 128, gutter=4, seed=1)
+    img = render(grass, cells=(10, 10), px_per_cell=64, mode="deterministic", seed=1, filter="bilinear")
+    write_png(PREVIEWS / "texture_grass_c2_deterministic.png", from_float(img, 8))
+    lines.append("Grass, C = 2, deterministic, same settings: `docs/previews/texture_grass_c2_deterministic.png`.\n")
 
     write_section("texture", "Texture tile sets", ".venv/bin/python bench/texture.py", "\n".join(lines))
     print("wrote docs/benchmarks.md section texture")

@@ -243,10 +243,15 @@ def build_tileset(examples, colors: int, tile_size: int, gutter: int = 0, seed: 
     band = slice(ov // 2, ov // 2 + T)
 
     def fit(pa, pb):
-        """Mean squared difference in the four overlap bands where P_a and P_b meet (a west of /
-        north of b and the other way round): how hard the edge seams between them will be."""
-        return float(((pa[band, T:] - pb[band, :ov]) ** 2).mean() + ((pb[band, T:] - pa[band, :ov]) ** 2).mean()
-                     + ((pa[T:, band] - pb[:ov, band]) ** 2).mean() + ((pb[T:, band] - pa[:ov, band]) ** 2).mean())
+        """Squared difference in the four overlap bands where P_a and P_b meet (a west of / north
+        of b and the other way round), in units of the bands' variance: how hard the seams will be."""
+        total = 0.0
+        for x, y in ((pa[band, T:], pb[band, :ov]), (pb[band, T:], pa[band, :ov]),
+                     (pa[T:, band], pb[:ov, band]), (pb[T:, band], pa[:ov, band])):
+            # relative to the bands' own variance: a flat, detail-poor region must not win just
+            # because everything matches there (it would show as a blurry spot at every corner)
+            total += float(((x - y) ** 2).mean() / (x.var() + y.var() + 1e-6))
+        return total
 
     for col in range(c):
         e = col % E
