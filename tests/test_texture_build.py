@@ -241,3 +241,11 @@ def test_nothing_is_written_when_the_build_fails(tmp_path, gravel, monkeypatch):
         build_tileset([load_example(gravel)], 2, T, out=out)
     assert not out.exists()
     assert list(tmp_path.iterdir()) == []
+
+
+def test_bundled_skimage_examples():
+    ex = load_example("skimage:gravel")
+    assert ex.color.shape == (512, 512, 1) and ex.name == "gravel.png"
+    assert np.array_equal(ex.color[..., 0], skimage.data.gravel())
+    with pytest.raises(CornerTilesError, match="skimage:wood"):
+        load_example("skimage:wood")

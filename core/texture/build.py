@@ -89,7 +89,19 @@ def _sha(path: Path) -> str:
     return h.hexdigest()
 
 
+BUNDLED = ("brick", "grass", "gravel")  # scikit-image's textures, shipped with it (no download)
+
+
 def _as_image(x, what: str) -> tuple[np.ndarray, str, str]:
+    if isinstance(x, str) and x.startswith("skimage:"):
+        name = x.split(":", 1)[1]
+        if name not in BUNDLED:
+            raise CornerTilesError(f"{x}: unknown bundled texture; use one of "
+                                   + ", ".join(f"skimage:{n}" for n in BUNDLED))
+        import skimage.data
+
+        a = np.ascontiguousarray(getattr(skimage.data, name)())[:, :, None]
+        return a, f"{name}.png", hashlib.sha256(a.tobytes()).hexdigest()
     if isinstance(x, (str, os.PathLike)):
         p = Path(x)
         img = read_image(p)
