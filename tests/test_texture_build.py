@@ -249,3 +249,19 @@ def test_bundled_skimage_examples():
     assert np.array_equal(ex.color[..., 0], skimage.data.gravel())
     with pytest.raises(CornerTilesError, match="skimage:wood"):
         load_example("skimage:wood")
+
+
+def test_rebuilding_into_an_existing_set_replaces_it_and_refuses_other_folders(tmp_path, gravel):
+    ex = load_example(gravel)
+    out = tmp_path / "set"
+    build_tileset([ex], 2, T, seed=1, out=out)
+    second = build_tileset([ex], 2, T, seed=2, out=out)
+    assert read_tileset(out).meta["seed"] == 2
+    assert np.array_equal(read_tileset(out).images["color"], second.images["color"])
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["set"]
+    other = tmp_path / "photos"
+    other.mkdir()
+    (other / "keep.txt").write_text("mine")
+    with pytest.raises(CornerTilesError, match="not a tile set"):
+        build_tileset([ex], 2, T, seed=1, out=other)
+    assert (other / "keep.txt").read_text() == "mine"

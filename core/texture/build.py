@@ -48,7 +48,7 @@ from ..packing import get_packing
 from ..tiles import check_colors, tile_corners
 from . import quilt
 from .imageio import read_image, to_float
-from .tileset_io import FORMAT, VERSION, TileSet, colorspace_for, write_tileset
+from .tileset_io import FORMAT, VERSION, TileSet, check_output, colorspace_for, write_tileset
 
 
 
@@ -207,6 +207,8 @@ def build_tileset(examples, colors: int, tile_size: int, gutter: int = 0, seed: 
     S = T + ov                      # corner patch size
     L = T - 2 * m                   # centre patch size
 
+    if out is not None:
+        check_output(out)
     report("read", 0.0)
     if not examples:
         raise CornerTilesError("at least one example image is needed")

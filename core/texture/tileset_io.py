@@ -100,16 +100,22 @@ class TileSet:
         return img[y0 + g : y0 + g + t, x0 + g : x0 + g + t]
 
 
-def write_tileset(ts: TileSet, out) -> Path:
-    """Write atomically: everything goes to a temporary folder next to ``out``, then is renamed.
-
-    An existing tile set folder at ``out`` is replaced only after the new one is complete.
-    """
+def check_output(out) -> Path:
+    """The resolved output folder; refuses files and non-empty folders that are not tile sets."""
     out = Path(out).resolve()
     if out.exists() and not out.is_dir():
         raise CornerTilesError(f"{out}: exists and is not a folder")
     if out.exists() and any(out.iterdir()) and not (out / META_FILE).exists():
         raise CornerTilesError(f"{out}: folder exists and is not a tile set; refusing to overwrite it")
+    return out
+
+
+def write_tileset(ts: TileSet, out) -> Path:
+    """Write atomically: everything goes to a temporary folder next to ``out``, then is renamed.
+
+    An existing tile set folder at ``out`` is replaced only after the new one is complete.
+    """
+    out = check_output(out)
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.tmp-", dir=out.parent))
     try:
