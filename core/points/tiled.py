@@ -239,7 +239,8 @@ def build(colors: int = 2, n: int = 128, method: str = "fpo", seed: int = 0, *, 
     pt = assemble(c, regions, rank_regions(c, regions, seed))
     pt.method = method
     pt.points_per_tile = lay.n
-    pt.parameters = {**lay.params(), "seed": int(seed), "iterations": int(iterations),
+    extra = {"ccvt_sites_repaired_by_fpo": regions["repaired"]} if "repaired" in regions else {}
+    pt.parameters = {**lay.params(), "seed": int(seed), "iterations": int(iterations), **extra,
                      "levels": [float(v) for v in levels],
                      "build_seconds": round(time.perf_counter() - t0, 2)}
     return pt.validate()
@@ -435,6 +436,7 @@ def optimise_regions_ccvt(c, lay: Layout, ccvt_fn, seed=0, iterations=100, progr
     epos = {k: v[0] for k, v in edges.items()}
     side = 1 + 2 * lay.a + 4 * d
     box_lo = np.array([0.5 - side / 2, 0.5 - side / 2])
+    repaired = 0
     for t in range(c ** 4):
         nw, sw, se, ne = (int(v) for v in tile_corners(t, c))
         ring = np.vstack([r[0] for r in _ring(cpos, None, epos, None, nw, sw, se, ne)])
@@ -442,12 +444,23 @@ def optimise_regions_ccvt(c, lay: Layout, ccvt_fn, seed=0, iterations=100, progr
         fixed = np.vstack([ring, filler_in(box_lo, side, ring_area, rng)])
         init = _random_in(rng, count_in, (0, 0), (1, 1), lambda q: _interior_mask(q, lay))
         res = quantise(run(init, fixed, box_lo, side, rng))
-        # CCVT has no region constraint: sites that drifted out of the interior are dropped
+        # CCVT has no region constraint: sites that drifted out of the interior are re-placed by
+        # FPO inside the interior, everything else fixed (a repair of a few % of the points)
         m = _interior_mask(res, lay)
+        if not m.all():
+            from .fpo import fpo
+            allowed = lambda q: _interior_mask(q, lay)  # noqa: E731
+            redo = _random_in(rng, int((~m).sum()), (0, 0), (1, 1), allowed)
+            res[~m] = quantise(_optimise_window(fpo, redo, np.vstack([ring, res[m]]), allowed, (0, 0), (1, 1),
+                                                int(rng.integers(2 ** 31)), 30))
+            repaired += int((~m).sum())
+            m = _interior_mask(res, lay)
         interiors.append((res[m], np.zeros(int(m.sum()), np.int64)))
         if t % 16 == 15:
             say(f"interiors {t + 1}/{c ** 4} ({time.perf_counter() - t0:.1f} s)")
-    return {"corners": corners, "edges": edges, "interiors": interiors, "levels": [1.0]}
+    say(f"{repaired} drifted interior sites re-placed by FPO")
+    return {"corners": corners, "edges": edges, "interiors": interiors, "levels": [1.0],
+            "repaired": repaired}
 
 
 def _level_ranks(points, level, levels, fixed, fixed_rank, rng):
