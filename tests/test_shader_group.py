@@ -34,14 +34,17 @@ def _content(X, Yd, vertex, tile_size, palette):
     r0 = np.floor(Yd).astype(np.int64)
     fx = X - c0
     fd = Yd - r0
-    out = 0.0
+    base, wave, norm = 0.0, 0.0, 0.0
     for dc, dr, w in ((0, 0, (1 - fx) * (1 - fd)), (1, 0, fx * (1 - fd)), (0, 1, (1 - fx) * fd), (1, 1, fx * fd)):
         col = vertex[(r0 + dr) % m, (c0 + dc) % m]
         ox, oy = X - (c0 + dc), Yd - (r0 + dr)
-        a, b, ph, base = (palette[k][col] for k in range(4))
-        pat = base + 0.18 * np.sin(2 * np.pi * (a * ox + b * oy)[..., None] + ph[..., None] + np.arange(3))
-        out = out + w[..., None] * pat
-    return np.clip(out, 0, 1)
+        a, b, ph, tint = (palette[k][col] for k in range(4))
+        base = base + w[..., None] * tint
+        wave = wave + w[..., None] * np.sin(2 * np.pi * (a * ox + b * oy)[..., None] + ph[..., None] + np.arange(3))
+        norm = norm + w * w
+    # dividing by the weights' norm keeps the pattern's amplitude the same everywhere in a tile, so
+    # tile borders are statistically like the interior
+    return np.clip(base + 0.18 * wave / np.sqrt(norm)[..., None], 0, 1)
 
 
 def make_tileset(folder: Path, colors: int, tile_size: int = 16, gutter: int = 2, seed: int = 1) -> Path:
@@ -50,8 +53,8 @@ def make_tileset(folder: Path, colors: int, tile_size: int = 16, gutter: int = 2
     vertex = packing_to_torus(rows, colors)
     m, cell = colors * colors, tile_size + 2 * gutter
     rng = np.random.default_rng(seed)
-    palette = [rng.uniform(0.6, 2.2, colors), rng.uniform(0.6, 2.2, colors),
-               rng.uniform(0, 2 * np.pi, colors), rng.uniform(0.25, 0.75, (colors, 3))]
+    palette = [rng.uniform(0.3, 1.2, colors), rng.uniform(0.3, 1.2, colors),
+               rng.uniform(0, 2 * np.pi, colors), rng.uniform(0.4, 0.6, (colors, 3))]
     pix = np.arange(m * cell)
     # atlas pixel centre -> packing-plane coordinates (gutter pixels reach into the neighbour tile)
     X = (pix // cell) + ((pix % cell) - gutter + 0.5) / tile_size
@@ -109,7 +112,8 @@ def _emit_material(bpy, ob, group, output: str, scale: float, seed: float, uv_ma
     g = nt.nodes.new("ShaderNodeGroup")
     g.node_tree = group
     g.inputs["Scale"].default_value = scale
-    g.inputs["Seed"].default_value = seed
+    if seed is not None:
+        g.inputs["Seed"].default_value = seed
     if uv_map:
         uvn = nt.nodes.new("ShaderNodeUVMap")
         uvn.uv_map = uv_map
@@ -345,3 +349,121 @@ def test_index_map_bake_is_exact(bpy_clean, tilesets, colors, mode, seed):
     got = bake(bpy, ob, mat, cells * k)[..., 0]
     want = expected_tiles(colors, mode, seed, uv0, cells, cells, k)
     assert int(np.sum(got != want)) == 0
+
+
+def _grazing_scene(bpy, group, res=(320, 160)):
+    """A large plane seen at a grazing angle; the group's Color emitted, Tile Index on demand."""
+    ob = _plane(bpy)
+    ob.scale = (30, 30, 1)
+    mat, gnode = _emit_material(bpy, ob, group, "Color", 24, 4 if "Seed" in group.interface.items_tree else None,
+                                uv_map=None)
+    scene = bpy.context.scene
+    cam = bpy.data.objects.new("cam", bpy.data.cameras.new("cam"))
+    cam.location = (0, -20, 1.2)
+    cam.rotation_euler = (np.radians(84), 0, 0)
+    cam.data.lens = 35
+    scene.collection.objects.link(cam)
+    scene.camera = cam
+    scene.render.resolution_x, scene.render.resolution_y = res
+    scene.render.resolution_percentage = 100
+    scene.render.image_settings.file_format = "PNG"
+    scene.render.image_settings.color_depth = "16"
+    scene.render.image_settings.color_mode = "RGB"
+    scene.view_settings.view_transform = "Standard"
+    return mat, gnode
+
+
+def _render(bpy, path):
+    from corner_tiles.core.texture.imageio import read_image, to_float
+
+    bpy.context.scene.render.filepath = str(path)
+    bpy.ops.render.render(write_still=True)
+    return to_float(read_image(path)).astype(np.float64)
+
+
+def _gradient(img):
+    lum = img.mean(axis=2)
+    gx = np.zeros_like(lum)
+    gy = np.zeros_like(lum)
+    gx[:, 1:-1] = np.abs(lum[:, 2:] - lum[:, :-2]) / 2
+    gy[1:-1, :] = np.abs(lum[2:, :] - lum[:-2, :]) / 2
+    return np.hypot(gx, gy)
+
+
+def _row_ratio(grad, border, interior):
+    """Mean gradient on border pixels over interior pixels, per image row (same distance), averaged."""
+    ratios, weights = [], []
+    for r in range(grad.shape[0]):
+        b, i = border[r], interior[r]
+        if b.sum() >= 4 and i.sum() >= 16:
+            ratios.append(grad[r, b].mean() / grad[r, i].mean())
+            weights.append(b.sum())
+    return float(np.average(ratios, weights=weights))
+
+
+def _border_vs_interior(bpy, mat, gnode, tmp_path, engines):
+    """Border-vs-interior gradient ratio of a render, and of a seam-free reference of the same view.
+
+    Tile-border pixels are where the tile index changes between neighbouring pixels (a Cycles render
+    of Tile Index without anti-aliasing). The reference renders the same content with Closest
+    lookups (never reading outside a tile, so it cannot have seams) and many samples; the content
+    itself decides its own ratio, a seam raises ours above it.
+    """
+    scene = bpy.context.scene
+    nt = mat.node_tree
+    em = next(n for n in nt.nodes if n.bl_idname == "ShaderNodeEmission")
+    scene.render.engine = "CYCLES"
+    scene.cycles.device = "CPU"
+    scene.cycles.samples = 1
+    scene.cycles.use_denoising = False
+    scene.cycles.filter_width = 0.01
+    div = nt.nodes.new("ShaderNodeMath")
+    div.operation = "DIVIDE"
+    div.inputs[1].default_value = 97.0
+    nt.links.new(gnode.outputs["Tile Index"], div.inputs[0])
+    nt.links.new(div.outputs[0], em.inputs["Color"])
+    idx = _render(bpy, tmp_path / "index.png")[..., 0]
+    change = np.zeros(idx.shape, bool)
+    change[:, 1:] |= idx[:, 1:] != idx[:, :-1]
+    change[1:, :] |= idx[1:, :] != idx[:-1, :]
+    h = idx.shape[0]
+    keep = np.zeros(idx.shape, bool)
+    keep[h // 2 : -1, 1:-1] = True  # the near half: far away a pixel covers several tiles
+    border = change & keep
+    interior = keep & ~change
+    assert border.sum() > 200 and interior.sum() > 2000
+    nt.links.new(gnode.outputs["Color"], em.inputs["Color"])
+    scene.cycles.filter_width = 1.5
+
+    group = gnode.node_tree
+    texs = [n for n in group.nodes if n.bl_idname == "ShaderNodeTexImage" and n.label == "atlas color"]
+    scene.cycles.samples = 32
+    for t in texs:
+        t.interpolation = "Closest"
+    ref = _render(bpy, tmp_path / "reference.png")
+    for t in texs:
+        t.interpolation = "Linear"
+    reference = _row_ratio(_gradient(ref), border, interior)
+    out = {}
+    for engine in engines:
+        if engine == "CYCLES":
+            scene.render.engine = "CYCLES"
+            scene.cycles.samples = 16
+        else:
+            scene.render.engine = engine
+            scene.eevee.taa_render_samples = 16
+        img = _render(bpy, tmp_path / f"{engine}.png")
+        out[engine] = _row_ratio(_gradient(img), border, interior)
+    return out, reference
+
+
+def test_no_seams_at_grazing_angles(bpy_clean, tilesets, tmp_path):
+    """Cycles and EEVEE: tile borders carry no more gradient than a seam-free reference predicts."""
+    bpy = bpy_clean
+    group = sn.build_tiling_group(tilesets[2], mode="stochastic", index_source="map")
+    mat, gnode = _grazing_scene(bpy, group)
+    ratios, reference = _border_vs_interior(bpy, mat, gnode, tmp_path, ["CYCLES", "BLENDER_EEVEE"])
+    print("border/interior gradient ratios", ratios, "seam-free reference", reference)
+    assert 0.5 < reference < 2.0  # the measurement itself is sane
+    for engine, ratio in ratios.items():
+        assert ratio / reference < 1.15, (engine, ratio, reference)
