@@ -133,3 +133,24 @@ def test_cli_errors_are_one_line(tmp_path, capsys):
     assert "give the --example" in capsys.readouterr().err
     assert main(["texture", "preview", str(tmp_path), "--out", str(tmp_path / "p.png")]) == 2
     assert "not a tile set" in capsys.readouterr().err
+
+
+def test_cli_semi_preview_follows_the_probability_images(tmp_path):
+    from core.lattice import ProbabilityMap, tile_grid
+    a = load_example(skimage.data.gravel()[:200, :200], name="gravel")
+    b = load_example(skimage.data.grass()[:200, :200], name="grass")
+    out = tmp_path / "set"
+    ts = build_tileset([a, b], 2, T, seed=1, assign="by-color", out=out)
+    ramp = np.tile(np.where(np.arange(8) < 4, 0, 255), (4, 1)).astype(np.uint8)  # color 1 (grass) in the east
+    write_png(tmp_path / "p0.png", 255 - ramp)
+    write_png(tmp_path / "p1.png", ramp)
+    png = tmp_path / "semi.png"
+    assert main(["texture", "preview", str(out), "--cells", "8", "4", "--scale", str(T), "--mode", "semi",
+                 "--seed", "3", "--probability", str(tmp_path / "p0.png"), str(tmp_path / "p1.png"),
+                 "--out", str(png)]) == 0
+    prob = ProbabilityMap(np.stack([255.0 - ramp, ramp.astype(float)]), (0, 0, 9, 5))
+    grid = tile_grid(0, 0, 8, 4, 2, "semi", 3, probability=prob)
+    want = np.round(render_tiles(ts, grid, T) * 255).astype(np.uint8)
+    assert np.array_equal(read_image(png), want)
+    assert (grid[:, 0] == 0).all() and (grid[:, -1] == 15).all()  # pure gravel west, pure grass east
+    assert main(["texture", "preview", str(out), "--mode", "semi", "--out", str(png)]) == 2

@@ -43,7 +43,9 @@ def add_parser(subparsers) -> None:
     v.add_argument("dir", metavar="DIR")
     v.add_argument("--cells", type=int, nargs=2, default=(8, 8), metavar=("W", "H"))
     v.add_argument("--scale", type=int, default=64, metavar="K", help="output pixels per cell")
-    v.add_argument("--mode", choices=("deterministic", "stochastic", "periodic"), default="deterministic")
+    v.add_argument("--mode", choices=("deterministic", "stochastic", "periodic", "semi"), default="deterministic")
+    v.add_argument("--probability", nargs="+", metavar="IMG",
+                   help="semi mode: one grayscale image per color, stretched over the preview window")
     v.add_argument("--seed", type=int, default=0)
     v.add_argument("--origin", type=int, nargs=2, default=(0, 0), metavar=("I", "J"))
     v.add_argument("--filter", choices=("nearest", "bilinear"), default="nearest")
@@ -88,8 +90,20 @@ def _preview(args) -> int:
     from .tileset_io import read_tileset
 
     ts = read_tileset(args.dir)
+    prob = None
+    if args.mode == "semi":
+        from ..lattice import ProbabilityMap
+        from ..tiling_cli import load_probability_images
+
+        if not args.probability or len(args.probability) != ts.colors:
+            raise CornerTilesError(f"--mode semi needs --probability with one image per color "
+                                   f"({ts.colors} for this tile set)")
+        (i0, j0), (w, h) = args.origin, args.cells
+        prob = ProbabilityMap(load_probability_images(args.probability), (i0, j0, i0 + w + 1, j0 + h + 1))
+    elif args.probability:
+        raise CornerTilesError("--probability only applies to --mode semi")
     img = render(ts, cells=tuple(args.cells), origin=tuple(args.origin), px_per_cell=args.scale,
-                 mode=args.mode, seed=args.seed, filter=args.filter, channel=args.channel)
+                 mode=args.mode, seed=args.seed, filter=args.filter, channel=args.channel, probability=prob)
     depth = next(ch["bit_depth"] for ch in ts.meta["channels"] if ch["name"] == args.channel)
     out = Path(args.out)
     if out.parent and not out.parent.exists():
