@@ -38,7 +38,9 @@ def _sq_dist(x: np.ndarray, s: np.ndarray, torus: bool) -> np.ndarray:
 
 
 def _site_edges(sites: np.ndarray, torus: bool) -> np.ndarray:
-    tri = TorusDelaunay(sites, torus=torus)
+    # periodic copies only within a margin of a few site spacings (sites are spread evenly)
+    margin = min(1.0, 5.0 / math.sqrt(len(sites))) if torus else None
+    tri = TorusDelaunay(sites, torus=torus, margin=margin)
     a, b = tri.edge_src, tri.nbr
     e = np.stack([np.minimum(a, b), np.maximum(a, b)], axis=1)
     e = e[e[:, 0] != e[:, 1]]

@@ -6,25 +6,30 @@ is larger than p's own empty circle (radius = distance to p's nearest neighbour)
 therefore never decreases.
 
 scipy has no dynamic Delaunay triangulation, and a Python loop over single points would be slow, so
-this module runs FPO in *batches* ("rounds"): every iteration (one "full iteration" of the paper: each
+FPO runs here in *batches* ("rounds"): every iteration (one "full iteration" of the paper: each
 movable point is taken once, in a random order fixed per iteration) is split into rounds of about
-``batch · n`` points. In a round
+``batch · n`` points (plus the ``worst_fraction`` points with the smallest empty circles, which get
+an extra chance every round). All points of a round are moved at once:
 
-1. the round's points R are removed together and the Delaunay triangulation of the rest (with
-   periodic copies on the torus) is built once by scipy; its circumcircles are the empty circles;
-2. moves are proposed for all of R at once:
-   - *global* (the paper's GLOBAL variant): the largest circumcircles, thinned so no two chosen
-     centres lie inside each other's circle, are handed out largest-first to the points of R with
-     the smallest own circles;
-   - *local* (the paper's LOCAL variant): each point takes the largest circumcircle whose centre lies
-     within ``local_radius · d_max`` of its old position;
-   - *hybrid* (default, as the reference code): global while δ̄X < ``hybrid_switch``, then local;
-3. every proposal is checked exactly with a KD-tree: a moved point must end up farther from all
-   other points (moved or not, fixed included) than its own old nearest-neighbour distance;
-   violators go back to their old place, repeated until no violation is left.
+- **kNN engine** (default, no triangulation per round): for each point p of the round, the
+  candidate empty circles are the circumcircles of all triples of p's k nearest neighbours
+  (``neighbours``, p itself left out), each shrunk to its distance from the nearest of the k
+  neighbours and kept only if it provably contains no point beyond them. That is the paper's LOCAL
+  variant (the best circle in p's cavity is among these). In the GLOBAL phase (``mode``) one toroidal
+  Delaunay triangulation per *iteration* gives the big empty circles; in each round their current
+  radius is re-measured with the KD-tree and the largest (thinned so no chosen centre lies inside
+  another chosen circle) go to the points with the smallest own circles when they beat those points'
+  local best.
+- **Delaunay engine** (``engine="delaunay"``): the round's points are removed and the rest is
+  triangulated by scipy; circles containing none of the removed points are true holes, circles
+  containing exactly one are that point's cavity. One triangulation per round: slower.
 
-Step 3 keeps FPO's guarantee: after every round, each moved point's local mindist grew and no
-distance between two points dropped below the old global mindist, so δX never decreases.
+Every proposal is then checked exactly with a KD-tree over all points (fixed ones included): a moved
+point must end up farther from every other point than its own old nearest-neighbour distance. When
+two new points came too close, the one that gains less goes back to its old place (the old places
+are at least the new circles' radii away from all new points, so going back never creates a new
+violation); this repeats until no violation is left. So after every round each moved point's local
+mindist grew and no distance dropped below the old global mindist: δX never decreases.
 """
 
 from __future__ import annotations
@@ -115,7 +120,7 @@ def _default_allowed(torus: bool):
 def fpo(points, *, fixed=None, allowed=None, torus: bool = True, target: float = 0.925,
         max_iterations: int = 200, seed: int = 0, progress=None, d_max: float | None = None,
         mode: str = "hybrid", batch: float = 0.125, local_radius: float = 2.5,
-        hybrid_switch: float = 0.93, patience: int = 10, engine: str = "knn", neighbours: int = 8,
+        hybrid_switch: float = 0.93, patience: int = 10, engine: str = "knn", neighbours: int = 6,
         worst_fraction: float = 0.02):
     """Farthest-point optimisation of ``points`` (batched, see the module docstring).
 
@@ -156,13 +161,21 @@ def fpo(points, *, fixed=None, allowed=None, torus: bool = True, target: float =
         δ̄X at which the hybrid mode switches from global to local.
     patience : int
         Stop ("converged") when δX has not grown for this many iterations.
+    engine : "knn" | "delaunay"
+        How empty circles are found (module docstring). ``local_radius`` only matters for
+        "delaunay".
+    neighbours : int
+        k of the kNN engine (candidate circles from all triples of the k nearest neighbours).
+    worst_fraction : float
+        Fraction of the movable points with the smallest empty circles added to every round (kNN
+        engine); speeds up the growth of δX.
 
     Returns
     -------
     points : (n, 2) array
         The optimised movable points (same order as the input; fixed points are not returned).
     info : dict
-        ``iterations, rounds, moves, delta_min, delta_avg, d_max, history`` (per iteration
+        ``iterations, rounds, moves, proposed, engine, delta_min, delta_avg, d_max, history`` (per iteration
         ``(delta_min, delta_avg)``), ``stopped`` ("target", "converged", "max_iterations",
         "nothing to move") and ``seconds``.
     """
@@ -196,7 +209,8 @@ def fpo(points, *, fixed=None, allowed=None, torus: bool = True, target: float =
         return d[:, 1]
 
     own = own_radius(tree, allp) if n else np.zeros(0)
-    info = {"iterations": 0, "rounds": 0, "moves": 0, "d_max": dm, "history": []}
+    info = {"iterations": 0, "rounds": 0, "moves": 0, "proposed": 0, "d_max": dm, "history": [],
+            "engine": engine}
 
     def finish(stopped):
         o = own_radius(_tree(allp, torus), allp) if n else np.zeros(1)
@@ -243,7 +257,7 @@ def fpo(points, *, fixed=None, allowed=None, torus: bool = True, target: float =
                 R = np.union1d(R, worst)
             if engine == "knn":
                 allp, own, tree, moved = _round_knn(allp, own, tree, R, n, torus, allow, holes,
-                                                    kk)
+                                                    kk, info)
             else:
                 allp, own, tree, moved = _round(allp, own, tree, R, n, torus, allow, dm,
                                                 use_global, local_radius)
@@ -358,18 +372,29 @@ def _round(allp, own, tree, R, n, torus, allow, dm, use_global, local_radius):
     cand[moving] = new_pos
     # exact check; a point sent back to its old place is farther than their circles from every new
     # point, so reverting never creates a new violation
+    gain = chosen_rad[go] - own_R[go]
     while True:
         ctree = _tree(cand, torus)
-        d, _ = ctree.query(cand[moving], k=2)
+        d, nbr = ctree.query(cand[moving], k=2)
         bad = d[:, 1] <= own[moving]
         if not bad.any():
             break
+        # two new points too close to each other: only the one that gains less goes back
+        where = np.full(len(allp), -1, dtype=np.intp)
+        where[moving] = np.arange(len(moving))
+        partner = where[nbr[:, 1]]
+        mutual = bad & (partner >= 0)
+        spare = np.zeros(len(moving), dtype=bool)
+        pm = partner[mutual]
+        spare[np.flatnonzero(mutual)] = bad[pm] & (gain[np.flatnonzero(mutual)] > gain[pm])
+        bad &= ~spare
         back = moving[bad]
         cand[back] = allp[back]
-        moving = moving[~bad]
+        moving, gain = moving[~bad], gain[~bad]
         if len(moving) == 0:
             return allp, own, tree, 0
     return cand, own_radius_of(ctree, cand, n), ctree, len(moving)
+
 
 
 def _firsts(sorted_keys):
@@ -469,7 +494,7 @@ def _local_best(allp, tree, R, torus, allow, k, own_R=None, chunk=1024):
     return out_c, out_r
 
 
-def _round_knn(allp, own, tree, R, n, torus, allow, holes, k):
+def _round_knn(allp, own, tree, R, n, torus, allow, holes, k, stats):
     """One batch of the kNN engine: local best circle per point, optionally global holes."""
     own_R = own[R]
     cen, rad = _local_best(allp, tree, R, torus, allow, k, own_R)
@@ -510,15 +535,27 @@ def _round_knn(allp, own, tree, R, n, torus, allow, holes, k):
     # exact check against everything; two new points that came too close both go back. A point
     # sent back is at least its circle's radius from every other new point (each candidate circle
     # was empty of the old positions), so reverting never creates a new violation.
+    gain = rad[go] - own_R[go]
+    stats["proposed"] += len(moving)
     while True:
         ctree = _tree(cand, torus)
-        d, _ = ctree.query(cand[moving], k=2)
+        d, nbr = ctree.query(cand[moving], k=2)
         bad = d[:, 1] <= own[moving]
         if not bad.any():
             break
+        # two new points too close to each other: only the one that gains less goes back
+        where = np.full(len(allp), -1, dtype=np.intp)
+        where[moving] = np.arange(len(moving))
+        partner = where[nbr[:, 1]]
+        mutual = bad & (partner >= 0)
+        spare = np.zeros(len(moving), dtype=bool)
+        pm = partner[mutual]
+        spare[np.flatnonzero(mutual)] = bad[pm] & (gain[np.flatnonzero(mutual)] > gain[pm])
+        bad &= ~spare
         back = moving[bad]
         cand[back] = allp[back]
-        moving = moving[~bad]
+        moving, gain = moving[~bad], gain[~bad]
         if len(moving) == 0:
             return allp, own, tree, 0
     return cand, own_radius_of(ctree, cand, n), ctree, len(moving)
+
