@@ -1,0 +1,276 @@
+"""Scene distribution: instance transforms of several scatter layers for any region of an unbounded world.
+
+A *layer* is one kind of object (trees, bushes, grass) with its own spacing (d_max of its tiled
+blue-noise points, :mod:`core.points.region`), seed and object radius. Layers interact in one way:
+**smaller objects avoid larger ones**. Layers are ranked by spacing (largest first; equal spacings
+keep their given order) and a point of layer b is dropped when it lies closer than
+``radius(a) + radius(b)`` to a *kept* point of any larger layer a (radius defaults to spacing / 4:
+discs of that radius cover about 23 % of the ground; with spacing / 2 they would touch and leave
+no room for anything smaller).
+
+Locality. Whether a point is kept depends only on the larger layers' points within a fixed
+distance, so each layer is queried over the requested rectangle grown by a margin
+
+    M(smallest) = 0,    M(a) = max over smaller b of  M(b) + radius(a) + radius(b),
+
+and the result for any rectangle is exactly the part of the whole world's distribution inside it
+(half-open rectangles, bit-identical coordinates: see :func:`core.points.region.points_in_region`).
+
+Order and streaming. Output rows come in *bands*: horizontal strips ``[k H, (k+1) H)`` of a fixed
+world height H (a power of two chosen from the region width so that a band holds about
+``chunk_points`` instances, or given). Bands go south to north; inside a band, layers in their
+given order; inside a layer, the region query's own global order. One band is computed and written
+at a time (bounded memory), and splitting a region at band boundaries (what :func:`shard` does)
+and concatenating the parts gives exactly the rows of the whole, in order.
+
+Per-instance values: ``rotation`` about Z in [0, 2 pi) and ``scale`` in ``scale_range``, both from
+a 64-bit hash of the point's stable id and the layer's seed (:func:`hash_unit`), so they too do not
+depend on the region. ``id`` is :func:`core.points.region.point_ids` of the point in its own layer:
+``(layer, id)`` is unique in the world.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from dataclasses import dataclass
+from typing import Callable, Iterator, Sequence
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from .errors import CornerTilesError
+from .points.region import (_check_query, density_image_array, expected_count, points_in_region,
+                            resolve_pointtiles, sample_image)
+
+#: Fields of an instance row (npy: a structured array with these names, x and y first).
+FIELDS = ("x", "y", "rotation", "scale", "layer", "id")
+DTYPE = np.dtype([("x", "<f8"), ("y", "<f8"), ("rotation", "<f8"), ("scale", "<f8"),
+                  ("layer", "<i2"), ("id", "<i8")])
+DEFAULT_CHUNK_POINTS = 500_000
+MAX_LAYERS = 64
+_NAME_RE = re.compile(r"^[A-Za-z0-9_.-]{1,64}$")
+
+
+@dataclass(frozen=True)
+class Layer:
+    """One kind of object: ``name``, ``spacing`` (d_max, world units), ``seed`` (uint32) and the
+    object ``radius`` used for the distance to other layers (None: spacing / 4)."""
+
+    name: str
+    spacing: float
+    seed: int = 0
+    radius: float | None = None
+
+    @property
+    def r(self) -> float:
+        """The radius in effect."""
+        return self.spacing / 4.0 if self.radius is None else float(self.radius)
+
+
+def parse_layer(text: str) -> Layer:
+    """``"name:spacing[:seed[:radius]]"`` -> :class:`Layer` (CornerTilesError naming the problem)."""
+    parts = str(text).split(":")
+    if not 2 <= len(parts) <= 4:
+        raise CornerTilesError(f"--layer {text!r}: expected name:spacing[:seed[:radius]], e.g. trees:6:1")
+    name = parts[0]
+    if not _NAME_RE.match(name):
+        raise CornerTilesError(f"--layer {text!r}: the name {name!r} must be 1-64 letters, digits, '_', '-' or '.'")
+    try:
+        spacing = float(parts[1])
+    except ValueError:
+        raise CornerTilesError(f"--layer {text!r}: the spacing {parts[1]!r} is not a number") from None
+    seed = 0
+    if len(parts) > 2 and parts[2] != "":
+        try:
+            seed = int(parts[2])
+        except ValueError:
+            raise CornerTilesError(f"--layer {text!r}: the seed {parts[2]!r} is not a whole number") from None
+    radius = None
+    if len(parts) > 3 and parts[3] != "":
+        try:
+            radius = float(parts[3])
+        except ValueError:
+            raise CornerTilesError(f"--layer {text!r}: the radius {parts[3]!r} is not a number") from None
+    return check_layer(Layer(name, spacing, seed, radius))
+
+
+def check_layer(layer: Layer) -> Layer:
+    if not (math.isfinite(layer.spacing) and layer.spacing > 0):
+        raise CornerTilesError(f"layer {layer.name!r}: the spacing must be a positive number, not {layer.spacing!r}")
+    if not 0 <= int(layer.seed) < 2 ** 32:
+        raise CornerTilesError(f"layer {layer.name!r}: the seed must be a 32-bit unsigned integer, not {layer.seed}")
+    if layer.radius is not None and not (math.isfinite(layer.radius) and layer.radius >= 0):
+        raise CornerTilesError(f"layer {layer.name!r}: the radius must be zero or positive, not {layer.radius!r}")
+    return layer
+
+
+# ----------------------------------------------------------------------------- per-id hashing
+
+_M1 = np.uint64(0xBF58476D1CE4E5B9)
+_M2 = np.uint64(0x94D049BB133111EB)
+_GOLDEN = np.uint64(0x9E3779B97F4A7C15)
+
+
+def _mix64(z: np.ndarray) -> np.ndarray:
+    """splitmix64 finaliser on uint64 arrays (wrapping arithmetic)."""
+    z = (z ^ (z >> np.uint64(30))) * _M1
+    z = (z ^ (z >> np.uint64(27))) * _M2
+    return z ^ (z >> np.uint64(31))
+
+
+def hash_unit(ids, seed: int, stream: int = 0) -> np.ndarray:
+    """Uniform float64 in [0, 1) per id, a deterministic function of (id, seed, stream) only."""
+    z = np.asarray(ids, np.int64).astype(np.uint64)
+    with np.errstate(over="ignore"):
+        key = _mix64(np.array([(int(seed) << 8) | (int(stream) & 0xFF)], np.uint64) + _GOLDEN)[0]
+        z = _mix64(_mix64(z ^ key) + _GOLDEN)
+    return (z >> np.uint64(11)).astype(np.float64) * (1.0 / 9007199254740992.0)
+
+
+# ----------------------------------------------------------------------------- the distribution
+
+class Distribution:
+    """Several layers over an unbounded world; query any rectangle (module docstring).
+
+    ``density``: None, a callable ``f(x, y) -> [0, 1]`` on world coordinates, or an image array
+    stretched over ``density_rect`` (required with an image: a fixed world rectangle, so that any
+    sub-region sees the same density). ``pointtiles``/``colors``/``mode`` as in
+    :func:`core.points.region.points_in_region`. ``scale_range``: (min, max) of the per-instance scale.
+    """
+
+    def __init__(self, layers: Sequence[Layer], *, mode: str = "deterministic", pointtiles=None,
+                 colors: int | None = None, density=None, density_rect=None,
+                 scale_range: tuple[float, float] = (0.8, 1.2)) -> None:
+        layers = [check_layer(la) for la in layers]
+        if not layers:
+            raise CornerTilesError("at least one layer is needed")
+        if len(layers) > MAX_LAYERS:
+            raise CornerTilesError(f"at most {MAX_LAYERS} layers are supported, not {len(layers)}")
+        names = [la.name for la in layers]
+        dup = sorted({n for n in names if names.count(n) > 1})
+        if dup:
+            raise CornerTilesError(f"layer names must differ; {', '.join(dup)} is given more than once")
+        self.layers = list(layers)
+        self.mode = mode
+        self.pointtiles = resolve_pointtiles(pointtiles, colors)
+        lo, hi = (float(v) for v in scale_range)
+        if not (math.isfinite(lo) and math.isfinite(hi) and 0 < lo <= hi):
+            raise CornerTilesError(f"the scale range must be 0 < min <= max, not {scale_range!r}")
+        self.scale_range = (lo, hi)
+        self._dens = self._density_fn(density, density_rect)
+        # processing order: larger spacing first, then the given order
+        self.order = sorted(range(len(layers)), key=lambda k: (-layers[k].spacing, k))
+        self.margins = [0.0] * len(layers)
+        for p in range(len(self.order) - 2, -1, -1):
+            a = self.order[p]
+            self.margins[a] = max(self.margins[b] + layers[a].r + layers[b].r for b in self.order[p + 1:])
+
+    @staticmethod
+    def _density_fn(density, rect) -> Callable | None:
+        if density is None or callable(density):
+            return density
+        img = density_image_array(density)
+        if rect is None:
+            raise CornerTilesError("a density image needs the world rectangle it covers (density_rect / --density-extent)")
+        rect = tuple(float(v) for v in rect)
+        if len(rect) != 4 or not (rect[2] > rect[0] and rect[3] > rect[1]):
+            raise CornerTilesError(f"the density extent {rect} is empty: need X1 > X0 and Y1 > Y0")
+        return lambda x, y: sample_image(img, x, y, rect)
+
+    # ---- sizes
+    def density_per_area(self) -> float:
+        """Expected instances per unit area at full density (all layers, before avoidance)."""
+        return sum(expected_count(0.0, 0.0, 1.0, 1.0, la.spacing) for la in self.layers)
+
+    def expected_count(self, x0: float, y0: float, x1: float, y1: float) -> float:
+        """Upper estimate of the instance count in a rectangle (full density, no avoidance)."""
+        return (x1 - x0) * (y1 - y0) * self.density_per_area()
+
+    def band_height(self, x0: float, x1: float, chunk_points: int = DEFAULT_CHUNK_POINTS) -> float:
+        """Default band height for a region of width ``x1 - x0``: a power of two (exact in floating
+        point) so that one band holds at most about ``chunk_points`` instances."""
+        width = max(float(x1) - float(x0), 1e-300)
+        h = float(chunk_points) / (width * self.density_per_area())
+        return 2.0 ** math.floor(math.log2(max(h, 2.0 ** -60)))
+
+    # ---- queries
+    def bands(self, x0: float, y0: float, x1: float, y1: float, band: float) -> Iterator[tuple[float, float]]:
+        """(ya, yb) of the bands covering [y0, y1), south to north."""
+        if not (math.isfinite(band) and band > 0):
+            raise CornerTilesError(f"the band height must be a positive number, not {band!r}")
+        k0, k1 = math.floor(y0 / band), math.ceil(y1 / band)
+        for k in range(k0, k1):
+            ya, yb = max(y0, k * band), min(y1, (k + 1) * band)
+            if yb > ya:
+                yield ya, yb
+
+    def query_rect(self, x0: float, y0: float, x1: float, y1: float) -> np.ndarray:
+        """Instances in one rectangle as a :data:`DTYPE` array (layers in given order; no bands)."""
+        x0, y0, x1, y1, _ = _check_query(x0, y0, x1, y1, 1.0)
+        kept: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+        for li in self.order:
+            la, m = self.layers[li], self.margins[li]
+            pts, ids = points_in_region(self.pointtiles, x0 - m, y0 - m, x1 + m, y1 + m, la.spacing,
+                                        la.seed, self.mode, self._dens, return_ids=True, max_points=None)
+            xy = pts[:, :2]
+            keep = np.ones(len(xy), bool)
+            for lj, (oxy, _) in kept.items():
+                r = la.r + self.layers[lj].r
+                if r <= 0 or len(oxy) == 0 or not keep.any():
+                    continue
+                cand = np.nonzero(keep)[0]
+                tree = cKDTree(oxy)
+                d, idx = tree.query(xy[cand], k=1, distance_upper_bound=r * (1 + 1e-9) + 1e-300)
+                hit = np.isfinite(d)
+                # exact squared distance for the decision (independent of the tree's structure)
+                near = oxy[idx[hit]]
+                d2 = (xy[cand[hit], 0] - near[:, 0]) ** 2 + (xy[cand[hit], 1] - near[:, 1]) ** 2
+                keep[cand[hit][d2 < r * r]] = False
+            kept[li] = (xy[keep], ids[keep])
+        parts = []
+        for li in range(len(self.layers)):
+            xy, ids = kept[li]
+            inside = (xy[:, 0] >= x0) & (xy[:, 0] < x1) & (xy[:, 1] >= y0) & (xy[:, 1] < y1)
+            xy, ids = xy[inside], ids[inside]
+            out = np.empty(len(xy), DTYPE)
+            out["x"], out["y"] = xy[:, 0], xy[:, 1]
+            seed = self.layers[li].seed
+            out["rotation"] = hash_unit(ids, seed, 0) * (2.0 * math.pi)
+            lo, hi = self.scale_range
+            out["scale"] = lo + (hi - lo) * hash_unit(ids, seed, 1) if hi > lo else lo
+            out["layer"] = li
+            out["id"] = ids
+            parts.append(out)
+        return np.concatenate(parts) if parts else np.empty(0, DTYPE)
+
+    def iter_chunks(self, x0: float, y0: float, x1: float, y1: float,
+                    band: float | None = None) -> Iterator[np.ndarray]:
+        """One :data:`DTYPE` array per band of the rectangle, south to north (module docstring)."""
+        x0, y0, x1, y1, _ = _check_query(x0, y0, x1, y1, 1.0)
+        band = self.band_height(x0, x1) if band is None else float(band)
+        for ya, yb in self.bands(x0, y0, x1, y1, band):
+            yield self.query_rect(x0, ya, x1, yb)
+
+    def query(self, x0: float, y0: float, x1: float, y1: float, band: float | None = None) -> np.ndarray:
+        """All instances of the rectangle (the concatenated :meth:`iter_chunks`)."""
+        chunks = list(self.iter_chunks(x0, y0, x1, y1, band))
+        return np.concatenate(chunks) if chunks else np.empty(0, DTYPE)
+
+
+def shard(region: Sequence[float], k: int, n: int, band: float) -> tuple[float, float, float, float] | None:
+    """Part ``k`` (0-based) of ``n`` of ``region``: a run of whole bands, so that the parts
+    concatenated in order are exactly the whole region's rows. None when the part is empty
+    (more parts than bands)."""
+    x0, y0, x1, y1 = (float(v) for v in region)
+    if not (isinstance(n, int) and n >= 1):
+        raise CornerTilesError(f"--tile-of: the number of parts must be a whole number >= 1, not {n!r}")
+    if not (isinstance(k, int) and 0 <= k < n):
+        raise CornerTilesError(f"--tile-of: the part must be 0..{n - 1} (0-based), not {k!r}")
+    b0, b1 = math.floor(y0 / band), math.ceil(y1 / band)
+    nb = b1 - b0
+    a, b = b0 + (k * nb) // n, b0 + ((k + 1) * nb) // n
+    ya, yb = max(y0, a * band), min(y1, b * band)
+    if yb <= ya:
+        return None
+    return x0, ya, x1, yb

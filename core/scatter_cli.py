@@ -1,0 +1,277 @@
+"""``python -m core scatter``: instance transforms of a multi-layer scatter for any world region.
+
+::
+
+    python -m core scatter --region X0 Y0 X1 Y1 (--spacing D [--seed S] | --layer NAME:SPACING[:SEED[:RADIUS]] ...)
+        [--density IMG [--density-extent X0 Y0 X1 Y1]] [--tile-of K N] [--band H]
+        [--mode deterministic|stochastic] [--scale-range MIN MAX] [--tiles SET.npz] [--method fpo|ccvt]
+        [--format csv|npy|json] --out FILE [--max-points N | --force] [--quiet]
+
+Rows: x, y, rotation (radians about Z), scale, layer, id (see :mod:`core.distribution`). csv and
+json give the layer's name, npy (a structured array with fields x, y, rotation, scale, layer, id)
+its 0-based index in the order of the ``--layer`` options. The output is written band by band
+(bounded memory) to a temporary file next to FILE, renamed when complete; a progress bar goes to
+stderr.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from .errors import CornerTilesError
+
+FORMATS = ("csv", "npy", "json")
+DEFAULT_MAX_POINTS = 200_000_000
+JSON_FORMAT = "corner-tiles-scatter"
+JSON_VERSION = 1
+
+
+# ----------------------------------------------------------------------------- writers
+
+class _Writer:
+    """Streams :data:`core.distribution.DTYPE` chunks to one file (temporary until :meth:`commit`)."""
+
+    def __init__(self, path: Path, layer_names: list[str], meta: dict) -> None:
+        self.path = path
+        self.tmp = path.with_name(f".{path.name}.part-{os.getpid()}")
+        self.names = layer_names
+        self.meta = meta
+        self.count = 0
+        self.fh = open(self.tmp, "wb")
+        self.start()
+
+    def start(self) -> None:
+        pass
+
+    def write(self, chunk: np.ndarray) -> None:
+        raise NotImplementedError
+
+    def finish(self) -> None:
+        pass
+
+    def commit(self) -> None:
+        self.finish()
+        self.fh.close()
+        os.replace(self.tmp, self.path)
+
+    def abort(self) -> None:
+        try:
+            self.fh.close()
+        finally:
+            if self.tmp.exists():
+                self.tmp.unlink()
+
+
+class CsvWriter(_Writer):
+    def start(self) -> None:
+        self.fh.write((",".join(_fields()) + "\n").encode())
+
+    def write(self, chunk: np.ndarray) -> None:
+        if not len(chunk):
+            return
+        names = np.asarray(self.names, dtype=object)[chunk["layer"]]
+        rows = zip(chunk["x"].tolist(), chunk["y"].tolist(), chunk["rotation"].tolist(),
+                   chunk["scale"].tolist(), names.tolist(), chunk["id"].tolist())
+        self.fh.write("".join("%r,%r,%r,%r,%s,%d\n" % r for r in rows).encode())
+        self.count += len(chunk)
+
+
+class JsonWriter(_Writer):
+    def start(self) -> None:
+        head = dict(self.meta, format=JSON_FORMAT, version=JSON_VERSION, fields=list(_fields()))
+        text = json.dumps(head, indent=1)
+        self.fh.write((text[:-2] + ',\n "instances": [').encode())
+
+    def write(self, chunk: np.ndarray) -> None:
+        if not len(chunk):
+            return
+        names = np.asarray([json.dumps(n) for n in self.names], dtype=object)[chunk["layer"]]
+        rows = zip(chunk["x"].tolist(), chunk["y"].tolist(), chunk["rotation"].tolist(),
+                   chunk["scale"].tolist(), names.tolist(), chunk["id"].tolist())
+        sep = "\n  " if self.count == 0 else ",\n  "
+        self.fh.write((sep + ",\n  ".join("[%r, %r, %r, %r, %s, %d]" % r for r in rows)).encode())
+        self.count += len(chunk)
+
+    def finish(self) -> None:
+        self.fh.write(f'\n ],\n "count": {self.count}\n}}\n'.encode())
+
+
+class NpyWriter(_Writer):
+    """A ``.npy`` file (format 1.0) whose header is rewritten with the final count at the end."""
+
+    def _header(self, n: int) -> bytes:
+        from .distribution import DTYPE
+        d = "{'descr': %r, 'fortran_order': False, 'shape': (%d,), }" % (np.lib.format.dtype_to_descr(DTYPE), n)
+        return d.encode("latin1")
+
+    def start(self) -> None:
+        # room for any count: pad to the length of the largest header, aligned to 64 bytes
+        longest = len(self._header(10 ** 18)) + 1
+        self.header_len = ((10 + longest + 63) // 64) * 64 - 10
+        self._write_header(0)
+
+    def _write_header(self, n: int) -> None:
+        h = self._header(n)
+        h = h + b" " * (self.header_len - len(h) - 1) + b"\n"
+        self.fh.write(b"\x93NUMPY\x01\x00" + np.uint16(self.header_len).tobytes() + h)
+
+    def write(self, chunk: np.ndarray) -> None:
+        if len(chunk):
+            self.fh.write(np.ascontiguousarray(chunk).tobytes())
+            self.count += len(chunk)
+
+    def finish(self) -> None:
+        self.fh.seek(0)
+        self._write_header(self.count)
+
+
+WRITERS = {"csv": CsvWriter, "npy": NpyWriter, "json": JsonWriter}
+
+
+def _fields():
+    from .distribution import FIELDS
+    return FIELDS
+
+
+class _Progress:
+    """A one-line progress bar on stderr (redrawn at most 5 times a second)."""
+
+    def __init__(self, total: int, enabled: bool) -> None:
+        self.total, self.enabled = max(1, total), enabled
+        self.t0 = self.last = time.perf_counter()
+
+    def update(self, done: int, count: int, final: bool = False) -> None:
+        if not self.enabled:
+            return
+        now = time.perf_counter()
+        if not final and now - self.last < 0.2:
+            return
+        self.last = now
+        f = done / self.total
+        bar = "#" * int(30 * f) + "." * (30 - int(30 * f))
+        rate = count / max(now - self.t0, 1e-9)
+        sys.stderr.write(f"\rscatter [{bar}] {100 * f:5.1f}%  {count:,} instances  {rate:,.0f}/s")
+        if final:
+            sys.stderr.write("\n")
+        sys.stderr.flush()
+
+
+# ----------------------------------------------------------------------------- command
+
+def add_parser(subparsers) -> None:
+    p = subparsers.add_parser(
+        "scatter", help="instance transforms of a multi-layer scatter for a world region",
+        description="Write instance transforms (x, y, rotation, scale, layer, id) of tiled blue-noise "
+                    "scatter layers inside [X0,X1) x [Y0,Y1) of an unbounded world.")
+    p.add_argument("--region", type=float, nargs=4, required=True, metavar=("X0", "Y0", "X1", "Y1"))
+    p.add_argument("--spacing", type=float, help="spacing (d_max) of a single layer named 'default'")
+    p.add_argument("--seed", type=int, default=0, help="seed of the single --spacing layer")
+    p.add_argument("--layer", action="append", default=[], metavar="NAME:SPACING[:SEED[:RADIUS]]",
+                   help="a layer (repeatable); smaller layers avoid larger ones by the sum of the radii "
+                        "(radius default: spacing/4)")
+    p.add_argument("--density", metavar="IMG", help="grayscale density image (row 0 = north), all layers")
+    p.add_argument("--density-extent", type=float, nargs=4, metavar=("X0", "Y0", "X1", "Y1"),
+                   help="world rectangle the density image covers (default: --region)")
+    p.add_argument("--tile-of", type=int, nargs=2, metavar=("K", "N"),
+                   help="write only part K (0-based) of N of the region (whole bands; the parts "
+                        "concatenated in order equal the whole)")
+    p.add_argument("--band", type=float, help="band height (world units; default: a power of two "
+                   "chosen from the region width); use the same value to concatenate separate runs")
+    p.add_argument("--mode", default="deterministic", choices=("deterministic", "stochastic"))
+    p.add_argument("--scale-range", type=float, nargs=2, default=(0.8, 1.2), metavar=("MIN", "MAX"))
+    p.add_argument("--tiles", metavar="NPZ", help="point tile set (default: bundled FPO set)")
+    p.add_argument("--method", default="fpo", choices=("fpo", "ccvt"), help="bundled point set to use")
+    p.add_argument("--format", choices=FORMATS, help="output format (default: from the file name)")
+    p.add_argument("--out", required=True, metavar="FILE")
+    p.add_argument("--max-points", type=int, default=DEFAULT_MAX_POINTS,
+                   help=f"refuse regions expected to hold more instances (default {DEFAULT_MAX_POINTS:,})")
+    p.add_argument("--force", action="store_true", help="ignore --max-points")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=run)
+
+
+def _layers(args):
+    from .distribution import Layer, check_layer, parse_layer
+    if args.layer and args.spacing is not None:
+        raise CornerTilesError("give either --spacing (one layer) or --layer options, not both")
+    if args.layer:
+        return [parse_layer(t) for t in args.layer]
+    if args.spacing is None:
+        raise CornerTilesError("give --spacing D (one layer) or at least one --layer NAME:SPACING[:SEED]")
+    return [check_layer(Layer("default", float(args.spacing), int(args.seed)))]
+
+
+def run(args) -> int:
+    from .distribution import Distribution, shard
+    from .points.region import _check_query, read_density_image
+
+    out = Path(args.out)
+    fmt = args.format or out.suffix.lower().lstrip(".")
+    if fmt not in FORMATS:
+        raise CornerTilesError(f"--out {out}: cannot tell the format from the file name; "
+                               "use --format csv|npy|json")
+    if out.is_dir():
+        raise CornerTilesError(f"--out {out} is a folder; give a file name")
+    x0, y0, x1, y1 = args.region
+    for v, what in ((x0, "X0"), (y0, "Y0"), (x1, "X1"), (y1, "Y1")):
+        if not math.isfinite(v):
+            raise CornerTilesError(f"--region {what} must be finite, not {v}")
+    if not (x1 > x0 and y1 > y0):
+        raise CornerTilesError(f"--region {x0:g} {y0:g} {x1:g} {y1:g} is empty: need X1 > X0 and Y1 > Y0")
+    layers = _layers(args)
+    density = None
+    extent = None
+    if args.density:
+        density = read_density_image(args.density)
+        extent = tuple(args.density_extent) if args.density_extent else (x0, y0, x1, y1)
+    elif args.density_extent:
+        raise CornerTilesError("--density-extent needs --density IMG")
+    dist = Distribution(layers, mode=args.mode, pointtiles=args.tiles if args.tiles else None,
+                        density=density, density_rect=extent, scale_range=tuple(args.scale_range))
+    if not args.tiles and args.method != "fpo":
+        from .points.region import resolve_pointtiles
+        dist.pointtiles = resolve_pointtiles(None, None, args.method)
+    band = float(args.band) if args.band is not None else dist.band_height(x0, x1)
+    if not (math.isfinite(band) and band > 0):
+        raise CornerTilesError(f"--band must be a positive number, not {args.band}")
+    region = (x0, y0, x1, y1)
+    if args.tile_of:
+        k, n = args.tile_of
+        region = shard(region, k, n, band)
+    est = dist.expected_count(*region) if region else 0.0
+    if not args.force and est > args.max_points:
+        raise CornerTilesError(
+            f"the region would hold about {est:,.0f} instances, more than --max-points {args.max_points:,}; "
+            "use a smaller region, larger spacings, --tile-of K N, or --force")
+    out.parent.mkdir(parents=True, exist_ok=True)
+    meta = {"region": list(region) if region else None, "band": band,
+            "layers": [{"name": la.name, "spacing": la.spacing, "seed": la.seed, "radius": la.r}
+                       for la in layers],
+            "mode": args.mode, "scale_range": list(dist.scale_range)}
+    writer = WRITERS[fmt](out, [la.name for la in layers], meta)
+    progress = _Progress(int(est), enabled=not args.quiet)
+    try:
+        if region is not None:
+            _check_query(*region, 1.0)
+            rx0, ry0, rx1, ry1 = region
+            done_area = 0.0
+            for ya, yb in dist.bands(rx0, ry0, rx1, ry1, band):
+                chunk = dist.query_rect(rx0, ya, rx1, yb)
+                writer.write(chunk)
+                done_area += (yb - ya) * (rx1 - rx0)
+                progress.update(int(done_area * dist.density_per_area()), writer.count)
+        writer.commit()
+    except BaseException:
+        writer.abort()
+        raise
+    progress.update(int(est), writer.count, final=True)
+    if not args.quiet:
+        print(f"wrote {writer.count:,} instances ({fmt}) to {out}", file=sys.stderr)
+    return 0
