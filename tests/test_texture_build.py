@@ -216,6 +216,18 @@ def test_unreadable_and_truncated_files_name_the_file(tmp_path, gravel):
         load_example(cut)
 
 
+@pytest.mark.parametrize("suffix", [".jpg", ".tif"])
+def test_truncated_jpeg_and_tiff_name_the_file(tmp_path, gravel, suffix):
+    import imageio.v3 as iio
+
+    good = tmp_path / f"good{suffix}"
+    iio.imwrite(good, gravel)
+    cut = tmp_path / f"cut{suffix}"
+    cut.write_bytes(good.read_bytes()[: len(good.read_bytes()) // 2])
+    with pytest.raises(CornerTilesError, match=f"cut\\{suffix}.*truncated"):
+        load_example(cut)
+
+
 def test_channel_size_mismatch(gravel):
     with pytest.raises(CornerTilesError, match="normal.*same size"):
         load_example(gravel, {"normal": np.zeros((10, 10, 3), np.uint8)}, name="g")
