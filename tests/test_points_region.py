@@ -184,3 +184,16 @@ def test_cli_density_image_and_errors(tmp_path, pt):
         _run_cli(["--spacing", "0.001", "--region", "0", "0", "100", "100", "--out", str(out)])
     with pytest.raises(CornerTilesError, match=".csv or .npy"):
         _run_cli(["--spacing", "0.1", "--region", "0", "0", "1", "1", "--out", str(tmp_path / "p.txt")])
+
+
+def test_cli_through_python_m_core(tmp_path, pt, capsys):
+    from core.cli import main
+    out = tmp_path / "q.npy"
+    assert main(["points", "region", "--spacing", "0.25", "--region", "-1", "-1", "3", "2",
+                 "--seed", "4", "--mode", "stochastic", "--out", str(out)]) == 0
+    np.testing.assert_array_equal(np.load(out), region.points_in_region(pt, -1, -1, 3, 2, 0.25, 4, "stochastic"))
+    assert main(["points", "region", "--spacing", "-1", "--region", "0", "0", "1", "1", "--out", str(out)]) == 2
+    assert "spacing must be positive" in capsys.readouterr().err
+    assert main(["points", "region", "--spacing", "0.001", "--region", "0", "0", "100", "100",
+                 "--out", str(out)]) == 2
+    assert "--force" in capsys.readouterr().err

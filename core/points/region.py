@@ -262,8 +262,13 @@ def _cmd_region(args) -> int:
     density = read_density_image(args.density) if args.density else None
     pt = (resolve_pointtiles(args.tiles, args.colors) if args.tiles
           else resolve_pointtiles(None, args.colors, args.method))
-    pts = points_in_region(pt, x0, y0, x1, y1, args.spacing, args.seed, args.mode, density,
-                           max_points=None if args.force else args.max_points)
+    try:
+        pts = points_in_region(pt, x0, y0, x1, y1, args.spacing, args.seed, args.mode, density,
+                               max_points=None if args.force else args.max_points)
+    except CornerTilesError as exc:
+        if "limit" in str(exc) and not args.force:
+            raise CornerTilesError(f"{exc}; --max-points N raises the limit, --force removes it") from None
+        raise
     out.parent.mkdir(parents=True, exist_ok=True)
     if out.suffix.lower() == ".npy":
         np.save(out, pts)
