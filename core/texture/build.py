@@ -174,7 +174,7 @@ def estimate_memory(colors: int, tile: int, gutter: int, examples: list[Example]
 def build_tileset(examples, colors: int, tile_size: int, gutter: int = 0, seed: int = 0,
                   out=None, progress=None, assign: str = "balanced", overlap: int | None = None,
                   margin: int | None = None, tolerance: float = 0.1,
-                  coverage_bias: float = 1.5) -> TileSet:
+                  coverage_bias: float = 1.5, structure_weight: float = 0.0) -> TileSet:
     """Build a texture tile set; write it to ``out`` (atomically) if given. Returns the :class:`TileSet`.
 
     ``examples``: list of :class:`Example`, paths or arrays. ``progress(stage, fraction)`` is called
@@ -237,6 +237,13 @@ def build_tileset(examples, colors: int, tile_size: int, gutter: int = 0, seed: 
     K = work[0].shape[2]
     if any(wk.shape[2] != K for wk in work):  # mixed gray/RGB/RGBA: compare in RGBA
         work = [_promote(wk, 4) for wk in work]
+    k_color = work[0].shape[2]
+    if structure_weight > 0:
+        # add the luminance gradient as extra components of the error: cuts and patch choices then
+        # also have to agree on edges (mortar lines, stone outlines), not just on intensities
+        work = [np.concatenate([wk, structure_weight * np.stack(np.gradient(wk.mean(axis=2)), axis=-1)], axis=2)
+                for wk in work]
+    K = work[0].shape[2]
     report("read", 1.0)
 
     # 1. corner patches -------------------------------------------------------------------------
@@ -249,7 +256,7 @@ def build_tileset(examples, colors: int, tile_size: int, gutter: int = 0, seed: 
     q = max(8, T // 4)
     plain = []
     for wk in work:
-        g = wk.mean(axis=2)
+        g = wk[..., :k_color].mean(axis=2)
         mu = ndimage.uniform_filter(g, q, mode="nearest")
         sd = np.sqrt(np.maximum(ndimage.uniform_filter(g * g, q, mode="nearest") - mu * mu, 0))
         gs = g.std() + 1e-9
@@ -439,7 +446,8 @@ def build_tileset(examples, colors: int, tile_size: int, gutter: int = 0, seed: 
         "method": {
             "name": "corner-patch quilting (Efros-Freeman min-error cuts)",
             "overlap": ov, "margin": m, "corner_patch_size": S, "centre_patch_size": L,
-            "tolerance": tolerance, "coverage_bias": coverage_bias, "assign": assign,
+            "tolerance": tolerance, "coverage_bias": coverage_bias,
+            "structure_weight": structure_weight, "assign": assign,
             "corner_patches": [{"color": k, "example": int(corner_src[k, 0]), "x": int(corner_src[k, 2]),
                                 "y": int(corner_src[k, 1])} for k in range(c)],
             "centre_patches_per_example": counts.tolist(),
