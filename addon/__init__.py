@@ -12,13 +12,16 @@ from __future__ import annotations
 
 import bpy
 
-from . import preferences, properties
+from . import jobs, operators_scatter, operators_tileset, panels, preferences, properties
 
 ROOT_PACKAGE = preferences.ROOT_PACKAGE
 
 CLASSES = (
     *preferences.CLASSES,
     *properties.CLASSES,
+    *operators_tileset.CLASSES,
+    *operators_scatter.CLASSES,
+    *panels.CLASSES,
 )
 
 _register_classes, _unregister_classes = bpy.utils.register_classes_factory(CLASSES)
@@ -38,6 +41,7 @@ def register() -> None:
 
 
 def unregister() -> None:
+    jobs.cancel_all()  # a build still running in a worker thread stops before its classes go
     properties.detach()
     if all(_is_registered(cls) for cls in CLASSES):
         _unregister_classes()

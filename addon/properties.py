@@ -66,6 +66,25 @@ class CornerTilesTileSetSettings(bpy.types.PropertyGroup):
     seed: IntProperty(name="Seed", default=0, min=0, max=SEED_MAX,
                       description="Random seed of the tile construction")
 
+    # Result of the last build (set by corner_tiles.build_tileset) and Add to Material inputs.
+    tileset_dir: StringProperty(name="Tile Set", subtype="DIR_PATH",
+                                description="Folder of the tile set that Add to Material uses")
+    node_group: PointerProperty(name="Tiling Group", type=bpy.types.NodeTree,
+                                description="Node group of the last built tile set (images packed in the file)")
+    material_mode: EnumProperty(
+        name="Mode",
+        description="How corner colors are chosen on the lattice",
+        items=(
+            ("DETERMINISTIC", "Deterministic", "Sector field without clusters of equal tiles"),
+            ("STOCHASTIC", "Stochastic", "Independent random color per lattice point"),
+        ),
+        default="DETERMINISTIC",
+    )
+    material_scale: FloatProperty(name="Scale", default=4.0, min=1e-3, soft_max=100.0,
+                                  description="Tiles per UV unit")
+    material_seed: IntProperty(name="Tiling Seed", default=0, min=0, max=2**24 - 1,
+                               description="Which tiling of the tile set (editable later on the node)")
+
     def resolved_tile_size(self, context=None) -> int:
         """The tile size in effect: this scene's value, else the preferences' default."""
         return int(self.tile_size) if self.tile_size > 0 else preferences.default_tile_size(context)
@@ -73,12 +92,20 @@ class CornerTilesTileSetSettings(bpy.types.PropertyGroup):
 
 # ----------------------------------------------------------------------------- scatter
 
+def _layer_update(self, context):
+    """A layer's setting changed in the UI: update its modifier (no-op while the layer is made)."""
+    from .operators_scatter import push_layer
+
+    push_layer(self.id_data, self)
+
+
 class CornerTilesScatterLayer(bpy.types.PropertyGroup):
     """One scatter on an object (``name`` is the layer's label; ``modifier`` the node modifier)."""
 
-    enabled: BoolProperty(name="Enabled", default=True)
+    enabled: BoolProperty(update=_layer_update, name="Enabled", default=True)
     modifier: StringProperty(name="Modifier", description="Name of the geometry-nodes modifier of this layer")
     instance_type: EnumProperty(
+        update=_layer_update,
         name="Instance",
         items=(
             ("OBJECT", "Object", "Scatter copies of one object"),
@@ -86,9 +113,10 @@ class CornerTilesScatterLayer(bpy.types.PropertyGroup):
         ),
         default="OBJECT",
     )
-    instance_object: PointerProperty(name="Object", type=bpy.types.Object)
-    instance_collection: PointerProperty(name="Collection", type=bpy.types.Collection)
+    instance_object: PointerProperty(update=_layer_update, name="Object", type=bpy.types.Object)
+    instance_collection: PointerProperty(update=_layer_update, name="Collection", type=bpy.types.Collection)
     mode: EnumProperty(
+        update=_layer_update,
         name="Mode",
         items=(
             ("WORLD", "World", "Points over the object's XY footprint projected onto it (terrains)"),
@@ -96,10 +124,11 @@ class CornerTilesScatterLayer(bpy.types.PropertyGroup):
         ),
         default="WORLD",
     )
-    spacing: FloatProperty(name="Spacing", default=0.5, min=1e-4, soft_max=100.0, subtype="DISTANCE",
+    spacing: FloatProperty(update=_layer_update, name="Spacing", default=0.5, min=1e-4, soft_max=100.0, subtype="DISTANCE",
                            description="Distance between neighbouring instances")
-    seed: IntProperty(name="Seed", default=0, min=0, max=SEED_MAX)
+    seed: IntProperty(update=_layer_update, name="Seed", default=0, min=0, max=SEED_MAX)
     density_source: EnumProperty(
+        update=_layer_update,
         name="Density",
         items=(
             ("CONSTANT", "Constant", "The same density everywhere"),
@@ -109,13 +138,14 @@ class CornerTilesScatterLayer(bpy.types.PropertyGroup):
         ),
         default="CONSTANT",
     )
-    density: FloatProperty(name="Density", default=1.0, min=0.0, max=1.0, subtype="FACTOR")
-    density_vertex_group: StringProperty(name="Vertex Group")
-    density_image: PointerProperty(name="Density Image", type=bpy.types.Image)
-    density_attribute: StringProperty(name="Attribute")
-    scale_min: FloatProperty(name="Scale Min", default=1.0, min=0.0)
-    scale_max: FloatProperty(name="Scale Max", default=1.0, min=0.0)
+    density: FloatProperty(update=_layer_update, name="Density", default=1.0, min=0.0, max=1.0, subtype="FACTOR")
+    density_vertex_group: StringProperty(update=_layer_update, name="Vertex Group")
+    density_image: PointerProperty(update=_layer_update, name="Density Image", type=bpy.types.Image)
+    density_attribute: StringProperty(update=_layer_update, name="Attribute")
+    scale_min: FloatProperty(update=_layer_update, name="Scale Min", default=1.0, min=0.0)
+    scale_max: FloatProperty(update=_layer_update, name="Scale Max", default=1.0, min=0.0)
     rotation: EnumProperty(
+        update=_layer_update,
         name="Rotation",
         items=(
             ("NONE", "None", "No random rotation"),
@@ -124,8 +154,8 @@ class CornerTilesScatterLayer(bpy.types.PropertyGroup):
         ),
         default="NORMAL",
     )
-    align_to_normal: FloatProperty(name="Align to Normal", default=1.0, min=0.0, max=1.0, subtype="FACTOR")
-    viewport_percentage: FloatProperty(name="Viewport Display", default=100.0, min=0.0, max=100.0,
+    align_to_normal: FloatProperty(update=_layer_update, name="Align to Normal", default=1.0, min=0.0, max=1.0, subtype="FACTOR")
+    viewport_percentage: FloatProperty(update=_layer_update, name="Viewport Display", default=100.0, min=0.0, max=100.0,
                                        subtype="PERCENTAGE")
 
 

@@ -1,0 +1,355 @@
+"""Operators of the Shader Editor tab "Corner Tiles": build a tile set, cancel it, add it to a material.
+
+* ``corner_tiles.build_tileset`` -- builds a texture tile set from the scene's builder settings
+  (``Scene.corner_tiles``) with :func:`addon.api.build_tileset`, then makes its tiling node group
+  in the file (images packed, so the .blend is self-contained). Interactively (``invoke`` with a
+  window) the build runs in a worker thread and a modal timer shows its progress; Esc or
+  ``corner_tiles.cancel_build`` stops it. ``execute`` (scripts, background mode, F9 redo) builds in
+  the calling thread.
+* ``corner_tiles.cancel_build`` -- asks the running build to stop.
+* ``corner_tiles.add_to_material`` -- inserts the tiling group into the active object's active
+  material with :func:`addon.api.add_tiling_material` (wired to the Principled BSDF).
+
+Errors from the API are :class:`CornerTilesError` with a sentence for the artist: they are shown
+with ``self.report({'ERROR'}, ...)`` and the operator returns ``{'CANCELLED'}`` with nothing added
+to the file (anything half-made is removed again).
+"""
+
+from __future__ import annotations
+
+import os
+import re
+from pathlib import Path
+
+import bpy
+from bpy.props import EnumProperty, FloatProperty, IntProperty
+
+from ..core.errors import CornerTilesError
+from . import jobs, preferences
+
+JOB_KIND = "tileset"
+TIMER_STEP = 0.1  # seconds between progress updates of a running build
+
+CHANNEL_PROPS = (("normal", "normal_image"), ("roughness", "roughness_image"), ("height", "height_image"))
+
+
+def _api():
+    from . import api  # the scripting API (imported late: it pulls in core and shader_nodes)
+
+    return api
+
+
+# ----------------------------------------------------------------------------- inputs
+
+def _slug(text: str) -> str:
+    s = re.sub(r"[^A-Za-z0-9]+", "_", text).strip("_")
+    return (s or "tileset")[:40]
+
+
+def example_name(settings) -> str:
+    """A short name for the chosen example (image name or file name), '' if none is chosen."""
+    if settings.source == "IMAGE":
+        return settings.image.name if settings.image is not None else ""
+    return Path(bpy.path.abspath(settings.filepath)).stem if settings.filepath else ""
+
+
+def output_dir(context, settings) -> Path:
+    """Where a build with these settings goes: ``<cache>/tilesets/<example>_c<C>_t<T>_g<G>_s<seed>``."""
+    root = Path(preferences.cache_dir(context, create=True)) / "tilesets"
+    name = (f"{_slug(example_name(settings))}_c{settings.colors}_t{settings.resolved_tile_size(context)}"
+            f"_g{settings.gutter}_s{settings.seed}")
+    return root / name
+
+
+def _image_is_on_disk(img) -> bool:
+    """True if the worker may read the image from its file (saved, unmodified, not packed)."""
+    if img.packed_file is not None or img.is_dirty or img.source != "FILE" or not img.filepath:
+        return False
+    return os.path.isfile(bpy.path.abspath(img.filepath, library=img.library))
+
+
+def _worker_input(img):
+    """An example for the worker thread, which must not touch bpy: a file path when the image is
+    unchanged on disk, else its pixels read now, in the main thread, by the API."""
+    if _image_is_on_disk(img):
+        return Path(bpy.path.abspath(img.filepath, library=img.library))
+    return _api().image_to_array(img)
+
+
+def gather(context, for_thread: bool = False) -> dict:
+    """The build request from ``Scene.corner_tiles`` as keyword arguments of ``api.build_tileset``.
+
+    ``for_thread``: images become paths or pixel arrays, so the work can run off the main thread.
+    """
+    s = context.scene.corner_tiles
+    if s.source == "IMAGE":
+        if s.image is None:
+            raise CornerTilesError("Choose an example image first (or switch the source to a file on disk)")
+        example = _worker_input(s.image) if for_thread else s.image
+    else:
+        if not s.filepath:
+            raise CornerTilesError("Choose an example image file first")
+        path = Path(bpy.path.abspath(s.filepath))
+        if not path.is_file():
+            raise CornerTilesError(f"{path}: the example image file does not exist")
+        example = path
+    channels = {}
+    for name, prop in CHANNEL_PROPS:
+        img = getattr(s, prop)
+        if img is not None:
+            channels[name] = _worker_input(img) if for_thread else img
+    return {
+        "examples": [example],
+        "out_dir": output_dir(context, s),
+        "colors": int(s.colors),
+        "tile_size": int(s.resolved_tile_size(context)),
+        "gutter": int(s.gutter),
+        "seed": int(s.seed),
+        "channels": channels or None,
+    }
+
+
+def _build_work(request: dict):
+    """The job's work function: the core build only (no bpy)."""
+
+    def work(progress, cancel):
+        return _api().build_tileset(**request, progress=progress, cancel=cancel)
+
+    return work
+
+
+def finish_build(context, tileset_dir) -> "bpy.types.NodeTree":
+    """Main-thread part after a build: make (or update) the tiling group with packed images and
+    remember the tile set in the scene settings."""
+    s = context.scene.corner_tiles
+    from ..shader_nodes import build_tiling_group
+
+    group = build_tiling_group(tileset_dir, mode=s.material_mode.lower())
+    s.tileset_dir = str(tileset_dir)
+    s.node_group = group
+    return group
+
+
+def _is_cancel(err: BaseException) -> bool:
+    return isinstance(err, jobs.JobCancelled)
+
+
+def _set_job_state(context, job: jobs.Job | None, message: str = "") -> None:
+    state = context.window_manager.corner_tiles_job
+    if job is None:
+        state.running = False
+        state.cancel_requested = False
+        state.progress = 0.0
+        state.message = message
+        return
+    snap = job.snapshot()
+    state.running = not job.done
+    state.progress = snap["fraction"]
+    state.message = message or (f"{snap['label']}..." if not snap["cancel_requested"] else "Cancelling...")
+
+
+def _redraw(context) -> None:
+    screen = getattr(context, "screen", None)
+    if screen is None:
+        return
+    for area in screen.areas:
+        if area.type in ("NODE_EDITOR", "VIEW_3D"):
+            area.tag_redraw()
+
+
+# ----------------------------------------------------------------------------- operators
+
+class CORNER_TILES_OT_build_tileset(bpy.types.Operator):
+    """Build a non-repeating tile set from the example image and make its tiling node group"""
+
+    bl_idname = "corner_tiles.build_tileset"
+    bl_label = "Build Tile Set"
+    bl_options = {"REGISTER", "UNDO"}
+
+    _timer = None
+    _job: jobs.Job | None = None
+
+    @classmethod
+    def poll(cls, context):
+        if getattr(context.scene, "corner_tiles", None) is None:
+            cls.poll_message_set("Corner Tiles is not registered in this scene")
+            return False
+        if jobs.current(JOB_KIND) is not None:
+            cls.poll_message_set("A tile set is being built already; wait for it or cancel it")
+            return False
+        s = context.scene.corner_tiles
+        if s.source == "IMAGE" and s.image is None:
+            cls.poll_message_set("Choose an example image first")
+            return False
+        if s.source == "FILE" and not s.filepath:
+            cls.poll_message_set("Choose an example image file first")
+            return False
+        return True
+
+    # Synchronous: scripts, background mode, redo.
+    def execute(self, context):
+        try:
+            request = gather(context)
+            path = jobs.Job(_build_work(request), name="tile set build").run()
+            group = finish_build(context, path)
+        except CornerTilesError as err:
+            self.report({"ERROR"}, str(err))
+            return {"CANCELLED"}
+        self.report({"INFO"}, f"Built tile set {Path(path).name} (node group {group.name!r})")
+        return {"FINISHED"}
+
+    # Interactive: the build runs in a worker thread, a timer polls it.
+    def invoke(self, context, event):
+        if bpy.app.background or context.window is None:
+            return self.execute(context)
+        try:
+            request = gather(context, for_thread=True)
+        except CornerTilesError as err:
+            self.report({"ERROR"}, str(err))
+            return {"CANCELLED"}
+        job = jobs.Job(_build_work(request), name="tile set build")
+        jobs.set_current(JOB_KIND, job)
+        job.start()
+        self._job = job
+        wm = context.window_manager
+        self._timer = wm.event_timer_add(TIMER_STEP, window=context.window)
+        wm.modal_handler_add(self)
+        _set_job_state(context, job)
+        _redraw(context)
+        return {"RUNNING_MODAL"}
+
+    def modal(self, context, event):
+        job = self._job
+        state = context.window_manager.corner_tiles_job
+        if event.type == "ESC" and event.value == "PRESS":
+            job.request_cancel()
+        if state.cancel_requested:
+            job.request_cancel()
+        if event.type != "TIMER" or not job.done:
+            if event.type == "TIMER":
+                _set_job_state(context, job)
+                _redraw(context)
+            return {"PASS_THROUGH"}
+        return self._end(context)
+
+    def cancel(self, context):  # Blender ends the modal (file loaded, window closed)
+        if self._job is not None:
+            self._job.request_cancel()
+        self._cleanup(context, "Cancelled")
+
+    def _cleanup(self, context, message: str) -> None:
+        if self._timer is not None:
+            context.window_manager.event_timer_remove(self._timer)
+            self._timer = None
+        jobs.set_current(JOB_KIND, None)
+        _set_job_state(context, None, message)
+        _redraw(context)
+
+    def _end(self, context):
+        job = self._job
+        if job.state == "cancelled":
+            self._cleanup(context, "Cancelled")
+            self.report({"WARNING"}, "Tile set build cancelled")
+            return {"CANCELLED"}
+        if job.state == "failed":
+            self._cleanup(context, "Failed")
+            err = job.error
+            if isinstance(err, CornerTilesError):
+                self.report({"ERROR"}, str(err))
+            else:
+                print(job.traceback)
+                self.report({"ERROR"}, f"The tile set build failed unexpectedly: {err}")
+            return {"CANCELLED"}
+        try:
+            group = finish_build(context, job.result)
+        except CornerTilesError as err:
+            self._cleanup(context, "Failed")
+            self.report({"ERROR"}, str(err))
+            return {"CANCELLED"}
+        self._cleanup(context, f"Built {Path(job.result).name}")
+        self.report({"INFO"}, f"Built tile set {Path(job.result).name} (node group {group.name!r})")
+        return {"FINISHED"}
+
+
+class CORNER_TILES_OT_cancel_build(bpy.types.Operator):
+    """Stop the tile set build that is running"""
+
+    bl_idname = "corner_tiles.cancel_build"
+    bl_label = "Cancel Build"
+    bl_options = {"REGISTER"}  # changes nothing in the file: no undo step
+
+    @classmethod
+    def poll(cls, context):
+        if jobs.current(JOB_KIND) is None:
+            cls.poll_message_set("No tile set is being built")
+            return False
+        return True
+
+    def execute(self, context):
+        job = jobs.current(JOB_KIND)
+        if job is not None:
+            job.request_cancel()
+            context.window_manager.corner_tiles_job.cancel_requested = True
+        return {"FINISHED"}
+
+
+def _active_material(context):
+    ob = context.object
+    return ob.active_material if ob is not None else None
+
+
+class CORNER_TILES_OT_add_to_material(bpy.types.Operator):
+    """Insert the tiling node group of the built tile set into the active material, wired to its
+    Principled BSDF (Base Color, Normal, Roughness as present)"""
+
+    bl_idname = "corner_tiles.add_to_material"
+    bl_label = "Add to Material"
+    bl_options = {"REGISTER", "UNDO"}
+
+    mode: EnumProperty(
+        name="Mode",
+        items=(
+            ("DETERMINISTIC", "Deterministic", "Sector field without clusters of equal tiles"),
+            ("STOCHASTIC", "Stochastic", "Independent random color per lattice point"),
+        ),
+        default="DETERMINISTIC",
+    )
+    scale: FloatProperty(name="Scale", default=4.0, min=1e-3, soft_max=100.0, description="Tiles per UV unit")
+    seed: IntProperty(name="Seed", default=0, min=0, max=2**24 - 1, description="Which tiling of the tile set")
+
+    @classmethod
+    def poll(cls, context):
+        s = getattr(context.scene, "corner_tiles", None)
+        if s is None or not s.tileset_dir:
+            cls.poll_message_set("Build a tile set first")
+            return False
+        if context.object is None:
+            cls.poll_message_set("Select an object with a material first")
+            return False
+        if _active_material(context) is None:
+            cls.poll_message_set(f"{context.object.name} has no active material; add a material first")
+            return False
+        return True
+
+    def execute(self, context):
+        s = context.scene.corner_tiles
+        mat = _active_material(context)
+        try:
+            folder = Path(bpy.path.abspath(s.tileset_dir))
+            if not folder.is_dir():
+                raise CornerTilesError(f"{folder}: the tile set folder is gone; build the tile set again")
+            node = _api().add_tiling_material(mat, folder, mode=self.mode.lower(), scale=float(self.scale),
+                                              seed=int(self.seed))
+        except CornerTilesError as err:
+            self.report({"ERROR"}, str(err))
+            return {"CANCELLED"}
+        s.node_group = node.node_tree
+        self.report({"INFO"}, f"Added {node.node_tree.name!r} to material {mat.name!r}")
+        return {"FINISHED"}
+
+
+CLASSES = (
+    CORNER_TILES_OT_build_tileset,
+    CORNER_TILES_OT_cancel_build,
+    CORNER_TILES_OT_add_to_material,
+)

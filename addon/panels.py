@@ -1,0 +1,205 @@
+"""Sidebar panels: Shader Editor tab "Corner Tiles" (tile sets) and 3D Viewport tab "Scatter".
+
+Panels only draw: every change to the file goes through an operator (undo, error reports) or a
+property (Blender records those itself).
+"""
+
+from __future__ import annotations
+
+import bpy
+
+from . import jobs, operators_scatter, operators_tileset, preferences
+
+GROUP_KEY = "corner_tiles_tileset"  # custom property of our tiling groups (shader_nodes.tiling_group)
+
+
+def _is_shader_editor(context) -> bool:
+    space = context.space_data
+    return space is not None and space.type == "NODE_EDITOR" and space.tree_type == "ShaderNodeTree"
+
+
+# ----------------------------------------------------------------------------- Shader Editor
+
+class CORNER_TILES_PT_tileset(bpy.types.Panel):
+    bl_space_type = "NODE_EDITOR"
+    bl_region_type = "UI"
+    bl_category = "Corner Tiles"
+    bl_label = "Tile Set"
+
+    @classmethod
+    def poll(cls, context):
+        return _is_shader_editor(context) and hasattr(context.scene, "corner_tiles")
+
+    def draw(self, context):
+        layout = self.layout
+        s = context.scene.corner_tiles
+        layout.row().prop(s, "source", expand=True)
+        if s.source == "IMAGE":
+            layout.template_ID(s, "image", new="image.new", open="image.open")
+        else:
+            layout.prop(s, "filepath", text="")
+
+        col = layout.column()
+        col.use_property_split = True
+        col.use_property_decorate = False
+        col.prop(s, "colors")
+        sub = col.column(align=True)
+        sub.prop(s, "tile_size", text="Tile Size")
+        if s.tile_size == 0:
+            sub.label(text=f"Default: {preferences.default_tile_size(context)} px", icon="PREFERENCES")
+        col.prop(s, "gutter")
+        col.prop(s, "seed")
+
+        state = context.window_manager.corner_tiles_job
+        if jobs.current(operators_tileset.JOB_KIND) is not None:
+            row = layout.row(align=True)
+            row.progress(factor=state.progress, type="BAR", text=state.message or "Building...")
+            row.operator("corner_tiles.cancel_build", text="", icon="CANCEL")
+        else:
+            layout.operator("corner_tiles.build_tileset", icon="TEXTURE")
+            if state.message:
+                layout.label(text=state.message, icon="INFO")
+
+
+class CORNER_TILES_PT_tileset_channels(bpy.types.Panel):
+    bl_space_type = "NODE_EDITOR"
+    bl_region_type = "UI"
+    bl_category = "Corner Tiles"
+    bl_label = "Channel Maps"
+    bl_parent_id = "CORNER_TILES_PT_tileset"
+    bl_options = {"DEFAULT_CLOSED"}
+
+    def draw(self, context):
+        layout = self.layout
+        layout.use_property_split = True
+        layout.use_property_decorate = False
+        s = context.scene.corner_tiles
+        layout.label(text="Same size as the example; cut with the same seams")
+        for _name, prop in operators_tileset.CHANNEL_PROPS:
+            layout.prop(s, prop)
+
+
+class CORNER_TILES_PT_material(bpy.types.Panel):
+    bl_space_type = "NODE_EDITOR"
+    bl_region_type = "UI"
+    bl_category = "Corner Tiles"
+    bl_label = "Material"
+
+    @classmethod
+    def poll(cls, context):
+        return _is_shader_editor(context) and hasattr(context.scene, "corner_tiles")
+
+    def draw(self, context):
+        layout = self.layout
+        s = context.scene.corner_tiles
+        if s.node_group is not None:
+            layout.label(text=s.node_group.name, icon="NODETREE")
+        elif s.tileset_dir:
+            layout.label(text=bpy.path.basename(s.tileset_dir.rstrip("/\\")), icon="FILE_FOLDER")
+        else:
+            layout.label(text="Build a tile set first", icon="INFO")
+        col = layout.column()
+        col.use_property_split = True
+        col.use_property_decorate = False
+        col.prop(s, "material_mode")
+        col.prop(s, "material_scale")
+        col.prop(s, "material_seed")
+        op = layout.operator("corner_tiles.add_to_material", icon="MATERIAL")
+        op.mode = s.material_mode
+        op.scale = s.material_scale
+        op.seed = s.material_seed
+
+        node = context.active_node if hasattr(context, "active_node") else None
+        tree = getattr(node, "node_tree", None) if node is not None else None
+        if tree is not None and GROUP_KEY in tree:
+            box = layout.box()
+            box.label(text=f"Active node: {tree.name}", icon="NODE")
+            box.label(text=f"Mode: {str(tree.get('corner_tiles_mode', '?')).capitalize()}")
+            for name in ("Scale", "Seed"):
+                sock = node.inputs.get(name)
+                if sock is not None and not sock.is_linked:
+                    box.prop(sock, "default_value", text=name)
+
+
+# ----------------------------------------------------------------------------- 3D Viewport
+
+class CORNER_TILES_UL_scatter_layers(bpy.types.UIList):
+    def draw_item(self, context, layout, data, item, icon, active_data, active_propname, index=0):
+        ob = data.id_data
+        mod = ob.modifiers.get(item.modifier) if item.modifier else None
+        row = layout.row(align=True)
+        row.prop(item, "name", text="", emboss=False, icon="PARTICLES" if mod is not None else "ERROR")
+        row.prop(item, "enabled", text="", emboss=False,
+                 icon="HIDE_OFF" if item.enabled else "HIDE_ON")
+
+
+class CORNER_TILES_PT_scatter(bpy.types.Panel):
+    bl_space_type = "VIEW_3D"
+    bl_region_type = "UI"
+    bl_category = "Scatter"
+    bl_label = "Scatter Layers"
+
+    @classmethod
+    def poll(cls, context):
+        return context.object is not None and hasattr(context.object, "corner_tiles_scatter")
+
+    def draw(self, context):
+        layout = self.layout
+        ob = context.object
+        st = ob.corner_tiles_scatter
+        row = layout.row()
+        row.template_list("CORNER_TILES_UL_scatter_layers", "", st, "layers", st, "active_layer_index", rows=3)
+        col = row.column(align=True)
+        col.operator("corner_tiles.scatter_add", text="", icon="ADD")
+        col.operator("corner_tiles.scatter_remove", text="", icon="REMOVE")
+        col.separator()
+        col.operator("corner_tiles.scatter_apply", text="", icon="CHECKMARK")
+
+        layer = operators_scatter.active_layer(ob)
+        if layer is None:
+            layout.label(text="Select the object to scatter, then this one, and press +", icon="INFO")
+            return
+        col = layout.column()
+        col.use_property_split = True
+        col.use_property_decorate = False
+        col.prop(layer, "instance_type")
+        col.prop(layer, "instance_object" if layer.instance_type == "OBJECT" else "instance_collection")
+        col.prop(layer, "mode")
+        col.prop(layer, "spacing")
+        col.prop(layer, "seed")
+        col.prop(layer, "density_source")
+        if layer.density_source == "CONSTANT":
+            col.prop(layer, "density")
+        elif layer.density_source == "VERTEX_GROUP":
+            col.prop_search(layer, "density_vertex_group", ob, "vertex_groups", text="Vertex Group")
+        elif layer.density_source == "IMAGE":
+            col.prop(layer, "density_image")
+        else:
+            col.prop(layer, "density_attribute")
+        sub = col.column(align=True)
+        sub.prop(layer, "scale_min")
+        sub.prop(layer, "scale_max", text="Max")
+        col.prop(layer, "rotation")
+        col.prop(layer, "align_to_normal")
+        col.prop(layer, "viewport_percentage")
+
+        count, over = operators_scatter.layer_count(ob, layer)
+        box = layout.box()
+        if count is None:
+            box.label(text="Instances: unknown", icon="QUESTION")
+        else:
+            box.label(text=f"Instances: {count:,}", icon="OUTLINER_OB_POINTCLOUD")
+        if over:
+            warn = box.row()
+            warn.alert = True
+            warn.label(text=f"Above the limit of {st.instance_limit:,}: increase the spacing", icon="ERROR")
+        box.prop(st, "instance_limit")
+
+
+CLASSES = (
+    CORNER_TILES_PT_tileset,
+    CORNER_TILES_PT_tileset_channels,
+    CORNER_TILES_PT_material,
+    CORNER_TILES_UL_scatter_layers,
+    CORNER_TILES_PT_scatter,
+)
