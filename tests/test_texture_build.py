@@ -277,3 +277,17 @@ def test_rebuilding_into_an_existing_set_replaces_it_and_refuses_other_folders(t
     with pytest.raises(CornerTilesError, match="not a tile set"):
         build_tileset([ex], 2, T, seed=1, out=other)
     assert (other / "keep.txt").read_text() == "mine"
+
+
+def test_gray_and_rgb_examples_mix_into_an_rgb_atlas():
+    g = load_example(skimage.data.gravel()[:128, :128], name="gray")
+    rgb = load_example(skimage.data.astronaut()[200:360, 200:360], name="rgb")
+    ts = build_tileset([g, rgb], 2, T, seed=3)
+    assert ts.meta["channels"][0]["components"] == 3
+    atlas, smap = ts.images["color"], ts.source_map
+    from_gray = smap[..., 0] == 0
+    assert from_gray.any() and (~from_gray).any()
+    px = atlas[from_gray]
+    assert np.array_equal(px[:, 0], px[:, 1]) and np.array_equal(px[:, 0], px[:, 2])
+    ys, xs = smap[..., 1][~from_gray], smap[..., 2][~from_gray]
+    assert np.array_equal(atlas[~from_gray], rgb.color[ys, xs])
