@@ -16,8 +16,8 @@ in bench/texture.py):
 3. **Centre patch.** The four half-cuts meet inconsistently near the tile centre. An extra patch per
    tile covers the square [m, T-m)^2 (m = margin kept untouched at the border); it is chosen among
    all positions of all examples by the smallest masked SSD with the tile on the ring where it
-   overlaps (FFT), with a little randomness (any candidate within ``tolerance`` of the best), never
-   twice from the same place, and is cut in with four more minimum-error cuts (one per side of the
+   overlaps (FFT), with a little randomness (any candidate within ``tolerance`` of the best), not
+   within half a patch of a place already used while the example has room, and is cut in with four more minimum-error cuts (one per side of the
    ring). The ring is as wide as possible: the patch always covers the centre where the half-cuts
    meet, and never touches the margin.
 4. **Balance.** With several examples each gets an equal quota of centre patches (``assign =
