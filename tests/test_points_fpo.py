@@ -137,3 +137,14 @@ def test_cli_optimize_missing_folder(tmp_path, capsys):
     assert main(["points", "optimize", "--method", "fpo", "--n", "16",
                  "--out", str(tmp_path / "no" / "x.txt")]) == 2
     assert "does not exist" in capsys.readouterr().err
+
+
+def test_refined_progressive_order_is_nested_permutation():
+    pts, _ = fpo(np.random.default_rng(8).random((256, 2)), target=0.9, max_iterations=100)
+    plain = progressive_rank(pts)
+    refined = progressive_rank(pts, refine=True)
+    assert sorted(refined.tolist()) == list(range(256))
+    qp = prefix_quality(pts, plain, fractions=(0.125,))[0.125]
+    qr = prefix_quality(pts, refined, fractions=(0.125,))[0.125]
+    assert qr["delta_min"] >= qp["delta_min"] - 1e-12
+    assert qr["delta_avg"] >= qp["delta_avg"] - 0.02
