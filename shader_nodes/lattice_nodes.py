@@ -194,3 +194,86 @@ def build_tile_index_map_nodes(tree, i_socket, j_socket, image, location=(0.0, 0
     scale = float(image.get("corner_tiles_scale", 255))
     t = math(tree, "MULTIPLY", sep.outputs[0], scale, 0.0, (x + 960, y), "index", parent)
     return math(tree, "ROUND", t, 0.0, 0.0, (x + 1120, y), "tile index", parent)
+
+
+# ----------------------------------------------------------------------------- semi-stochastic weights
+
+def check_probability_map(probability, colors: int):
+    """Validate a ``core.lattice.ProbabilityMap`` for node use; returns (weights (C,H,W), extent)."""
+    from ..core import lattice
+
+    if not isinstance(probability, lattice.ProbabilityMap):
+        raise CornerTilesError("the semi-stochastic shader needs a core.lattice.ProbabilityMap (images + extent)")
+    w = probability.weights
+    c, h, width = w.shape
+    if c != colors:
+        raise CornerTilesError(f"the probability map has {c} colors, the tile set has {colors}")
+    if c > 4:
+        raise CornerTilesError("the shader carries at most 4 color weights (one RGBA image)")
+    i0, j0, i1, j1 = probability.extent
+    for lo, hi, n, axis in ((i0, i1, width, "width"), (j0, j1, h, "height")):
+        span = hi - lo
+        if lo != int(lo) or hi != int(hi) or span % n:
+            raise CornerTilesError(
+                f"the probability map extent {probability.extent} must be whole lattice points and its "
+                f"{axis} span a multiple of the image {axis} ({n} px), so every pixel covers whole cells")
+    return w, (int(i0), int(j0), int(i1), int(j1))
+
+
+def make_weights_image(bpy, name: str, weights):
+    """A packed RGBA byte image: channel c = weight of color c / 255 (row 0 of ``weights`` = north)."""
+    import numpy as np
+
+    c, h, w = weights.shape
+    px = np.zeros((h, w, 4), np.float32)
+    px[..., 3] = 1.0
+    for k in range(c):
+        px[..., k] = weights[k][::-1] / 255.0  # Blender pixel rows start at the bottom (south)
+    img = bpy.data.images.new(name, width=w, height=h, alpha=True, float_buffer=False)
+    img.colorspace_settings.name = "Non-Color"
+    img.alpha_mode = "CHANNEL_PACKED"
+    img.pixels.foreach_set(px.ravel())
+    img.update()
+    img.pack()
+    return img
+
+
+def weights_from_image(tree, image, extent, colors: int, location=(0.0, 0.0), parent=None):
+    """``weights_fn(ops, i, j)`` reading integer color weights of lattice point (i, j) from ``image``.
+
+    Lattice point (i, j) reads the pixel containing ((i - i0)/(i1 - i0), (j - j0)/(j1 - j0)),
+    clamped (``core.lattice.ProbabilityMap``). Every pixel covers whole lattice points, so sampling
+    at i + 0.5 picks the same pixel with half a lattice step of margin: exact with Closest lookups.
+    """
+    from .builders import link, math, node
+
+    i0, j0, i1, j1 = extent
+    cache = {}
+    x0, y0 = location
+
+    def fn(ops, i, j):
+        key = (getattr(i, "key", ("c", i)), getattr(j, "key", ("c", j)))
+        if key in cache:
+            return cache[key]
+        y = y0 - 300 * len(cache)
+        si, sj = ops.socket(i), ops.socket(j)
+        u = math(tree, "MULTIPLY_ADD", si, 1.0 / (i1 - i0), (0.5 - i0) / (i1 - i0), (x0, y), "weights u", parent)
+        v = math(tree, "MULTIPLY_ADD", sj, 1.0 / (j1 - j0), (0.5 - j0) / (j1 - j0), (x0, y - 40), "weights v", parent)
+        uv = node(tree, "ShaderNodeCombineXYZ", (x0 + 160, y), "", parent, hide=True)
+        link(tree, u, uv.inputs[0])
+        link(tree, v, uv.inputs[1])
+        tex = node(tree, "ShaderNodeTexImage", (x0 + 320, y), "color weights", parent,
+                   interpolation="Closest", extension="EXTEND")
+        tex.image = image
+        link(tree, uv.outputs[0], tex.inputs["Vector"])
+        sep = node(tree, "ShaderNodeSeparateColor", (x0 + 600, y), "", parent, hide=True)
+        link(tree, tex.outputs["Color"], sep.inputs[0])
+        chans = list(sep.outputs[:3]) + [tex.outputs["Alpha"]]
+        out = []
+        for k in range(colors):
+            w = math(tree, "MULTIPLY", chans[k], 255.0, 0.0, (x0 + 760, y - 40 * k), f"w{k}", parent)
+            w = math(tree, "ROUND", w, 0.0, 0.0, (x0 + 920, y - 40 * k), f"w{k}", parent)
+            out.append(ops.input(w, 0, 255, depth=0))
+        cache[key] = out
+        return out
+    return fn

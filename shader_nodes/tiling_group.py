@@ -20,7 +20,8 @@ from ..core.texture.tileset_io import META_FILE, read_tileset
 from .atlas_nodes import build_atlas_lookups, build_atlas_uv, build_packing_lookup, make_lut_image
 from .builders import UNLINKED_Z, build_lattice_cell, link, math, node, uv_or_default
 from .lattice_nodes import (COORD_LIMIT, SEED_MAX, build_tile_index_map_nodes, build_tile_index_nodes,
-                            color_function, make_index_map_image, normalize_mode)
+                            check_probability_map, color_function, make_index_map_image, make_weights_image,
+                            normalize_mode, weights_from_image)
 from .ops import NodeOps
 
 OWNER_KEY = "corner_tiles_group"  # custom property on our images: the group that owns them
@@ -107,7 +108,8 @@ def _remove_owned_images(bpy, group_name: str):
 
 
 def build_tiling_group(tileset_dir, name: str | None = None, mode: str = "deterministic",
-                       interpolation: str = "Linear", index_source: str = "nodes", seed: int = 0):
+                       interpolation: str = "Linear", index_source: str = "nodes", seed: int = 0,
+                       probability=None):
     """Build (or update in place) the shader node group tiling ``tileset_dir`` on the UV grid.
 
     Inputs: ``Vector`` (UV; active UV map when unconnected), ``Scale`` (tiles per UV unit), ``Seed``
@@ -119,6 +121,10 @@ def build_tiling_group(tileset_dir, name: str | None = None, mode: str = "determ
     (live ``Seed`` input, default value ``seed``); ``"map"`` reads it from a packed 2039 x 2039
     index image holding one full period of the tiling for ``seed`` (computed by core.lattice; much
     faster to render, seed fixed at build time, no ``Seed`` input; any uint32 seed).
+
+    ``mode="semi-stochastic"`` needs ``probability``, a ``core.lattice.ProbabilityMap`` whose extent
+    spans whole lattice cells per pixel; its quantised weights are packed as an RGBA lookup image
+    read at the four corners (C <= 4, index from nodes).
     """
     import bpy
 
@@ -130,9 +136,12 @@ def build_tiling_group(tileset_dir, name: str | None = None, mode: str = "determ
             raise CornerTilesError(f"{folder / ch['file']}: atlas image of channel {ch['name']!r} is missing")
     colors = ts.colors
     mode = normalize_mode(mode)
+    weights = None
     if mode == "semi-stochastic":
-        raise CornerTilesError("the semi-stochastic mode is not offered by the shader group yet")
-    color_function(mode, colors)  # fails early for a mode core does not provide
+        if index_source != "nodes":
+            raise CornerTilesError("semi-stochastic tilings need index_source='nodes' (they are not periodic)")
+        weights = check_probability_map(probability, colors)
+    color_function(mode, colors, weights_fn=(lambda ops, i, j: [1] * colors))  # fails early if core lacks it
     if index_source not in ("nodes", "map"):
         raise CornerTilesError(f"index_source must be 'nodes' or 'map', not {index_source!r}")
     if index_source == "nodes" and not 0 <= int(seed) <= SEED_MAX:
@@ -159,9 +168,14 @@ def build_tiling_group(tileset_dir, name: str | None = None, mode: str = "determ
         if index_source == "map":
             map_img = make_index_map_image(bpy, f"{name} index map", colors, mode, seed)
             map_img[OWNER_KEY] = name
+        weights_img = None
+        if weights is not None:
+            weights_img = make_weights_image(bpy, f"{name} color weights", weights[0])
+            weights_img[OWNER_KEY] = name
         _sync_interface(ng, _interface_spec(meta, live_seed=map_img is None, seed=int(seed)))
         ng.nodes.clear()
-        _build_nodes(ng, meta, colors, mode, images, lut_img, interpolation, map_img)
+        _build_nodes(ng, meta, colors, mode, images, lut_img, interpolation, map_img,
+                     (weights_img, weights[1]) if weights is not None else None)
     except BaseException:
         if created:
             bpy.data.node_groups.remove(ng)
@@ -174,7 +188,7 @@ def build_tiling_group(tileset_dir, name: str | None = None, mode: str = "determ
     return ng
 
 
-def _build_nodes(ng, meta, colors, mode, images, lut_img, interpolation, map_img):
+def _build_nodes(ng, meta, colors, mode, images, lut_img, interpolation, map_img, weights=None):
     gin = node(ng, "NodeGroupInput", (-900, 0))
     gout = node(ng, "NodeGroupOutput", (0, 0))  # placed at the end
 
@@ -194,7 +208,8 @@ def _build_nodes(ng, meta, colors, mode, images, lut_img, interpolation, map_img
         seed = math(ng, "MINIMUM", seed, float(SEED_MAX), 0.0, (-380, -300), "seed <= max")
         frame = node(ng, "NodeFrame", (400, 100), "tile index (core.formula)")
         ops = NodeOps(ng, location=(450, 0), parent=frame)
-        t, ops = build_tile_index_nodes(ng, i, j, colors, mode, seed, ops=ops)
+        wfn = weights_from_image(ng, weights[0], weights[1], colors, (450, 400)) if weights else None
+        t, ops = build_tile_index_nodes(ng, i, j, colors, mode, seed, ops=ops, weights_fn=wfn)
         x = 450 + ops.width + 100
         notes = ops.notes
 

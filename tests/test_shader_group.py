@@ -467,3 +467,28 @@ def test_no_seams_at_grazing_angles(bpy_clean, tilesets, tmp_path):
     assert 0.5 < reference < 2.0  # the measurement itself is sane
     for engine, ratio in ratios.items():
         assert ratio / reference < 1.15, (engine, ratio, reference)
+
+
+def test_semi_stochastic_bake_is_exact(bpy_clean, tilesets):
+    from corner_tiles.core import lattice
+
+    bpy = bpy_clean
+    if "semi-stochastic" not in sn.available_modes():
+        pytest.skip("core.formula has no semi-stochastic mode yet")
+    colors, cells, k, seed = 3, 64, 4, 21
+    rng = np.random.default_rng(4)
+    maps = rng.uniform(0, 1, (colors, 8, 8))
+    maps[0, :4] = 0.0  # color 0 never in the north half
+    maps[:, 6, 6] = 0.0  # a pixel without any weight: uniform fallback
+    pm = lattice.ProbabilityMap(maps, (-16, -8, 48, 56))
+    uv0 = (-0.5, -0.25)  # i in [-32, 32), j in [-16, 48): partly outside the map (clamped)
+    ob = _plane(bpy, uv0, (uv0[0] + 1, uv0[1] + 1))
+    group = sn.build_tiling_group(tilesets[colors], mode="semi-stochastic", probability=pm, seed=seed)
+    mat, _ = _emit_material(bpy, ob, group, "Tile Index", cells, seed)
+    got = bake(bpy, ob, mat, cells * k)[..., 0]
+    i = int(uv0[0] * cells) + np.arange(cells * k) // k
+    j = int(uv0[1] * cells) + np.arange(cells * k) // k
+    ii, jj = np.meshgrid(i, j)
+    want = lattice.cell_tiles(ii, jj, colors, "semi", seed, probability=pm)
+    assert int(np.sum(got != want)) == 0
+    assert len(np.unique(want)) > 20
