@@ -407,8 +407,9 @@ def build_tileset(examples, colors: int, tile_size: int, gutter: int = 0, seed: 
         tm = np.stack([m_e, m_y, m_x], axis=-1).astype(np.int32)
         sub = tm[region, region]
         sub[inside, 0] = e
-        sub[inside, 1] = (py + li[:, None] + 0 * li[None, :])[inside]
-        sub[inside, 2] = (px + li[None, :] + 0 * li[:, None])[inside]
+        yy, xx = np.broadcast_arrays(py + li[:, None], px + li[None, :])
+        sub[inside, 1] = yy[inside]
+        sub[inside, 2] = xx[inside]
         tile_maps[t] = tm
         report("tiles", (done + 1) / n_tiles)
 
