@@ -17,6 +17,7 @@ to the file (anything half-made is removed again).
 
 from __future__ import annotations
 
+import hashlib
 import os
 import re
 from pathlib import Path
@@ -53,11 +54,27 @@ def example_name(settings) -> str:
     return Path(bpy.path.abspath(settings.filepath)).stem if settings.filepath else ""
 
 
-def output_dir(context, settings) -> Path:
-    """Where a build with these settings goes: ``<cache>/tilesets/<example>_c<C>_t<T>_g<G>_s<seed>``."""
+def _digest(sources) -> str:
+    """Short hash of what goes into a build (pixels or file bytes, channel names): one folder per
+    distinct input, so a rebuilt example never shows up under an old tile set's name."""
+    h = hashlib.sha256()
+    for key, src in sources:
+        h.update(str(key).encode())
+        if isinstance(src, Path):
+            with open(src, "rb") as fh:
+                for block in iter(lambda: fh.read(1 << 20), b""):
+                    h.update(block)
+        else:
+            h.update(str(src.shape).encode())
+            h.update(src.tobytes())
+    return h.hexdigest()[:10]
+
+
+def output_dir(context, settings, digest: str) -> Path:
+    """``<cache>/tilesets/<example>_c<C>_t<T>_g<G>_s<seed>_<digest>``."""
     root = Path(preferences.cache_dir(context, create=True)) / "tilesets"
     name = (f"{_slug(example_name(settings))}_c{settings.colors}_t{settings.resolved_tile_size(context)}"
-            f"_g{settings.gutter}_s{settings.seed}")
+            f"_g{settings.gutter}_s{settings.seed}_{digest}")
     return root / name
 
 
@@ -70,22 +87,23 @@ def _image_is_on_disk(img) -> bool:
 
 def _worker_input(img):
     """An example for the worker thread, which must not touch bpy: a file path when the image is
-    unchanged on disk, else its pixels read now, in the main thread, by the API."""
+    unchanged on disk, else its pixels, read now (in the main thread) by the API."""
     if _image_is_on_disk(img):
         return Path(bpy.path.abspath(img.filepath, library=img.library))
     return _api().image_to_array(img)
 
 
-def gather(context, for_thread: bool = False) -> dict:
+def gather(context) -> dict:
     """The build request from ``Scene.corner_tiles`` as keyword arguments of ``api.build_tileset``.
 
-    ``for_thread``: images become paths or pixel arrays, so the work can run off the main thread.
+    Runs in the main thread. Images become file paths or pixel arrays, so the build itself may run
+    in a worker thread; the output folder is chosen here too (it reads the preferences).
     """
     s = context.scene.corner_tiles
     if s.source == "IMAGE":
         if s.image is None:
             raise CornerTilesError("Choose an example image first (or switch the source to a file on disk)")
-        example = _worker_input(s.image) if for_thread else s.image
+        example = _worker_input(s.image)
     else:
         if not s.filepath:
             raise CornerTilesError("Choose an example image file first")
@@ -97,10 +115,11 @@ def gather(context, for_thread: bool = False) -> dict:
     for name, prop in CHANNEL_PROPS:
         img = getattr(s, prop)
         if img is not None:
-            channels[name] = _worker_input(img) if for_thread else img
+            channels[name] = _worker_input(img)
+    digest = _digest([("example", example), *sorted(channels.items(), key=lambda kv: kv[0])])
     return {
         "examples": [example],
-        "out_dir": output_dir(context, s),
+        "out_dir": output_dir(context, s, digest),
         "colors": int(s.colors),
         "tile_size": int(s.resolved_tile_size(context)),
         "gutter": int(s.gutter),
@@ -118,13 +137,20 @@ def _build_work(request: dict):
     return work
 
 
+def start_build(context) -> jobs.Job:
+    """Gather the request in the main thread and start the build in a worker thread (the
+    interactive path of ``corner_tiles.build_tileset``; :func:`finish_build` completes it)."""
+    request = gather(context)
+    job = jobs.Job(_build_work(request), name="tile set build")
+    jobs.set_current(JOB_KIND, job)
+    return job.start()
+
+
 def finish_build(context, tileset_dir) -> "bpy.types.NodeTree":
     """Main-thread part after a build: make (or update) the tiling group with packed images and
     remember the tile set in the scene settings."""
     s = context.scene.corner_tiles
-    from ..shader_nodes import build_tiling_group
-
-    group = build_tiling_group(tileset_dir, mode=s.material_mode.lower())
+    group = _api().tiling_group(tileset_dir, s.material_mode.lower())
     s.tileset_dir = str(tileset_dir)
     s.node_group = group
     return group
@@ -203,13 +229,10 @@ class CORNER_TILES_OT_build_tileset(bpy.types.Operator):
         if bpy.app.background or context.window is None:
             return self.execute(context)
         try:
-            request = gather(context, for_thread=True)
+            job = start_build(context)
         except CornerTilesError as err:
             self.report({"ERROR"}, str(err))
             return {"CANCELLED"}
-        job = jobs.Job(_build_work(request), name="tile set build")
-        jobs.set_current(JOB_KIND, job)
-        job.start()
         self._job = job
         wm = context.window_manager
         self._timer = wm.event_timer_add(TIMER_STEP, window=context.window)
@@ -338,7 +361,7 @@ class CORNER_TILES_OT_add_to_material(bpy.types.Operator):
             folder = Path(bpy.path.abspath(s.tileset_dir))
             if not folder.is_dir():
                 raise CornerTilesError(f"{folder}: the tile set folder is gone; build the tile set again")
-            node = _api().add_tiling_material(mat, folder, mode=self.mode.lower(), scale=float(self.scale),
+            node = _api().add_tiling_material(context.object, folder, mode=self.mode.lower(), scale=float(self.scale),
                                               seed=int(self.seed))
         except CornerTilesError as err:
             self.report({"ERROR"}, str(err))

@@ -1,0 +1,231 @@
+"""Shader Editor operators headless (factory settings): Build Tile Set, Add to Material, undo/redo,
+bad inputs, and the worker-thread path of the build.
+
+Operators are called as ``bpy.ops.corner_tiles.x('EXEC_DEFAULT', True)``: the second argument asks
+Blender to push an undo step as the UI does (bpy.ops calls from scripts push none by default).
+Undo and redo work in background mode once the undo stack has a first step
+(``bpy.ops.ed.undo_push``), so the tests undo for real.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+pytestmark = pytest.mark.blender
+
+TILE = 32  # small tiles: a C=2 build of a 128 px example takes well under a second
+
+
+def _data_state(bpy):
+    """Everything a failed operator must leave as it was."""
+    d = bpy.data
+    mats = {m.name: sorted((n.bl_idname, n.name) for n in m.node_tree.nodes) if m.node_tree else []
+            for m in d.materials}
+    links = {m.name: len(m.node_tree.links) for m in d.materials if m.node_tree}
+    s = bpy.context.scene.corner_tiles
+    return {
+        "images": sorted(i.name for i in d.images),
+        "node_groups": sorted(g.name for g in d.node_groups),
+        "materials": mats,
+        "links": links,
+        "objects": sorted(o.name for o in d.objects),
+        "meshes": sorted(m.name for m in d.meshes),
+        "tileset_dir": s.tileset_dir,
+        "node_group": s.node_group.name if s.node_group else None,
+    }
+
+
+def _packed_example(bpy, size=128, name="gravel"):
+    """A packed image holding a crop of scikit-image's gravel texture (no file on disk)."""
+    import skimage.data
+
+    g = skimage.data.gravel()[:size, :size].astype(np.float32) / 255.0
+    img = bpy.data.images.new(name, size, size, alpha=False)
+    px = np.ones((size, size, 4), np.float32)
+    px[:, :, :3] = g[::-1, :, None]  # Blender rows go bottom-up
+    img.pixels.foreach_set(px.ravel())
+    img.pack()
+    assert img.packed_file is not None
+    return img
+
+
+def _plane(bpy, name="plane", material=True):
+    me = bpy.data.meshes.new(name)
+    me.from_pydata([(0, 0, 0), (1, 0, 0), (1, 1, 0), (0, 1, 0)], [], [(0, 1, 2, 3)])
+    me.uv_layers.new()
+    ob = bpy.data.objects.new(name, me)
+    bpy.context.scene.collection.objects.link(ob)
+    bpy.context.view_layer.objects.active = ob
+    mat = None
+    if material:
+        mat = bpy.data.materials.new(f"{name} material")
+        me.materials.append(mat)
+    return ob, mat
+
+
+@pytest.fixture
+def ui(bpy_clean, tmp_path, monkeypatch):
+    """Factory settings with the add-on registered and a cache folder of the test's own."""
+    bpy = bpy_clean
+    import corner_tiles
+
+    corner_tiles.register()
+    addon = sys.modules["corner_tiles.addon"]
+    monkeypatch.setattr(addon.preferences, "cache_dir",
+                        lambda context=None, create=True: str(tmp_path / "cache"))
+    try:
+        yield bpy, addon
+    finally:
+        corner_tiles.unregister()
+
+
+def _configure(bpy, image, tile=TILE):
+    s = bpy.context.scene.corner_tiles
+    s.source = "IMAGE"
+    s.image = image
+    s.tile_size = tile
+    s.gutter = 2
+    s.seed = 7
+    s.material_mode = "STOCHASTIC"  # its group builds in ~0.2 s (deterministic: several seconds)
+    return s
+
+
+def test_build_from_packed_image_add_to_material_undo_redo(ui):
+    bpy, addon = ui
+    img = _packed_example(bpy)
+    ob, mat = _plane(bpy)
+    s = _configure(bpy, img)
+    bpy.ops.ed.undo_push(message="scene ready")
+    before = _data_state(bpy)
+
+    assert bpy.ops.corner_tiles.build_tileset("EXEC_DEFAULT", True) == {"FINISHED"}
+    folder = Path(s.tileset_dir)
+    meta = json.loads((folder / "tileset.json").read_text())
+    assert (meta["colors"], meta["tile_size"], meta["gutter"], meta["seed"]) == (2, TILE, 2, 7)
+    assert folder.parent == Path(addon.preferences.cache_dir()) / "tilesets"
+    group = s.node_group
+    assert group is not None and group.bl_idname == "ShaderNodeTree"
+    # the group's images are packed: the .blend does not depend on the cache folder
+    tex = [n.image for n in group.nodes if n.bl_idname == "ShaderNodeTexImage" and n.image is not None]
+    assert tex and all(i.packed_file is not None for i in tex)
+    after_build = _data_state(bpy)
+    assert after_build["node_groups"] == [group.name]
+
+    assert bpy.ops.corner_tiles.add_to_material("EXEC_DEFAULT", True, mode="STOCHASTIC", scale=3.0, seed=5) == {"FINISHED"}
+    nodes = mat.node_tree.nodes
+    gnodes = [n for n in nodes if n.bl_idname == "ShaderNodeGroup" and n.node_tree == group]
+    assert len(gnodes) == 1
+    bsdf = next(n for n in nodes if n.bl_idname == "ShaderNodeBsdfPrincipled")
+    assert any(lk.from_node == gnodes[0] and lk.to_node == bsdf and lk.to_socket.name == "Base Color"
+               for lk in mat.node_tree.links)
+    assert gnodes[0].inputs["Scale"].default_value == pytest.approx(3.0)
+    after_add = _data_state(bpy)
+
+    bpy.ops.ed.undo()
+    assert _data_state(bpy) == after_build
+    bpy.ops.ed.undo()
+    assert _data_state(bpy) == before
+    bpy.ops.ed.redo()
+    assert _data_state(bpy) == after_build
+    bpy.ops.ed.redo()
+    assert _data_state(bpy) == after_add
+
+
+def test_add_to_material_without_active_material(ui):
+    bpy, _addon = ui
+    img = _packed_example(bpy)
+    _configure(bpy, img)
+    assert bpy.ops.corner_tiles.build_tileset() == {"FINISHED"}
+    ob, _ = _plane(bpy, "bare", material=False)
+    before = _data_state(bpy)
+    with pytest.raises(RuntimeError, match="bare has no active material; add a material first"):
+        bpy.ops.corner_tiles.add_to_material("EXEC_DEFAULT", True)
+    assert _data_state(bpy) == before
+
+    bpy.context.view_layer.objects.active = None
+    with pytest.raises(RuntimeError, match="Select an object with a material first"):
+        bpy.ops.corner_tiles.add_to_material()
+    assert _data_state(bpy) == before
+
+
+def test_add_to_material_needs_a_built_tile_set(ui):
+    bpy, _addon = ui
+    _plane(bpy)
+    with pytest.raises(RuntimeError, match="Build a tile set first"):
+        bpy.ops.corner_tiles.add_to_material()
+
+
+def test_build_with_too_small_image_reports_and_leaves_file_unchanged(ui):
+    bpy, _addon = ui
+    img = _packed_example(bpy, size=24, name="tiny")
+    _configure(bpy, img, tile=TILE)
+    _plane(bpy)
+    bpy.ops.ed.undo_push(message="scene ready")
+    before = _data_state(bpy)
+    with pytest.raises(RuntimeError, match=r"too small for 32 px tiles"):
+        bpy.ops.corner_tiles.build_tileset("EXEC_DEFAULT", True)
+    assert _data_state(bpy) == before
+
+
+def test_build_without_example_is_refused_by_poll(ui):
+    bpy, _addon = ui
+    before = _data_state(bpy)
+    with pytest.raises(RuntimeError, match="Choose an example image first"):
+        bpy.ops.corner_tiles.build_tileset()
+    s = bpy.context.scene.corner_tiles
+    s.source = "FILE"
+    with pytest.raises(RuntimeError, match="Choose an example image file first"):
+        bpy.ops.corner_tiles.build_tileset()
+    s.filepath = "/nonexistent/corner_tiles/example.png"
+    with pytest.raises(RuntimeError, match="example.png: the example image file does not exist"):
+        bpy.ops.corner_tiles.build_tileset()
+    assert _data_state(bpy) == before
+
+
+def test_build_from_file_on_disk(ui, tmp_path):
+    bpy, addon = ui
+    from corner_tiles.core.texture.imageio import write_png
+    import skimage.data
+
+    path = tmp_path / "brick.png"
+    write_png(path, skimage.data.brick()[:96, :96])
+    s = bpy.context.scene.corner_tiles
+    s.source, s.filepath, s.tile_size, s.material_mode = "FILE", str(path), TILE, "STOCHASTIC"
+    assert bpy.ops.corner_tiles.build_tileset() == {"FINISHED"}
+    assert Path(s.tileset_dir).name.startswith("brick_c2_t32")
+    assert s.node_group is not None
+
+
+def test_worker_thread_build_and_cancel(ui):
+    """The interactive path without the event loop: pixels gathered in the main thread, the core
+    build in a worker thread, the node group made back in the main thread; and a cancelled build
+    that leaves nothing in the file."""
+    bpy, addon = ui
+    ops = addon.operators_tileset
+    img = _packed_example(bpy)
+    _configure(bpy, img)
+    before = _data_state(bpy)
+
+    job = ops.start_build(bpy.context)
+    assert addon.jobs.current(ops.JOB_KIND) is job
+    with pytest.raises(RuntimeError, match="being built already"):
+        bpy.ops.corner_tiles.build_tileset()
+    assert job.wait(60) and job.state == "finished", job.traceback
+    assert addon.jobs.current(ops.JOB_KIND) is None
+    assert _data_state(bpy) == before  # the worker touched no Blender data
+    group = ops.finish_build(bpy.context, job.result)
+    assert bpy.context.scene.corner_tiles.node_group == group
+
+    bpy.context.scene.corner_tiles.seed = 8
+    before = _data_state(bpy)
+    job = ops.start_build(bpy.context)
+    assert bpy.ops.corner_tiles.cancel_build() == {"FINISHED"}
+    assert job.wait(60) and job.state == "cancelled"
+    assert _data_state(bpy) == before
+    with pytest.raises(RuntimeError, match="No tile set is being built"):
+        bpy.ops.corner_tiles.cancel_build()
