@@ -209,6 +209,7 @@ def fpo(points, *, fixed=None, allowed=None, torus: bool = True, target: float =
         return d[:, 1]
 
     own = own_radius(tree, allp) if n else np.zeros(0)
+    nnidx = tree.query(allp[:n], k=2)[1][:, 1] if n else np.zeros(0, dtype=np.intp)
     info = {"iterations": 0, "rounds": 0, "moves": 0, "proposed": 0, "d_max": dm, "history": [],
             "engine": engine}
 
@@ -256,8 +257,8 @@ def fpo(points, *, fixed=None, allowed=None, torus: bool = True, target: float =
                 worst = np.argpartition(own, min(extra_worst, n - 1))[:extra_worst]
                 R = np.union1d(R, worst)
             if engine == "knn":
-                allp, own, tree, moved = _round_knn(allp, own, tree, R, n, torus, allow, holes,
-                                                    kk, info)
+                allp, own, nnidx, tree, moved = _round_knn(allp, own, nnidx, tree, R, n, torus,
+                                                           allow, holes, kk, info)
             else:
                 allp, own, tree, moved = _round(allp, own, tree, R, n, torus, allow, dm,
                                                 use_global, local_radius)
@@ -494,7 +495,7 @@ def _local_best(allp, tree, R, torus, allow, k, own_R=None, chunk=1024):
     return out_c, out_r
 
 
-def _round_knn(allp, own, tree, R, n, torus, allow, holes, k, stats):
+def _round_knn(allp, own, nnidx, tree, R, n, torus, allow, holes, k, stats):
     """One batch of the kNN engine: local best circle per point, optionally global holes."""
     own_R = own[R]
     cen, rad = _local_best(allp, tree, R, torus, allow, k, own_R)
@@ -524,7 +525,7 @@ def _round_knn(allp, own, tree, R, n, torus, allow, holes, k, stats):
                 used[top[:t][better]] = True
     go = rad > own_R
     if not go.any():
-        return allp, own, tree, 0
+        return allp, own, nnidx, tree, 0
     moving = R[go]
     new_pos = cen[go]
     if torus:
@@ -556,6 +557,28 @@ def _round_knn(allp, own, tree, R, n, torus, allow, holes, k, stats):
         cand[back] = allp[back]
         moving, gain = moving[~bad], gain[~bad]
         if len(moving) == 0:
-            return allp, own, tree, 0
-    return cand, own_radius_of(ctree, cand, n), ctree, len(moving)
+            return allp, own, nnidx, tree, 0
+    own, nnidx = _update_own(cand, ctree, own, nnidx, moving, n, torus)
+    return cand, own, nnidx, ctree, len(moving)
+
+
+def _update_own(cand, ctree, own, nnidx, moving, n, torus):
+    """Nearest-neighbour distances after ``moving`` moved, re-queried only where they can change:
+    the moved points, points whose nearest neighbour moved away, and points that a new position
+    came closer to than their nearest neighbour."""
+    moved = np.zeros(len(cand), dtype=bool)
+    moved[moving] = True
+    a2 = np.flatnonzero(moved[nnidx])
+    mtree = _tree(cand[moving], torus)
+    sd = mtree.sparse_distance_matrix(ctree, float(own.max()), output_type="ndarray")
+    j = sd["j"]
+    near = (j < n) & (sd["v"] < own[np.minimum(j, n - 1)])
+    aff = np.unique(np.concatenate([moving[moving < n], a2, j[near]]))
+    own = own.copy()
+    nnidx = nnidx.copy()
+    if len(aff):
+        d, i = ctree.query(cand[aff], k=2)
+        own[aff] = d[:, 1]
+        nnidx[aff] = i[:, 1]
+    return own, nnidx
 
