@@ -492,3 +492,31 @@ def test_semi_stochastic_bake_is_exact(bpy_clean, tilesets):
     want = lattice.cell_tiles(ii, jj, colors, "semi", seed, probability=pm)
     assert int(np.sum(got != want)) == 0
     assert len(np.unique(want)) > 20
+
+
+def test_tile_index_is_exact_in_eevee(bpy_clean, tilesets, tmp_path):
+    """The same node math on the GPU path (EEVEE, GLSL): a Raw render of Tile Index equals core."""
+    bpy = bpy_clean
+    colors, cells, k, seed = 3, 64, 4, 123
+    mode = sn.available_modes()[0]
+    group = sn.build_tiling_group(tilesets[colors], mode=mode)
+    uv0 = (-0.75, -20.5)
+    ob = _plane(bpy, uv0, (uv0[0] + 1, uv0[1] + 1))
+    mat, gnode = _emit_material(bpy, ob, group, "Tile Index", cells, seed)
+    _camera_scene(bpy, ob, cells * k)
+    nt = mat.node_tree
+    em = next(n for n in nt.nodes if n.bl_idname == "ShaderNodeEmission")
+    div = nt.nodes.new("ShaderNodeMath")
+    div.operation = "DIVIDE"
+    div.inputs[1].default_value = 97.0  # indices 0..80 as gray levels a 16-bit PNG tells apart
+    nt.links.new(gnode.outputs["Tile Index"], div.inputs[0])
+    nt.links.new(div.outputs[0], em.inputs["Color"])
+    scene = bpy.context.scene
+    scene.view_settings.view_transform = "Raw"
+    scene.render.filter_size = 0.0
+    scene.render.engine = "BLENDER_EEVEE"
+    scene.eevee.taa_render_samples = 1
+    img = _render(bpy, tmp_path / "eevee_index.png")
+    got = np.round(img[::-1, :, 0] * 97).astype(np.int64)  # rows south -> north
+    want = expected_tiles(colors, mode, seed, uv0, cells, cells, k)
+    assert int(np.sum(got != want)) == 0
