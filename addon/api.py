@@ -1,0 +1,364 @@
+"""Corner Tiles scripting API: everything the UI does, as plain functions for ``blender -b -P`` scripts.
+
+::
+
+    from corner_tiles.addon import api          # installed: from bl_ext.user_default.corner_tiles.addon import api
+
+    folder = api.build_tileset(["gravel.png"], colors=2, tile_size=128, gutter=4, seed=1,
+                               channels={"normal": "gravel_n.png"})
+    node = api.add_tiling_material(bpy.data.objects["ground"], folder, mode="deterministic", scale=8)
+    mod = api.add_scatter(bpy.data.objects["ground"], bpy.data.objects["rock"], spacing=0.5, seed=3)
+    rows = api.export_scatter_transforms(bpy.data.objects["ground"], "rocks.csv")
+
+* :func:`build_tileset` -- texture tile set from images (paths, arrays or ``bpy`` images) into a folder;
+* :func:`add_tiling_material` -- the set's tiling node group wired into a material (``addon.materials``);
+* :func:`add_scatter`, :func:`apply_scatter`, :func:`remove_scatter`, :func:`scatter_instance_count`
+  -- the geometry-nodes scatter (``addon.scatter``, re-exported here);
+* :func:`export_scatter_transforms` -- the evaluated instances of an object as rows
+  (x, y, z, rotation, scale, id);
+* :func:`image_to_array` -- a ``bpy`` image's pixels as the stored values (uint8 or uint16).
+
+Errors are :class:`CornerTilesError` with a sentence naming the problem. See docs/api.md.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import os
+import re
+from pathlib import Path
+from typing import Any, Callable, Iterable, Sequence
+
+import bpy
+import numpy as np
+
+from ..core.errors import CornerTilesError
+from .materials import add_tiling_material, tiling_group  # noqa: F401  (public API)
+
+__all__ = ["CornerTilesError", "EXPORT_DTYPE", "add_scatter", "add_tiling_material", "apply_scatter",
+           "build_tileset", "export_scatter_transforms", "image_to_array", "remove_scatter",
+           "scatter_instance_count", "tiling_group"]
+
+ProgressFn = Callable[[str, float], None]
+CancelFn = Callable[[], bool]
+
+#: Rows of :func:`export_scatter_transforms` (world space; rotation about Z in radians).
+EXPORT_DTYPE = np.dtype([("x", "<f8"), ("y", "<f8"), ("z", "<f8"), ("rotation", "<f8"),
+                         ("scale", "<f8"), ("id", "<i8")])
+
+
+# ----------------------------------------------------------------------------- images
+
+def _is_image(x: Any) -> bool:
+    return isinstance(x, bpy.types.Image)
+
+
+def _linear_to_srgb(c: np.ndarray) -> np.ndarray:
+    c = np.clip(c, 0.0, 1.0)
+    return np.where(c <= 0.0031308, c * 12.92, 1.055 * np.power(c, 1.0 / 2.4) - 0.055)
+
+
+def image_to_array(image: "bpy.types.Image") -> np.ndarray:
+    """The pixels of a Blender image as stored values, (H, W, K) with row 0 at the top.
+
+    8-bit images give uint8; float images (16-bit and float files, float generated images) give
+    uint16, so their precision is kept. Blender holds float images in scene-linear; for a
+    color-managed color space (not Non-Color) the values are encoded back to sRGB, i.e. what the file
+    holds. K: 1 when R = G = B everywhere, 3, or 4 when the alpha is not all opaque. Must run in
+    Blender's main thread.
+    """
+    if not _is_image(image):
+        raise CornerTilesError(f"expected a Blender image, not {type(image).__name__}")
+    n = len(image.pixels)  # loads the image if needed
+    w, h = (int(v) for v in image.size)
+    ch = int(image.channels)
+    if w < 1 or h < 1 or n == 0 or n != w * h * ch:
+        raise CornerTilesError(f"image {image.name!r} has no pixels (is its file missing?)")
+    buf = np.empty(w * h * ch, np.float32)
+    image.pixels.foreach_get(buf)
+    px = buf.reshape(h, w, ch)[::-1]  # Blender: row 0 = bottom
+    if ch >= 3:
+        rgb, alpha = px[..., :3], (px[..., 3:4] if ch == 4 else None)
+    else:
+        rgb, alpha = px[..., :1], (px[..., 1:2] if ch == 2 else None)
+    if image.is_float and image.colorspace_settings.name != "Non-Color":
+        rgb = _linear_to_srgb(rgb)
+    if rgb.shape[2] == 3 and np.array_equal(rgb[..., 0], rgb[..., 1]) and np.array_equal(rgb[..., 0], rgb[..., 2]):
+        rgb = rgb[..., :1]
+    if alpha is not None and not np.all(alpha >= 1.0):
+        if rgb.shape[2] == 1:
+            rgb = np.repeat(rgb, 3, axis=2)
+        out = np.concatenate([rgb, alpha], axis=2)
+    else:
+        out = rgb
+    out = np.clip(np.nan_to_num(out), 0.0, 1.0)
+    if image.is_float:
+        return np.ascontiguousarray(np.round(out * 65535.0).astype(np.uint16))
+    return np.ascontiguousarray(np.round(out * 255.0).astype(np.uint8))
+
+
+def _image_on_disk(image: "bpy.types.Image") -> Path | None:
+    """The image's file when Blender's pixels are exactly that file (saved, unmodified, not packed)."""
+    if image.packed_file is not None or image.is_dirty or image.source != "FILE" or not image.filepath:
+        return None
+    p = Path(bpy.path.abspath(image.filepath, library=image.library))
+    return p if p.is_file() else None
+
+
+def _source(x: Any, what: str):
+    """An example or channel source for core: paths stay paths, images become files or arrays."""
+    if _is_image(x):
+        return _image_on_disk(x) or image_to_array(x), x.name
+    if isinstance(x, (str, os.PathLike)):
+        s = str(x)
+        if s.startswith("skimage:"):
+            return s, s.split(":", 1)[1]
+        p = Path(bpy.path.abspath(s)) if s.startswith("//") else Path(s)
+        return p, p.stem
+    if isinstance(x, np.ndarray):
+        return x, what
+    raise CornerTilesError(f"{what}: expected an image file path, a Blender image or a pixel array, "
+                           f"not {type(x).__name__}")
+
+
+# ----------------------------------------------------------------------------- tile sets
+
+def _slug(text: str) -> str:
+    return (re.sub(r"[^A-Za-z0-9]+", "_", str(text)).strip("_") or "tileset")[:40]
+
+
+def default_tileset_dir(name: str, colors: int, tile_size: int, gutter: int, seed: int, digest: str) -> Path:
+    """``<cache>/tilesets/<name>_c<C>_t<T>_g<G>_s<seed>_<digest>`` (cache: the preferences' folder)."""
+    from . import preferences
+    root = Path(preferences.cache_dir(create=True)) / "tilesets"
+    return root / f"{_slug(name)}_c{colors}_t{tile_size}_g{gutter}_s{seed}_{digest[:8]}"
+
+
+def build_tileset(examples: Any, out_dir: str | os.PathLike | None = None, *, colors: int = 2,
+                  tile_size: int = 256, gutter: int = 4, seed: int = 0,
+                  channels: dict[str, Any] | None = None, progress: ProgressFn | None = None,
+                  cancel: CancelFn | None = None) -> Path:
+    """Build a texture tile set and write it to a folder; returns the folder.
+
+    ``examples``: one or a list of example textures -- file paths (PNG, JPEG, TIFF; 8/16 bit),
+    ``skimage:gravel|grass|brick``, ``bpy.types.Image`` (packed, generated or edited images are
+    read from their pixels, 16-bit/float kept as 16 bit) or uint8/uint16 arrays (row 0 = top).
+    ``channels``: extra maps cut with the same seams, ``{"normal": src, "roughness": src, ...}``;
+    a source, or a list with one source per example. ``out_dir``: default a new folder under the
+    add-on preferences' cache folder (``tilesets/<example>_c<C>_t<T>_g<G>_s<seed>_<hash>``).
+    ``progress(stage, fraction)``: stages read, corners, edges, tiles, atlas, write.
+    ``cancel()``: polled at every progress step; when it returns True the build stops with
+    ``CornerTilesError("... cancelled")`` and nothing is written. Exceptions raised by ``progress``
+    propagate the same way. Blender images must be passed from the main thread (paths and arrays
+    may be built from any thread).
+    """
+    from ..core.texture import build as tbuild
+    from ..core.texture.tileset_io import write_tileset
+
+    if isinstance(examples, (str, os.PathLike, np.ndarray)) or _is_image(examples):
+        examples = [examples]
+    exs = list(examples)
+    if not exs:
+        raise CornerTilesError("at least one example image is needed")
+    per_example: list[dict] = [{} for _ in exs]
+    for name, src in (channels or {}).items():
+        if isinstance(src, (list, tuple)):
+            if len(src) != len(exs):
+                raise CornerTilesError(f"channel {name!r}: {len(src)} images given for {len(exs)} examples; "
+                                       "give one per example")
+            srcs = list(src)
+        elif len(exs) == 1:
+            srcs = [src]
+        else:
+            raise CornerTilesError(f"channel {name!r}: with {len(exs)} examples give a list of one image per example")
+        for d, s in zip(per_example, srcs):
+            d[name] = s
+    loaded = []
+    for k, (ex, chans) in enumerate(zip(exs, per_example)):
+        src, nm = _source(ex, f"example {k + 1}")
+        ch = {n: _source(s, f"{nm} {n}")[0] for n, s in chans.items()}
+        loaded.append(tbuild.load_example(src, ch, name=nm) if not isinstance(src, Path)
+                      else tbuild.load_example(src, ch))
+
+    def step(stage: str, fraction: float) -> None:
+        if cancel is not None and cancel():
+            raise CornerTilesError("the tile set build was cancelled")
+        if progress is not None:
+            progress(stage, fraction)
+
+    ts = tbuild.build_tileset(loaded, colors, tile_size, gutter=gutter, seed=seed, progress=step)
+    step("write", 0.0)
+    if out_dir is None:
+        digest = hashlib.sha256("".join(s["sha256"] for s in ts.meta["sources"]).encode()).hexdigest()
+        out = default_tileset_dir(loaded[0].name.rsplit(".", 1)[0], int(colors), int(tile_size),
+                                  int(gutter), int(seed), digest)
+    else:
+        out = Path(bpy.path.abspath(str(out_dir))) if str(out_dir).startswith("//") else Path(out_dir)
+    write_tileset(ts, out)
+    if progress is not None:
+        progress("write", 1.0)
+    return out.resolve()
+
+
+# ----------------------------------------------------------------------------- scatter (re-exports)
+
+def _scatter():
+    try:
+        from . import scatter
+    except ImportError as exc:
+        if exc.name and exc.name.endswith("scatter"):
+            raise CornerTilesError("the scatter module of this Corner Tiles version is missing") from None
+        raise
+    return scatter
+
+
+def add_scatter(target: "bpy.types.Object", instance: Any, spacing: float = 1.0, seed: int = 0,
+                mode: str = "WORLD", density: Any = None, **kwargs: Any) -> "bpy.types.NodesModifier":
+    """Add a tiled blue-noise scatter of ``instance`` (object or collection) on ``target``; returns the
+    geometry-nodes modifier. ``mode``: "WORLD" (spacing in world units, seamless across objects) or
+    "UV"; ``density``: None, a value, an image or a vertex group name (see ``addon.scatter``)."""
+    return _scatter().add_scatter(target, instance, spacing=spacing, seed=seed, mode=mode,
+                                  density=density, **kwargs)
+
+
+def apply_scatter(obj: "bpy.types.Object", mod: "bpy.types.NodesModifier", *args: Any, **kwargs: Any) -> Any:
+    """Apply (realize) a scatter modifier on ``obj`` (see ``addon.scatter.apply_scatter``)."""
+    return _scatter().apply_scatter(obj, mod, *args, **kwargs)
+
+
+def remove_scatter(obj: "bpy.types.Object", mod: Any = None, *args: Any, **kwargs: Any) -> Any:
+    """Remove a scatter modifier from ``obj`` (see ``addon.scatter.remove_scatter``)."""
+    if mod is None:
+        return _scatter().remove_scatter(obj, *args, **kwargs)
+    return _scatter().remove_scatter(obj, mod, *args, **kwargs)
+
+
+def scatter_instance_count(obj: "bpy.types.Object", *args: Any, **kwargs: Any) -> int:
+    """Number of instances a scatter on ``obj`` makes (see ``addon.scatter.scatter_instance_count``)."""
+    return _scatter().scatter_instance_count(obj, *args, **kwargs)
+
+
+# ----------------------------------------------------------------------------- export
+
+def _rows_from_matrices(m: np.ndarray, ids: np.ndarray) -> np.ndarray:
+    """(n, 4, 4) world matrices (row-major, translation in column 3) -> EXPORT_DTYPE rows."""
+    out = np.empty(len(m), EXPORT_DTYPE)
+    out["x"], out["y"], out["z"] = m[:, 0, 3], m[:, 1, 3], m[:, 2, 3]
+    out["rotation"] = np.mod(np.arctan2(m[:, 1, 0], m[:, 0, 0]), 2.0 * math.pi)
+    out["scale"] = np.linalg.norm(m[:, :3, 0], axis=1)
+    out["id"] = ids
+    return out
+
+
+def _instances_from_geometry(ev, obj) -> np.ndarray | None:
+    """Instances of the evaluated object's own geometry (Blender 4.3+: GeometrySet), or None."""
+    if not hasattr(bpy.types, "GeometrySet") or not hasattr(ev, "evaluated_geometry"):
+        return None
+    gs = ev.evaluated_geometry()
+    pc = gs.instances_pointcloud()
+    if pc is None:
+        return np.empty(0, EXPORT_DTYPE)
+    n = len(pc.points)
+    if n == 0:
+        return np.empty(0, EXPORT_DTYPE)
+    attr = pc.attributes.get("instance_transform")
+    if attr is None:
+        return None
+    flat = np.empty(n * 16, np.float32)
+    attr.data.foreach_get("value", flat)
+    # Blender stores 4x4 matrices column-major: reshape to (n, col, row) then transpose
+    local = flat.reshape(n, 4, 4).transpose(0, 2, 1).astype(np.float64)
+    world = np.asarray(obj.matrix_world, np.float64)[None] @ local
+    ida = pc.attributes.get("id")
+    if ida is not None and ida.data_type == "INT":
+        ids = np.empty(n, np.int32)
+        ida.data.foreach_get("value", ids)
+        ids = ids.astype(np.int64)
+    else:
+        ids = np.arange(n, dtype=np.int64)
+    return _rows_from_matrices(world, ids)
+
+
+def _instances_from_depsgraph(dg, obj) -> np.ndarray:
+    mats, ids = [], []
+    for inst in dg.object_instances:
+        if inst.is_instance and inst.parent is not None and inst.parent.original == obj:
+            mats.append(np.asarray(inst.matrix_world, np.float64))
+            ids.append(int(inst.persistent_id[0]))
+    if not mats:
+        return np.empty(0, EXPORT_DTYPE)
+    return _rows_from_matrices(np.stack(mats), np.asarray(ids, np.int64))
+
+
+def write_rows(rows: np.ndarray, path: str | os.PathLike, format: str | None = None) -> Path:
+    """Write structured rows as csv (header line), npy (the structured array) or json
+    (``{"fields": [...], "count": n, "instances": [[...], ...]}``); format from the suffix if None."""
+    path = Path(path)
+    fmt = (format or path.suffix.lstrip(".") or "csv").lower()
+    if fmt not in ("csv", "npy", "json"):
+        raise CornerTilesError(f"{path}: unknown export format {fmt!r}; use csv, npy or json")
+    if not path.parent.is_dir():
+        raise CornerTilesError(f"cannot write {path}: the folder {path.parent} does not exist")
+    names = rows.dtype.names
+    if fmt == "npy":
+        with open(path, "wb") as fh:
+            np.save(fh, rows, allow_pickle=False)
+    elif fmt == "csv":
+        cols = [rows[n].tolist() for n in names]
+        with open(path, "w") as fh:
+            fh.write(",".join(names) + "\n")
+            for r in zip(*cols):
+                fh.write(",".join(repr(v) for v in r) + "\n")
+    else:
+        cols = [rows[n].tolist() for n in names]
+        with open(path, "w") as fh:
+            json.dump({"format": "corner-tiles-instances", "version": 1, "fields": list(names),
+                       "count": int(len(rows)), "instances": [list(r) for r in zip(*cols)]}, fh)
+    return path
+
+
+def export_scatter_transforms(obj: "bpy.types.Object", path: str | os.PathLike | None = None, *,
+                              modifier: "bpy.types.Modifier | str | None" = None,
+                              format: str | None = None) -> np.ndarray:
+    """The evaluated instances of ``obj`` as a structured array (:data:`EXPORT_DTYPE`: x, y, z in
+    world space, rotation about Z in [0, 2 pi), uniform scale, id), optionally written to ``path``.
+
+    ``modifier``: only the instances of that geometry-nodes modifier (the others are switched off
+    while evaluating, then restored). ``id``: the instances' ``id`` attribute (the scatter's stable
+    id) when present, else their index. ``format``: csv, npy or json (default: from the path's
+    suffix, else csv).
+    """
+    if not isinstance(obj, bpy.types.Object):
+        raise CornerTilesError(f"export_scatter_transforms needs an object, not {type(obj).__name__}")
+    hidden = []
+    if modifier is not None:
+        mod = obj.modifiers.get(modifier) if isinstance(modifier, str) else modifier
+        if mod is None or mod.name not in obj.modifiers or obj.modifiers[mod.name] != mod:
+            raise CornerTilesError(f"{obj.name} has no modifier {getattr(modifier, 'name', modifier)!r}")
+        for m in obj.modifiers:
+            if m != mod and m.type == "NODES" and m.show_viewport:
+                hidden.append(m)
+                m.show_viewport = False
+        if not mod.show_viewport:
+            hidden.append((mod,))
+            mod.show_viewport = True
+    try:
+        dg = bpy.context.evaluated_depsgraph_get()
+        dg.update()
+        ev = obj.evaluated_get(dg)
+        rows = _instances_from_geometry(ev, obj)
+        if rows is None:
+            rows = _instances_from_depsgraph(dg, obj)
+    finally:
+        for m in hidden:
+            if isinstance(m, tuple):
+                m[0].show_viewport = False
+            else:
+                m.show_viewport = True
+        if hidden:
+            bpy.context.evaluated_depsgraph_get().update()
+    if path is not None:
+        write_rows(rows, path, format)
+    return rows
