@@ -239,7 +239,7 @@ def build(colors: int = 2, n: int = 128, method: str = "fpo", seed: int = 0, *, 
     pt = assemble(c, regions, rank_regions(c, regions, seed))
     pt.method = method
     pt.points_per_tile = lay.n
-    extra = {"ccvt_sites_repaired_by_fpo": regions["repaired"]} if "repaired" in regions else {}
+    extra = {"ccvt_sites_replaced_by_fpo": regions["repaired"]} if "repaired" in regions else {}
     pt.parameters = {**lay.params(), "seed": int(seed), "iterations": int(iterations), **extra,
                      "levels": [float(v) for v in levels],
                      "build_seconds": round(time.perf_counter() - t0, 2)}
@@ -385,6 +385,7 @@ def optimise_regions_ccvt(c, lay: Layout, ccvt_fn, seed=0, iterations=100, progr
         p = p[inside]
         return p[~exclude(p)]
 
+    repaired = 0
     corners = []
     for col in range(c):
         rng = next(rngs)
@@ -417,6 +418,9 @@ def optimise_regions_ccvt(c, lay: Layout, ccvt_fn, seed=0, iterations=100, progr
             fixed = np.vstack([corners[c0][0], corners[c1][0] + e, filler_in(box_lo, side, window, rng)])
             init = _random_in(rng, int(round(lay.n * area)), lo, hi, allowed)
             res = quantise(run(init, fixed, box_lo, side, rng))
+            res, k = _repair_close(res, fixed[: len(corners[c0][0]) + len(corners[c1][0])], allowed,
+                                   lo, hi, d, rng, only=_strip_mask(res, orient, lay))
+            repaired += k
             m = _strip_mask(res, orient, lay)
             edges[orient, c0, c1] = (res[m], np.zeros(int(m.sum()), np.int64))
     say(f"edges done ({time.perf_counter() - t0:.1f} s)")
@@ -436,7 +440,6 @@ def optimise_regions_ccvt(c, lay: Layout, ccvt_fn, seed=0, iterations=100, progr
     epos = {k: v[0] for k, v in edges.items()}
     side = 1 + 2 * lay.a + 4 * d
     box_lo = np.array([0.5 - side / 2, 0.5 - side / 2])
-    repaired = 0
     for t in range(c ** 4):
         nw, sw, se, ne = (int(v) for v in tile_corners(t, c))
         ring = np.vstack([r[0] for r in _ring(cpos, None, epos, None, nw, sw, se, ne)])
@@ -455,12 +458,37 @@ def optimise_regions_ccvt(c, lay: Layout, ccvt_fn, seed=0, iterations=100, progr
                                                 int(rng.integers(2 ** 31)), 30))
             repaired += int((~m).sum())
             m = _interior_mask(res, lay)
+        res = res[m]
+        res, k = _repair_close(res, ring, lambda q: _interior_mask(q, lay), (0, 0), (1, 1), d, rng)
+        repaired += k
+        m = _interior_mask(res, lay)
         interiors.append((res[m], np.zeros(int(m.sum()), np.int64)))
         if t % 16 == 15:
             say(f"interiors {t + 1}/{c ** 4} ({time.perf_counter() - t0:.1f} s)")
-    say(f"{repaired} drifted interior sites re-placed by FPO")
+    say(f"{repaired} drifted or crowded sites re-placed by FPO")
     return {"corners": corners, "edges": edges, "interiors": interiors, "levels": [1.0],
             "repaired": repaired}
+
+
+REPAIR_BELOW = 0.6  # CCVT sites closer than this (x d_max) to a neighbour are re-placed by FPO
+
+
+def _repair_close(points, fixed, allowed, lo, hi, d, rng, only=None):
+    """Re-place points (where ``only``) closer than ``REPAIR_BELOW * d`` to any other point, by FPO."""
+    p = np.asarray(points, float)
+    allp = np.vstack([p, fixed])
+    dist, _ = cKDTree(allp).query(p, k=2)
+    bad = dist[:, 1] < REPAIR_BELOW * d
+    if only is not None:
+        bad &= only
+    if not bad.any():
+        return p, 0
+    from .fpo import fpo
+    redo = _random_in(rng, int(bad.sum()), lo, hi, allowed)
+    p = p.copy()
+    p[bad] = quantise(_optimise_window(fpo, redo, np.vstack([p[~bad], fixed]), allowed, lo, hi,
+                                       int(rng.integers(2 ** 31)), 30))
+    return p, int(bad.sum())
 
 
 def _level_ranks(points, level, levels, fixed, fixed_rank, rng):
