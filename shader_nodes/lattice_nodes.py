@@ -82,7 +82,7 @@ def _seed_value(ops: NodeOps, seed_socket, depth: int = 0):
 def build_tile_index_nodes(tree, i_socket, j_socket, colors: int, mode: str = "stochastic",
                            seed_socket=None, location=(0.0, 0.0), parent=None,
                            coord_limit: int = COORD_LIMIT, ops: NodeOps | None = None, weights_fn=None):
-    """Add nodes computing the tile index of lattice cell (i, j) to ``tree``; return the socket.
+    """Add nodes computing the tile index of lattice cell (i, j) to ``tree``; return (socket, ops).
 
     ``i_socket``/``j_socket`` must carry whole numbers (e.g. the output of a Floor node) with
     ``|i|, |j| <= coord_limit``; ``seed_socket`` is a socket carrying a whole seed in 0..2**24-1 or

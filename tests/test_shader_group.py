@@ -288,7 +288,8 @@ def _camera_scene(bpy, ob, res=64):
     scene.view_settings.view_transform = "Standard"
 
 
-def test_saved_blend_renders_identically_without_the_addon(bpy_clean, tilesets, tmp_path):
+@pytest.mark.parametrize("index_source", ["nodes", "map"])
+def test_saved_blend_renders_identically_without_the_addon(bpy_clean, tilesets, tmp_path, index_source):
     import shutil
 
     from corner_tiles.core.texture.imageio import read_image
@@ -296,10 +297,10 @@ def test_saved_blend_renders_identically_without_the_addon(bpy_clean, tilesets, 
     bpy = bpy_clean
     folder = tmp_path / "set"
     shutil.copytree(tilesets[2], folder)
-    group = sn.build_tiling_group(folder, mode="stochastic")
+    group = sn.build_tiling_group(folder, mode="stochastic", index_source=index_source, seed=11)
     shutil.rmtree(folder)  # the .blend must not need the files
     ob = _plane(bpy, (-3.3, 1.7), (-2.3, 2.7))
-    mat, _ = _emit_material(bpy, ob, group, "Color", 6, 11)
+    mat, _ = _emit_material(bpy, ob, group, "Color", 6, 11 if index_source == "nodes" else None)
     _camera_scene(bpy, ob)
     blend = tmp_path / "scene.blend"
     bpy.context.scene.render.filepath = str(tmp_path / "here.png")
