@@ -206,7 +206,9 @@ def main() -> None:
     written.append("docs/previews/texture_gravel_c2_atlas.png")
     lines.append("\n### Previews\n")
     lines.append("Gravel, C = 2, 128 px tiles, 10x10 cells at 64 px per cell, bilinear, seed 1: "
-                 + ", ".join(f"`{w}`" for w in written) + ".\n")
+                 + ", ".join(f"`{w}`" for w in written) + " (the atlas has 4 px gutters, so every "
+                 "cell border shows 8 px of duplicated neighbouring content; renders never show it "
+                 "except through filtering).\n")
     # semi-stochastic: gravel (colors 0, 2) turning into grass (colors 1, 3) from west to east
     t0 = time.perf_counter()
     mixed = build_tileset([load_example(examples["gravel"], name="gravel"),
