@@ -99,6 +99,15 @@ def test_worst_case_over_all_tilings(c2):
     assert min(w["east"], w["north"], w["northeast"], w["northwest"]) >= 0.8
 
 
+@pytest.mark.parametrize("colors,method,floor", [(3, "fpo", 0.8), (2, "ccvt", 0.55)])
+def test_other_shipped_sets_hold_across_all_tilings(colors, method, floor):
+    pt = tiled.load_bundled(colors, method)
+    _assert_regions_shared(pt)
+    assert tiled.worst_case_mindist(pt)["overall"] >= floor
+    m = tiled.measure_tiling(pt, tiled.random_grid(16, 16, colors, seed=2), psi=False)
+    assert m["delta_x"] >= floor and m["avg_delta_x"] >= (0.9 if method == "fpo" else 0.8), m
+
+
 def _grids(c, size=16):
     yield "random", tiled.random_grid(size, size, c, seed=3)
     for col in range(c):
