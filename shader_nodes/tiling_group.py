@@ -26,6 +26,7 @@ from .ops import NodeOps
 
 OWNER_KEY = "corner_tiles_group"  # custom property on our images: the group that owns them
 GROUP_KEY = "corner_tiles_tileset"  # custom property on our groups: the tile set folder
+PENDING = " (building)"  # name suffix of images while a build is in progress
 
 
 def _channel_socket_name(name: str) -> str:
@@ -82,7 +83,8 @@ def _sync_interface(ng, spec):
             ng.interface.move(item, pos)
 
 
-def _load_images(bpy, folder: Path, meta: dict, group_name: str):
+def _load_images(bpy, folder: Path, meta: dict, group_name: str, fresh: list):
+    """Load and pack every channel's atlas (appending each new image to ``fresh`` at once)."""
     images = {}
     for ch in meta["channels"]:
         path = folder / ch["file"]
@@ -90,14 +92,18 @@ def _load_images(bpy, folder: Path, meta: dict, group_name: str):
             img = bpy.data.images.load(str(path), check_existing=False)
         except RuntimeError as exc:
             raise CornerTilesError(f"{path}: Blender cannot load this image ({exc})") from None
-        img.name = f"{group_name} {ch['name']}"
+        fresh.append(img)
+        if tuple(img.size) != tuple(meta["atlas_size"]):
+            got = "unreadable" if img.size[0] == 0 else f"{img.size[0]}x{img.size[1]} px"
+            raise CornerTilesError(f"{path}: atlas of channel {ch['name']!r} is {got}, tileset.json says "
+                                   f"{meta['atlas_size'][0]}x{meta['atlas_size'][1]} px")
+        img.name = f"{group_name} {ch['name']}{PENDING}"
         space = ch.get("colorspace", "sRGB" if ch["name"] == "color" else "Non-Color")
         img.colorspace_settings.name = "sRGB" if space == "sRGB" else "Non-Color"
         if ch["name"] != "color" or int(ch.get("components", 3)) != 4:
             img.alpha_mode = "CHANNEL_PACKED"
-        img.pack()
-        img[OWNER_KEY] = group_name
         images[ch["name"]] = img
+        img.pack()
     return images
 
 
@@ -159,28 +165,35 @@ def build_tiling_group(tileset_dir, name: str | None = None, mode: str = "determ
                                    "pick another name")
     else:
         ng = bpy.data.node_groups.new(name, "ShaderNodeTree")
+    # New images first, under temporary names: if anything fails, the existing group and its images
+    # stay as they were. Then the old images go and the new ones take their names (no .001 copies).
+    fresh = []
     try:
-        _remove_owned_images(bpy, name)
-        images = _load_images(bpy, folder, meta, name)
-        lut_img = make_lut_image(bpy, f"{name} packing", ts.lut)
-        lut_img[OWNER_KEY] = name
+        images = _load_images(bpy, folder, meta, name, fresh)
+        lut_img = make_lut_image(bpy, f"{name} packing{PENDING}", ts.lut)
+        fresh.append(lut_img)
         map_img = None
         if index_source == "map":
-            map_img = make_index_map_image(bpy, f"{name} index map", colors, mode, seed)
-            map_img[OWNER_KEY] = name
+            map_img = make_index_map_image(bpy, f"{name} index map{PENDING}", colors, mode, seed)
+            fresh.append(map_img)
         weights_img = None
         if weights is not None:
-            weights_img = make_weights_image(bpy, f"{name} color weights", weights[0])
-            weights_img[OWNER_KEY] = name
-        _sync_interface(ng, _interface_spec(meta, live_seed=map_img is None, seed=int(seed)))
-        ng.nodes.clear()
-        _build_nodes(ng, meta, colors, mode, images, lut_img, interpolation, map_img,
-                     (weights_img, weights[1]) if weights is not None else None)
+            weights_img = make_weights_image(bpy, f"{name} color weights{PENDING}", weights[0])
+            fresh.append(weights_img)
     except BaseException:
+        for img in fresh:
+            bpy.data.images.remove(img)
         if created:
             bpy.data.node_groups.remove(ng)
-            _remove_owned_images(bpy, name)
         raise
+    _remove_owned_images(bpy, name)
+    for img in fresh:
+        img.name = img.name[: -len(PENDING)]
+        img[OWNER_KEY] = name
+    _sync_interface(ng, _interface_spec(meta, live_seed=map_img is None, seed=int(seed)))
+    ng.nodes.clear()
+    _build_nodes(ng, meta, colors, mode, images, lut_img, interpolation, map_img,
+                 (weights_img, weights[1]) if weights is not None else None)
     ng[GROUP_KEY] = str(folder.resolve())
     ng["corner_tiles_mode"] = mode
     ng["corner_tiles_index_source"] = index_source

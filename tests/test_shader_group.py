@@ -521,3 +521,22 @@ def test_tile_index_is_exact_in_eevee(bpy_clean, tilesets, tmp_path):
     got = np.round(img[::-1, :, 0] * 97).astype(np.int64)  # rows south -> north
     want = expected_tiles(colors, mode, seed, uv0, cells, cells, k)
     assert int(np.sum(got != want)) == 0
+
+
+def test_failed_rebuild_leaves_the_group_as_it_was(bpy_clean, tilesets, tmp_path):
+    import shutil
+
+    from corner_tiles.core.errors import CornerTilesError
+
+    bpy = bpy_clean
+    group = sn.build_tiling_group(tilesets[2], name="CT keep", mode="stochastic")
+    names = sorted(i.name for i in bpy.data.images)
+    n_nodes = len(group.nodes)
+    bad = tmp_path / "bad"
+    shutil.copytree(tilesets[3], bad)
+    (bad / "normal.png").write_bytes(b"\x89PNG\r\n\x1a\n broken")
+    with pytest.raises(CornerTilesError, match="normal.png"):
+        sn.build_tiling_group(bad, name="CT keep", mode="stochastic")
+    assert sorted(i.name for i in bpy.data.images) == names
+    assert len(group.nodes) == n_nodes and all(
+        n.image is not None for n in group.nodes if n.bl_idname == "ShaderNodeTexImage")
