@@ -2,20 +2,24 @@
 
 A layer (``Object.corner_tiles_scatter.layers[k]``) names one geometry-nodes modifier made by
 :func:`addon.scatter.add_scatter`. The operators add, remove and apply (realize) layers; editing a
-layer's parameters in the panel updates its modifier (``properties`` update callbacks call
+layer's parameters in the panel updates its modifier's inputs (``properties`` update callbacks call
 :func:`push_layer`).
 
-* ``corner_tiles.scatter_add`` -- scatter the selected object (or the layer's instance) on the
-  active object. Refused with a message when the estimated count is above the object's instance
-  limit.
+* ``corner_tiles.scatter_add`` -- scatter the selected object (or the one named by ``instance``)
+  on the active object, starting from the active layer's settings. Refused with a message when
+  the expected count is above the object's instance limit.
 * ``corner_tiles.scatter_remove`` -- remove the active layer and its modifier.
-* ``corner_tiles.scatter_apply`` -- realize the active layer's instances into the mesh.
+* ``corner_tiles.scatter_apply`` -- realize the active layer's instances into a new mesh object.
+* ``corner_tiles.scatter_count`` -- evaluate and store the active layer's instance count.
+
+``addon.scatter`` keeps the layer list itself: ``add_scatter`` appends the layer entry,
+``remove_scatter``/``apply_scatter`` drop it.
 """
 
 from __future__ import annotations
 
 import bpy
-from bpy.props import StringProperty
+from bpy.props import EnumProperty, StringProperty
 
 from ..core.errors import CornerTilesError
 
@@ -52,7 +56,7 @@ def layer_density(ob, layer):
     if src == "VERTEX_GROUP":
         if not layer.density_vertex_group:
             raise CornerTilesError(f"{ob.name}: choose the vertex group that holds the density")
-        return ("VERTEX_GROUP", layer.density_vertex_group)
+        return layer.density_vertex_group
     if src == "IMAGE":
         if layer.density_image is None:
             raise CornerTilesError(f"{ob.name}: choose the image that holds the density")
@@ -62,68 +66,124 @@ def layer_density(ob, layer):
     return ("ATTRIBUTE", layer.density_attribute)
 
 
-def layer_kwargs(ob, layer) -> dict:
+def layer_kwargs(ob, layer, with_density: bool = True) -> dict:
     """Keyword arguments of ``scatter.add_scatter`` from a layer's settings."""
-    return {
+    kw = {
         "spacing": float(layer.spacing),
         "seed": int(layer.seed),
         "mode": layer.mode,
-        "density": layer_density(ob, layer),
-        "scale_range": (float(layer.scale_min), float(layer.scale_max)),
+        "scale_range": (float(min(layer.scale_min, layer.scale_max)), float(max(layer.scale_min, layer.scale_max))),
         "rotation": layer.rotation,
         "align": float(layer.align_to_normal),
         "viewport_percent": float(layer.viewport_percentage),
     }
-
-
-def layer_count(ob, layer):
-    """(instances of the layer's modifier or None, above the object's instance limit?)."""
-    mod = layer_modifier(ob, layer)
-    if mod is None:
-        return None, False
-    try:
-        count = int(_scatter().scatter_instance_count(ob, mod))
-    except (CornerTilesError, ImportError, AttributeError):
-        return None, False
-    return count, count > ob.corner_tiles_scatter.instance_limit
+    if with_density:
+        kw["density"] = layer_density(ob, layer)
+    return kw
 
 
 def estimate(ob, layer) -> int | None:
+    """Expected instance count of the layer (``scatter.estimate_count``), None if it cannot tell."""
     try:
-        return int(_scatter().estimate_count(ob, float(layer.spacing), layer_density(ob, layer)))
-    except (ImportError, AttributeError):
+        dens = layer.density if layer.density_source == "CONSTANT" else 1.0
+        return int(_scatter().estimate_count(ob, float(layer.spacing), dens))
+    except CornerTilesError:
         return None
+
+
+def layer_count(ob, layer):
+    """(count, exact?, above the object's instance limit?) for the panel.
+
+    The exact count needs an evaluation (``scatter.scatter_instance_count``), which a panel must not
+    run while drawing: it is stored in ``layer.instance_count`` by the operators (-1: not counted
+    since the last change) and the estimate is shown meanwhile.
+    """
+    limit = ob.corner_tiles_scatter.instance_limit
+    if layer.instance_count >= 0:
+        return layer.instance_count, True, layer.instance_count > limit
+    n = estimate(ob, layer)
+    return n, False, n is not None and n > limit
+
+
+def count_layer(ob, layer) -> int | None:
+    """Evaluate and store the layer's instance count (not from a draw callback)."""
+    mod = layer_modifier(ob, layer)
+    if mod is None:
+        return None
+    n = int(_scatter().scatter_instance_count(ob, mod))
+    _set_quietly(layer, "instance_count", n)
+    return n
 
 
 _pushing = False
 
 
-def push_layer(ob, layer) -> None:
-    """Write a layer's settings into its modifier (update callback of the layer properties).
-
-    ``add_scatter`` with the modifier's name updates that modifier in place. Errors (a half-chosen
-    density source, say) leave the modifier as it was; the panel shows the layer as is.
-    """
+def _set_quietly(layer, key, value):
     global _pushing
+    old, _pushing = _pushing, True
+    try:
+        setattr(layer, key, value)
+    finally:
+        _pushing = old
+
+
+def _modifier_inputs(mod) -> dict:
+    return {it.name: it.identifier for it in mod.node_group.interface.items_tree
+            if getattr(it, "item_type", "SOCKET") == "SOCKET" and it.in_out == "INPUT"}
+
+
+def push_layer(ob, layer) -> None:
+    """Write a layer's settings into its modifier's inputs (update callback of the layer
+    properties, so editing a layer in the panel edits the live scatter).
+
+    Settings that are not complete yet (a density source without its vertex group, say) are left
+    out; the modifier keeps its previous value for them.
+    """
     if _pushing:
         return
     mod = layer_modifier(ob, layer)
-    if mod is None:
-        mod_show = None
-    else:
-        mod_show = bool(layer.enabled)
-        mod.show_viewport = mod_show
-        mod.show_render = mod_show
-    instance = layer_instance(layer)
-    if mod is None or instance is None:
+    if mod is None or mod.node_group is None:
         return
-    _pushing = True
-    try:
-        _scatter().add_scatter(ob, instance, name=mod.name, **layer_kwargs(ob, layer))
-    except CornerTilesError as err:
-        print(f"Corner Tiles: scatter layer {layer.name!r} not updated: {err}")
-    finally:
-        _pushing = False
+    _set_quietly(layer, "instance_count", -1)  # outdated
+    mod.show_viewport = bool(layer.enabled)
+    mod.show_render = bool(layer.enabled)
+    ids = _modifier_inputs(mod)
+
+    def put(name, value):
+        if name in ids:
+            mod[ids[name]] = value
+
+    put("Spacing", float(layer.spacing))
+    put("Seed", int(layer.seed))
+    put("UV Mode", layer.mode == "UV")
+    put("Scale Min", float(min(layer.scale_min, layer.scale_max)))
+    put("Scale Max", float(max(layer.scale_min, layer.scale_max)))
+    put("Rotation Mode", {"NONE": 0, "NORMAL": 1, "Z": 2}[layer.rotation])
+    put("Align to Normal", float(layer.align_to_normal))
+    put("Viewport Percent", float(layer.viewport_percentage))
+    instance = layer_instance(layer)
+    if instance is not None and instance != ob:
+        use_coll = layer.instance_type == "COLLECTION"
+        put("Use Collection", use_coll)
+        put("Instance Collection" if use_coll else "Instance Object", instance)
+    dens = ids.get("Density")
+    src = layer.density_source
+    attr = (layer.density_vertex_group if src == "VERTEX_GROUP" else
+            layer.density_attribute if src == "ATTRIBUTE" else "")
+    if src == "CONSTANT":
+        put("Density", float(layer.density))
+    if dens is not None and (src in ("CONSTANT", "IMAGE") or attr):
+        mod[dens + "_use_attribute"] = bool(attr)
+        if attr:
+            mod[dens + "_attribute_name"] = attr
+        else:
+            put("Density", float(layer.density) if src == "CONSTANT" else 1.0)
+    if src == "IMAGE" and layer.density_image is not None:
+        put("Use Density Image", True)
+        put("Density Image", layer.density_image)
+    elif src != "IMAGE":
+        put("Use Density Image", False)
+    ob.update_tag()
 
 
 def _selected_instance(context, target):
@@ -147,6 +207,15 @@ class CORNER_TILES_OT_scatter_add(bpy.types.Operator):
         description="Object to scatter (empty: the selected object that is not the active one)",
         default="",
     )
+    tiling: EnumProperty(
+        name="Tiling",
+        description="How the point tiles are chosen on the lattice (fixed once the layer exists)",
+        items=(
+            ("DETERMINISTIC", "Deterministic", "Sector field without clusters of equal tiles"),
+            ("STOCHASTIC", "Stochastic", "Independent random corner colors (quicker to set up)"),
+        ),
+        default="DETERMINISTIC",
+    )
 
     @classmethod
     def poll(cls, context):
@@ -163,6 +232,7 @@ class CORNER_TILES_OT_scatter_add(bpy.types.Operator):
         return True
 
     def execute(self, context):
+        global _pushing
         ob = context.object
         st = ob.corner_tiles_scatter
         if self.instance:
@@ -175,38 +245,55 @@ class CORNER_TILES_OT_scatter_add(bpy.types.Operator):
             if instance is None:
                 self.report({"ERROR"}, f"Select the object to scatter, then {ob.name} last (active)")
                 return {"CANCELLED"}
-        if instance is ob:
-            self.report({"ERROR"}, f"{ob.name} cannot be scattered on itself")
-            return {"CANCELLED"}
-        # Defaults of a new layer, or the settings of the active layer as a starting point.
+        # A new layer starts from the active layer's settings (or the defaults).
         template = active_layer(ob)
-        global _pushing
-        _pushing = True  # the layer's update callbacks must not run before its modifier exists
+        kwargs = {"spacing": 0.5, "seed": 0, "mode": "WORLD", "density": None, "scale_range": (1.0, 1.0),
+                  "rotation": "NORMAL", "align": 1.0, "viewport_percent": 100.0}
+        if template is not None:
+            kwargs.update(layer_kwargs(ob, template, with_density=False))
+        _pushing = True  # add_scatter fills in the new layer: no updates while it does
         try:
-            layer = st.layers.add()
-            if template is not None and template != layer:
-                for key in ("mode", "spacing", "seed", "scale_min", "scale_max", "rotation",
-                            "align_to_normal", "viewport_percentage"):
-                    setattr(layer, key, getattr(template, key))
-            layer.instance_type = "OBJECT"
-            layer.instance_object = instance
-            layer.name = instance.name
-        finally:
-            _pushing = False
-        try:
-            kwargs = layer_kwargs(ob, layer)
-            n = estimate(ob, layer)
-            if n is not None and n > st.instance_limit:
-                raise CornerTilesError(
-                    f"About {n:,} instances of {instance.name} would be scattered on {ob.name}, above the "
-                    f"limit of {st.instance_limit:,}; increase the spacing or raise the limit")
-            mod = _scatter().add_scatter(ob, instance, **kwargs)
+            mod = _scatter().add_scatter(ob, instance, name=f"Scatter {instance.name}",
+                                         tiling=self.tiling.lower(), max_instances=st.instance_limit,
+                                         **kwargs)
         except CornerTilesError as err:
-            st.layers.remove(len(st.layers) - 1)
             self.report({"ERROR"}, str(err))
             return {"CANCELLED"}
-        layer.modifier = mod.name
-        st.active_layer_index = len(st.layers) - 1
+        finally:
+            _pushing = False
+        layer = next((la for la in st.layers if la.modifier == mod.name), None)
+        if layer is not None:
+            st.active_layer_index = list(st.layers).index(layer)
+            try:
+                count_layer(ob, layer)
+            except CornerTilesError:
+                pass
+        return {"FINISHED"}
+
+
+class CORNER_TILES_OT_scatter_count(bpy.types.Operator):
+    """Count the instances of the active scatter layer (evaluates the scatter)"""
+
+    bl_idname = "corner_tiles.scatter_count"
+    bl_label = "Count Instances"
+    bl_options = {"REGISTER", "UNDO"}
+
+    @classmethod
+    def poll(cls, context):
+        ob = context.object
+        if ob is None or layer_modifier(ob, active_layer(ob)) is None:
+            cls.poll_message_set("The active object has no scatter layer with a modifier")
+            return False
+        return True
+
+    def execute(self, context):
+        ob = context.object
+        try:
+            n = count_layer(ob, active_layer(ob))
+        except CornerTilesError as err:
+            self.report({"ERROR"}, str(err))
+            return {"CANCELLED"}
+        self.report({"INFO"}, f"{n:,} instances")
         return {"FINISHED"}
 
 
@@ -232,19 +319,20 @@ class CORNER_TILES_OT_scatter_remove(_LayerOperator, bpy.types.Operator):
         st = ob.corner_tiles_scatter
         k = min(st.active_layer_index, len(st.layers) - 1)
         mod = layer_modifier(ob, st.layers[k])
-        if mod is not None:
+        if mod is None:  # its modifier was deleted by hand: only the list entry is left
+            st.layers.remove(k)
+        else:
             try:
-                _scatter().remove_scatter(ob, mod)
+                _scatter().remove_scatter(ob, mod)  # drops the layer entry too
             except CornerTilesError as err:
                 self.report({"ERROR"}, str(err))
                 return {"CANCELLED"}
-        st.layers.remove(k)
         st.active_layer_index = max(0, min(k, len(st.layers) - 1))
         return {"FINISHED"}
 
 
 class CORNER_TILES_OT_scatter_apply(_LayerOperator, bpy.types.Operator):
-    """Make the active scatter layer real: its instances become part of the mesh"""
+    """Make the active scatter layer real: its instances become a new mesh object, the modifier goes"""
 
     bl_idname = "corner_tiles.scatter_apply"
     bl_label = "Apply Scatter Layer"
@@ -259,17 +347,18 @@ class CORNER_TILES_OT_scatter_apply(_LayerOperator, bpy.types.Operator):
             self.report({"ERROR"}, f"The modifier of scatter layer {st.layers[k].name!r} is gone")
             return {"CANCELLED"}
         try:
-            _scatter().apply_scatter(ob, mod)
+            real = _scatter().apply_scatter(ob, mod)  # removes the modifier and its layer entry
         except CornerTilesError as err:
             self.report({"ERROR"}, str(err))
             return {"CANCELLED"}
-        st.layers.remove(k)
         st.active_layer_index = max(0, min(k, len(st.layers) - 1))
+        self.report({"INFO"}, f"Instances realized into {real.name}")
         return {"FINISHED"}
 
 
 CLASSES = (
     CORNER_TILES_OT_scatter_add,
+    CORNER_TILES_OT_scatter_count,
     CORNER_TILES_OT_scatter_remove,
     CORNER_TILES_OT_scatter_apply,
 )

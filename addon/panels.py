@@ -183,12 +183,16 @@ class CORNER_TILES_PT_scatter(bpy.types.Panel):
         col.prop(layer, "align_to_normal")
         col.prop(layer, "viewport_percentage")
 
-        count, over = operators_scatter.layer_count(ob, layer)
+        count, exact, over = operators_scatter.layer_count(ob, layer)
         box = layout.box()
+        row = box.row()
         if count is None:
-            box.label(text="Instances: unknown", icon="QUESTION")
+            row.label(text="Instances: unknown", icon="QUESTION")
+        elif exact:
+            row.label(text=f"Instances: {count:,}", icon="OUTLINER_OB_POINTCLOUD")
         else:
-            box.label(text=f"Instances: {count:,}", icon="OUTLINER_OB_POINTCLOUD")
+            row.label(text=f"Instances: about {count:,}", icon="OUTLINER_OB_POINTCLOUD")
+        row.operator("corner_tiles.scatter_count", text="", icon="FILE_REFRESH")
         if over:
             warn = box.row()
             warn.alert = True

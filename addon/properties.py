@@ -155,6 +155,8 @@ class CornerTilesScatterLayer(bpy.types.PropertyGroup):
         default="NORMAL",
     )
     align_to_normal: FloatProperty(update=_layer_update, name="Align to Normal", default=1.0, min=0.0, max=1.0, subtype="FACTOR")
+    instance_count: IntProperty(name="Instances", default=-1, min=-1,
+                                description="Instances counted after the last change (-1: not counted)")
     viewport_percentage: FloatProperty(update=_layer_update, name="Viewport Display", default=100.0, min=0.0, max=100.0,
                                        subtype="PERCENTAGE")
 
