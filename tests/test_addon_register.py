@@ -35,6 +35,16 @@ def test_register_unregister_twice_leaves_nothing(bpy_clean):
             for owner, attr, group in props.ATTACHMENTS:
                 assert attr in owner.bl_rna.properties.keys(), (owner, attr)
                 assert owner.bl_rna.properties[attr].fixed_type.identifier == group.bl_rna.identifier
+            # operators (corner_tiles.*), panels and the UIList are there, with their idnames
+            ops = {f"corner_tiles.{name}" for name in dir(bpy.ops.corner_tiles)}
+            assert ops == {c.bl_idname for c in addon.CLASSES if issubclass(c, bpy.types.Operator)}
+            assert {"corner_tiles.build_tileset", "corner_tiles.add_to_material",
+                    "corner_tiles.scatter_add", "corner_tiles.scatter_remove", "corner_tiles.scatter_apply"} <= ops
+            for c in addon.CLASSES:
+                if issubclass(c, (bpy.types.Panel, bpy.types.UIList)):
+                    assert hasattr(bpy.types, c.__name__), c
+                if issubclass(c, bpy.types.Operator) and c.bl_idname != "corner_tiles.cancel_build":
+                    assert c.bl_options >= {"REGISTER", "UNDO"}, c
 
             corner_tiles.unregister()
             assert addon.registered_classes() == []
@@ -42,6 +52,7 @@ def test_register_unregister_twice_leaves_nothing(bpy_clean):
                 assert attr not in owner.bl_rna.properties.keys(), (owner, attr)
                 assert not hasattr(owner, attr)
             assert _snapshot(bpy) == before
+            assert dir(bpy.ops.corner_tiles) == []
     finally:
         if addon is not None and addon.registered_classes():
             corner_tiles.unregister()
@@ -119,3 +130,27 @@ def test_preferences_without_enabled_addon(bpy_clean):
         assert os.path.isdir(created)
     finally:
         corner_tiles.unregister()
+
+
+def test_unregister_stops_a_running_build(bpy_clean):
+    """A tile-set build still running in its worker thread is cancelled and joined by unregister."""
+    import threading
+
+    import corner_tiles
+
+    corner_tiles.register()
+    addon = sys.modules["corner_tiles.addon"]
+    started = threading.Event()
+
+    def work(progress, cancel):
+        started.set()
+        while True:
+            progress("tiles", 0.5)  # raises once cancelled
+            threading.Event().wait(0.001)
+
+    job = addon.jobs.Job(work).start()
+    addon.jobs.set_current("tileset", job)
+    assert started.wait(10)
+    corner_tiles.unregister()
+    assert job.done and job.state == "cancelled"
+    assert addon.jobs.current("tileset") is None and addon.registered_classes() == []
