@@ -1,0 +1,72 @@
+"""Shared helpers of the example scripts (``examples/script_*.py``, ``examples/render_tiled.py``).
+
+The scripts run both ways::
+
+    blender -b [scene.blend] -P examples/script_material.py -- --texture A.png ...
+    .venv/bin/python examples/script_material.py --texture A.png ...      # bpy from PyPI
+
+:func:`script_args` returns the script's own arguments in both cases; :func:`corner_tiles` returns the
+Corner Tiles package: this checkout when the script lives in one (imported as ``corner_tiles``, as
+Blender installs it), else the installed and enabled extension (``bl_ext.<repo>.corner_tiles``).
+"""
+
+from __future__ import annotations
+
+import importlib
+import importlib.util
+import sys
+from pathlib import Path
+from types import ModuleType
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def script_args(argv: list[str] | None = None) -> list[str]:
+    """Arguments after ``--`` (Blender) or after the script name (plain Python)."""
+    argv = sys.argv if argv is None else argv
+    if "--" in argv:
+        return argv[argv.index("--") + 1:]
+    return argv[1:]
+
+
+def corner_tiles() -> ModuleType:
+    """The Corner Tiles package (see module docstring)."""
+    if (ROOT / "__init__.py").is_file() and (ROOT / "core").is_dir() and (ROOT / "addon").is_dir():
+        if "corner_tiles" in sys.modules:
+            return sys.modules["corner_tiles"]
+        spec = importlib.util.spec_from_file_location("corner_tiles", ROOT / "__init__.py",
+                                                      submodule_search_locations=[str(ROOT)])
+        mod = importlib.util.module_from_spec(spec)
+        sys.modules["corner_tiles"] = mod
+        spec.loader.exec_module(mod)
+        return mod
+    for name, mod in list(sys.modules.items()):
+        if name.startswith("bl_ext.") and name.endswith(".corner_tiles"):
+            return mod
+    try:
+        import addon_utils  # Blender only
+
+        for m in addon_utils.modules():
+            if m.__name__.endswith(".corner_tiles"):
+                return importlib.import_module(m.__name__)
+    except ImportError:
+        pass
+    raise SystemExit("error: Corner Tiles is neither in this folder's checkout nor installed as an extension")
+
+
+def api() -> ModuleType:
+    """``corner_tiles.addon.api`` of :func:`corner_tiles`."""
+    return importlib.import_module(corner_tiles().__name__ + ".addon.api")
+
+
+def run(main) -> None:
+    """Call ``main(args) -> int``; print a CornerTilesError as one line and exit non-zero (in Blender too)."""
+    errors = importlib.import_module(corner_tiles().__name__ + ".core.errors")
+    try:
+        rc = int(main(script_args()) or 0)
+    except errors.CornerTilesError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        rc = 2
+    if rc:
+        sys.stdout.flush()
+        sys.exit(rc)  # blender -b -P: a SystemExit ends Blender with this status
