@@ -156,8 +156,26 @@ def finish_build(context, tileset_dir) -> "bpy.types.NodeTree":
     return group
 
 
-def _is_cancel(err: BaseException) -> bool:
-    return isinstance(err, jobs.JobCancelled)
+def complete_build(context, job: jobs.Job):
+    """Main-thread end of an interactive build whose job is done.
+
+    Returns ``(operator result, report level, report message, panel status)``; on success the
+    tiling group is made (:func:`finish_build`), otherwise the file is left as it was.
+    """
+    if job.state == "cancelled":
+        return {"CANCELLED"}, "WARNING", "Tile set build cancelled", "Cancelled"
+    if job.state == "failed":
+        err = job.error
+        if isinstance(err, CornerTilesError):
+            return {"CANCELLED"}, "ERROR", str(err), "Failed"
+        print(job.traceback)
+        return {"CANCELLED"}, "ERROR", f"The tile set build failed unexpectedly: {err}", "Failed"
+    try:
+        group = finish_build(context, job.result)
+    except CornerTilesError as err:
+        return {"CANCELLED"}, "ERROR", str(err), "Failed"
+    name = Path(job.result).name
+    return {"FINISHED"}, "INFO", f"Built tile set {name} (node group {group.name!r})", f"Built {name}"
 
 
 def _set_job_state(context, job: jobs.Job | None, message: str = "") -> None:
@@ -269,29 +287,10 @@ class CORNER_TILES_OT_build_tileset(bpy.types.Operator):
         _redraw(context)
 
     def _end(self, context):
-        job = self._job
-        if job.state == "cancelled":
-            self._cleanup(context, "Cancelled")
-            self.report({"WARNING"}, "Tile set build cancelled")
-            return {"CANCELLED"}
-        if job.state == "failed":
-            self._cleanup(context, "Failed")
-            err = job.error
-            if isinstance(err, CornerTilesError):
-                self.report({"ERROR"}, str(err))
-            else:
-                print(job.traceback)
-                self.report({"ERROR"}, f"The tile set build failed unexpectedly: {err}")
-            return {"CANCELLED"}
-        try:
-            group = finish_build(context, job.result)
-        except CornerTilesError as err:
-            self._cleanup(context, "Failed")
-            self.report({"ERROR"}, str(err))
-            return {"CANCELLED"}
-        self._cleanup(context, f"Built {Path(job.result).name}")
-        self.report({"INFO"}, f"Built tile set {Path(job.result).name} (node group {group.name!r})")
-        return {"FINISHED"}
+        result, level, message, status = complete_build(context, self._job)
+        self._cleanup(context, status)
+        self.report({level}, message)
+        return result
 
 
 class CORNER_TILES_OT_cancel_build(bpy.types.Operator):

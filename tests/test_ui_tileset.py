@@ -218,14 +218,25 @@ def test_worker_thread_build_and_cancel(ui):
     assert job.wait(60) and job.state == "finished", job.traceback
     assert addon.jobs.current(ops.JOB_KIND) is None
     assert _data_state(bpy) == before  # the worker touched no Blender data
-    group = ops.finish_build(bpy.context, job.result)
-    assert bpy.context.scene.corner_tiles.node_group == group
+    result, level, message, _status = ops.complete_build(bpy.context, job)  # what the modal does
+    group = bpy.context.scene.corner_tiles.node_group
+    assert result == {"FINISHED"} and level == "INFO" and group is not None and group.name in message
 
     bpy.context.scene.corner_tiles.seed = 8
     before = _data_state(bpy)
     job = ops.start_build(bpy.context)
     assert bpy.ops.corner_tiles.cancel_build() == {"FINISHED"}
     assert job.wait(60) and job.state == "cancelled"
+    assert ops.complete_build(bpy.context, job)[:3] == ({"CANCELLED"}, "WARNING", "Tile set build cancelled")
+    assert _data_state(bpy) == before
+
+    # an artist's error raised in the worker reaches the report unchanged, nothing is made
+    bpy.context.scene.corner_tiles.image = _packed_example(bpy, size=24, name="tiny")
+    before = _data_state(bpy)
+    job = ops.start_build(bpy.context)
+    assert job.wait(60) and job.state == "failed"
+    result, level, message, status = ops.complete_build(bpy.context, job)
+    assert (result, level, status) == ({"CANCELLED"}, "ERROR", "Failed") and "too small for 32 px tiles" in message
     assert _data_state(bpy) == before
     with pytest.raises(RuntimeError, match="No tile set is being built"):
         bpy.ops.corner_tiles.cancel_build()
