@@ -111,14 +111,31 @@ def gather(context) -> dict:
         if not path.is_file():
             raise CornerTilesError(f"{path}: the example image file does not exist")
         example = path
+    examples = [example]
+    extras = [item for item in s.extra_examples if item.image is not None]
+    for item in extras:
+        examples.append(_worker_input(item.image))
     channels = {}
     for name, prop in CHANNEL_PROPS:
-        img = getattr(s, prop)
-        if img is not None:
-            channels[name] = _worker_input(img)
-    digest = _digest([("example", example), *sorted(channels.items(), key=lambda kv: kv[0])])
+        imgs = [getattr(s, prop)] + [getattr(item, prop) for item in extras]
+        given = [img is not None for img in imgs]
+        if not any(given):
+            continue
+        if not all(given):
+            first = example_name(s)
+            missing = [first] * (not given[0]) + [item.image.name for item, g in zip(extras, given[1:]) if not g]
+            raise CornerTilesError(
+                f"the {name} map of {', '.join(missing)} is missing: with several examples, each needs the "
+                f"same channel maps (or none)")
+        srcs = [_worker_input(img) for img in imgs]
+        channels[name] = srcs if extras else srcs[0]
+    parts = [("example", e) for e in examples]
+    for name in sorted(channels):
+        srcs = channels[name] if isinstance(channels[name], list) else [channels[name]]
+        parts += [(name, src) for src in srcs]
+    digest = _digest(parts)
     return {
-        "examples": [example],
+        "examples": examples,
         "out_dir": output_dir(context, s, digest),
         "colors": int(s.colors),
         "tile_size": int(s.resolved_tile_size(context)),
@@ -315,6 +332,59 @@ class CORNER_TILES_OT_cancel_build(bpy.types.Operator):
         return {"FINISHED"}
 
 
+class CORNER_TILES_OT_example_add(bpy.types.Operator):
+    """Add a further example texture to the tile set (the colors are spread over the examples)"""
+
+    bl_idname = "corner_tiles.example_add"
+    bl_label = "Add Example"
+    bl_options = {"REGISTER", "UNDO"}
+
+    image: bpy.props.StringProperty(name="Image", description="Name of an image in the file (optional)")
+
+    @classmethod
+    def poll(cls, context):
+        if getattr(context.scene, "corner_tiles", None) is None:
+            cls.poll_message_set("Corner Tiles is not registered in this scene")
+            return False
+        return True
+
+    def execute(self, context):
+        s = context.scene.corner_tiles
+        img = None
+        if self.image:
+            img = bpy.data.images.get(self.image)
+            if img is None:
+                self.report({"ERROR"}, f"There is no image named {self.image!r} in this file")
+                return {"CANCELLED"}
+        item = s.extra_examples.add()
+        item.image = img
+        s.active_extra_index = len(s.extra_examples) - 1
+        return {"FINISHED"}
+
+
+class CORNER_TILES_OT_example_remove(bpy.types.Operator):
+    """Remove the selected further example texture"""
+
+    bl_idname = "corner_tiles.example_remove"
+    bl_label = "Remove Example"
+    bl_options = {"REGISTER", "UNDO"}
+
+    @classmethod
+    def poll(cls, context):
+        s = getattr(context.scene, "corner_tiles", None)
+        if s is None or not len(s.extra_examples):
+            cls.poll_message_set("There is no further example to remove")
+            return False
+        return True
+
+    def execute(self, context):
+        s = context.scene.corner_tiles
+        k = min(s.active_extra_index, len(s.extra_examples) - 1)
+        s.extra_examples.remove(k)
+        s.active_extra_index = max(0, min(k, len(s.extra_examples) - 1))
+        return {"FINISHED"}
+
+
 def _active_material(context):
     ob = context.object
     return ob.active_material if ob is not None else None
@@ -373,5 +443,7 @@ class CORNER_TILES_OT_add_to_material(bpy.types.Operator):
 CLASSES = (
     CORNER_TILES_OT_build_tileset,
     CORNER_TILES_OT_cancel_build,
+    CORNER_TILES_OT_example_add,
+    CORNER_TILES_OT_example_remove,
     CORNER_TILES_OT_add_to_material,
 )

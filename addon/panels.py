@@ -79,6 +79,40 @@ class CORNER_TILES_PT_tileset_channels(bpy.types.Panel):
             layout.prop(s, prop)
 
 
+class CORNER_TILES_UL_examples(bpy.types.UIList):
+    def draw_item(self, context, layout, data, item, icon, active_data, active_propname, index=0):
+        layout.prop(item, "image", text="", icon="IMAGE_DATA")
+
+
+class CORNER_TILES_PT_tileset_examples(bpy.types.Panel):
+    bl_space_type = "NODE_EDITOR"
+    bl_region_type = "UI"
+    bl_category = "Corner Tiles"
+    bl_label = "More Examples"
+    bl_parent_id = "CORNER_TILES_PT_tileset"
+    bl_options = {"DEFAULT_CLOSED"}
+
+    def draw(self, context):
+        layout = self.layout
+        s = context.scene.corner_tiles
+        row = layout.row()
+        row.template_list("CORNER_TILES_UL_examples", "", s, "extra_examples", s, "active_extra_index", rows=2)
+        col = row.column(align=True)
+        col.operator("corner_tiles.example_add", text="", icon="ADD")
+        col.operator("corner_tiles.example_remove", text="", icon="REMOVE")
+        if not len(s.extra_examples):
+            layout.label(text="Colors are spread over all examples", icon="INFO")
+            return
+        item = s.extra_examples[min(s.active_extra_index, len(s.extra_examples) - 1)]
+        needed = [prop for _name, prop in operators_tileset.CHANNEL_PROPS if getattr(s, prop) is not None]
+        if needed:
+            col = layout.column()
+            col.use_property_split = True
+            col.use_property_decorate = False
+            for prop in needed:
+                col.prop(item, prop)
+
+
 class CORNER_TILES_PT_material(bpy.types.Panel):
     bl_space_type = "NODE_EDITOR"
     bl_region_type = "UI"
@@ -203,6 +237,8 @@ class CORNER_TILES_PT_scatter(bpy.types.Panel):
 CLASSES = (
     CORNER_TILES_PT_tileset,
     CORNER_TILES_PT_tileset_channels,
+    CORNER_TILES_UL_examples,
+    CORNER_TILES_PT_tileset_examples,
     CORNER_TILES_PT_material,
     CORNER_TILES_UL_scatter_layers,
     CORNER_TILES_PT_scatter,

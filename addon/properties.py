@@ -33,6 +33,19 @@ COLORS_MIN, COLORS_MAX = 2, 8
 
 # ----------------------------------------------------------------------------- tile sets
 
+class CornerTilesExampleItem(bpy.types.PropertyGroup):
+    """A further example texture of a tile set (colors are spread over all examples)."""
+
+    image: PointerProperty(name="Example Image", type=bpy.types.Image,
+                           description="A further example texture the tiles are cut from")
+    normal_image: PointerProperty(name="Normal Map", type=bpy.types.Image,
+                                  description="Its normal map (needed when the first example has one)")
+    roughness_image: PointerProperty(name="Roughness Map", type=bpy.types.Image,
+                                     description="Its roughness map (needed when the first example has one)")
+    height_image: PointerProperty(name="Height Map", type=bpy.types.Image,
+                                  description="Its height map (needed when the first example has one)")
+
+
 class CornerTilesTileSetSettings(bpy.types.PropertyGroup):
     """Inputs of **Build Tile Set** (Shader Editor sidebar, tab "Corner Tiles")."""
 
@@ -55,6 +68,9 @@ class CornerTilesTileSetSettings(bpy.types.PropertyGroup):
                                      description="Optional roughness map cut with the same seams (non-color data)")
     height_image: PointerProperty(name="Height Map", type=bpy.types.Image,
                                   description="Optional height map cut with the same seams (non-color data)")
+    extra_examples: CollectionProperty(type=CornerTilesExampleItem, name="More Examples",
+                                       description="Further example textures, besides the first one")
+    active_extra_index: IntProperty(name="Active Example", default=0, min=0)
     colors: IntProperty(name="Colors", default=2, min=COLORS_MIN, max=COLORS_MAX,
                         description="Number of corner colors C; the set has C^4 tiles")
     tile_size: IntProperty(
@@ -183,6 +199,7 @@ class CornerTilesJobState(bpy.types.PropertyGroup):
 
 # Registration order: a group before the groups that point to it.
 CLASSES = (
+    CornerTilesExampleItem,
     CornerTilesTileSetSettings,
     CornerTilesScatterLayer,
     CornerTilesScatterSettings,

@@ -232,3 +232,20 @@ def test_material_panel_edits_the_active_tiling_node(ui):
     plain.node_tree = bpy.data.node_groups.new("someone else's", "ShaderNodeTree")
     lay = _draw(bpy, addon.panels.CORNER_TILES_PT_material, _ctx(bpy, active_node=plain))
     assert not any(t.startswith("Active node") for t in lay.texts())
+
+
+def test_more_examples_panel(ui):
+    bpy, addon = ui
+    P = addon.panels
+    s = bpy.context.scene.corner_tiles
+    lay = _draw(bpy, P.CORNER_TILES_PT_tileset_examples, _ctx(bpy))
+    assert ("template_list", "CORNER_TILES_UL_examples") in lay.log
+    assert "Colors are spread over all examples" in lay.texts()
+    assert bpy.ops.corner_tiles.example_add() == {"FINISHED"}
+    s.normal_image = bpy.data.images.new("n", 8, 8)
+    lay = _draw(bpy, P.CORNER_TILES_PT_tileset_examples, _ctx(bpy))
+    props = [e[1] for e in lay.log if e[0] == "prop"]
+    assert props == ["normal_image"]  # only the maps the first example has
+    row = Layout(bpy)
+    P.CORNER_TILES_UL_examples.draw_item(None, None, row, s, s.extra_examples[0], 0, s, "active_extra_index")
+    assert row.log == [("prop", "image")]

@@ -240,3 +240,32 @@ def test_worker_thread_build_and_cancel(ui):
     assert _data_state(bpy) == before
     with pytest.raises(RuntimeError, match="No tile set is being built"):
         bpy.ops.corner_tiles.cancel_build()
+
+
+def test_several_examples_and_their_channel_maps(ui):
+    bpy, _addon = ui
+    a = _packed_example(bpy, name="a")
+    b = _packed_example(bpy, name="b")
+    s = _configure(bpy, a)
+    with pytest.raises(RuntimeError, match="There is no image named 'nope'"):
+        bpy.ops.corner_tiles.example_add(image="nope")
+    assert bpy.ops.corner_tiles.example_add("EXEC_DEFAULT", True, image="b") == {"FINISHED"}
+    assert [it.image for it in s.extra_examples] == [b]
+
+    # a normal map on the first example only: refused, naming the example without one
+    s.normal_image = _packed_example(bpy, name="a_normal")
+    before = _data_state(bpy)
+    with pytest.raises(RuntimeError, match="the normal map of b is missing"):
+        bpy.ops.corner_tiles.build_tileset("EXEC_DEFAULT", True)
+    assert _data_state(bpy) == before
+
+    s.extra_examples[0].normal_image = _packed_example(bpy, name="b_normal")
+    assert bpy.ops.corner_tiles.build_tileset("EXEC_DEFAULT", True) == {"FINISHED"}
+    meta = json.loads((Path(s.tileset_dir) / "tileset.json").read_text())
+    assert [src["size"] for src in meta["sources"]] == [[128, 128], [128, 128]]
+    assert [ch["name"] for ch in meta["channels"]] == ["color", "normal"]
+
+    assert bpy.ops.corner_tiles.example_remove("EXEC_DEFAULT", True) == {"FINISHED"}
+    assert len(s.extra_examples) == 0
+    with pytest.raises(RuntimeError, match="There is no further example to remove"):
+        bpy.ops.corner_tiles.example_remove()
