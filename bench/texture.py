@@ -86,6 +86,18 @@ def clusters(colors_grid: np.ndarray) -> tuple[float, int, float]:
     return float(np.mean(sizes)), int(np.max(sizes)), float(same.mean())
 
 
+def own_share(ts) -> float:
+    """Mean share of a tile's pixels that come from its own centre patch (the rest is shared
+    corner/edge content)."""
+    cs, L = ts.seams["centre_src"], ts.meta["method"]["centre_patch_size"]
+    shares = []
+    for t, m in enumerate(ts.tile_maps):
+        e, y, x = cs[t]
+        own = (m[..., 0] == e) & (m[..., 1] >= y) & (m[..., 1] < y + L) & (m[..., 2] >= x) & (m[..., 2] < x + L)
+        shares.append(own.mean())
+    return float(np.mean(shares))
+
+
 def corner_colors_of(tiles: np.ndarray, c: int) -> np.ndarray:
     """(H+1, W+1) lattice colors (row 0 = south) decoded from an (H, W) tile grid."""
     from core.tiles import tile_corners
@@ -109,9 +121,11 @@ def main() -> None:
     # ---------------------------------------------------------------- build times
     lines.append("### Build time\n")
     lines.append("Single example from `skimage.data` (512x512, 8-bit gray), gutter 4 px, seed 1; "
-                 "wall time of `build_tileset` (no file writing), best of 2.\n")
-    lines.append("| example | C | tiles | tile px | atlas px | build s |")
-    lines.append("|---|---|---|---|---|---|")
+                 "wall time of `build_tileset` (no file writing), best of 2; own centre patch share = "
+                 "mean share of a tile's pixels taken from its own centre patch (the rest is corner and "
+                 "edge content shared with other tiles).\n")
+    lines.append("| example | C | tiles | tile px | atlas px | build s | own centre patch share |")
+    lines.append("|---|---|---|---|---|---|---|")
     for name, c, t in (("gravel", 2, 128), ("gravel", 3, 128), ("gravel", 4, 64), ("gravel", 4, 128),
                        ("gravel", 2, 256), ("grass", 2, 128)):
         best = np.inf
@@ -120,7 +134,7 @@ def main() -> None:
             ts = build_tileset([load_example(examples[name], name=name)], c, t, gutter=4, seed=1)
             best = min(best, time.perf_counter() - t0)
         a = ts.meta["atlas_size"]
-        lines.append(f"| {name} | {c} | {c ** 4} | {t} | {a[0]}x{a[1]} | {best:.2f} |")
+        lines.append(f"| {name} | {c} | {c ** 4} | {t} | {a[0]}x{a[1]} | {best:.2f} | {own_share(ts):.2f} |")
         print(lines[-1], flush=True)
 
     # ---------------------------------------------------------------- seamlessness
