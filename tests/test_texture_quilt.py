@@ -85,3 +85,39 @@ def test_unsupported_and_missing_files(tmp_path):
     (tmp_path / "a.bmp").write_bytes(b"BM")
     with pytest.raises(FormatError, match="unsupported image type"):
         read_image(tmp_path / "a.bmp")
+
+
+def test_reader_rejects_broken_tile_sets(tmp_path):
+    import json
+
+    import skimage.data
+
+    from core.texture import build_tileset, load_example, read_tileset
+
+    out = tmp_path / "set"
+    build_tileset([load_example(skimage.data.gravel()[:100, :100])], 2, 16, gutter=1, seed=1, out=out)
+    meta = json.loads((out / "tileset.json").read_text())
+
+    def broken(change, match):
+        doc = json.loads(json.dumps(meta))
+        change(doc)
+        (out / "tileset.json").write_text(json.dumps(doc))
+        with pytest.raises(FormatError, match=match):
+            read_tileset(out)
+
+    broken(lambda d: d.update(format="something-else"), "not a corner-tiles texture set")
+    broken(lambda d: d.update(version=2), "unsupported version 2")
+    broken(lambda d: d.pop("tile_size"), "missing field 'tile_size'")
+    broken(lambda d: d.update(cell_size=99), "inconsistent sizes")
+    broken(lambda d: d["packing"][0].reverse(), "invalid packing")
+    broken(lambda d: d.update(atlas_size=[10, 10]), "atlas_size")
+    broken(lambda d: d["channels"].reverse() if len(d["channels"]) > 1 else d["channels"][0].update(name="x"),
+           'first channel must be "color"')
+    broken(lambda d: d["channels"][0].update(components=4), "components")
+    (out / "tileset.json").write_text(json.dumps(meta))
+    write_png(out / "color.png", np.zeros((5, 5), np.uint8))
+    with pytest.raises(FormatError, match="color.png.*expected"):
+        read_tileset(out)
+    (out / "tileset.json").write_text("{not json")
+    with pytest.raises(FormatError, match="tileset.json"):
+        read_tileset(out)
