@@ -146,7 +146,7 @@ def default_overlap(tile: int) -> int:
 
 
 def default_margin(tile: int) -> int:
-    return max(2, tile // 32)
+    return max(2, tile // 64)
 
 
 def _available_memory() -> int:
