@@ -440,10 +440,74 @@ class CORNER_TILES_OT_add_to_material(bpy.types.Operator):
         return {"FINISHED"}
 
 
+GROUP_KEY = "corner_tiles_tileset"  # custom property of tiling groups (shader_nodes.tiling_group): the folder
+
+
+def active_tiling_node(context):
+    """The active node if it is a group node showing a Corner Tiles tiling group, else None.
+
+    The Shader Editor gives ``context.active_node``; elsewhere (scripts) the active node of the
+    active object's active material counts.
+    """
+    node = getattr(context, "active_node", None)
+    if node is None:
+        mat = _active_material(context) if getattr(context, "object", None) is not None else None
+        node = mat.node_tree.nodes.active if mat is not None and mat.node_tree is not None else None
+    tree = getattr(node, "node_tree", None) if node is not None else None
+    if tree is None or tree.bl_idname != "ShaderNodeTree" or GROUP_KEY not in tree:
+        return None
+    return node
+
+
+class CORNER_TILES_OT_set_tiling_mode(bpy.types.Operator):
+    """Switch the active tiling node to another color mode (its links, scale and seed stay)"""
+
+    bl_idname = "corner_tiles.set_tiling_mode"
+    bl_label = "Set Tiling Mode"
+    bl_options = {"REGISTER", "UNDO"}
+
+    mode: EnumProperty(
+        name="Mode",
+        items=(
+            ("DETERMINISTIC", "Deterministic", "Sector field without clusters of equal tiles"),
+            ("STOCHASTIC", "Stochastic", "Independent random color per lattice point"),
+        ),
+        default="DETERMINISTIC",
+    )
+
+    @classmethod
+    def poll(cls, context):
+        if active_tiling_node(context) is None:
+            cls.poll_message_set("Make a Corner Tiles tiling node active in the Shader Editor first")
+            return False
+        return True
+
+    def execute(self, context):
+        node = active_tiling_node(context)
+        tree = node.node_tree
+        folder = Path(bpy.path.abspath(str(tree[GROUP_KEY])))
+        mode = self.mode.lower()
+        if str(tree.get("corner_tiles_mode", "")) == mode:
+            return {"FINISHED"}
+        try:
+            if not (folder / "tileset.json").is_file():
+                raise CornerTilesError(f"{folder}: the tile set folder of {tree.name!r} is gone; "
+                                       "build the tile set again to change its mode")
+            group = _api().tiling_group(folder, mode)
+        except CornerTilesError as err:
+            self.report({"ERROR"}, str(err))
+            return {"CANCELLED"}
+        node.node_tree = group
+        node.label = group.name
+        self.report({"INFO"}, f"{node.name} now uses {group.name!r}")
+        return {"FINISHED"}
+
+
 CLASSES = (
     CORNER_TILES_OT_build_tileset,
     CORNER_TILES_OT_cancel_build,
     CORNER_TILES_OT_example_add,
     CORNER_TILES_OT_example_remove,
     CORNER_TILES_OT_add_to_material,
+    CORNER_TILES_OT_set_tiling_mode,
 )

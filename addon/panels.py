@@ -10,8 +10,6 @@ import bpy
 
 from . import jobs, operators_scatter, operators_tileset, preferences
 
-GROUP_KEY = "corner_tiles_tileset"  # custom property of our tiling groups (shader_nodes.tiling_group)
-
 
 def _is_shader_editor(context) -> bool:
     space = context.space_data
@@ -143,12 +141,18 @@ class CORNER_TILES_PT_material(bpy.types.Panel):
         op.scale = s.material_scale
         op.seed = s.material_seed
 
-        node = context.active_node if hasattr(context, "active_node") else None
-        tree = getattr(node, "node_tree", None) if node is not None else None
-        if tree is not None and GROUP_KEY in tree:
+        node = operators_tileset.active_tiling_node(context)
+        if node is not None:
+            tree = node.node_tree
             box = layout.box()
             box.label(text=f"Active node: {tree.name}", icon="NODE")
-            box.label(text=f"Mode: {str(tree.get('corner_tiles_mode', '?')).capitalize()}")
+            mode = str(tree.get("corner_tiles_mode", "?"))
+            box.label(text=f"Mode: {mode.capitalize()}")
+            row = box.row(align=True)
+            for key, text in (("DETERMINISTIC", "Deterministic"), ("STOCHASTIC", "Stochastic")):
+                sub = row.row(align=True)
+                sub.enabled = mode != key.lower()
+                sub.operator("corner_tiles.set_tiling_mode", text=text).mode = key
             for name in ("Scale", "Seed"):
                 sock = node.inputs.get(name)
                 if sock is not None and not sock.is_linked:

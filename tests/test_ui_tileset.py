@@ -269,3 +269,35 @@ def test_several_examples_and_their_channel_maps(ui):
     assert len(s.extra_examples) == 0
     with pytest.raises(RuntimeError, match="There is no further example to remove"):
         bpy.ops.corner_tiles.example_remove()
+
+
+def test_switch_mode_on_the_material_node_keeps_links_and_values(ui):
+    bpy, _addon = ui
+    img = _packed_example(bpy)
+    ob, mat = _plane(bpy)
+    _configure(bpy, img)
+    assert bpy.ops.corner_tiles.build_tileset() == {"FINISHED"}
+    assert bpy.ops.corner_tiles.add_to_material(mode="STOCHASTIC", scale=3.0, seed=5) == {"FINISHED"}
+    nt = mat.node_tree
+    node = next(n for n in nt.nodes if n.bl_idname == "ShaderNodeGroup")
+    stochastic = node.node_tree
+    with pytest.raises(RuntimeError, match="Make a Corner Tiles tiling node active"):
+        bpy.ops.corner_tiles.set_tiling_mode(mode="DETERMINISTIC")
+    nt.nodes.active = node
+    bpy.ops.ed.undo_push(message="material ready")
+    links_before = sorted((lk.from_socket.name, lk.to_node.name, lk.to_socket.name)
+                          for lk in nt.links if lk.from_node == node or lk.to_node == node)
+
+    assert bpy.ops.corner_tiles.set_tiling_mode("EXEC_DEFAULT", True, mode="DETERMINISTIC") == {"FINISHED"}
+    assert node.node_tree != stochastic and node.node_tree["corner_tiles_mode"] == "deterministic"
+    links_after = sorted((lk.from_socket.name, lk.to_node.name, lk.to_socket.name)
+                         for lk in nt.links if lk.from_node == node or lk.to_node == node)
+    assert links_after == links_before and ("Color", "Principled BSDF", "Base Color") in links_after
+    assert node.inputs["Scale"].default_value == pytest.approx(3.0)
+    assert node.inputs["Seed"].default_value == pytest.approx(5.0)
+
+    mat_name = mat.name
+    bpy.ops.ed.undo()
+    mat = bpy.data.materials[mat_name]
+    node = next(n for n in mat.node_tree.nodes if n.bl_idname == "ShaderNodeGroup")
+    assert node.node_tree["corner_tiles_mode"] == "stochastic"
