@@ -54,7 +54,9 @@ def row(name, n, pts, wall, cpu, mem, iters="–", torus=True, prefix=True, ref=
     pq = "–"
     if prefix:
         q = prefix_quality(pts, progressive_rank(pts), fractions=(0.25, 0.5))
-        pq = f"{q[0.25]['delta_min']:.3f} / {q[0.5]['delta_min']:.3f}"
+        r = prefix_quality(pts, progressive_rank(pts, refine=True), fractions=(0.25, 0.5))
+        pq = (f"{q[0.25]['delta_min']:.3f} / {q[0.5]['delta_min']:.3f} "
+              f"(refined {r[0.25]['delta_min']:.3f} / {r[0.5]['delta_min']:.3f})")
     ratio = f"{cpu / ref:.1f}x" if ref else "–"
     t = f"{wall:.2f} s / {cpu:.2f} s" if wall is not None else "–"
     return (f"| {name} | {len(pts)} | {m['delta_min']:.3f} | {m['delta_avg']:.3f} | {psi_b} | "
@@ -106,7 +108,8 @@ def main(quick=False):
         "reference C++ figures 0.26 s / 2.5 s (FPO) and 4.7 s / 27 s (CCVT, 1024 samples per site)). "
         "Peak memory: tracemalloc peak of a short run of the same call (2-3 iterations; the peak "
         "is reached every round). Prefix: δX (relative to d_max of the prefix) of "
-        "the first 1/4 and 1/2 of the progressive (farthest-point) order. FPO stops at δX >= 0.925.\n\n"
+        "the first 1/4 and 1/2 of the progressive (farthest-point) order, and of the refined order "
+        "(`progressive_rank(..., refine=True)`). FPO stops at δX >= 0.925.\n\n"
         + head + "\n" + "\n".join(rows) + "\n\n"
         "Reference (reference-figures.md, C++/PSA): FPO 1024: δX 0.925, δ̄X 0.933, ψ6 PSA 0.414, "
         "0.26 s (62 it.); FPO 4096: 0.925 / 0.932 / 0.420, 2.5 s (131 it.); CCVT 1024 (1024 samples "

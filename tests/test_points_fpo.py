@@ -46,8 +46,10 @@ def test_fpo_fixed_points_and_allowed_region(torus):
         return np.all((c > 0.3) & (c < 0.7), axis=1)
 
     before = np.vstack([mov, fixed])
-    out, info = fpo(mov, fixed=fixed.copy(), allowed=allowed, torus=torus, target=0.85,
+    fixed_arg = fixed.copy()
+    out, info = fpo(mov, fixed=fixed_arg, allowed=allowed, torus=torus, target=0.85,
                     max_iterations=30)
+    np.testing.assert_array_equal(fixed_arg, fixed)  # never moved (nor written to)
     moved = np.any(out != mov, axis=1)
     assert moved.mean() > 0.5
     assert allowed(out[moved]).all()
