@@ -140,8 +140,12 @@ def main():
             print("measuring", name, flush=True)
             parts.append(set_section(name, tiled.load(path)))
     pt = tiled.load_bundled(2, "fpo")
+    import os
+    load = os.getloadavg()[0]
     parts += ["### Region query throughput (`points_in_region`, C = 2 FPO set, one thread)", "",
-              throughput(pt), ""]
+              throughput(pt), "",
+              f"1-minute load average when measured: {load:.1f} on {os.cpu_count()} cores (other jobs "
+              "share the machine; throughput scales with the free CPU). Points/s counts returned points.", ""]
     body = "\n".join(parts)
     print(body)
     write_section("pointtiles", "Corner-tile point sets", ".venv/bin/python bench/pointtiles.py", body)

@@ -286,7 +286,7 @@ def optimise_regions(c, lay: Layout, opt, seed=0, iterations=60, progress=None,
         return pts, np.array(lvl, np.int64)
 
     # 1. corners: toroidal optimisation, cut around the torus origin
-    corners = []
+    corners, corner_ctx = [], []
     for col in range(c):
         rng = next(rngs)
         pts, lvl = nested(lay.n, np.zeros((0, 2)), lambda r, k: r.random((k, 2)), None, None, None,
@@ -294,6 +294,7 @@ def optimise_regions(c, lay: Layout, opt, seed=0, iterations=60, progress=None,
         p = quantise(((pts + 0.5) % 1.0) - 0.5)
         m = _in_square(p, 0, 0, lay.a)
         corners.append((p[m], lvl[m]))
+        corner_ctx.append((p, m))
     # a toroidal blue-noise set repeated periodically: a fixed frame around each edge window, so the
     # optimiser does not pile points up against the window's outer border
     rng = next(rngs)
@@ -303,7 +304,7 @@ def optimise_regions(c, lay: Layout, opt, seed=0, iterations=60, progress=None,
     say(f"corners done ({time.perf_counter() - t0:.1f} s)")
 
     # 2. edges: window around the strip, both corner squares fixed
-    edges = {}
+    edges, edge_ctx = {}, {}
     for orient in ("h", "v"):
         e = np.array([1.0, 0.0]) if orient == "h" else np.array([0.0, 1.0])
         half = np.array([lay.w + lay.margin, lay.w + lay.margin])
@@ -325,6 +326,7 @@ def optimise_regions(c, lay: Layout, opt, seed=0, iterations=60, progress=None,
             res = quantise(res)
             m = _strip_mask(res, orient, lay) & allowed(res)
             edges[orient, c0, c1] = (res[m], lvl[m])
+            edge_ctx[orient, c0, c1] = (res, m)
     say(f"edges done ({time.perf_counter() - t0:.1f} s)")
 
     # 3. interiors: whole ring fixed
@@ -347,7 +349,10 @@ def optimise_regions(c, lay: Layout, opt, seed=0, iterations=60, progress=None,
         interiors.append((res[m], lvl[m]))
         if t % 16 == 15:
             say(f"interiors {t + 1}/{c ** 4} ({time.perf_counter() - t0:.1f} s)")
-    return {"corners": corners, "edges": edges, "interiors": interiors, "levels": list(levels)}
+    out = {"corners": corners, "edges": edges, "interiors": interiors, "levels": list(levels)}
+    if len(levels) == 1:  # context for ranking (the optimised surroundings each region was cut from)
+        out["corner_context"], out["edge_context"] = corner_ctx, edge_ctx
+    return out
 
 
 def optimise_regions_ccvt(c, lay: Layout, ccvt_fn, seed=0, iterations=100, progress=None,
@@ -506,12 +511,29 @@ def _level_ranks(points, level, levels, fixed, fixed_rank, rng):
     return out
 
 
+def _context_ranks(ctx, mask, fixed, fixed_rank, rng):
+    """Ranks of ``ctx[mask]``: greedy order over the whole optimised context ``ctx`` (the region
+    plus the stand-in surroundings it was optimised with), then the region's points, in that
+    order, get the evenly spaced ranks ``(k + u)/m``. Without the context the farthest-point order
+    would start on the region's border, next to the neighbours' early points."""
+    r = greedy_ranks(ctx, fixed, fixed_rank, rng)
+    sub = r[mask]
+    m = sub.size
+    out = np.empty(m)
+    out[np.argsort(sub, kind="stable")] = (np.arange(m) + rng.random()) / m
+    return out
+
+
 def rank_regions(c, regions, seed=0) -> dict:
     """Progressive ranks in the order corner -> edge -> interior, level by level (:func:`greedy_ranks`)."""
     rng = np.random.default_rng(np.random.SeedSequence([int(seed) & 0xFFFFFFFF, c, 0x5A4B]))
     levels = regions.get("levels", [1.0])
     corners, edges, interiors = regions["corners"], regions["edges"], regions["interiors"]
-    corner_rank = [_level_ranks(p, lv, levels, None, None, rng) for p, lv in corners]
+    cctx, ectx = regions.get("corner_context"), regions.get("edge_context")
+    if cctx is not None:
+        corner_rank = [_context_ranks(ctx, m, None, None, rng) for ctx, m in cctx]
+    else:
+        corner_rank = [_level_ranks(p, lv, levels, None, None, rng) for p, lv in corners]
     cpos = [p for p, _ in corners]
     epos = {k: v[0] for k, v in edges.items()}
     edge_rank = {}
@@ -519,7 +541,11 @@ def rank_regions(c, regions, seed=0) -> dict:
         e = np.array([1.0, 0.0]) if orient == "h" else np.array([0.0, 1.0])
         fixed = np.vstack([cpos[c0], cpos[c1] + e])
         frank = np.concatenate([corner_rank[c0], corner_rank[c1]])
-        edge_rank[orient, c0, c1] = _level_ranks(strip, lv, levels, fixed, frank, rng)
+        if ectx is not None:
+            ctx, m = ectx[orient, c0, c1]
+            edge_rank[orient, c0, c1] = _context_ranks(ctx, m, fixed, frank, rng)
+        else:
+            edge_rank[orient, c0, c1] = _level_ranks(strip, lv, levels, fixed, frank, rng)
     interior_rank = []
     for t, (p, lv) in enumerate(interiors):
         nw, sw, se, ne = (int(v) for v in tile_corners(t, c))
