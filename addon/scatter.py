@@ -1,0 +1,418 @@
+"""Scatter API: tiled blue-noise instances on a mesh as a live geometry-nodes modifier.
+
+Public functions (scripts, the UI operators and tests call these):
+
+* :func:`add_scatter` -- add a scatter modifier to a mesh object, returns the ``NodesModifier``;
+* :func:`remove_scatter` -- remove it again (and the shared data when nothing uses it any more);
+* :func:`apply_scatter` -- realize the instances into a new mesh object, remove the modifier;
+* :func:`scatter_instance_count` -- number of instances the modifier makes (evaluated);
+* :func:`estimate_count` -- expected number of instances before building anything.
+
+The node group (:mod:`.scatter_nodes`) does all the work at evaluation time from data stored in the
+file, so a saved .blend shows the same instances in a Blender without this add-on.
+
+Conventions: world mode scatters over the object's world-space XY bounding box ``[x0, x1) x [y0, y1)``
+exactly like ``core.points.region.points_in_region(pt, x0, y0, x1, y1, spacing, seed, tiling)``, then
+drops every point straight down (-Z) onto the surface. UV mode does the same over the UV bounding
+box, with ``spacing`` in UV units, and maps the points with Sample UV Surface.
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+
+import bpy
+
+from ..core.errors import CornerTilesError
+from . import scatter_nodes as sn
+
+SQRT3 = math.sqrt(3.0)
+DEFAULT_LIMIT = 2_000_000  # refuse (unless force=True) above this many expected instances
+SEED_MAX = 2 ** 24 - 1  # node sockets carry seeds exactly up to here
+MODES = ("WORLD", "UV")
+ROTATIONS = tuple(sn.ROTATION_MODES)
+
+
+# ----------------------------------------------------------------------------- helpers
+
+def _inputs(ng) -> dict:
+    return {it.name: it.identifier for it in ng.interface.items_tree
+            if getattr(it, "item_type", "SOCKET") == "SOCKET" and it.in_out == "INPUT"}
+
+
+def _check_target(target):
+    if not isinstance(target, bpy.types.Object) or target.type != "MESH":
+        what = getattr(target, "name", repr(target))
+        raise CornerTilesError(f"the scatter target must be a mesh object, not {what!r}")
+    if len(target.data.polygons) == 0:
+        raise CornerTilesError(f"the mesh of {target.name!r} has no faces, so there is no surface to scatter on")
+
+
+def _check_spacing(spacing) -> float:
+    try:
+        s = float(spacing)
+    except (TypeError, ValueError):
+        raise CornerTilesError(f"the spacing must be a number, not {spacing!r}") from None
+    if not math.isfinite(s) or s <= 0:
+        raise CornerTilesError(f"the spacing must be a positive distance, not {spacing!r}")
+    return s
+
+
+def world_footprint(target):
+    """World-space XY bounding box (x0, y0, x1, y1) of the target's vertices."""
+    import numpy as np
+
+    me = target.data
+    n = len(me.vertices)
+    if n == 0:
+        raise CornerTilesError(f"the mesh of {target.name!r} has no vertices")
+    co = np.empty(3 * n, np.float64)
+    me.vertices.foreach_get("co", co)
+    co = co.reshape(-1, 3)
+    m = np.array(target.matrix_world, np.float64)
+    w = co @ m[:3, :3].T + m[:3, 3]
+    return float(w[:, 0].min()), float(w[:, 1].min()), float(w[:, 0].max()), float(w[:, 1].max())
+
+
+def uv_footprint(target, uv_map: str | None = None):
+    import numpy as np
+
+    me = target.data
+    layer = me.uv_layers.get(uv_map) if uv_map else me.uv_layers.active
+    if layer is None:
+        raise CornerTilesError(
+            f"{target.name!r} has no UV map{f' named {uv_map!r}' if uv_map else ''}; UV mode needs UVs "
+            "(unwrap the mesh, or use world mode)")
+    uv = np.empty(2 * len(layer.data), np.float64)
+    layer.data.foreach_get("uv", uv)
+    uv = uv.reshape(-1, 2)
+    return float(uv[:, 0].min()), float(uv[:, 1].min()), float(uv[:, 0].max()), float(uv[:, 1].max()), layer.name
+
+
+def _area(rect) -> float:
+    """Area of the rectangle; 0 when one side is negligible next to the other (a vertical wall)."""
+    x0, y0, x1, y1 = rect[:4]
+    w, h = max(0.0, x1 - x0), max(0.0, y1 - y0)
+    if min(w, h) <= 1e-7 * max(w, h):
+        return 0.0
+    return w * h
+
+
+def estimate_count(target, spacing, density=1.0) -> int:
+    """Expected instance count of a world-mode scatter: footprint area * 2 / (sqrt(3) spacing^2) * density."""
+    _check_target(target)
+    s = _check_spacing(spacing)
+    d = float(density) if isinstance(density, (int, float)) else 1.0
+    return int(round(_area(world_footprint(target)) * 2.0 / (SQRT3 * s * s) * d))
+
+
+def _resolve_pointtiles(pointtiles):
+    from ..core.points.region import resolve_pointtiles
+    return resolve_pointtiles(pointtiles, None)
+
+
+def is_scatter_modifier(mod) -> bool:
+    ng = getattr(mod, "node_group", None)
+    return getattr(mod, "type", "") == "NODES" and ng is not None and ng.name.startswith(sn.GROUP_PREFIX)
+
+
+# ----------------------------------------------------------------------------- API
+
+def add_scatter(target, instance, spacing=1.0, seed=0, mode="WORLD", density=None, scale_range=(1.0, 1.0),
+                rotation="NORMAL", align=1.0, viewport_percent=100.0, name=None, *,
+                tiling="deterministic", pointtiles=None, uv_map=None, keep_surface=True,
+                max_instances=DEFAULT_LIMIT, force=False):
+    """Add a tiled scatter of ``instance`` (object or collection) on mesh object ``target``.
+
+    ``density``: None (all points), a float in [0, 1], a vertex-group name, a ``bpy.types.Image``
+    (world mode: stretched over the footprint, row 0 at the south edge; UV mode: over the UVs), or
+    ``("ATTRIBUTE", name)`` (a float attribute of the mesh). A point is kept iff its rank < density.
+    ``tiling``: lattice color mode ("deterministic" | "stochastic"); ``pointtiles``: a point tile
+    set, a path or None (bundled C=2 FPO set). Requests above ``max_instances`` expected instances
+    raise unless ``force=True`` (then only a warning). Returns the ``NodesModifier``.
+    """
+    _check_target(target)
+    s = _check_spacing(spacing)
+    try:
+        seed_i = int(seed)
+    except (TypeError, ValueError):
+        raise CornerTilesError(f"the seed must be a whole number, not {seed!r}") from None
+    if seed_i != seed or not 0 <= seed_i <= SEED_MAX:
+        raise CornerTilesError(f"the scatter seed must be a whole number from 0 to {SEED_MAX}, not {seed!r}")
+    mode = str(mode).upper()
+    if mode not in MODES:
+        raise CornerTilesError(f"unknown scatter mode {mode!r}; use 'WORLD' or 'UV'")
+    rotation = str(rotation).upper()
+    if rotation not in ROTATIONS:
+        raise CornerTilesError(f"unknown rotation {rotation!r}; use one of {', '.join(ROTATIONS)}")
+    if isinstance(instance, bpy.types.Object):
+        if instance == target:
+            raise CornerTilesError(f"{target.name!r} cannot scatter copies of itself")
+        use_collection = False
+    elif isinstance(instance, bpy.types.Collection):
+        if len(instance.all_objects) == 0:
+            raise CornerTilesError(f"the collection {instance.name!r} is empty: nothing to scatter")
+        if target.name in instance.all_objects:
+            raise CornerTilesError(f"the collection {instance.name!r} holds the target {target.name!r} itself")
+        use_collection = True
+    else:
+        raise CornerTilesError(f"the instance must be an object or a collection, not {instance!r}")
+    try:
+        smin, smax = (float(v) for v in scale_range)
+    except (TypeError, ValueError):
+        raise CornerTilesError(f"scale_range must be two numbers (min, max), not {scale_range!r}") from None
+    if not (0 <= smin <= smax) or not math.isfinite(smax):
+        raise CornerTilesError(f"scale_range must satisfy 0 <= min <= max, not {scale_range!r}")
+    align = float(align)
+    if not 0.0 <= align <= 1.0:
+        raise CornerTilesError(f"align must be a factor from 0 to 1, not {align!r}")
+    viewport_percent = float(viewport_percent)
+    if not 0.0 <= viewport_percent <= 100.0:
+        raise CornerTilesError(f"viewport_percent must be from 0 to 100, not {viewport_percent!r}")
+
+    # density source
+    dens_value, dens_attr, dens_image = 1.0, None, None
+    if density is None:
+        pass
+    elif isinstance(density, bool):
+        raise CornerTilesError(f"density must be a number, a vertex group, an image or ('ATTRIBUTE', name), not {density!r}")
+    elif isinstance(density, (int, float)):
+        dens_value = float(density)
+        if not 0.0 <= dens_value <= 1.0:
+            raise CornerTilesError(f"a constant density must be from 0 to 1, not {density!r}")
+    elif isinstance(density, str):
+        if density not in target.vertex_groups:
+            raise CornerTilesError(f"{target.name!r} has no vertex group named {density!r}")
+        dens_attr = density
+    elif isinstance(density, bpy.types.Image):
+        if density.size[0] == 0 or density.size[1] == 0:
+            raise CornerTilesError(f"the density image {density.name!r} has no pixels (missing file?)")
+        dens_image = density
+    elif isinstance(density, (tuple, list)) and len(density) == 2 and str(density[0]).upper() == "ATTRIBUTE":
+        aname = str(density[1])
+        attr = target.data.attributes.get(aname)
+        if attr is None:
+            raise CornerTilesError(f"the mesh of {target.name!r} has no attribute named {aname!r}")
+        dens_attr = aname
+    else:
+        raise CornerTilesError(f"density must be None, a number, a vertex group name, an image or "
+                               f"('ATTRIBUTE', name), not {density!r}")
+
+    # footprint and size of the request
+    if mode == "WORLD":
+        rect = world_footprint(target)
+        uv_name = uv_map or (target.data.uv_layers.active.name if target.data.uv_layers.active else "UVMap")
+        where = "XY footprint"
+    else:
+        *rect, uv_name = uv_footprint(target, uv_map)
+        where = "UV bounding box"
+    if not _area(rect) > 0:
+        raise CornerTilesError(
+            f"the {where} of {target.name!r} has zero area ({rect[0]:g}, {rect[1]:g}) - ({rect[2]:g}, {rect[3]:g}); "
+            + ("world mode scatters over the XY extent: a vertical surface has none, use UV mode"
+               if mode == "WORLD" else "the UVs are degenerate"))
+    frac = dens_value if dens_attr is None and dens_image is None else 1.0
+    expected = _area(rect) * 2.0 / (SQRT3 * s * s) * frac
+    if max_instances is not None and expected > max_instances:
+        msg = (f"the scatter on {target.name!r} would make about {expected:,.0f} instances at spacing {s:g}, "
+               f"more than the limit of {int(max_instances):,}; use a larger spacing")
+        if not force:
+            raise CornerTilesError(msg + " (or pass force=True)")
+        warnings.warn(msg, RuntimeWarning, stacklevel=2)
+
+    pt = _resolve_pointtiles(pointtiles)
+    ng = sn.ensure_scatter_group(pt, tiling)
+    mod = target.modifiers.new(name or "Corner Tiles Scatter", "NODES")
+    mod.node_group = ng
+    ids = _inputs(ng)
+
+    def put(key, value):
+        mod[ids[key]] = value
+
+    put("Spacing", s)
+    put("Seed", seed_i)
+    put("UV Mode", mode == "UV")
+    put("UV Map", uv_name)
+    put("Density", dens_value)
+    if dens_attr is not None:
+        mod[ids["Density"] + "_use_attribute"] = True
+        mod[ids["Density"] + "_attribute_name"] = dens_attr
+    put("Use Density Image", dens_image is not None)
+    if dens_image is not None:
+        put("Density Image", dens_image)
+    put("Use Collection", use_collection)
+    if use_collection:
+        put("Instance Collection", instance)
+    else:
+        put("Instance Object", instance)
+    put("Scale Min", smin)
+    put("Scale Max", smax)
+    put("Rotation Mode", sn.ROTATION_MODES[rotation])
+    put("Align to Normal", align)
+    put("Viewport Percent", viewport_percent)
+    put("Keep Surface", bool(keep_surface))
+    _add_layer(target, mod, instance, mode, s, seed_i, density, dens_value, dens_attr, dens_image,
+               smin, smax, rotation, align, viewport_percent)
+    target.update_tag()
+    return mod
+
+
+def _add_layer(target, mod, instance, mode, spacing, seed, density, dens_value, dens_attr, dens_image,
+               smin, smax, rotation, align, viewport_percent):
+    """Record the scatter in the object's layer list when the add-on's properties are registered."""
+    settings = getattr(target, "corner_tiles_scatter", None)
+    if settings is None:
+        return
+    layer = settings.layers.add()
+    layer.name = mod.name
+    layer.modifier = mod.name
+    if isinstance(instance, bpy.types.Collection):
+        layer.instance_type = "COLLECTION"
+        layer.instance_collection = instance
+    else:
+        layer.instance_type = "OBJECT"
+        layer.instance_object = instance
+    layer.mode = mode
+    layer.spacing = spacing
+    layer.seed = seed
+    if dens_image is not None:
+        layer.density_source = "IMAGE"
+        layer.density_image = dens_image
+    elif isinstance(density, str):
+        layer.density_source = "VERTEX_GROUP"
+        layer.density_vertex_group = dens_attr
+    elif dens_attr is not None:
+        layer.density_source = "ATTRIBUTE"
+        layer.density_attribute = dens_attr
+    else:
+        layer.density_source = "CONSTANT"
+        layer.density = dens_value
+    layer.scale_min, layer.scale_max = smin, smax
+    layer.rotation = rotation
+    layer.align_to_normal = align
+    layer.viewport_percentage = viewport_percent
+    settings.active_layer_index = len(settings.layers) - 1
+
+
+def _drop_layer(obj, mod_name):
+    settings = getattr(obj, "corner_tiles_scatter", None)
+    if settings is None:
+        return
+    for k in range(len(settings.layers) - 1, -1, -1):
+        if settings.layers[k].modifier == mod_name:
+            settings.layers.remove(k)
+    settings.active_layer_index = min(settings.active_layer_index, max(0, len(settings.layers) - 1))
+
+
+def _check_mod(obj, mod):
+    if not isinstance(obj, bpy.types.Object) or mod is None or obj.modifiers.get(getattr(mod, "name", "")) != mod:
+        raise CornerTilesError(f"{getattr(mod, 'name', mod)!r} is not a modifier of {getattr(obj, 'name', obj)!r}")
+    if not is_scatter_modifier(mod):
+        raise CornerTilesError(f"the modifier {mod.name!r} of {obj.name!r} is not a Corner Tiles scatter")
+
+
+def _purge_unused(ng):
+    """Remove the shared group and its point-tile object once nothing uses them."""
+    if ng is None or ng.users > 0 or ng.use_fake_user:
+        return
+    tiles = [n.inputs["Object"].default_value for n in ng.nodes
+             if n.bl_idname == "GeometryNodeObjectInfo" and n.inputs["Object"].default_value is not None]
+    bpy.data.node_groups.remove(ng)
+    for ob in tiles:
+        if ob.name.startswith(sn.TILES_PREFIX) and ob.users == 0:
+            me = ob.data
+            bpy.data.objects.remove(ob)
+            if me is not None and me.users == 0:
+                bpy.data.meshes.remove(me)
+
+
+def remove_scatter(obj, mod) -> None:
+    """Remove scatter modifier ``mod`` from ``obj`` (shared data goes when nothing else uses it)."""
+    _check_mod(obj, mod)
+    ng = mod.node_group
+    name = mod.name
+    obj.modifiers.remove(mod)
+    _drop_layer(obj, name)
+    _purge_unused(ng)
+
+
+def _evaluated_instances(obj, mod):
+    """Evaluated instance point cloud of ``mod`` alone (other scatters muted while evaluating)."""
+    muted = []
+    for m in obj.modifiers:
+        if m != mod and is_scatter_modifier(m) and m.show_viewport:
+            m.show_viewport = False
+            muted.append(m)
+    try:
+        dg = bpy.context.evaluated_depsgraph_get()
+        dg.update()
+        gs = obj.evaluated_get(dg).evaluated_geometry()  # the point cloud lives as long as gs
+        pc = gs.instances_pointcloud()
+        n = 0 if pc is None else len(pc.points)
+        del pc, gs
+    finally:
+        for m in muted:
+            m.show_viewport = True
+    return n
+
+
+def scatter_instance_count(obj, mod) -> int:
+    """Number of instances scatter modifier ``mod`` makes on ``obj`` (evaluated in the viewport depsgraph)."""
+    _check_mod(obj, mod)
+    if not mod.show_viewport:
+        return 0
+    return _evaluated_instances(obj, mod)
+
+
+def _realize_group():
+    name = "CT Realize Instances"
+    ng = bpy.data.node_groups.get(name)
+    if ng is not None:
+        return ng
+    ng = bpy.data.node_groups.new(name, "GeometryNodeTree")
+    ng.interface.new_socket(name="Geometry", in_out="INPUT", socket_type="NodeSocketGeometry")
+    ng.interface.new_socket(name="Geometry", in_out="OUTPUT", socket_type="NodeSocketGeometry")
+    gi = ng.nodes.new("NodeGroupInput")
+    go = ng.nodes.new("NodeGroupOutput")
+    r = ng.nodes.new("GeometryNodeRealizeInstances")
+    ng.links.new(gi.outputs[0], r.inputs["Geometry"])
+    ng.links.new(r.outputs[0], go.inputs[0])
+    return ng
+
+
+def apply_scatter(obj, mod):
+    """Realize the instances of ``mod`` into a new mesh object (same world matrix); remove ``mod``.
+
+    Returns the new object (linked to the collections of ``obj``); its mesh holds the instance
+    geometry only (the target surface stays as it was).
+    """
+    _check_mod(obj, mod)
+    tmp = obj.copy()
+    tmp.data = obj.data
+    for m in list(tmp.modifiers):
+        if m.name != mod.name:
+            tmp.modifiers.remove(m)
+    tmod = tmp.modifiers[mod.name]
+    tmod[_inputs(tmod.node_group)["Keep Surface"]] = False
+    tmod.show_viewport = True
+    real = tmp.modifiers.new("realize", "NODES")
+    real.node_group = _realize_group()
+    coll = obj.users_collection[0] if obj.users_collection else bpy.context.scene.collection
+    coll.objects.link(tmp)
+    try:
+        dg = bpy.context.evaluated_depsgraph_get()
+        dg.update()
+        me = bpy.data.meshes.new_from_object(tmp.evaluated_get(dg), preserve_all_data_layers=True, depsgraph=dg)
+    finally:
+        bpy.data.objects.remove(tmp)
+        rg = bpy.data.node_groups.get("CT Realize Instances")
+        if rg is not None and rg.users == 0:
+            bpy.data.node_groups.remove(rg)
+    me.name = f"{obj.name} {mod.name}"
+    out = bpy.data.objects.new(me.name, me)
+    out.matrix_world = obj.matrix_world.copy()
+    for c in obj.users_collection or [bpy.context.scene.collection]:
+        c.objects.link(out)
+    remove_scatter(obj, mod)
+    return out

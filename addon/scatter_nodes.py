@@ -1,0 +1,508 @@
+"""Geometry-node builder of the tiled scatter: the whole region query of ``core.points.region`` as nodes.
+
+Data kept in the .blend (no Python at evaluation time):
+
+* a **point-tile mesh** (vertices only) per point tile set, held by a hidden object that no scene
+  links (the node group's Object Info input keeps it alive). Vertex ``q`` has position
+  ``(x_q, y_q, 0)`` (tile-local, in ``[0, 1)``), ``ct_rank`` (float) and ``ct_tile`` (int); the
+  vertices are sorted by tile, and vertex ``t < C**4`` also carries the table entries
+  ``ct_tile_offset`` / ``ct_tile_count`` of tile ``t``.
+* a **node group** per (point tile set, tiling mode) that every scatter modifier of that kind shares.
+
+Evaluation (world mode; everything in world space, results mapped back by the inverse object matrix):
+
+1. footprint: the bounding box ``[x0, x1) x [y0, y1)`` of the target in world space, the tile side
+   ``L = spacing * sqrt(sqrt(3) * n / 2)`` (``core.points.region.tile_side``);
+2. one point per lattice cell over the footprint (one cell of margin), at ``(i, j, 0)``;
+3. the cell's tile ``t`` from ``shader_nodes.build_tile_index_nodes`` (the ``core.formula`` math);
+4. **Duplicate Elements** with amount ``count[t]``: the duplicate ``k`` takes vertex ``offset[t] + k``
+   of the point-tile mesh (Sample Index), position ``(i + x, j + y) * L``;
+5. keep points inside the footprint, raycast them down (-Z) onto the surface (UV mode: points over
+   the UV bounding box mapped with Sample UV Surface), keep ``rank < density`` (times the viewport
+   fraction in the viewport);
+6. Instance on Points (Pick Instance for collections), scale and rotation random per stable id
+   ``hash(i, j, k)``, aligned to the normal by a factor.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..core.errors import CornerTilesError
+
+GROUP_PREFIX = "CT Scatter"
+TILES_PREFIX = "CT Point Tiles"
+ATTR_RANK = "ct_rank"
+ATTR_TILE = "ct_tile"
+ATTR_OFFSET = "ct_tile_offset"
+ATTR_COUNT = "ct_tile_count"
+ATTR_ID = "id"
+BUILDER_VERSION = 2
+MAX_CELLS = 400_000  # clamp of the cell grid inside the tree (about 50 M points), against runaway edits
+
+# Interface of the scatter group: (name, socket type, default, extra settings)
+INPUTS = (
+    ("Geometry", "NodeSocketGeometry", None, {}),
+    ("Spacing", "NodeSocketFloat", 1.0, {"min_value": 1e-4, "subtype": "DISTANCE"}),
+    ("Seed", "NodeSocketInt", 0, {"min_value": 0, "max_value": 2 ** 24 - 1}),
+    ("UV Mode", "NodeSocketBool", False, {}),
+    ("UV Map", "NodeSocketString", "UVMap", {}),
+    ("Density", "NodeSocketFloat", 1.0, {"min_value": 0.0, "max_value": 1.0, "subtype": "FACTOR"}),
+    ("Use Density Image", "NodeSocketBool", False, {}),
+    ("Density Image", "NodeSocketImage", None, {}),
+    ("Use Collection", "NodeSocketBool", False, {}),
+    ("Instance Object", "NodeSocketObject", None, {}),
+    ("Instance Collection", "NodeSocketCollection", None, {}),
+    ("Scale Min", "NodeSocketFloat", 1.0, {"min_value": 0.0}),
+    ("Scale Max", "NodeSocketFloat", 1.0, {"min_value": 0.0}),
+    ("Rotation Mode", "NodeSocketInt", 1, {"min_value": 0, "max_value": 2}),
+    ("Align to Normal", "NodeSocketFloat", 1.0, {"min_value": 0.0, "max_value": 1.0, "subtype": "FACTOR"}),
+    ("Viewport Percent", "NodeSocketFloat", 100.0, {"min_value": 0.0, "max_value": 100.0,
+                                                     "subtype": "PERCENTAGE"}),
+    ("Keep Surface", "NodeSocketBool", True, {}),
+)
+ROTATION_MODES = {"NONE": 0, "NORMAL": 1, "Z": 2}
+
+
+# ----------------------------------------------------------------------------- small helpers
+
+class _B:
+    """Node creation with automatic column layout."""
+
+    def __init__(self, tree):
+        self.tree = tree
+        self.col = 0
+        self.row = 0
+
+    def node(self, idname, *inputs, col=None, **props):
+        n = self.tree.nodes.new(idname)
+        for k, v in props.items():
+            setattr(n, k, v)
+        if col is not None:
+            self.col = col
+            self.row = 0
+        n.location = (self.col * 220.0, -self.row * 160.0)
+        self.row += 1
+        for k, v in enumerate(inputs):
+            if v is None:
+                continue
+            self.set(n.inputs[k], v)
+        return n
+
+    def set(self, sock, v):
+        if v is None:
+            return
+        if hasattr(v, "is_linked") or hasattr(v, "links"):
+            self.tree.links.new(v, sock)
+        else:
+            sock.default_value = v
+
+    def link(self, a, b):
+        self.tree.links.new(a, b)
+
+    def math(self, op, a, b=0.0, c=0.0):
+        n = self.node("ShaderNodeMath", a, b, c, operation=op)
+        n.hide = True
+        return n.outputs[0]
+
+    def vmath(self, op, a, b=None, out=0):
+        n = self.node("ShaderNodeVectorMath", operation=op)
+        n.hide = True
+        self.set(n.inputs[0], a)
+        if b is not None:
+            self.set(n.inputs[1 if op != "SCALE" else 3], b)
+        return n.outputs[out]
+
+    def boolean(self, op, a, b=None):
+        n = self.node("FunctionNodeBooleanMath", operation=op)
+        self.set(n.inputs[0], a)
+        if b is not None:
+            self.set(n.inputs[1], b)
+        return n.outputs[0]
+
+    def compare(self, op, a, b, data_type="FLOAT"):
+        n = self.node("FunctionNodeCompare", data_type=data_type, operation=op)
+        ia, ib = {"FLOAT": ("A", "B"), "INT": ("A_INT", "B_INT")}[data_type]
+        self.set(_sock(n.inputs, ia), a)
+        self.set(_sock(n.inputs, ib), b)
+        return n.outputs[0]
+
+    def named(self, name, data_type="FLOAT"):
+        n = self.node("GeometryNodeInputNamedAttribute", data_type=data_type)
+        n.inputs["Name"].default_value = name
+        return n.outputs["Attribute"]
+
+    def xyz(self, vec):
+        n = self.node("ShaderNodeSeparateXYZ", vec)
+        return n.outputs[0], n.outputs[1], n.outputs[2]
+
+    def combine(self, x=0.0, y=0.0, z=0.0):
+        n = self.node("ShaderNodeCombineXYZ", x, y, z)
+        return n.outputs[0]
+
+    def store(self, geo, name, value, data_type="FLOAT", domain="POINT"):
+        n = self.node("GeometryNodeStoreNamedAttribute", data_type=data_type, domain=domain)
+        self.set(n.inputs["Geometry"], geo)
+        n.inputs["Name"].default_value = name
+        self.set(n.inputs["Value"], value)
+        return n.outputs[0]
+
+    def sample_index(self, geo, value, index, data_type="FLOAT"):
+        n = self.node("GeometryNodeSampleIndex", data_type=data_type, domain="POINT")
+        self.set(n.inputs["Geometry"], geo)
+        self.set(n.inputs["Value"], value)
+        self.set(n.inputs["Index"], index)
+        return n.outputs[0]
+
+    def switch(self, input_type, cond, false, true):
+        n = self.node("GeometryNodeSwitch", input_type=input_type)
+        self.set(n.inputs["Switch"], cond)
+        self.set(n.inputs["False"], false)
+        self.set(n.inputs["True"], true)
+        return n.outputs[0]
+
+
+def _sock(sockets, identifier):
+    for s in sockets:
+        if s.identifier == identifier:
+            return s
+    raise KeyError(identifier)
+
+
+# ----------------------------------------------------------------------------- point-tile data
+
+def pointtiles_key(pt) -> str:
+    return f"C{pt.colors} {pt.method} {pt.x.size}"
+
+
+def ensure_pointtiles_object(pt):
+    """The hidden object holding point tile set ``pt`` as a vertex mesh (created once per file)."""
+    import bpy
+
+    name = f"{TILES_PREFIX} {pointtiles_key(pt)}"
+    ob = bpy.data.objects.get(name)
+    if ob is not None and ob.type == "MESH" and len(ob.data.vertices) == pt.x.size:
+        return ob
+    n = int(pt.x.size)
+    me = bpy.data.meshes.new(name)
+    me.vertices.add(n)
+    co = np.zeros((n, 3), np.float32)
+    co[:, 0] = pt.x
+    co[:, 1] = pt.y
+    me.vertices.foreach_set("co", co.ravel())
+    tiles = np.repeat(np.arange(pt.tiles, dtype=np.int32), np.diff(pt.offsets).astype(np.int64))
+    off = np.zeros(n, np.int32)
+    cnt = np.zeros(n, np.int32)
+    off[:pt.tiles] = pt.offsets[:-1]
+    cnt[:pt.tiles] = np.diff(pt.offsets)
+    for attr, typ, vals in ((ATTR_RANK, "FLOAT", pt.rank.astype(np.float32)), (ATTR_TILE, "INT", tiles),
+                            (ATTR_OFFSET, "INT", off), (ATTR_COUNT, "INT", cnt)):
+        a = me.attributes.new(attr, typ, "POINT")
+        a.data.foreach_set("value", vals)
+    me.update()
+    if ob is not None:  # stale: replace its data
+        old = ob.data
+        ob.data = me
+        if old.users == 0:
+            bpy.data.meshes.remove(old)
+    else:
+        ob = bpy.data.objects.new(name, me)
+    ob.hide_viewport = True
+    ob.hide_render = True
+    ob["corner_tiles_pointtiles"] = pointtiles_key(pt)
+    ob["corner_tiles_tile_side_factor"] = math.sqrt(math.sqrt(3.0) * pt.mean_points / 2.0)
+    return ob
+
+
+# ----------------------------------------------------------------------------- the group
+
+def group_name(pt, tiling: str) -> str:
+    return f"{GROUP_PREFIX} {pointtiles_key(pt)} {tiling}"
+
+
+def ensure_scatter_group(pt, tiling: str = "deterministic", rebuild: bool = False):
+    """The scatter node group for point tile set ``pt`` and lattice mode ``tiling`` (built once)."""
+    import bpy
+
+    name = group_name(pt, tiling)
+    ng = bpy.data.node_groups.get(name)
+    if ng is not None and not rebuild and ng.get("corner_tiles_builder") == BUILDER_VERSION:
+        return ng
+    tiles_ob = ensure_pointtiles_object(pt)
+    if ng is None:
+        ng = bpy.data.node_groups.new(name, "GeometryNodeTree")
+    else:
+        ng.nodes.clear()
+        ng.interface.clear()
+    try:
+        _build(ng, pt, tiling, tiles_ob)
+    except Exception:
+        bpy.data.node_groups.remove(ng)
+        raise
+    ng["corner_tiles_builder"] = BUILDER_VERSION
+    ng["corner_tiles_pointtiles"] = pointtiles_key(pt)
+    ng["corner_tiles_tiling"] = tiling
+    return ng
+
+
+def _interface(ng):
+    for name, typ, default, extra in INPUTS:
+        s = ng.interface.new_socket(name=name, in_out="INPUT", socket_type=typ)
+        if default is not None:
+            s.default_value = default
+        for k, v in extra.items():
+            setattr(s, k, v)
+        if name == "Density":
+            s.default_attribute_name = ""
+    ng.interface.new_socket(name="Geometry", in_out="OUTPUT", socket_type="NodeSocketGeometry")
+    # fields that are sampled on the target (density) must accept attributes
+    for item in ng.interface.items_tree:
+        if getattr(item, "in_out", "") == "INPUT" and item.name in ("Density",):
+            item.force_non_field = False
+
+
+def _build(ng, pt, tiling, tiles_ob):
+    from ..shader_nodes import build_tile_index_nodes
+
+    _interface(ng)
+    b = _B(ng)
+    gin = b.node("NodeGroupInput", col=0)
+    I = {s.name: s for s in gin.outputs if s.name}
+    gout = b.node("NodeGroupOutput", col=40)
+
+    # --- world-space target
+    selfob = b.node("GeometryNodeSelfObject", col=1)
+    selfinfo = b.node("GeometryNodeObjectInfo", selfob.outputs[0], transform_space="ORIGINAL")
+    world = b.node("GeometryNodeTransform", I["Geometry"], col=2)
+    world.inputs["Mode"].default_value = "Matrix"
+    b.link(selfinfo.outputs["Transform"], world.inputs["Transform"])
+    target = world.outputs[0]
+    inv = b.node("FunctionNodeInvertMatrix", selfinfo.outputs["Transform"])
+
+    # --- footprint: world XY bounding box, or UV bounding box
+    bbox = b.node("GeometryNodeBoundBox", target, col=3)
+    uvattr = b.node("GeometryNodeInputNamedAttribute", data_type="FLOAT_VECTOR")
+    b.link(I["UV Map"], uvattr.inputs["Name"])
+    uvstat = b.node("GeometryNodeAttributeStatistic", data_type="FLOAT_VECTOR", domain="CORNER")
+    b.link(target, uvstat.inputs["Geometry"])
+    b.link(uvattr.outputs["Attribute"], uvstat.inputs["Attribute"])
+    lo = b.switch("VECTOR", I["UV Mode"], bbox.outputs["Min"], _sock(uvstat.outputs, "Min"))
+    hi = b.switch("VECTOR", I["UV Mode"], bbox.outputs["Max"], _sock(uvstat.outputs, "Max"))
+    x0, y0, _ = b.xyz(lo)
+    x1, y1, _ = b.xyz(hi)
+
+    # --- tile side L and the cell grid
+    b.col = 5
+    b.row = 0
+    factor = math.sqrt(math.sqrt(3.0) * pt.mean_points / 2.0)
+    L = b.math("MULTIPLY", I["Spacing"], factor)
+    ci0 = b.math("SUBTRACT", b.math("FLOOR", b.math("DIVIDE", x0, L)), 1.0)
+    cj0 = b.math("SUBTRACT", b.math("FLOOR", b.math("DIVIDE", y0, L)), 1.0)
+    nx = b.math("SUBTRACT", b.math("ADD", b.math("FLOOR", b.math("DIVIDE", x1, L)), 2.0), ci0)
+    ny = b.math("SUBTRACT", b.math("ADD", b.math("FLOOR", b.math("DIVIDE", y1, L)), 2.0), cj0)
+    ncell = b.math("MINIMUM", b.math("MULTIPLY", nx, ny), float(MAX_CELLS))
+    idx = b.node("GeometryNodeInputIndex").outputs[0]
+    # (idx + 0.5) / nx is at least 0.5/nx away from a whole number: floor is exact in float32
+    row = b.math("FLOOR", b.math("DIVIDE", b.math("ADD", idx, 0.5), nx))
+    colm = b.math("SUBTRACT", idx, b.math("MULTIPLY", row, nx))
+    cells = b.node("GeometryNodePoints", col=7)
+    b.link(ncell, cells.inputs["Count"])
+    b.link(b.combine(b.math("ADD", colm, ci0), b.math("ADD", row, cj0), 0.0), cells.inputs["Position"])
+
+    # --- tile index per cell (the shared lattice builder: core.formula as Math nodes)
+    pos = b.node("GeometryNodeInputPosition", col=8).outputs[0]
+    ci, cj, _ = b.xyz(pos)
+    tsock, ops = build_tile_index_nodes(ng, ci, cj, pt.colors, tiling, seed_socket=I["Seed"],
+                                        location=(9 * 220.0, -600.0))
+    b.col = 9 + int(ops.width / 220.0) + 2
+    b.row = 0
+    tiles_info = b.node("GeometryNodeObjectInfo", transform_space="ORIGINAL")
+    tiles_info.inputs["Object"].default_value = tiles_ob
+    tiles_geo = tiles_info.outputs["Geometry"]
+    t_int = b.math("ROUND", tsock)
+    offset = b.sample_index(tiles_geo, b.named(ATTR_OFFSET, "INT"), t_int, "INT")
+    count = b.sample_index(tiles_geo, b.named(ATTR_COUNT, "INT"), t_int, "INT")
+    c1 = b.store(cells.outputs[0], ATTR_TILE, t_int, "INT")
+    c2 = b.store(c1, ATTR_OFFSET, offset, "INT")
+    dup = b.node("GeometryNodeDuplicateElements", c2, True, count, domain="POINT")
+
+    # --- tile points of each cell
+    b.col += 1
+    b.row = 0
+    k = dup.outputs["Duplicate Index"]
+    q = b.node("FunctionNodeIntegerMath", b.named(ATTR_OFFSET, "INT"), k, operation="ADD").outputs[0]
+    local = b.sample_index(tiles_geo, b.node("GeometryNodeInputPosition").outputs[0], q, "FLOAT_VECTOR")
+    rank = b.sample_index(tiles_geo, b.named(ATTR_RANK, "FLOAT"), q, "FLOAT")
+    cellpos = b.node("GeometryNodeInputPosition").outputs[0]
+    pw = b.vmath("SCALE", b.vmath("ADD", cellpos, local), L)
+    # stable id: hash of (i, j, k)
+    cx, cy, _ = b.xyz(cellpos)
+    h1 = b.node("FunctionNodeHashValue", data_type="INT")
+    b.link(cx, h1.inputs["Value"])
+    h2 = b.node("FunctionNodeHashValue", data_type="INT")
+    b.link(cy, h2.inputs["Value"])
+    b.link(h1.outputs[0], h2.inputs["Seed"])
+    h3 = b.node("FunctionNodeHashValue", data_type="INT")
+    b.link(k, h3.inputs["Value"])
+    b.link(h2.outputs[0], h3.inputs["Seed"])
+    g1 = b.store(dup.outputs["Geometry"], ATTR_RANK, rank, "FLOAT")
+    g2 = b.store(g1, ATTR_ID, h3.outputs[0], "INT")
+    setp = b.node("GeometryNodeSetPosition", g2, True, pw)
+
+    # --- keep the points in the footprint
+    b.col += 1
+    b.row = 0
+    px, py, _ = b.xyz(b.node("GeometryNodeInputPosition").outputs[0])
+    inside = b.boolean("AND",
+                       b.boolean("AND", b.compare("GREATER_EQUAL", px, x0), b.compare("LESS_THAN", px, x1)),
+                       b.boolean("AND", b.compare("GREATER_EQUAL", py, y0), b.compare("LESS_THAN", py, y1)))
+    clip = b.node("GeometryNodeDeleteGeometry", setp.outputs[0], b.boolean("NOT", inside), domain="POINT")
+    pts = clip.outputs[0]
+
+    # --- world mode: raycast down onto the surface
+    b.col += 1
+    b.row = 0
+    zlo, zhi = b.xyz(bbox.outputs["Min"])[2], b.xyz(bbox.outputs["Max"])[2]
+    ppos = b.node("GeometryNodeInputPosition").outputs[0]
+    ppx, ppy, _ = b.xyz(ppos)
+    src = b.combine(ppx, ppy, b.math("ADD", zhi, 1.0))
+    ray = b.node("GeometryNodeRaycast", data_type="FLOAT")
+    b.link(target, ray.inputs["Target Geometry"])
+    b.link(I["Density"], ray.inputs["Attribute"])
+    b.link(src, ray.inputs["Source Position"])
+    ray.inputs["Ray Direction"].default_value = (0.0, 0.0, -1.0)
+    b.link(b.math("ADD", b.math("SUBTRACT", zhi, zlo), 2.0), ray.inputs["Ray Length"])
+    # density image over the footprint rectangle (core's density_rect convention)
+    u_w = b.math("DIVIDE", b.math("SUBTRACT", ppx, x0), b.math("SUBTRACT", x1, x0))
+    v_w = b.math("DIVIDE", b.math("SUBTRACT", ppy, y0), b.math("SUBTRACT", y1, y0))
+    w_img = _image_density(b, I, b.combine(u_w, v_w, 0.0))
+    w_dens = b.math("MULTIPLY", ray.outputs["Attribute"], w_img)
+    # one raycast per point: capture everything it gives, then use the captured values
+    w_geo = _place(b, pts, ray.outputs["Is Hit"], ray.outputs["Hit Position"], ray.outputs["Hit Normal"], w_dens)
+
+    # --- UV mode: points over the UV box mapped with Sample UV Surface
+    b.col += 1
+    b.row = 0
+    uvpos = b.node("GeometryNodeInputPosition").outputs[0]
+    uvmap = b.node("GeometryNodeInputNamedAttribute", data_type="FLOAT_VECTOR")
+    b.link(I["UV Map"], uvmap.inputs["Name"])
+
+    def sample_uv(value, data_type):
+        n = b.node("GeometryNodeSampleUVSurface", data_type=data_type)
+        b.link(target, n.inputs["Mesh"])
+        b.set(n.inputs["Value"], value)
+        b.link(uvmap.outputs["Attribute"], _sock(n.inputs, "Source UV Map"))
+        b.link(uvpos, n.inputs["Sample UV"])
+        return n
+
+    s_pos = sample_uv(b.node("GeometryNodeInputPosition").outputs[0], "FLOAT_VECTOR")
+    s_nrm = sample_uv(b.node("GeometryNodeInputNormal").outputs[0], "FLOAT_VECTOR")
+    s_den = sample_uv(I["Density"], "FLOAT")
+    u_img = _image_density(b, I, uvpos)
+    u_dens = b.math("MULTIPLY", s_den.outputs["Value"], u_img)
+    u_geo = _place(b, pts, s_pos.outputs["Is Valid"], s_pos.outputs["Value"],
+                   b.vmath("NORMALIZE", s_nrm.outputs["Value"]), u_dens)
+
+    placed = b.switch("GEOMETRY", I["UV Mode"], w_geo, u_geo)
+
+    # --- density by rank (the viewport fraction on top, in the viewport only)
+    b.col += 1
+    b.row = 0
+    vp = b.switch("FLOAT", b.node("GeometryNodeIsViewport").outputs[0], 1.0,
+                  b.math("MULTIPLY", I["Viewport Percent"], 0.01))
+    keep = b.compare("LESS_THAN", b.named(ATTR_RANK), b.math("MULTIPLY", b.named("ct_density"), vp))
+    kept = b.node("GeometryNodeDeleteGeometry", placed, b.boolean("NOT", keep), domain="POINT").outputs[0]
+
+    # --- instances
+    b.col += 1
+    b.row = 0
+    pid = b.named(ATTR_ID, "INT")
+    obinfo = b.node("GeometryNodeObjectInfo", I["Instance Object"], True, transform_space="ORIGINAL")
+    colinfo = b.node("GeometryNodeCollectionInfo", I["Instance Collection"], True, True,
+                     transform_space="ORIGINAL")
+    inst_geo = b.switch("GEOMETRY", I["Use Collection"], obinfo.outputs["Geometry"], colinfo.outputs[0])
+    rnd_scale = b.node("FunctionNodeRandomValue", data_type="FLOAT")
+    b.link(I["Scale Min"], _sock(rnd_scale.inputs, "Min_001"))
+    b.link(I["Scale Max"], _sock(rnd_scale.inputs, "Max_001"))
+    b.link(pid, rnd_scale.inputs["ID"])
+    b.link(I["Seed"], rnd_scale.inputs["Seed"])
+    rnd_angle = b.node("FunctionNodeRandomValue", data_type="FLOAT")
+    _sock(rnd_angle.inputs, "Min_001").default_value = 0.0
+    _sock(rnd_angle.inputs, "Max_001").default_value = 2.0 * math.pi
+    b.link(pid, rnd_angle.inputs["ID"])
+    b.link(b.math("ADD", I["Seed"], 1.0), rnd_angle.inputs["Seed"])
+    rnd_pick = b.node("FunctionNodeRandomValue", data_type="INT")
+    _sock(rnd_pick.inputs, "Min_002").default_value = 0
+    _sock(rnd_pick.inputs, "Max_002").default_value = 1 << 30
+    b.link(pid, rnd_pick.inputs["ID"])
+    b.link(b.math("ADD", I["Seed"], 2.0), rnd_pick.inputs["Seed"])
+
+    align = b.node("FunctionNodeAlignRotationToVector", None, I["Align to Normal"], b.named("ct_normal", "FLOAT_VECTOR"),
+                   axis="Z", pivot_axis="AUTO")
+    spin = b.node("FunctionNodeAxisAngleToRotation", (0.0, 0.0, 1.0), _sock(rnd_angle.outputs, "Value_001")
+                  if _has(rnd_angle.outputs, "Value_001") else rnd_angle.outputs["Value"])
+    about_n = b.node("FunctionNodeRotateRotation", align.outputs[0], spin.outputs[0], rotation_space="LOCAL")
+    about_z = b.node("FunctionNodeRotateRotation", align.outputs[0], spin.outputs[0], rotation_space="GLOBAL")
+    rsw = b.node("GeometryNodeIndexSwitch", data_type="ROTATION")
+    b.link(I["Rotation Mode"], rsw.inputs["Index"])
+    b.link(align.outputs[0], rsw.inputs[1])
+    b.link(about_n.outputs[0], rsw.inputs[2])
+    if len([s for s in rsw.inputs if s.name != "Index"]) < 3:
+        rsw.index_switch_items.new()
+    b.link(about_z.outputs[0], rsw.inputs[3])
+
+    iop = b.node("GeometryNodeInstanceOnPoints", kept, True, inst_geo)
+    b.link(I["Use Collection"], iop.inputs["Pick Instance"])
+    b.link(_value_out(rnd_pick, "INT"), iop.inputs["Instance Index"])
+    b.link(rsw.outputs[0], iop.inputs["Rotation"])
+    b.link(_value_out(rnd_scale, "FLOAT"), iop.inputs["Scale"])
+
+    back = b.node("GeometryNodeTransform", iop.outputs[0])
+    back.inputs["Mode"].default_value = "Matrix"
+    b.link(inv.outputs["Matrix"], back.inputs["Transform"])
+    surface = b.switch("GEOMETRY", I["Keep Surface"], None, I["Geometry"])
+    join = b.node("GeometryNodeJoinGeometry")
+    b.link(back.outputs[0], join.inputs[0])
+    b.link(surface, join.inputs[0])
+    b.link(join.outputs[0], gout.inputs["Geometry"])
+
+
+def _place(b, pts, valid, position, normal, density):
+    """Capture (valid, position, normal, density) on ``pts`` at once, drop the invalid, move the rest."""
+    cap = b.node("GeometryNodeCaptureAttribute", domain="POINT")
+    for typ, nm in (("BOOLEAN", "valid"), ("VECTOR", "position"), ("VECTOR", "normal"), ("FLOAT", "density")):
+        cap.capture_items.new(typ, nm)
+    b.link(pts, cap.inputs["Geometry"])
+    vals = [s for s in cap.inputs if s.type not in ("GEOMETRY", "CUSTOM")]
+    outs = [s for s in cap.outputs if s.type not in ("GEOMETRY", "CUSTOM")]
+    for sock, v in zip(vals, (valid, position, normal, density)):
+        b.link(v, sock)
+    g = b.node("GeometryNodeDeleteGeometry", cap.outputs["Geometry"], b.boolean("NOT", outs[0]),
+               domain="POINT").outputs[0]
+    g = b.store(g, "ct_density", outs[3], "FLOAT")
+    g = b.store(g, "ct_normal", outs[2], "FLOAT_VECTOR")
+    return b.node("GeometryNodeSetPosition", g, True, outs[1]).outputs[0]
+
+
+def _has(sockets, identifier):
+    return any(s.identifier == identifier for s in sockets)
+
+
+def _value_out(random_node, data_type):
+    """The Random Value output of ``data_type`` (identifiers differ between Blender versions)."""
+    ident = {"FLOAT_VECTOR": "Value", "FLOAT": "Value_001", "INT": "Value_002", "BOOLEAN": "Value_003"}[data_type]
+    for s in random_node.outputs:
+        if s.identifier == ident:
+            return s
+    return random_node.outputs[0]
+
+
+def _image_density(b, I, uv):
+    """Mean of the density image's RGB at ``uv`` (Closest, clamped), or 1 without an image."""
+    tex = b.node("GeometryNodeImageTexture", interpolation="Closest", extension="EXTEND")
+    b.link(I["Density Image"], tex.inputs["Image"])
+    b.link(uv, tex.inputs["Vector"])
+    mean = b.vmath("DOT_PRODUCT", tex.outputs["Color"], (1.0 / 3.0, 1.0 / 3.0, 1.0 / 3.0), out=1)
+    return b.switch("FLOAT", I["Use Density Image"], 1.0, mean)

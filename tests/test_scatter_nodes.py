@@ -1,0 +1,355 @@
+"""Geometry-nodes scatter (addon/scatter.py): evaluated instances vs core.points.region, spacing,
+density by rank, terrain projection, save/reload without the add-on, errors.
+
+Real bpy, evaluated depsgraph. The node group is built once per module and saved in a template
+.blend that every test opens (building the deterministic lattice math takes a few seconds).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import subprocess
+import sys
+import textwrap
+
+import numpy as np
+import pytest
+
+pytestmark = pytest.mark.blender
+
+SPACING = 0.7
+SEED = 3
+
+
+@pytest.fixture(scope="module")
+def template(bpy_module, tmp_path_factory):
+    bpy = bpy_module
+    from corner_tiles.addon import scatter_nodes as sn
+    from corner_tiles.core.points.region import resolve_pointtiles
+
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    pt = resolve_pointtiles(None, None)
+    for tiling in ("deterministic", "stochastic"):
+        sn.ensure_scatter_group(pt, tiling).use_fake_user = True  # unused groups are not saved otherwise
+    path = tmp_path_factory.mktemp("scatter") / "template.blend"
+    bpy.ops.wm.save_as_mainfile(filepath=str(path))
+    return str(path)
+
+
+@pytest.fixture
+def scene(bpy_clean, template):
+    bpy = bpy_clean
+    bpy.ops.wm.open_mainfile(filepath=template)
+    return bpy
+
+
+def _plane(bpy, size=50.0, cuts=0, name="Ground"):
+    bpy.ops.mesh.primitive_grid_add(x_subdivisions=cuts + 1, y_subdivisions=cuts + 1, size=size) if cuts else \
+        bpy.ops.mesh.primitive_plane_add(size=size)
+    ob = bpy.context.active_object
+    ob.name = name
+    return ob
+
+
+def _cube(bpy, name="Pebble"):
+    bpy.ops.mesh.primitive_cube_add(size=0.05, location=(0, 0, -100))
+    ob = bpy.context.active_object
+    ob.name = name
+    return ob
+
+
+def _instances(bpy, ob):
+    """World translations (n, 3) and attributes of the evaluated instances of ``ob``."""
+    dg = bpy.context.evaluated_depsgraph_get()
+    dg.update()
+    gs = ob.evaluated_get(dg).evaluated_geometry()  # keep: the point cloud lives as long as gs
+    pc = gs.instances_pointcloud()
+    n = len(pc.points)
+    m = np.zeros(n * 16, np.float32)
+    pc.attributes["instance_transform"].data.foreach_get("value", m)
+    m = m.reshape(n, 4, 4)  # column-major: row 3 holds the translation
+    world = np.array(ob.matrix_world, np.float64)
+    t = m[:, 3, :3].astype(np.float64) @ world[:3, :3].T + world[:3, 3]
+    attrs = {}
+    for name, key in (("ct_rank", "value"), ("id", "value"), ("ct_tile", "value")):
+        a = pc.attributes[name]
+        buf = np.zeros(n, np.float32 if a.data_type == "FLOAT" else np.int32)
+        a.data.foreach_get(key, buf)
+        attrs[name] = buf
+    return t, attrs
+
+
+def _match(a, b, tol):
+    """True iff a and b (n, 2) are the same points up to ``tol`` (one-to-one)."""
+    from scipy.spatial import cKDTree
+
+    if len(a) != len(b):
+        return False, f"{len(a)} != {len(b)}"
+    d, idx = cKDTree(b).query(a)
+    ok = d.max() <= tol and len(np.unique(idx)) == len(a)
+    return ok, f"max deviation {d.max():.3g}, unique {len(np.unique(idx))}/{len(a)}"
+
+
+def test_world_mode_equals_region_query(scene):
+    bpy = scene
+    from corner_tiles.addon.scatter import add_scatter, scatter_instance_count
+    from corner_tiles.core.points.region import points_in_region, resolve_pointtiles
+
+    ob = _plane(bpy)
+    mod = add_scatter(ob, _cube(bpy), spacing=SPACING, seed=SEED)
+    t, attrs = _instances(bpy, ob)
+    ref = points_in_region(resolve_pointtiles(None, None), -25, -25, 25, 25, SPACING, SEED, "deterministic")
+    ok, msg = _match(t[:, :2], ref[:, :2], 1e-4)
+    assert ok, msg
+    assert np.abs(t[:, 2]).max() < 1e-5  # on the plane
+    assert scatter_instance_count(ob, mod) == len(ref)
+    # ranks and tile ids travel with the points
+    from scipy.spatial import cKDTree
+    _, idx = cKDTree(ref[:, :2]).query(t[:, :2])
+    np.testing.assert_allclose(attrs["ct_rank"], ref[idx, 2], atol=1e-6)
+    np.testing.assert_array_equal(attrs["ct_tile"], ref[idx, 3].astype(int))
+
+
+def test_stochastic_tiling_and_moved_object(scene):
+    """Another lattice mode, and world coordinates: a translated plane scatters its own footprint."""
+    bpy = scene
+    from corner_tiles.addon.scatter import add_scatter
+    from corner_tiles.core.points.region import points_in_region, resolve_pointtiles
+
+    ob = _plane(bpy, size=20.0)
+    ob.location = (13.25, -4.5, 2.0)
+    add_scatter(ob, _cube(bpy), spacing=0.5, seed=11, tiling="stochastic")
+    t, _ = _instances(bpy, ob)
+    ref = points_in_region(resolve_pointtiles(None, None), 3.25, -14.5, 23.25, 5.5, 0.5, 11, "stochastic")
+    ok, msg = _match(t[:, :2], ref[:, :2], 1e-4)
+    assert ok, msg
+    assert np.abs(t[:, 2] - 2.0).max() < 1e-4
+
+
+def test_spacing_beats_poisson_baseline_across_tile_borders(scene):
+    bpy = scene
+    from scipy.spatial import cKDTree
+
+    from corner_tiles.addon.scatter import add_scatter
+    from corner_tiles.core.points.measures import open_measures
+    from corner_tiles.core.points.region import resolve_pointtiles, tile_side
+
+    ob = _plane(bpy)
+    add_scatter(ob, _cube(bpy), spacing=SPACING, seed=SEED)
+    t, _ = _instances(bpy, ob)
+    m = open_measures(t[:, :2], rect=(-25, -25, 25, 25))
+    assert m["delta_min"] > 0.72 and m["delta_avg"] > 0.79, m
+    # nearest neighbours in another lattice cell: the tile borders have no defects
+    L = tile_side(resolve_pointtiles(None, None), SPACING)
+    cell = np.floor(t[:, :2] / L).astype(int)
+    d, j = cKDTree(t[:, :2]).query(t[:, :2], k=2)
+    other = np.any(cell != cell[j[:, 1]], axis=1)
+    inner = np.all(np.abs(t[:, :2]) < 25 - 2 * SPACING, axis=1)
+    sel = other & inner
+    assert sel.sum() > 300
+    assert d[sel, 1].min() / m["d_max"] > 0.72
+
+
+@pytest.mark.parametrize("rho", [0.5, 0.25])
+def test_constant_density_by_rank(scene, rho):
+    bpy = scene
+    from corner_tiles.addon.scatter import add_scatter
+    from corner_tiles.core.points.measures import open_measures
+
+    ob = _plane(bpy)
+    mod = add_scatter(ob, _cube(bpy), spacing=SPACING, seed=SEED)
+    full_pts, _ = _instances(bpy, ob)
+    ids = {it.name: it.identifier for it in mod.node_group.interface.items_tree if getattr(it, "in_out", "") == "INPUT"}
+    mod[ids["Density"]] = rho
+    ob.update_tag()
+    t, attrs = _instances(bpy, ob)
+    full = 50 * 50 * 2 / (math.sqrt(3) * SPACING ** 2)
+    assert abs(len(t) - rho * full) < 0.05 * rho * full
+    assert attrs["ct_rank"].max() < rho
+    rect = (-25, -25, 25, 25)
+    m = open_measures(t[:, :2], rect=rect)
+    # thinned by rank, not at random: clearly better spaced than a random subset of the same size
+    rnd = np.random.default_rng(0).choice(len(full_pts), len(t), replace=False)
+    r = open_measures(full_pts[rnd, :2], rect=rect)
+    print(f"density {rho}: kept {len(t)}, deltaX {m['delta_min']:.3f} avg {m['delta_avg']:.3f}; "
+          f"random thinning {r['delta_min']:.3f} avg {r['delta_avg']:.3f}")
+    assert m["delta_avg"] > r["delta_avg"] + 0.03, (m, r)
+    # and the kept points are exactly core's density query
+    from corner_tiles.core.points.region import points_in_region, resolve_pointtiles
+    ref = points_in_region(resolve_pointtiles(None, None), -25, -25, 25, 25, SPACING, SEED, "deterministic",
+                           density=lambda x, y: np.full_like(x, rho))
+    ok, msg = _match(t[:, :2], ref[:, :2], 1e-4)
+    assert ok, msg
+
+
+def test_vertex_group_density_matches_core(scene):
+    """A painted vertex group (weight linear in x per grid column) vs the same density callable in core."""
+    bpy = scene
+    from corner_tiles.addon.scatter import add_scatter
+    from corner_tiles.core.points.region import points_in_region, resolve_pointtiles
+
+    ob = _plane(bpy, cuts=9)  # 10 x 10 quads, columns every 5 m
+    xs = np.linspace(-25, 25, 11)
+    ws = np.where(xs < 0, 0.25, 0.5)  # 25 % west, 50 % east, a linear ramp in the middle column
+    vg = ob.vertex_groups.new(name="paint")
+    for v in ob.data.vertices:
+        vg.add([v.index], float(np.interp(v.co.x, xs, ws)), "REPLACE")
+    add_scatter(ob, _cube(bpy), spacing=SPACING, seed=SEED, density="paint")
+    t, attrs = _instances(bpy, ob)
+    ref = points_in_region(resolve_pointtiles(None, None), -25, -25, 25, 25, SPACING, SEED, "deterministic",
+                           density=lambda x, y: np.interp(x, xs, ws))
+    assert abs(len(t) - len(ref)) < 0.05 * len(ref)
+    ok, msg = _match(t[:, :2], ref[:, :2], 1e-4)
+    # float32 interpolation may flip a point whose rank equals its density to within rounding
+    assert ok or abs(len(t) - len(ref)) <= 3, msg
+    west = t[:, 0] < -5
+    assert attrs["ct_rank"][west].max() < 0.25
+    full = 50 * 50 * 2 / (math.sqrt(3) * SPACING ** 2)
+    expect = full * (0.25 * 20 + 0.375 * 5 + 0.5 * 25) / 50
+    assert abs(len(t) - expect) < 0.05 * expect
+
+
+def test_terrain_points_on_surface(scene):
+    bpy = scene
+    from mathutils.bvhtree import BVHTree
+
+    from corner_tiles.addon.scatter import add_scatter
+
+    import bmesh
+
+    ob = _plane(bpy, size=30.0, cuts=40)
+    me = ob.data
+    co = np.zeros(3 * len(me.vertices))
+    me.vertices.foreach_get("co", co)
+    co = co.reshape(-1, 3)
+    co[:, 2] = 2.0 * np.sin(co[:, 0] * 0.3) * np.cos(co[:, 1] * 0.2) + 0.05 * co[:, 0]
+    me.vertices.foreach_set("co", co.ravel())
+    bm = bmesh.new()  # triangles: the surface is the same for the raycast and the check below
+    bm.from_mesh(me)
+    bmesh.ops.triangulate(bm, faces=bm.faces[:])
+    bm.to_mesh(me)
+    bm.free()
+    me.update()
+    add_scatter(ob, _cube(bpy), spacing=0.5, seed=1)
+    t, _ = _instances(bpy, ob)
+    assert len(t) > 2000
+    bvh = BVHTree.FromPolygons([v.co[:] for v in ob.data.vertices], [p.vertices[:] for p in ob.data.polygons])
+    dist = np.array([bvh.find_nearest(p)[3] for p in t])
+    assert dist.max() < 1e-3, dist.max()
+
+
+def test_uv_mode_and_collection(scene):
+    bpy = scene
+    from corner_tiles.addon.scatter import add_scatter, remove_scatter, scatter_instance_count
+
+    ob = _plane(bpy, size=10.0)
+    coll = bpy.data.collections.new("Rocks")
+    for k in range(3):
+        c = _cube(bpy, f"Rock{k}")
+        coll.objects.link(c)
+    mod = add_scatter(ob, coll, spacing=0.02, seed=2, mode="UV", rotation="Z", scale_range=(0.5, 1.5))
+    t, attrs = _instances(bpy, ob)
+    expect = 2 / (math.sqrt(3) * 0.02 ** 2)  # the UV square holds the points
+    assert abs(len(t) - expect) < 0.05 * expect
+    assert np.abs(t[:, :2]).max() <= 5.0 + 1e-4 and np.abs(t[:, 2]).max() < 1e-4
+    # all three children are picked
+    dg = bpy.context.evaluated_depsgraph_get()
+    names = {inst.object.original.name for inst in dg.object_instances
+             if inst.is_instance and inst.parent and inst.parent.original == ob}
+    assert {"Rock0", "Rock1", "Rock2"} <= names
+    assert scatter_instance_count(ob, mod) == len(t)
+    remove_scatter(ob, mod)
+    assert len(ob.modifiers) == 0
+    assert not any(ng.name.startswith("CT Scatter C2 fpo 2048 deterministic") and ng.users for ng in bpy.data.node_groups)
+
+
+def test_stable_ids_under_density_edits(scene):
+    bpy = scene
+    from corner_tiles.addon.scatter import add_scatter
+
+    ob = _plane(bpy, size=20.0)
+    mod = add_scatter(ob, _cube(bpy), spacing=0.5, seed=5, rotation="NORMAL", scale_range=(0.5, 2.0))
+    t1, a1 = _instances(bpy, ob)
+    ids = {it.name: it.identifier for it in mod.node_group.interface.items_tree if getattr(it, "in_out", "") == "INPUT"}
+    mod[ids["Density"]] = 0.5
+    ob.update_tag()
+    t2, a2 = _instances(bpy, ob)
+    assert len(np.unique(a1["id"])) == len(t1)  # ids are unique
+    pos1 = {int(i): tuple(np.round(p, 5)) for i, p in zip(a1["id"], t1)}
+    assert all(pos1[int(i)] == tuple(np.round(p, 5)) for i, p in zip(a2["id"], t2))
+
+
+def test_apply_scatter_realizes(scene):
+    bpy = scene
+    from corner_tiles.addon.scatter import add_scatter, apply_scatter
+
+    ob = _plane(bpy, size=5.0)
+    mod = add_scatter(ob, _cube(bpy), spacing=0.5, seed=0)
+    t, _ = _instances(bpy, ob)
+    out = apply_scatter(ob, mod)
+    assert len(ob.modifiers) == 0
+    assert len(out.data.vertices) == 8 * len(t)  # one cube per instance
+    assert len(ob.data.vertices) == 4
+
+
+def test_save_reload_without_addon(scene, tmp_path):
+    bpy = scene
+    from corner_tiles.addon.scatter import add_scatter
+
+    ob = _plane(bpy, size=20.0)
+    add_scatter(ob, _cube(bpy), spacing=0.4, seed=7, density=0.75)
+    t, _ = _instances(bpy, ob)
+    blend = tmp_path / "scatter.blend"
+    bpy.ops.wm.save_as_mainfile(filepath=str(blend))
+    out = tmp_path / "pts.npy"
+    code = textwrap.dedent(f"""
+        import sys, numpy as np, bpy
+        assert 'corner_tiles' not in sys.modules
+        bpy.ops.wm.open_mainfile(filepath={str(blend)!r})
+        dg = bpy.context.evaluated_depsgraph_get()
+        ob = bpy.data.objects['Ground']
+        t = [tuple(i.matrix_world.translation) for i in dg.object_instances
+             if i.is_instance and i.parent and i.parent.original == ob]
+        np.save({str(out)!r}, np.array(t))
+    """)
+    env = dict(os.environ, BLENDER_USER_RESOURCES=str(tmp_path / "user"))
+    subprocess.run([sys.executable, "-c", code], check=True, env=env, cwd=str(tmp_path), timeout=120)
+    t2 = np.load(out)
+    ok, msg = _match(t2[:, :2], t[:, :2], 1e-5)
+    assert ok, msg
+
+
+def test_errors(scene):
+    bpy = scene
+    from corner_tiles.addon.scatter import add_scatter, estimate_count
+    from corner_tiles.core.errors import CornerTilesError
+
+    rock = _cube(bpy)
+    me = bpy.data.meshes.new("verts")
+    me.from_pydata([(0, 0, 0), (1, 0, 0), (0, 1, 0)], [], [])
+    loose = bpy.data.objects.new("Loose", me)
+    bpy.context.scene.collection.objects.link(loose)
+    with pytest.raises(CornerTilesError, match="no faces"):
+        add_scatter(loose, rock)
+    ground = _plane(bpy, size=10.0)
+    ground.data.uv_layers.remove(ground.data.uv_layers[0])
+    with pytest.raises(CornerTilesError, match="no UV map"):
+        add_scatter(ground, rock, mode="UV")
+    for bad in (0, -1.0, float("nan"), "x"):
+        with pytest.raises(CornerTilesError, match="spacing"):
+            add_scatter(ground, rock, spacing=bad)
+    with pytest.raises(CornerTilesError, match="limit"):
+        add_scatter(ground, rock, spacing=0.001)
+    assert estimate_count(ground, 0.001) > 10_000_000
+    with pytest.raises(CornerTilesError, match="vertex group"):
+        add_scatter(ground, rock, density="nope")
+    with pytest.raises(CornerTilesError, match="itself"):
+        add_scatter(ground, ground)
+    wall = _plane(bpy, size=4.0, name="Wall")
+    wall.rotation_euler = (math.pi / 2, 0, 0)
+    bpy.context.view_layer.update()
+    with pytest.raises(CornerTilesError, match="zero area"):
+        add_scatter(wall, rock)
+    assert all(len(o.modifiers) == 0 for o in bpy.data.objects)
