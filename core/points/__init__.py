@@ -1,28 +1,17 @@
 """Blue-noise point sets: quality measures, FPO and CCVT optimisers, progressive ranks (thesis ch. 4-5).
 
-Pure numpy/scipy. Public API:
+Pure numpy/scipy. Public API (import from the modules, e.g. ``from core.points.fpo import fpo``;
+the package does not re-export ``fpo``/``ccvt`` so the names keep meaning the modules):
 
-- :func:`measure` and the individual measures in :mod:`core.points.measures`;
-- :func:`fpo` (farthest-point optimisation), :func:`ccvt` (capacity-constrained Voronoi);
-- :func:`progressive_rank` (rank so that every prefix is well spaced).
+- :mod:`core.points.measures`: :func:`measure` (δX, δ̄X, ψ6 thesis/PSA, spectra, open sets);
+- :mod:`core.points.fpo`: :func:`fpo` (farthest-point optimisation, batched, fixed points);
+- :mod:`core.points.ccvt`: :func:`ccvt` (capacity-constrained Voronoi, discrete, fixed sites);
+- :mod:`core.points.progressive`: :func:`progressive_rank` (every prefix well spaced);
+- :mod:`core.points.cli`: ``python -m core points measure|optimize``.
 """
 
-from .measures import measure, global_mindist, average_mindist, psi6_bond, psi6_psa, d_max
+from .measures import average_mindist, d_max, global_mindist, measure, psi6_bond, psi6_psa
+from .progressive import progressive_rank
 
-__all__ = ["measure", "global_mindist", "average_mindist", "psi6_bond", "psi6_psa", "d_max"]
-
-try:  # optimisers are imported lazily-tolerant so a broken optimiser never hides the measures
-    from .fpo import fpo  # noqa: F401
-    __all__.append("fpo")
-except ImportError:  # pragma: no cover
-    pass
-try:
-    from .ccvt import ccvt  # noqa: F401
-    __all__.append("ccvt")
-except ImportError:  # pragma: no cover
-    pass
-try:
-    from .progressive import progressive_rank  # noqa: F401
-    __all__.append("progressive_rank")
-except ImportError:  # pragma: no cover
-    pass
+__all__ = ["measure", "global_mindist", "average_mindist", "psi6_bond", "psi6_psa", "d_max",
+           "progressive_rank"]
