@@ -25,8 +25,12 @@ corner -> edge -> interior, each with everything it touches already fixed:
    fixed.
 
 Progressive rank: in the same order each region's points get ranks ``(k + u) / m`` (k = 0..m-1, u a
-per-region offset) by greedy farthest-point order against the already ranked fixed surroundings at
-the same rank, so ``rank < rho`` keeps a well spaced subset across tile borders too.
+per-region offset) by greedy farthest-point order against the already ranked fixed surroundings
+(corners and edges ranked within the optimised context they were cut from), so ``rank < rho``
+keeps a well spaced subset across tile borders too.
+
+CCVT variant (:func:`optimise_regions_ccvt`): square boxes fully covered by fixed regions and a
+periodic filler, since CCVT has no "allowed" region; drifted or crowded sites re-placed by FPO.
 
 Positions are quantised to ``2**-20`` tile units, so ``1 + p`` is exact and every tile-local
 coordinate is exact in float32.
@@ -223,9 +227,11 @@ def build(colors: int = 2, n: int = 128, method: str = "fpo", seed: int = 0, *, 
           levels=DEFAULT_LEVELS) -> PointTiles:
     """Build a corner-tile point set with ``colors`` colors and about ``n`` points per tile.
 
-    ``optimiser`` defaults to ``core.points.fpo.fpo`` / ``core.points.ccvt.ccvt`` (by ``method``) and
-    must follow their API: ``opt(points, *, fixed, allowed, torus, target, max_iterations, seed)
-    -> (points, info)``.
+    ``optimiser`` defaults to ``core.points.fpo.fpo`` / ``core.points.ccvt.ccvt`` (by ``method``).
+    For FPO-like methods it must follow ``opt(points, *, fixed, allowed, torus, target,
+    max_iterations, seed) -> (points, info)``; for ``method="ccvt"`` the ccvt API (``fixed``,
+    ``torus``, ``points_per_site``, ``max_iterations``, ``seed``). ``levels`` (FPO only): nested
+    optimisation levels, see docs/pointtiles.md (default: one level).
     """
     c = check_colors(colors, 2, 4)
     lay = layout or Layout.for_points(n)
@@ -631,13 +637,13 @@ def measure_tiling(pt: PointTiles, grid: np.ndarray, density: float | None = Non
     margin = d_max(rho)
     dx, dxa, k = open_mindist(pts, rho, (0, 0), (g.shape[1], g.shape[0]), margin)
     out = {"points": int(pts.shape[0]), "delta_x": dx, "avg_delta_x": dxa, "measured": k}
-    psi6 = _psi6(pts[:, :2], g.shape, margin) if psi else None
+    psi6 = _psi6(pts[:, :2]) if psi else None
     if psi6 is not None:
         out.update(psi6)
     return out
 
 
-def _psi6(points, shape, margin):
+def _psi6(points):
     """ψ6 both ways (thesis bond angles, PSA ring edges) over the open Delaunay triangulation."""
     try:
         from .measures import psi6_bond, psi6_psa
@@ -769,6 +775,11 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     if not args.rebuild:
         ap.print_help()
+        return 2
+    known = [name for name, *_ in BUNDLED]
+    unknown = sorted(set(args.only or ()) - set(known))
+    if unknown:
+        print(f"error: unknown set(s) {', '.join(unknown)}; known: {', '.join(known)}", file=sys.stderr)
         return 2
     rebuild(Path(args.out_dir), args.only)
     return 0
