@@ -37,7 +37,6 @@ from dataclasses import dataclass
 from typing import Callable, Iterator, Sequence
 
 import numpy as np
-from scipy.spatial import cKDTree
 
 from .errors import CornerTilesError
 from .points.region import (_check_query, density_image_array, expected_count, points_in_region,
@@ -219,6 +218,8 @@ class Distribution:
                 r = la.r + self.layers[lj].r
                 if r <= 0 or len(oxy) == 0 or not keep.any():
                     continue
+                from scipy.spatial import cKDTree
+
                 cand = np.nonzero(keep)[0]
                 tree = cKDTree(oxy)
                 d, idx = tree.query(xy[cand], k=1, distance_upper_bound=r * (1 + 1e-9) + 1e-300)
@@ -227,12 +228,13 @@ class Distribution:
                 near = oxy[idx[hit]]
                 d2 = (xy[cand[hit], 0] - near[:, 0]) ** 2 + (xy[cand[hit], 1] - near[:, 1]) ** 2
                 keep[cand[hit][d2 < r * r]] = False
-            kept[li] = (xy[keep], ids[keep])
+            kept[li] = (xy, ids) if keep.all() else (xy[keep], ids[keep])
         parts = []
         for li in range(len(self.layers)):
             xy, ids = kept[li]
-            inside = (xy[:, 0] >= x0) & (xy[:, 0] < x1) & (xy[:, 1] >= y0) & (xy[:, 1] < y1)
-            xy, ids = xy[inside], ids[inside]
+            if self.margins[li] > 0:  # queried with a margin: crop to the rectangle
+                inside = (xy[:, 0] >= x0) & (xy[:, 0] < x1) & (xy[:, 1] >= y0) & (xy[:, 1] < y1)
+                xy, ids = xy[inside], ids[inside]
             out = np.empty(len(xy), DTYPE)
             out["x"], out["y"] = xy[:, 0], xy[:, 1]
             seed = self.layers[li].seed
