@@ -7,8 +7,11 @@
   ``corner_tiles.cancel_build`` stops it. ``execute`` (scripts, background mode, F9 redo) builds in
   the calling thread.
 * ``corner_tiles.cancel_build`` -- asks the running build to stop.
+* ``corner_tiles.example_add`` / ``example_remove`` -- further example textures of the tile set.
 * ``corner_tiles.add_to_material`` -- inserts the tiling group into the active object's active
   material with :func:`addon.api.add_tiling_material` (wired to the Principled BSDF).
+* ``corner_tiles.set_tiling_mode`` -- switches the active tiling node to the group of another
+  color mode (links, scale and seed stay).
 
 Errors from the API are :class:`CornerTilesError` with a sentence for the artist: they are shown
 with ``self.report({'ERROR'}, ...)`` and the operator returns ``{'CANCELLED'}`` with nothing added
@@ -229,6 +232,7 @@ class CORNER_TILES_OT_build_tileset(bpy.types.Operator):
 
     _timer = None
     _job: jobs.Job | None = None
+    _announced = False
 
     @classmethod
     def poll(cls, context):
@@ -283,10 +287,18 @@ class CORNER_TILES_OT_build_tileset(bpy.types.Operator):
             job.request_cancel()
         if state.cancel_requested:
             job.request_cancel()
-        if event.type != "TIMER" or not job.done:
-            if event.type == "TIMER":
-                _set_job_state(context, job)
-                _redraw(context)
+        if event.type != "TIMER":
+            return {"PASS_THROUGH"}
+        if not job.done:
+            _set_job_state(context, job)
+            _redraw(context)
+            return {"PASS_THROUGH"}
+        if job.state == "finished" and not self._announced:
+            # Making the node group blocks the main thread (seconds in deterministic mode):
+            # show that first, finish on the next tick.
+            self._announced = True
+            _set_job_state(context, job, jobs.STAGE_LABELS["group"] + "...")
+            _redraw(context)
             return {"PASS_THROUGH"}
         return self._end(context)
 

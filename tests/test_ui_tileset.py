@@ -10,6 +10,7 @@ Undo and redo work in background mode once the undo stack has a first step
 from __future__ import annotations
 
 import json
+from types import SimpleNamespace
 import sys
 from pathlib import Path
 
@@ -301,3 +302,77 @@ def test_switch_mode_on_the_material_node_keeps_links_and_values(ui):
     mat = bpy.data.materials[mat_name]
     node = next(n for n in mat.node_tree.nodes if n.bl_idname == "ShaderNodeGroup")
     assert node.node_tree["corner_tiles_mode"] == "stochastic"
+
+
+def _fake_modal(cls, job):
+    """A stand-in for the running operator instance (Blender makes those only from its event loop):
+    the class's own modal/_end/_cleanup bound to a plain object."""
+    import types
+
+    reports = []
+    fake = types.SimpleNamespace(_job=job, _timer=None, _announced=False,
+                                 report=lambda level, msg: reports.append((set(level), msg)))
+    for name in ("modal", "_end", "_cleanup", "cancel"):
+        setattr(fake, name, types.MethodType(getattr(cls, name), fake))
+    return fake, reports
+
+
+def test_modal_loop_drives_progress_cancel_and_finish(ui):
+    """The modal handler's logic with synthetic events: timer ticks copy progress into the window
+    manager state, the job's end is announced on one tick and completed on the next, Esc cancels."""
+    import threading
+
+    bpy, addon = ui
+    ops = addon.operators_tileset
+    cls = ops.CORNER_TILES_OT_build_tileset
+    _configure(bpy, _packed_example(bpy))
+    state = bpy.context.window_manager.corner_tiles_job
+    tick = SimpleNamespace(type="TIMER", value="NOTHING")
+    esc = SimpleNamespace(type="ESC", value="PRESS")
+
+    gate = threading.Event()
+    real_work = ops._build_work
+
+    def gated(request):  # hold the real build at its first progress report until released
+        work = real_work(request)
+
+        def run(progress, cancel):
+            progress("read", 0.5)
+            assert gate.wait(30)
+            return work(progress, cancel)
+
+        return run
+
+    ops._build_work = gated
+    try:
+        job = ops.start_build(bpy.context)
+        fake, reports = _fake_modal(cls, job)
+        while job.snapshot()["stage"] != "read":
+            threading.Event().wait(0.01)
+        assert fake.modal(bpy.context, tick) == {"PASS_THROUGH"}
+        assert state.running and state.message == "Reading examples..." and 0 < state.progress < 0.05
+        assert fake.modal(bpy.context, SimpleNamespace(type="MOUSEMOVE", value="NOTHING")) == {"PASS_THROUGH"}
+        gate.set()
+        assert job.wait(60) and job.state == "finished"
+        assert fake.modal(bpy.context, tick) == {"PASS_THROUGH"}  # announces the node group step
+        assert state.message == "Making the node group..." and bpy.context.scene.corner_tiles.node_group is None
+        assert fake.modal(bpy.context, tick) == {"FINISHED"}
+        assert bpy.context.scene.corner_tiles.node_group is not None
+        assert not state.running and state.message.startswith("Built ") and ops.jobs.current(ops.JOB_KIND) is None
+        assert reports and reports[-1][0] == {"INFO"}
+
+        # Esc while running: cancelled, reported as a warning, nothing made
+        gate.clear()
+        bpy.context.scene.corner_tiles.seed = 9
+        before = _data_state(bpy)
+        job = ops.start_build(bpy.context)
+        fake, reports = _fake_modal(cls, job)
+        assert fake.modal(bpy.context, esc) == {"PASS_THROUGH"} and job.cancel_requested()
+        gate.set()
+        assert job.wait(60) and job.state == "cancelled"
+        assert fake.modal(bpy.context, tick) == {"CANCELLED"}
+        assert reports == [({"WARNING"}, "Tile set build cancelled")] and state.message == "Cancelled"
+        assert _data_state(bpy) == before and ops.jobs.current(ops.JOB_KIND) is None
+    finally:
+        gate.set()
+        ops._build_work = real_work
