@@ -127,6 +127,59 @@ def hash_unit(ids, seed: int, stream: int = 0) -> np.ndarray:
     return (z >> np.uint64(11)).astype(np.float64) * (1.0 / 9007199254740992.0)
 
 
+# ----------------------------------------------------------------------------- avoidance
+
+def near_any(q: np.ndarray, p: np.ndarray, r: float) -> np.ndarray:
+    """Mask of the points ``q`` (n, 2) closer than ``r`` to any point of ``p`` (m, 2).
+
+    The decision is the exact ``dx*dx + dy*dy < r*r`` of the two points' coordinates, so it does
+    not depend on which other points are present (what locality needs). Candidates come from a
+    uniform grid of cells slightly larger than ``r`` (3 x 3 neighbourhood); when that grid would be
+    much larger than the point sets, a k-d tree finds them instead.
+    """
+    n = len(q)
+    hit = np.zeros(n, bool)
+    if n == 0 or len(p) == 0 or not r > 0:
+        return hit
+    r2 = r * r
+    cell = r * (1.0 + 1e-6)
+    ox = min(q[:, 0].min(), p[:, 0].min())
+    oy = min(q[:, 1].min(), p[:, 1].min())
+    w = int((max(q[:, 0].max(), p[:, 0].max()) - ox) // cell) + 3
+    h = int((max(q[:, 1].max(), p[:, 1].max()) - oy) // cell) + 3
+    if w * h > 4 * (n + len(p)) + 100_000:
+        from scipy.spatial import cKDTree
+
+        d, idx = cKDTree(p).query(q, k=1, distance_upper_bound=cell)
+        found = np.nonzero(np.isfinite(d))[0]
+        near = p[idx[found]]
+        d2 = (q[found, 0] - near[:, 0]) ** 2 + (q[found, 1] - near[:, 1]) ** 2
+        hit[found[d2 < r2]] = True
+        return hit
+    # p sorted by cell; per cell its first index and count (cells padded by one on every side)
+    pk = ((np.floor((p[:, 1] - oy) / cell).astype(np.int64) + 1) * w
+          + np.floor((p[:, 0] - ox) / cell).astype(np.int64) + 1)
+    order = np.argsort(pk, kind="stable")
+    ps, pk = p[order], pk[order]
+    count = np.bincount(pk, minlength=w * h)
+    first = np.concatenate(([0], np.cumsum(count)[:-1]))
+    qk = ((np.floor((q[:, 1] - oy) / cell).astype(np.int64) + 1) * w
+          + np.floor((q[:, 0] - ox) / cell).astype(np.int64) + 1)
+    qx, qy = q[:, 0], q[:, 1]
+    for dy in (-w, 0, w):
+        for dx in (-1, 0, 1):
+            k = qk + (dy + dx)
+            c = count[k]
+            for s in range(int(c.max()) if len(c) else 0):
+                sel = np.nonzero((c > s) & ~hit)[0]
+                if not len(sel):
+                    break
+                j = first[k[sel]] + s
+                d2 = (qx[sel] - ps[j, 0]) ** 2 + (qy[sel] - ps[j, 1]) ** 2
+                hit[sel[d2 < r2]] = True
+    return hit
+
+
 # ----------------------------------------------------------------------------- the distribution
 
 class Distribution:
@@ -218,16 +271,8 @@ class Distribution:
                 r = la.r + self.layers[lj].r
                 if r <= 0 or len(oxy) == 0 or not keep.any():
                     continue
-                from scipy.spatial import cKDTree
-
                 cand = np.nonzero(keep)[0]
-                tree = cKDTree(oxy)
-                d, idx = tree.query(xy[cand], k=1, distance_upper_bound=r * (1 + 1e-9) + 1e-300)
-                hit = np.isfinite(d)
-                # exact squared distance for the decision (independent of the tree's structure)
-                near = oxy[idx[hit]]
-                d2 = (xy[cand[hit], 0] - near[:, 0]) ** 2 + (xy[cand[hit], 1] - near[:, 1]) ** 2
-                keep[cand[hit][d2 < r * r]] = False
+                keep[cand[near_any(xy[cand], oxy, r)]] = False
             kept[li] = (xy, ids) if keep.all() else (xy[keep], ids[keep])
         parts = []
         for li in range(len(self.layers)):
