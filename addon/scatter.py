@@ -266,7 +266,6 @@ def _add_layer(target, mod, instance, mode, spacing, seed, density, dens_value, 
         return
     layer = settings.layers.add()
     layer.name = mod.name
-    layer.modifier = mod.name
     if isinstance(instance, bpy.types.Collection):
         layer.instance_type = "COLLECTION"
         layer.instance_collection = instance
@@ -292,6 +291,7 @@ def _add_layer(target, mod, instance, mode, spacing, seed, density, dens_value, 
     layer.rotation = rotation
     layer.align_to_normal = align
     layer.viewport_percentage = viewport_percent
+    layer.modifier = mod.name  # last: the layer's update callbacks push settings once it names its modifier
     settings.active_layer_index = len(settings.layers) - 1
 
 
