@@ -172,7 +172,7 @@ def add_parser(subparsers) -> None:
                     "scatter layers inside [X0,X1) x [Y0,Y1) of an unbounded world.")
     p.add_argument("--region", type=float, nargs=4, required=True, metavar=("X0", "Y0", "X1", "Y1"))
     p.add_argument("--spacing", type=float, help="spacing (d_max) of a single layer named 'default'")
-    p.add_argument("--seed", type=int, default=0, help="seed of the single --spacing layer")
+    p.add_argument("--seed", type=int, default=None, help="seed of the single --spacing layer (default 0)")
     p.add_argument("--layer", action="append", default=[], metavar="NAME:SPACING[:SEED[:RADIUS]]",
                    help="a layer (repeatable); smaller layers avoid larger ones by the sum of the radii "
                         "(radius default: spacing/4)")
@@ -202,10 +202,12 @@ def _layers(args):
     if args.layer and args.spacing is not None:
         raise CornerTilesError("give either --spacing (one layer) or --layer options, not both")
     if args.layer:
+        if args.seed is not None:
+            raise CornerTilesError("--seed belongs to --spacing; give each --layer its seed as NAME:SPACING:SEED")
         return [parse_layer(t) for t in args.layer]
     if args.spacing is None:
         raise CornerTilesError("give --spacing D (one layer) or at least one --layer NAME:SPACING[:SEED]")
-    return [check_layer(Layer("default", float(args.spacing), int(args.seed)))]
+    return [check_layer(Layer("default", float(args.spacing), int(args.seed or 0)))]
 
 
 def run(args) -> int:

@@ -186,6 +186,8 @@ def test_cli_entry_point_and_progress_on_stderr(tmp_path):
     (["--region", "0", "0", "5", "5"], "--spacing"),
     (["--region", "0", "0", "5", "5", "--spacing", "1", "--layer", "a:1"], "either"),
     (["--region", "0", "0", "5", "5", "--layer", "a"], "name:spacing"),
+    (["--region", "0", "0", "5", "5", "--layer", "a:1", "--seed", "3"], "NAME:SPACING:SEED"),
+    (["--region", "0", "0", "5", "5", "--spacing", "1", "--seed", "-2"], "seed"),
     (["--region", "0", "0", "5", "5", "--layer", "a:x"], "not a number"),
     (["--region", "0", "0", "5", "5", "--layer", "a:1", "--layer", "a:2"], "more than once"),
     (["--region", "0", "0", "5", "5", "--layer", "a:1:-1"], "seed"),
