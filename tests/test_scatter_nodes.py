@@ -211,6 +211,28 @@ def test_vertex_group_density_matches_core(scene):
     assert abs(len(t) - expect) < 0.05 * expect
 
 
+def test_density_image_matches_core(scene):
+    """An image over the footprint (core's density_rect convention, nearest pixel) gives core's points."""
+    bpy = scene
+    from corner_tiles.addon.scatter import add_scatter
+    from corner_tiles.core.points.region import points_in_region, resolve_pointtiles
+
+    rng = np.random.default_rng(4)
+    dens = rng.choice([0.0, 0.25, 0.5, 1.0], size=(6, 8))  # row 0 = north (core convention)
+    img = bpy.data.images.new("dens", 8, 6, float_buffer=True)
+    img.colorspace_settings.name = "Non-Color"
+    px = np.ones((6, 8, 4), np.float32)
+    px[..., :3] = dens[::-1, :, None]  # Blender's pixel row 0 is the bottom (south) row
+    img.pixels.foreach_set(px.ravel())
+    ob = _plane(bpy)
+    add_scatter(ob, _cube(bpy), spacing=SPACING, seed=SEED, density=img)
+    t, _ = _instances(bpy, ob)
+    ref = points_in_region(resolve_pointtiles(None, None), -25, -25, 25, 25, SPACING, SEED, "deterministic",
+                           density=dens)
+    ok, msg = _match(t[:, :2], ref[:, :2], 1e-4)
+    assert ok, msg
+
+
 def test_terrain_points_on_surface(scene):
     bpy = scene
     from mathutils.bvhtree import BVHTree
@@ -232,12 +254,23 @@ def test_terrain_points_on_surface(scene):
     bm.to_mesh(me)
     bm.free()
     me.update()
-    add_scatter(ob, _cube(bpy), spacing=0.5, seed=1)
+    add_scatter(ob, _cube(bpy), spacing=0.5, seed=1, rotation="NONE", align=1.0)
     t, _ = _instances(bpy, ob)
     assert len(t) > 2000
     bvh = BVHTree.FromPolygons([v.co[:] for v in ob.data.vertices], [p.vertices[:] for p in ob.data.polygons])
-    dist = np.array([bvh.find_nearest(p)[3] for p in t])
+    hits = [bvh.find_nearest(p) for p in t]
+    dist = np.array([h[3] for h in hits])
     assert dist.max() < 1e-3, dist.max()
+    # aligned to the normal: each instance's local Z axis is the face normal under it
+    dg = bpy.context.evaluated_depsgraph_get()
+    gs = ob.evaluated_get(dg).evaluated_geometry()
+    pc = gs.instances_pointcloud()
+    m = np.zeros(len(pc.points) * 16, np.float32)
+    pc.attributes["instance_transform"].data.foreach_get("value", m)
+    z_axis = m.reshape(-1, 4, 4)[:, 2, :3]
+    normals = np.array([h[1][:] for h in hits])
+    cos = np.einsum("ij,ij->i", z_axis / np.linalg.norm(z_axis, axis=1, keepdims=True), normals)
+    assert cos.min() > 1 - 1e-4, cos.min()
 
 
 def test_uv_mode_and_collection(scene):
