@@ -22,7 +22,7 @@ import conftest  # noqa: E402,F401  (makes the repo importable as corner_tiles)
 
 from bench._report import write_section  # noqa: E402
 
-RES, SAMPLES, REPEATS = 384, 16, 5
+RES, SAMPLES, REPEATS = 384, 16, 3
 
 
 def _scene(bpy, res=RES):
@@ -43,8 +43,6 @@ def _scene(bpy, res=RES):
 
 def _material(bpy, ob, color_socket_fn):
     mat = bpy.data.materials.new("bench")
-    ob.data.materials.clear()
-    ob.data.materials.append(mat)
     nt = mat.node_tree
     bsdf = next(n for n in nt.nodes if n.bl_idname == "ShaderNodeBsdfPrincipled")
     nt.links.new(color_socket_fn(nt), bsdf.inputs["Base Color"])
@@ -65,6 +63,7 @@ def main() -> None:
     import bpy
 
     import corner_tiles.shader_nodes as sn
+    from corner_tiles.core.errors import CornerTilesError
     from test_shader_group import make_tileset
 
     tmp = Path(tempfile.mkdtemp(prefix="ct-bench-shader-"))
@@ -82,40 +81,72 @@ def main() -> None:
         nt.links.new(mapping.outputs[0], tex.inputs["Vector"])
         return tex.outputs["Color"]
 
-    _material(bpy, ob, plain)
-    base = _time_render(bpy)
-    rows = [("plain Image Texture (repeat)", "-", 1, base, 1.0, "-")]
+    variants = [("plain Image Texture (repeat)", None, "-", "-")]
     for mode in [m for m in sn.available_modes() if m != "semi-stochastic"]:
-        t0 = time.perf_counter()
-        group = sn.build_tiling_group(ts, name=f"bench {mode}", mode=mode)
-        build = time.perf_counter() - t0
-        math_nodes = sum(1 for n in group.nodes if n.bl_idname == "ShaderNodeMath")
+        for source in ("nodes", "map"):
+            t0 = time.perf_counter()
+            try:
+                group = sn.build_tiling_group(ts, name=f"bench {mode} {source}", mode=mode,
+                                              index_source=source, seed=7)
+            except CornerTilesError as exc:
+                print(f"skip {mode}/{source}: {exc}")
+                continue
+            build = time.perf_counter() - t0
+            math_nodes = sum(1 for n in group.nodes if n.bl_idname == "ShaderNodeMath")
+            variants.append((f"tiling group, {mode}, index from {source}", group,
+                             f"{len(group.nodes)} ({math_nodes} Math)", f"{build:.1f} s"))
 
-        def tiled(nt, group=group):
+    def tiled(group):
+        def fn(nt):
             g = nt.nodes.new("ShaderNodeGroup")
             g.node_tree = group
             g.inputs["Scale"].default_value = 4
-            g.inputs["Seed"].default_value = 7
+            if "Seed" in g.inputs:
+                g.inputs["Seed"].default_value = 7
             return g.outputs["Color"]
+        return fn
 
-        _material(bpy, ob, tiled)
-        t = _time_render(bpy)
-        rows.append((f"tiling group, {mode}", f"{len(group.nodes)} ({math_nodes} Math)", 1, t, t / base,
-                     f"{build:.1f} s"))
+    mats = []
+    for name, group, _, _ in variants:
+        mats.append(_material(bpy, ob, plain if group is None else tiled(group)))
+    # interleave the variants (A B C A B C ...) so machine load drifts hit all alike
+    times = [[] for _ in variants]
+    cpu = [[] for _ in variants]
+    for rep in range(REPEATS + 1):
+        for k, mat in enumerate(mats):
+            ob.data.materials.clear()
+            ob.data.materials.append(mat)
+            t, c = time.perf_counter(), time.process_time()
+            bpy.ops.render.render()
+            if rep:  # first round: warm-up (shader compilation, image loading)
+                times[k].append(time.perf_counter() - t)
+                cpu[k].append(time.process_time() - c)
+    base = statistics.median(times[0])
+    base_cpu = statistics.median(cpu[0])
+    rows = []
+    for (name, group, nodes, build), ts_k, cpu_k in zip(variants, times, cpu):
+        t, c = statistics.median(ts_k), statistics.median(cpu_k)
+        rows.append((name, nodes, t, t / base, c, c / base_cpu, build))
     body = [
         f"Scene: one plane filling a {RES}x{RES} orthographic view, Principled BSDF + sun, Cycles CPU, "
         f"{SAMPLES} samples, 2 threads, denoising off; color atlas of a synthetic C=3 set (64 px tiles, "
-        f"4 px gutter, 816x816 px), 4 tiles per UV unit. Median of {REPEATS} renders after a warm-up, "
-        "all in one process.",
+        f"4 px gutter, 648x648 px), 4 tiles per UV unit. Median of {REPEATS} renders per variant after a "
+        "warm-up round, variants interleaved, all in one process. The machine is shared with other jobs, "
+        "so wall times wander between runs; CPU time (all render threads of this process) is the steadier "
+        "measure.",
         "",
-        "| shader | nodes in group | | render time | ratio to plain | group build time |",
-        "|---|---|---|---|---|---|",
+        "| shader | nodes in group | render wall time | ratio | render CPU time | ratio | group build time |",
+        "|---|---|---|---|---|---|---|",
     ]
-    for name, nodes, _, t, ratio, build in rows:
-        body.append(f"| {name} | {nodes} | | {t * 1000:.0f} ms | {ratio:.2f}x | {build} |")
+    for name, nodes, t, ratio, c, cratio, build in rows:
+        body.append(f"| {name} | {nodes} | {t * 1000:.0f} ms | {ratio:.2f}x | {c * 1000:.0f} ms | "
+                    f"{cratio:.2f}x | {build} |")
     body.append("")
-    body.append("Aim: at most 1.3x. The Seed and Scale inputs are left unconnected here, so Cycles folds "
-                "the seed schedule into constants at shader compile time; a linked Seed costs more.")
+    body.append("Aim: at most 1.3x. *index from nodes*: the tile index is computed per shading point by "
+                "the Math nodes built from core.formula (live Seed input; left unconnected here, so Cycles "
+                "folds the seed schedule into constants at shader compile time). *index from map*: one "
+                "Closest lookup in a packed 2039x2039 index image (seed fixed at build time); offered only "
+                "for tilings that are periodic with period 2039.")
     text = "\n".join(body)
     print(text)
     write_section("shader", "Shader: tiling group vs plain Image Texture (Cycles CPU)",
