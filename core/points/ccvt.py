@@ -37,6 +37,22 @@ def _sq_dist(x: np.ndarray, s: np.ndarray, torus: bool) -> np.ndarray:
     return (d * d).sum(axis=-1)
 
 
+def _gain(x: np.ndarray, si: np.ndarray, sj: np.ndarray, torus: bool) -> np.ndarray:
+    """``|x − s_i|² − |x − s_j|²`` for samples x (P, K, 2) of site pairs (P, 2).
+
+    With d = x − s_i and e = s_j − s_i (both wrapped on the torus) this is ``2 d·e − |e|²``, exact as
+    long as d − e needs no wrap (always for samples near their sites); otherwise computed directly.
+    """
+    d = x - si[:, None, :]
+    e = sj - si
+    if torus:
+        d -= np.round(d)
+        e -= np.round(e)
+    if torus and np.abs(d - e[:, None, :]).max() > 0.5:
+        return _sq_dist(x, si[:, None, :], torus) - _sq_dist(x, sj[:, None, :], torus)
+    return 2.0 * (d[..., 0] * e[:, None, 0] + d[..., 1] * e[:, None, 1]) - (e * e).sum(axis=1)[:, None]
+
+
 def _site_edges(sites: np.ndarray, torus: bool) -> np.ndarray:
     # periodic copies only within a margin of a few site spacings (sites are spread evenly)
     margin = min(1.0, 5.0 / math.sqrt(len(sites))) if torus else None
@@ -149,7 +165,7 @@ def _solve(sites, n, ns, m, torus, rng, max_iterations, progress, done, total_bu
             i, j = edges[match_idx, 0], edges[match_idx, 1]
             pool = np.concatenate([members[i], members[j]], axis=1)  # (P, 2m)
             x = samples[pool]
-            g = _sq_dist(x, sites[i][:, None, :], torus) - _sq_dist(x, sites[j][:, None, :], torus)
+            g = _gain(x, sites[i], sites[j], torus)
             # only pairs that can improve: some sample of i gains more than one of j loses
             act = g[:, :m].max(axis=1) > g[:, m:].min(axis=1) + 1e-15
             edge_step[match_idx[~act]] = step
