@@ -20,11 +20,12 @@ from __future__ import annotations
 import threading
 import traceback
 
-# Stages reported by core.texture.build_tileset, in order, with a rough share of the time
-# (measured on 256 px tiles: the per-tile centre patches dominate). Unknown stages fall back to
-# their own fraction.
-STAGES = (("read", 0.05), ("corners", 0.10), ("edges", 0.15), ("tiles", 0.55), ("atlas", 0.10),
-          ("write", 0.05))
+# Stages reported by core.texture.build_tileset, in order, with their share of the build time:
+# measured on skimage's gravel (512 px, C = 2) with 128 and 256 px tiles (tiles 0.75-0.76,
+# corners 0.10-0.17, atlas 0.04-0.14, read and edges <= 0.015); "write" (the PNG files, written
+# by api.build_tileset) is a guess. Unknown stages fall back to their own fraction.
+STAGES = (("read", 0.02), ("corners", 0.12), ("edges", 0.02), ("tiles", 0.72), ("atlas", 0.09),
+          ("write", 0.03))
 
 STAGE_LABELS = {"read": "Reading examples", "corners": "Corner patches", "edges": "Edge seams",
                 "tiles": "Tile centres", "atlas": "Packing the atlas", "write": "Writing files",
