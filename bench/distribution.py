@@ -130,6 +130,7 @@ def main() -> int:
         print(f"parallel --tile-of x{os.cpu_count()}: {par}")
     load1 = os.getloadavg()[0]
 
+    one_run = next(r for r in rows if r["n"] == 1e7 and r["fmt"] == "npy" and r["label"].startswith("1"))
     lines = [
         "`python -m core scatter` run in a fresh process per case; time around `core.cli.main` (imports "
         f"excluded: {base['import_s']:.2f} s), peak RSS of the whole process (Python + numpy/scipy alone: "
@@ -147,7 +148,12 @@ def main() -> int:
         "",
         f"Sharded: the 1e7 single-layer region as {os.cpu_count()} parallel `--tile-of K {os.cpu_count()}` "
         f"processes: {par['count']:,} instances in {par['wall_s']:.2f} s wall (incl. startup; slowest shard "
-        f"{par['run_s']:.2f} s in `main`), peak {par['maxrss_mb']:.0f} MB per process.",
+        f"{par['run_s']:.2f} s in `main`), peak {par['maxrss_mb']:.0f} MB per process. "
+        + (f"Here that is no faster than one process ({one_run['run_s']:.2f} s in `main`): the shards "
+           "compete for the same 2 cores, memory bandwidth and disk with each other and with other work; "
+           "sharding pays off with processes on separate machines or cores that are free."
+           if par["wall_s"] >= one_run["wall_s"] else
+           f"One process took {one_run['wall_s']:.2f} s wall."),
         "",
         "Each case is a cold process: the small cases carry a one-time warm-up inside `main` (first "
         "allocations, lazily imported modules; about 0.7 s when measured by running a 1e6 case twice in "
