@@ -123,5 +123,12 @@ def test_scatter_reexports_round_trip(bpy_clean, tmp_path):
     rows = api.export_scatter_transforms(ground, modifier=mod)
     assert len(rows) == api.scatter_instance_count(ground, mod) > 100
     assert (rows["x"] >= 0).all() and (rows["x"] < 8).all() and len(np.unique(rows["id"])) == len(rows)
+    # the Blender scatter and the scene-distribution CLI place the same points (float32 in nodes)
+    from scipy.spatial import cKDTree
+    from corner_tiles.core.distribution import Distribution, Layer
+    cli = Distribution([Layer("rocks", 0.5, 2)]).query(0, 0, 8, 8)
+    assert len(cli) == len(rows)
+    d, _ = cKDTree(np.c_[cli["x"], cli["y"]]).query(np.c_[rows["x"], rows["y"]])
+    assert d.max() < 1e-5
     api.remove_scatter(ground, mod)
     assert len(ground.modifiers) == 0
