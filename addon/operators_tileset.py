@@ -166,11 +166,23 @@ def start_build(context) -> jobs.Job:
     return job.start()
 
 
+META_KEY = "corner_tiles_tileset_json"  # custom property of the groups we use: the tileset.json text
+
+
+def store_metadata(group, tileset_dir) -> None:
+    """Keep the tile set's ``tileset.json`` on its node group, so the .blend describes its tile
+    set (colors, packing, channels, sources, seed) even where the folder does not exist."""
+    meta = Path(tileset_dir) / "tileset.json"
+    if group is not None and meta.is_file():
+        group[META_KEY] = meta.read_text(encoding="utf-8")
+
+
 def finish_build(context, tileset_dir) -> "bpy.types.NodeTree":
     """Main-thread part after a build: make (or update) the tiling group with packed images and
     remember the tile set in the scene settings."""
     s = context.scene.corner_tiles
     group = _api().tiling_group(tileset_dir, s.material_mode.lower())
+    store_metadata(group, tileset_dir)
     s.tileset_dir = str(tileset_dir)
     s.node_group = group
     return group
@@ -448,6 +460,7 @@ class CORNER_TILES_OT_add_to_material(bpy.types.Operator):
             self.report({"ERROR"}, str(err))
             return {"CANCELLED"}
         s.node_group = node.node_tree
+        store_metadata(node.node_tree, folder)
         self.report({"INFO"}, f"Added {node.node_tree.name!r} to material {mat.name!r}")
         return {"FINISHED"}
 
@@ -509,6 +522,7 @@ class CORNER_TILES_OT_set_tiling_mode(bpy.types.Operator):
         except CornerTilesError as err:
             self.report({"ERROR"}, str(err))
             return {"CANCELLED"}
+        store_metadata(group, folder)
         node.node_tree = group
         node.label = group.name
         self.report({"INFO"}, f"{node.name} now uses {group.name!r}")

@@ -116,6 +116,7 @@ def test_build_from_packed_image_add_to_material_undo_redo(ui):
     assert tex and all(i.packed_file is not None for i in tex)
     after_build = _data_state(bpy)
     assert after_build["node_groups"] == [group.name]
+    assert json.loads(group["corner_tiles_tileset_json"]) == meta  # the file describes its tile set
 
     assert bpy.ops.corner_tiles.add_to_material("EXEC_DEFAULT", True, mode="STOCHASTIC", scale=3.0, seed=5) == {"FINISHED"}
     nodes = mat.node_tree.nodes
@@ -291,6 +292,7 @@ def test_switch_mode_on_the_material_node_keeps_links_and_values(ui):
 
     assert bpy.ops.corner_tiles.set_tiling_mode("EXEC_DEFAULT", True, mode="DETERMINISTIC") == {"FINISHED"}
     assert node.node_tree != stochastic and node.node_tree["corner_tiles_mode"] == "deterministic"
+    assert node.node_tree["corner_tiles_tileset_json"] == stochastic["corner_tiles_tileset_json"]
     links_after = sorted((lk.from_socket.name, lk.to_node.name, lk.to_socket.name)
                          for lk in nt.links if lk.from_node == node or lk.to_node == node)
     assert links_after == links_before and ("Color", "Principled BSDF", "Base Color") in links_after
@@ -376,3 +378,40 @@ def test_modal_loop_drives_progress_cancel_and_finish(ui):
     finally:
         gate.set()
         ops._build_work = real_work
+
+
+def test_saved_file_is_self_contained(ui, tmp_path):
+    """Build + add in the UI, save, delete the cache folder, reopen without the add-on: the group,
+    its packed atlas and the tile set description are all in the .blend."""
+    import shutil
+
+    bpy, _addon = ui
+    import corner_tiles
+
+    img = _packed_example(bpy)
+    _plane(bpy)
+    s = _configure(bpy, img)
+    assert bpy.ops.corner_tiles.build_tileset() == {"FINISHED"}
+    assert bpy.ops.corner_tiles.add_to_material(mode="STOCHASTIC") == {"FINISHED"}
+    group_name, folder = s.node_group.name, Path(s.tileset_dir)
+    meta = json.loads((folder / "tileset.json").read_text())
+    blend = tmp_path / "tiles.blend"
+    bpy.ops.wm.save_as_mainfile(filepath=str(blend))
+    corner_tiles.unregister()
+    try:
+        shutil.rmtree(folder)
+        bpy.ops.wm.read_factory_settings(use_empty=True)
+        bpy.ops.wm.open_mainfile(filepath=str(blend))
+        group = bpy.data.node_groups[group_name]
+        assert json.loads(group["corner_tiles_tileset_json"]) == meta
+        tex = [n.image for n in group.nodes if n.bl_idname == "ShaderNodeTexImage" and n.image is not None]
+        atlas = meta["atlas_size"]
+        assert any(list(i.size) == atlas for i in tex)
+        for i in tex:
+            assert i.packed_file is not None and len(i.pixels) == i.size[0] * i.size[1] * i.channels > 0
+        used = [n for n in bpy.data.materials["plane material"].node_tree.nodes
+                if n.bl_idname == "ShaderNodeGroup"]
+        assert [n.node_tree.name for n in used] == [group_name]
+    finally:
+        bpy.ops.wm.read_factory_settings(use_empty=True)
+        corner_tiles.register()  # the fixture unregisters
