@@ -26,11 +26,12 @@ GROUP_KEY = "corner_tiles_tileset"  # set by shader_nodes.build_tiling_group on 
 
 
 def _mode_key(mode: str) -> str:
+    """The canonical mode name (``shader_nodes.lattice_nodes.normalize_mode``)."""
     from ..shader_nodes.lattice_nodes import normalize_mode
     return normalize_mode(mode)
 
 
-def find_tiling_group(tileset_dir, mode: str = "deterministic"):
+def find_tiling_group(tileset_dir: str | Path, mode: str = "deterministic") -> "bpy.types.ShaderNodeTree | None":
     """An existing tiling group built by Corner Tiles for this tile set folder and mode, or None."""
     folder = str(Path(tileset_dir).resolve())
     mode = _mode_key(mode)
@@ -41,7 +42,8 @@ def find_tiling_group(tileset_dir, mode: str = "deterministic"):
     return None
 
 
-def tiling_group(tileset_dir, mode: str = "deterministic", name: str | None = None):
+def tiling_group(tileset_dir: str | Path, mode: str = "deterministic",
+                 name: str | None = None) -> "bpy.types.ShaderNodeTree":
     """The tiling group of ``tileset_dir`` for ``mode``: reused if already built, else built.
 
     With ``name``, the group of that name is reused when it shows this tile set in this mode and
@@ -68,7 +70,7 @@ def tiling_group(tileset_dir, mode: str = "deterministic", name: str | None = No
     return build_tiling_group(folder, name=base if taken is None else f"{base} {mode}", mode=mode)
 
 
-def object_material(obj, create: bool = True):
+def object_material(obj: "bpy.types.Object", create: bool = True) -> "bpy.types.Material | None":
     """The active material of ``obj`` (a mesh with a UV map); a new one is added if it has none."""
     if obj.type != "MESH":
         raise CornerTilesError(f"{obj.name} is a {obj.type.lower()}, not a mesh; tiling materials need a mesh with UVs")
@@ -85,7 +87,7 @@ def object_material(obj, create: bool = True):
     return mat
 
 
-def _ensure_tree(mat):
+def _ensure_tree(mat: "bpy.types.Material") -> "bpy.types.ShaderNodeTree":
     if mat.node_tree is None:
         mat.use_nodes = True  # Blender 4.x; 5.0 materials always have a tree
     if mat.node_tree is None:
@@ -93,7 +95,7 @@ def _ensure_tree(mat):
     return mat.node_tree
 
 
-def _output_node(nt):
+def _output_node(nt: "bpy.types.ShaderNodeTree") -> "bpy.types.Node | None":
     outs = [n for n in nt.nodes if n.bl_idname == "ShaderNodeOutputMaterial"]
     for n in outs:
         if n.is_active_output:
@@ -101,7 +103,7 @@ def _output_node(nt):
     return outs[0] if outs else None
 
 
-def principled_bsdf(nt, create: bool = True):
+def principled_bsdf(nt: "bpy.types.ShaderNodeTree", create: bool = True) -> "bpy.types.Node | None":
     """The material's Principled BSDF: the one feeding the active output, else any, else a new one
     connected to the output (a Material Output node is added if there is none)."""
     out = _output_node(nt)
@@ -124,21 +126,24 @@ def principled_bsdf(nt, create: bool = True):
     return bsdf
 
 
-def _owned(nt, role: str, group=None):
+def _owned(nt: "bpy.types.ShaderNodeTree", role: str, group=None) -> "bpy.types.Node | None":
+    """The node this module made for ``role`` (and showing ``group``), if any."""
     for n in nt.nodes:
         if n.get(NODE_KEY) == role and (group is None or getattr(n, "node_tree", None) == group):
             return n
     return None
 
 
-def _link(nt, out_socket, in_socket):
+def _link(nt: "bpy.types.ShaderNodeTree", out_socket, in_socket) -> None:
+    """Link, replacing whatever fed ``in_socket`` before."""
     for lk in list(in_socket.links):
         nt.links.remove(lk)
     nt.links.new(out_socket, in_socket)
 
 
-def add_tiling_material(target, tileset_dir, *, mode: str = "deterministic", scale: float = 4.0,
-                        seed: int = 0, name: str | None = None):
+def add_tiling_material(target: "bpy.types.Material | bpy.types.Object", tileset_dir: str | Path, *,
+                        mode: str = "deterministic", scale: float = 4.0, seed: int = 0,
+                        name: str | None = None) -> "bpy.types.ShaderNodeGroup":
     """Add the tiling of ``tileset_dir`` to a material; returns the ``ShaderNodeGroup`` node.
 
     ``target``: a ``bpy.types.Material`` or a mesh ``Object`` (its active material, created if it
