@@ -5,8 +5,8 @@ A layer (``Object.corner_tiles_scatter.layers[k]``) names one geometry-nodes mod
 layer's parameters in the panel updates its modifier's inputs (``properties`` update callbacks call
 :func:`push_layer`).
 
-* ``corner_tiles.scatter_add`` -- scatter the selected object (or the one named by ``instance``)
-  on the active object, starting from the active layer's settings. Refused with a message when
+* ``corner_tiles.scatter_add`` -- scatter the selected object (or the object named by ``instance``,
+  or the objects of the collection named by ``collection``) on the active object, starting from the active layer's settings. Refused with a message when
   the expected count is above the object's instance limit.
 * ``corner_tiles.scatter_remove`` -- remove the active layer and its modifier.
 * ``corner_tiles.scatter_apply`` -- realize the active layer's instances into a new mesh object.
@@ -207,6 +207,11 @@ class CORNER_TILES_OT_scatter_add(bpy.types.Operator):
         description="Object to scatter (empty: the selected object that is not the active one)",
         default="",
     )
+    collection: StringProperty(
+        name="Collection",
+        description="Collection whose objects are scattered (instead of one object)",
+        default="",
+    )
     tiling: EnumProperty(
         name="Tiling",
         description="How the point tiles are chosen on the lattice (fixed once the layer exists)",
@@ -235,7 +240,12 @@ class CORNER_TILES_OT_scatter_add(bpy.types.Operator):
         global _pushing
         ob = context.object
         st = ob.corner_tiles_scatter
-        if self.instance:
+        if self.collection:
+            instance = bpy.data.collections.get(self.collection)
+            if instance is None:
+                self.report({"ERROR"}, f"There is no collection named {self.collection!r} to scatter")
+                return {"CANCELLED"}
+        elif self.instance:
             instance = bpy.data.objects.get(self.instance)
             if instance is None:
                 self.report({"ERROR"}, f"There is no object named {self.instance!r} to scatter")

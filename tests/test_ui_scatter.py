@@ -191,3 +191,18 @@ def test_bad_requests_are_refused_and_change_nothing(scene):
     assert _state(bpy) == {**before, "objects": sorted(before["objects"] + ["empty"]),
                            "modifiers": {**before["modifiers"], "empty": []},
                            "layers": {**before["layers"], "empty": []}}
+
+
+def test_scatter_a_collection(scene):
+    bpy, _addon = scene
+    rocks = bpy.data.collections.new("Rocks")
+    rocks.objects.link(bpy.data.objects["rock"])
+    with pytest.raises(RuntimeError, match="There is no collection named 'Pebbles'"):
+        bpy.ops.corner_tiles.scatter_add(collection="Pebbles")
+    empty = bpy.data.collections.new("Empty")
+    with pytest.raises(RuntimeError, match="the collection 'Empty' is empty: nothing to scatter"):
+        bpy.ops.corner_tiles.scatter_add(collection=empty.name, tiling=FAST)
+    assert bpy.ops.corner_tiles.scatter_add("EXEC_DEFAULT", True, collection="Rocks", tiling=FAST) == {"FINISHED"}
+    layer = bpy.data.objects["ground"].corner_tiles_scatter.layers[0]
+    assert layer.instance_type == "COLLECTION" and layer.instance_collection == rocks
+    assert layer.instance_count > 0
