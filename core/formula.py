@@ -222,8 +222,10 @@ def deterministic_color(ops, i, j, colors: int, seed):
     offsets = hash_offsets(ops, seed, STREAM_DETERMINISTIC)
     pts = [(0, 0), (1, 0), (-1, 0), (0, 1), (0, -1)]
     vals = [_field_pair(ops, ops.add(i, dx), ops.add(j, dy), offsets) for dx, dy in pts]
-    # ties (filtered value 0) break up on even and down on odd lattice points: symmetric overall
-    tie = ops.sub(ops.mul(ops.mod(ops.add(i, j), 2), 2), 1)
+    # ties (filtered value 0) break up or down by the parity of (i mod P) + (j mod P): symmetric
+    # overall, and it keeps the whole function periodic with period P (an index map of one period
+    # holds the entire tiling, see shader_nodes.lattice_nodes.index_map)
+    tie = ops.sub(ops.mul(ops.mod(ops.add(ops.mod(i, P), ops.mod(j, P)), 2), 2), 1)
     x = _filtered(ops, vals[0][0], [v[0] for v in vals[1:]], tie)
     y = _filtered(ops, vals[0][1], [v[1] for v in vals[1:]], tie)
     return sector_color(ops, x, y, colors)
