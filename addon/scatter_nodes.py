@@ -30,8 +30,6 @@ import math
 
 import numpy as np
 
-from ..core.errors import CornerTilesError
-
 GROUP_PREFIX = "CT Scatter"
 TILES_PREFIX = "CT Point Tiles"
 ATTR_RANK = "ct_rank"
@@ -254,13 +252,8 @@ def _interface(ng):
             s.default_value = default
         for k, v in extra.items():
             setattr(s, k, v)
-        if name == "Density":
-            s.default_attribute_name = ""
+    # "Density" is a field input: the modifier can feed it a vertex group or attribute by name
     ng.interface.new_socket(name="Geometry", in_out="OUTPUT", socket_type="NodeSocketGeometry")
-    # fields that are sampled on the target (density) must accept attributes
-    for item in ng.interface.items_tree:
-        if getattr(item, "in_out", "") == "INPUT" and item.name in ("Density",):
-            item.force_non_field = False
 
 
 def _build(ng, pt, tiling, tiles_ob):
@@ -441,8 +434,7 @@ def _build(ng, pt, tiling, tiles_ob):
 
     align = b.node("FunctionNodeAlignRotationToVector", None, I["Align to Normal"], b.named("ct_normal", "FLOAT_VECTOR"),
                    axis="Z", pivot_axis="AUTO")
-    spin = b.node("FunctionNodeAxisAngleToRotation", (0.0, 0.0, 1.0), _sock(rnd_angle.outputs, "Value_001")
-                  if _has(rnd_angle.outputs, "Value_001") else rnd_angle.outputs["Value"])
+    spin = b.node("FunctionNodeAxisAngleToRotation", (0.0, 0.0, 1.0), _value_out(rnd_angle, "FLOAT"))
     about_n = b.node("FunctionNodeRotateRotation", align.outputs[0], spin.outputs[0], rotation_space="LOCAL")
     about_z = b.node("FunctionNodeRotateRotation", align.outputs[0], spin.outputs[0], rotation_space="GLOBAL")
     rsw = b.node("GeometryNodeIndexSwitch", data_type="ROTATION")
@@ -484,10 +476,6 @@ def _place(b, pts, valid, position, normal, density):
     g = b.store(g, "ct_density", outs[3], "FLOAT")
     g = b.store(g, "ct_normal", outs[2], "FLOAT_VECTOR")
     return b.node("GeometryNodeSetPosition", g, True, outs[1]).outputs[0]
-
-
-def _has(sockets, identifier):
-    return any(s.identifier == identifier for s in sockets)
 
 
 def _value_out(random_node, data_type):
