@@ -222,6 +222,14 @@ def add_scatter(target, instance, spacing=1.0, seed=0, mode="WORLD", density=Non
         warnings.warn(msg, RuntimeWarning, stacklevel=2)
 
     pt = _resolve_pointtiles(pointtiles)
+    side = s * math.sqrt(SQRT3 * pt.mean_points / 2.0)
+    cells = (math.floor(rect[2] / side) - math.floor(rect[0] / side) + 3) * \
+        (math.floor(rect[3] / side) - math.floor(rect[1] / side) + 3)
+    if cells > sn.MAX_CELLS:
+        raise CornerTilesError(
+            f"the scatter on {target.name!r} would need {cells:,} lattice cells at spacing {s:g}, more than "
+            f"the node group handles ({sn.MAX_CELLS:,}, about {sn.MAX_CELLS * pt.mean_points:,.0f} instances); "
+            "use a larger spacing or split the surface")
     ng = sn.ensure_scatter_group(pt, tiling)
     mod = target.modifiers.new(name or "Corner Tiles Scatter", "NODES")
     mod.node_group = ng

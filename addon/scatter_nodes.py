@@ -37,8 +37,8 @@ ATTR_TILE = "ct_tile"
 ATTR_OFFSET = "ct_tile_offset"
 ATTR_COUNT = "ct_tile_count"
 ATTR_ID = "id"
-BUILDER_VERSION = 2
-MAX_CELLS = 400_000  # clamp of the cell grid inside the tree (about 50 M points), against runaway edits
+BUILDER_VERSION = 3
+MAX_CELLS = 80_000  # clamp of the cell grid inside the tree (~10 M points), against runaway live edits
 
 # Interface of the scatter group: (name, socket type, default, extra settings)
 INPUTS = (

@@ -380,9 +380,35 @@ def test_errors(scene):
         add_scatter(ground, rock, density="nope")
     with pytest.raises(CornerTilesError, match="itself"):
         add_scatter(ground, ground)
+    with pytest.raises(CornerTilesError, match="lattice cells"), pytest.warns(RuntimeWarning, match="limit"):
+        add_scatter(ground, rock, spacing=0.001, force=True)
     wall = _plane(bpy, size=4.0, name="Wall")
     wall.rotation_euler = (math.pi / 2, 0, 0)
     bpy.context.view_layer.update()
     with pytest.raises(CornerTilesError, match="zero area"):
         add_scatter(wall, rock)
     assert all(len(o.modifiers) == 0 for o in bpy.data.objects)
+
+
+def test_live_edits_without_faces_or_uvs_do_not_fail(scene):
+    """Deleting the faces (or the UVs in UV mode) after adding a scatter leaves no instances, no error."""
+    bpy = scene
+    import bmesh
+
+    from corner_tiles.addon.scatter import add_scatter, scatter_instance_count
+
+    ob = _plane(bpy, size=10.0)
+    rock = _cube(bpy)
+    world = add_scatter(ob, rock, spacing=0.5)
+    uvmod = add_scatter(ob, rock, spacing=0.02, mode="UV")
+    assert scatter_instance_count(ob, world) > 0 and scatter_instance_count(ob, uvmod) > 0
+    ob.data.uv_layers.remove(ob.data.uv_layers[0])
+    ob.data.update()
+    assert scatter_instance_count(ob, uvmod) == 0
+    bm = bmesh.new()
+    bm.from_mesh(ob.data)
+    bmesh.ops.delete(bm, geom=bm.faces[:], context="FACES_ONLY")
+    bm.to_mesh(ob.data)
+    bm.free()
+    ob.data.update()
+    assert scatter_instance_count(ob, world) == 0
