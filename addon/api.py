@@ -11,7 +11,11 @@
     rows = api.export_scatter_transforms(bpy.data.objects["ground"], "rocks.csv")
 
 * :func:`build_tileset` -- texture tile set from images (paths, arrays or ``bpy`` images) into a folder;
-* :func:`add_tiling_material` -- the set's tiling node group wired into a material (``addon.materials``);
+* :func:`add_tiling_material` -- the set's tiling node group wired into a material (``addon.materials``;
+  by default the tile index comes from an index map for the seed, fast to render; ``live_seed=True``
+  gives the group a live Seed input computed by Math nodes, slower to render);
+* :func:`update_tiling_node`, :func:`tiling_node_settings` -- change / read the mode, seed and index
+  source of a tiling node (a map-based node is switched to the group for the new seed);
 * :func:`add_scatter`, :func:`apply_scatter`, :func:`remove_scatter`, :func:`scatter_instance_count`
   -- the geometry-nodes scatter (``addon.scatter``, re-exported here);
 * :func:`export_scatter_transforms` -- the evaluated instances of an object as rows
@@ -35,11 +39,12 @@ import bpy
 import numpy as np
 
 from ..core.errors import CornerTilesError
-from .materials import add_tiling_material, tiling_group  # noqa: F401  (public API)
+from .materials import (add_tiling_material, tiling_group, tiling_node_settings,  # noqa: F401  (public API)
+                        update_tiling_node)
 
 __all__ = ["CornerTilesError", "EXPORT_DTYPE", "add_scatter", "add_tiling_material", "apply_scatter",
            "build_tileset", "export_scatter_transforms", "image_to_array", "remove_scatter",
-           "scatter_instance_count", "tiling_group"]
+           "scatter_instance_count", "tiling_group", "tiling_node_settings", "update_tiling_node"]
 
 ProgressFn = Callable[[str, float], None]
 CancelFn = Callable[[], bool]

@@ -10,6 +10,20 @@ material and links it to the material's Principled BSDF:
 The UV comes from the object's active UV map (a UV Map node naming it; with a bare material the
 group's own default, the active UV map at render time). Nodes that the wiring does not need are
 left alone; running it again reuses the Group node and Normal Map node it made before.
+
+**Index map or live seed.** By default (``live_seed=False``) the group reads the tile index from
+a packed 2039 x 2039 index map holding one full period of the tiling for the chosen seed: about
+1.2x the render time of a plain Image Texture in Cycles, but the seed is baked into the group, so
+changing it rebuilds the group (:func:`update_tiling_node`). With ``live_seed=True`` the index is
+computed per sample by Math nodes and the group has a ``Seed`` input that can be edited or driven
+freely (1.7x stochastic, 4.7x deterministic; docs/benchmarks.md "shader"). Semi-stochastic
+tilings are not periodic and always use the node math.
+
+A group is reused when one exists for the same tile set folder, mode, index source and (for an
+index map) seed. Groups without a name of their own are called
+``Corner Tiles <folder> <mode> seed <n>`` (index map) or ``Corner Tiles <folder> <mode> live seed``.
+A group that no node uses any more after a change is removed with its images, so changing seeds
+leaves no unused data behind.
 """
 
 from __future__ import annotations
@@ -23,6 +37,8 @@ from ..core.texture.tileset_io import read_tileset
 
 NODE_KEY = "corner_tiles_node"  # custom property on nodes this module made: their role
 GROUP_KEY = "corner_tiles_tileset"  # set by shader_nodes.build_tiling_group on its groups
+OWNER_KEY = "corner_tiles_group"  # set by shader_nodes.build_tiling_group on its groups' images
+AUTO_KEY = "corner_tiles_auto_name"  # on groups named by this module (not by the caller)
 
 
 def _mode_key(mode: str) -> str:
@@ -31,24 +47,73 @@ def _mode_key(mode: str) -> str:
     return normalize_mode(mode)
 
 
-def find_tiling_group(tileset_dir: str | Path, mode: str = "deterministic") -> "bpy.types.ShaderNodeTree | None":
-    """An existing tiling group built by Corner Tiles for this tile set folder and mode, or None."""
+def index_source(mode: str, live_seed: bool = False) -> str:
+    """``"nodes"`` (Math nodes, live Seed input) or ``"map"`` (index map image, seed fixed):
+    the map unless ``live_seed`` is asked for or the mode is semi-stochastic (not periodic)."""
+    return "nodes" if live_seed or _mode_key(mode) == "semi-stochastic" else "map"
+
+
+def check_seed(seed) -> int:
+    """The seed as an int, or a :class:`CornerTilesError` naming the allowed range."""
+    from ..shader_nodes.lattice_nodes import SEED_MAX
+
+    try:
+        ok = not isinstance(seed, bool) and int(seed) == seed and 0 <= int(seed) <= SEED_MAX
+    except (TypeError, ValueError):
+        ok = False
+    if not ok:
+        raise CornerTilesError(f"the seed must be a whole number 0..{SEED_MAX}, not {seed!r}")
+    return int(seed)
+
+
+def _is_ours(ng) -> bool:
+    return ng is not None and ng.bl_idname == "ShaderNodeTree" and GROUP_KEY in ng
+
+
+def _matches(ng, folder: str, mode: str, source: str, seed: int) -> bool:
+    """Does group ``ng`` show this tile set folder (resolved path) in this mode and index source
+    (and, for an index map, this seed)?"""
+    if not _is_ours(ng) or ng.get(GROUP_KEY) != folder or ng.get("corner_tiles_mode") != mode:
+        return False
+    have = ng.get("corner_tiles_index_source", "nodes")
+    if have != source:
+        return False
+    return source == "nodes" or str(ng.get("corner_tiles_seed", "0")) == str(int(seed))
+
+
+def find_tiling_group(tileset_dir: str | Path, mode: str = "deterministic", *, live_seed: bool = False,
+                      seed: int = 0) -> "bpy.types.ShaderNodeTree | None":
+    """An existing tiling group built by Corner Tiles for this tile set folder, mode and index
+    source (and seed, for an index map), or None."""
     folder = str(Path(tileset_dir).resolve())
     mode = _mode_key(mode)
+    source = index_source(mode, live_seed)
     for ng in bpy.data.node_groups:
-        if (ng.bl_idname == "ShaderNodeTree" and ng.get(GROUP_KEY) == folder
-                and ng.get("corner_tiles_mode") == mode and ng.get("corner_tiles_index_source", "nodes") == "nodes"):
+        if _matches(ng, folder, mode, source, seed):
             return ng
     return None
 
 
-def tiling_group(tileset_dir: str | Path, mode: str = "deterministic",
-                 name: str | None = None) -> "bpy.types.ShaderNodeTree":
+def group_name(tileset_dir: str | Path, mode: str, *, live_seed: bool = False, seed: int = 0) -> str:
+    """The name :func:`tiling_group` gives a new group (before making it unique)."""
+    mode = _mode_key(mode)
+    tail = "live seed" if index_source(mode, live_seed) == "nodes" else f"seed {int(seed)}"
+    return f"Corner Tiles {Path(tileset_dir).resolve().name} {mode} {tail}"
+
+
+def tiling_group(tileset_dir: str | Path, mode: str = "deterministic", name: str | None = None, *,
+                 live_seed: bool = False, seed: int = 0) -> "bpy.types.ShaderNodeTree":
     """The tiling group of ``tileset_dir`` for ``mode``: reused if already built, else built.
 
-    With ``name``, the group of that name is reused when it shows this tile set in this mode and
-    built (or rebuilt in place) otherwise. Without, a group already built for the set and mode is
-    reused; a new one is called ``Corner Tiles <folder>`` (``... <mode>`` when that name is taken).
+    ``live_seed=False`` (default): the tile index comes from an index map built for ``seed``
+    (fast to render; the group has no Seed input). ``live_seed=True``: Math nodes with a live
+    ``Seed`` input (slower to render; ``seed`` is the input's default). Semi-stochastic: always
+    nodes.
+
+    With ``name``, the group of that name is reused when it matches (folder, mode, index source,
+    seed of a map) and built, or rebuilt in place, otherwise. Without, a matching group is reused
+    wherever it is; a new one is called :func:`group_name` (`` 2``, `` 3``... when a group not
+    made for this tile set has that name).
     """
     from ..shader_nodes import build_tiling_group
 
@@ -56,19 +121,143 @@ def tiling_group(tileset_dir: str | Path, mode: str = "deterministic",
     if not (folder / "tileset.json").is_file():
         raise CornerTilesError(f"{folder}: not a tile set folder (no tileset.json); build a tile set first")
     mode = _mode_key(mode)
+    seed = check_seed(seed)
+    source = index_source(mode, live_seed)
+    resolved = str(folder.resolve())
     if name is not None:
         ng = bpy.data.node_groups.get(name)
-        if (ng is not None and ng.get(GROUP_KEY) == str(folder.resolve())
-                and ng.get("corner_tiles_mode") == mode and ng.get("corner_tiles_index_source", "nodes") == "nodes"):
+        if _matches(ng, resolved, mode, source, seed):
             return ng
-        return build_tiling_group(folder, name=name, mode=mode)
-    ng = find_tiling_group(folder, mode)
+        ng = build_tiling_group(folder, name=name, mode=mode, index_source=source, seed=seed)
+        if AUTO_KEY in ng:
+            del ng[AUTO_KEY]
+        return ng
+    ng = find_tiling_group(folder, mode, live_seed=live_seed, seed=seed)
     if ng is not None:
         return ng
-    base = f"Corner Tiles {folder.resolve().name}"
-    taken = bpy.data.node_groups.get(base)
-    return build_tiling_group(folder, name=base if taken is None else f"{base} {mode}", mode=mode)
+    base = group_name(folder, mode, live_seed=live_seed, seed=seed)
+    new, k = base, 1
+    while bpy.data.node_groups.get(new) is not None:
+        k += 1
+        new = f"{base} {k}"
+    ng = build_tiling_group(folder, name=new, mode=mode, index_source=source, seed=seed)
+    ng[AUTO_KEY] = True
+    return ng
 
+
+# ----------------------------------------------------------------------------- group nodes
+
+def group_nodes_using(group) -> list:
+    """Every Group node (in materials, node groups, worlds, lights) that shows ``group``."""
+    trees = [m.node_tree for m in bpy.data.materials if m.node_tree is not None]
+    trees += [w.node_tree for w in bpy.data.worlds if w.node_tree is not None]
+    trees += [lt.node_tree for lt in bpy.data.lights if getattr(lt, "node_tree", None) is not None]
+    trees += list(bpy.data.node_groups)
+    return [n for t in trees for n in t.nodes
+            if n.bl_idname == "ShaderNodeGroup" and n.node_tree == group]
+
+
+def remove_group_if_unused(group, replacement=None) -> bool:
+    """Remove a Corner Tiles tiling group that no Group node shows any more, with its images.
+
+    Scenes whose Corner Tiles settings point at it are pointed at ``replacement``. Groups not made
+    by Corner Tiles, or still shown by a node, are left alone. Returns True if removed.
+    """
+    if not _is_ours(group) or group_nodes_using(group):
+        return False
+    for scene in bpy.data.scenes:
+        settings = getattr(scene, "corner_tiles", None)
+        if settings is not None and settings.node_group == group:
+            settings.node_group = replacement
+    name = group.name
+    for img in list(bpy.data.images):
+        if img.get(OWNER_KEY) == name:
+            bpy.data.images.remove(img)
+    bpy.data.node_groups.remove(group)
+    return True
+
+
+def _swap_group(node, group) -> None:
+    """Show ``group`` in ``node``; links are kept by socket *name* (Blender matches a new group's
+    sockets by identifier, which differ between groups with and without a Seed input), as are
+    the unlinked Scale and Seed values."""
+    if node.node_tree == group:
+        return
+    nt = node.id_data
+    ins = [(lk.from_socket, lk.to_socket.name) for s in node.inputs for lk in s.links]
+    outs = [(s.name, lk.to_socket) for s in node.outputs for lk in s.links]
+    values = {s.name: s.default_value for s in node.inputs
+              if s.name in ("Scale", "Seed") and hasattr(s, "default_value")}
+    for s in list(node.inputs) + list(node.outputs):
+        for lk in list(s.links):
+            nt.links.remove(lk)
+    node.node_tree = group
+    for from_socket, name in ins:
+        if name in node.inputs:
+            nt.links.new(from_socket, node.inputs[name])
+    for name, to_socket in outs:
+        if name in node.outputs:
+            nt.links.new(node.outputs[name], to_socket)
+    for name, value in values.items():
+        if name in node.inputs:
+            node.inputs[name].default_value = value
+    node.label = group.name
+
+
+def tiling_node_settings(node) -> dict:
+    """What a tiling Group node shows: ``{"tileset_dir", "mode", "live_seed", "seed"}``.
+
+    ``seed``: the node's Seed input with the node math (its value when unlinked), else the seed
+    built into the group's index map.
+    """
+    tree = getattr(node, "node_tree", None)
+    if not _is_ours(tree):
+        raise CornerTilesError(f"node {getattr(node, 'name', node)!r} does not show a Corner Tiles tiling group")
+    live = tree.get("corner_tiles_index_source", "nodes") == "nodes"
+    seed = int(str(tree.get("corner_tiles_seed", "0")))
+    sock = node.inputs.get("Seed") if live else None
+    if sock is not None:
+        seed = int(round(sock.default_value))
+    return {"tileset_dir": str(tree[GROUP_KEY]), "mode": str(tree.get("corner_tiles_mode", "deterministic")),
+            "live_seed": live, "seed": seed}
+
+
+def update_tiling_node(node: "bpy.types.ShaderNodeGroup", *, mode: str | None = None, seed: int | None = None,
+                       live_seed: bool | None = None) -> "bpy.types.ShaderNodeTree":
+    """Change the mode, seed or index source of a tiling Group node; returns the group it shows.
+
+    Arguments left at None keep the node's current value. With the live-seed node math, a new seed
+    only sets the node's Seed input. Otherwise the node is switched to the group for the new
+    settings (reused, or built: an index map takes a few seconds, the deterministic node math
+    ~6 s); links, Scale and Seed values stay, and the group the node showed before is removed with
+    its images when no other node uses it. On an error nothing is changed.
+    """
+    cur = tiling_node_settings(node)
+    mode = _mode_key(cur["mode"] if mode is None else mode)
+    seed = cur["seed"] if seed is None else check_seed(seed)
+    live = cur["live_seed"] if live_seed is None else bool(live_seed)
+    folder = Path(cur["tileset_dir"])
+    old = node.node_tree
+    if not _matches(old, str(folder), mode, index_source(mode, live), seed):
+        if not (folder / "tileset.json").is_file():
+            raise CornerTilesError(f"{folder}: the tile set folder of {old.name!r} is gone; build the tile set "
+                                   "again to change its mode or seed")
+        group = tiling_group(folder, mode, live_seed=live, seed=seed)
+        _copy_metadata(old, group)
+        _swap_group(node, group)
+        remove_group_if_unused(old, replacement=group)
+    if "Seed" in node.inputs and not node.inputs["Seed"].is_linked:
+        node.inputs["Seed"].default_value = float(seed)
+    return node.node_tree
+
+
+def _copy_metadata(src, dst) -> None:
+    key = "corner_tiles_tileset_json"  # the tile set description the UI keeps on its groups
+    if src is not None and key in src and key not in dst:
+        dst[key] = src[key]
+
+
+# ----------------------------------------------------------------------------- materials
 
 def object_material(obj: "bpy.types.Object", create: bool = True) -> "bpy.types.Material | None":
     """The active material of ``obj`` (a mesh with a UV map); a new one is added if it has none."""
@@ -143,24 +332,27 @@ def _link(nt: "bpy.types.ShaderNodeTree", out_socket, in_socket) -> None:
 
 def add_tiling_material(target: "bpy.types.Material | bpy.types.Object", tileset_dir: str | Path, *,
                         mode: str = "deterministic", scale: float = 4.0, seed: int = 0,
-                        name: str | None = None) -> "bpy.types.ShaderNodeGroup":
+                        live_seed: bool = False, name: str | None = None) -> "bpy.types.ShaderNodeGroup":
     """Add the tiling of ``tileset_dir`` to a material; returns the ``ShaderNodeGroup`` node.
 
     ``target``: a ``bpy.types.Material`` or a mesh ``Object`` (its active material, created if it
     has none; the object must have a UV map). ``mode``: the color distribution (built into the
-    group); ``scale``: tiles per UV unit; ``seed``: 0..2**24-1 (the group's Seed input);
-    ``name``: the node group's name (default: ``Corner Tiles <folder>``).
-    """
-    from ..shader_nodes.lattice_nodes import SEED_MAX
+    group); ``scale``: tiles per UV unit; ``seed``: 0..2**24-1, which tiling;
+    ``live_seed``: False (default) reads the tile index from an index map built for ``seed``
+    (fast render, seed fixed in the group: change it with this function or
+    :func:`update_tiling_node`); True computes it with Math nodes and gives the group a live
+    ``Seed`` input (slower render). ``name``: the node group's name (default: :func:`group_name`).
 
+    Running it again on the same material reuses the Group node it made for this tile set (links
+    kept) and removes the group it showed before if nothing else uses it.
+    """
     try:
         scale = float(scale)
     except (TypeError, ValueError):
         raise CornerTilesError(f"the scale must be a number, not {scale!r}") from None
     if not scale > 0:
         raise CornerTilesError(f"the scale (tiles per UV unit) must be positive, not {scale}")
-    if isinstance(seed, bool) or int(seed) != seed or not 0 <= int(seed) <= SEED_MAX:
-        raise CornerTilesError(f"the seed must be a whole number 0..{SEED_MAX}, not {seed!r}")
+    seed = check_seed(seed)
     obj = None
     if isinstance(target, bpy.types.Object):
         obj = target
@@ -169,17 +361,26 @@ def add_tiling_material(target: "bpy.types.Material | bpy.types.Object", tileset
         raise CornerTilesError(f"add_tiling_material needs a material or a mesh object, not {type(target).__name__}")
     folder = Path(tileset_dir)
     meta = read_tileset(folder, load_images=False).meta  # validates the folder before any change
-    group = tiling_group(folder, mode, name)
+    group = tiling_group(folder, mode, name, live_seed=live_seed, seed=seed)
     mat = object_material(obj) if obj is not None else target
     nt = _ensure_tree(mat)
     bsdf = principled_bsdf(nt)
 
+    resolved = str(folder.resolve())
     gnode = _owned(nt, "group", group)
+    if gnode is None:  # our node showing another group of this tile set (other mode or seed)
+        gnode = next((n for n in nt.nodes if n.get(NODE_KEY) == "group" and n.bl_idname == "ShaderNodeGroup"
+                      and _is_ours(n.node_tree) and n.node_tree.get(GROUP_KEY) == resolved), None)
     if gnode is None:
         gnode = nt.nodes.new("ShaderNodeGroup")
         gnode.node_tree = group
         gnode[NODE_KEY] = "group"
         gnode.location = (bsdf.location.x - 500, bsdf.location.y)
+    old = gnode.node_tree
+    if old != group:
+        _copy_metadata(old, group)
+        _swap_group(gnode, group)
+        remove_group_if_unused(old, replacement=group)
     gnode.label = group.name
     gnode.inputs["Scale"].default_value = scale
     if "Seed" in gnode.inputs:

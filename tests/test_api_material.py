@@ -104,7 +104,10 @@ def test_build_from_packed_image_add_to_material_and_bake_shows_the_texture(api,
     assert not bsdf.inputs["Normal"].is_linked and not bsdf.inputs["Alpha"].is_linked  # no such channels
     uv = _links_to(nt, node, "Vector")[0][0]
     assert uv.bl_idname == "ShaderNodeUVMap" and uv.uv_map == "UVMap"
-    assert node.inputs["Scale"].default_value == 4.0 and node.inputs["Seed"].default_value == 3.0
+    assert node.inputs["Scale"].default_value == 4.0
+    # default: the tile index comes from the group's index map, built for seed 3 (no Seed input)
+    assert "Seed" not in node.inputs
+    assert node.node_tree["corner_tiles_index_source"] == "map" and node.node_tree["corner_tiles_seed"] == "3"
 
     # the base color the renderer sees is the tiling of the CPU reference
     from corner_tiles.core.texture import render
@@ -155,9 +158,13 @@ def test_channels_are_wired_normal_map_roughness_and_alpha(api, bpy_clean, tmp_p
     # again: the same group and nodes are reused, nothing duplicated
     groups = len(bpy.data.node_groups)
     nodes = len(nt.nodes)
-    node2 = api.add_tiling_material(mat, folder, scale=6.0, seed=2)
+    node2 = api.add_tiling_material(mat, folder, scale=6.0)
     assert node2 == node and len(bpy.data.node_groups) == groups and len(nt.nodes) == nodes
     assert node.inputs["Scale"].default_value == 6.0
+    # another seed: the same node shows the group for that seed; the old group, unused, is gone
+    node2 = api.add_tiling_material(mat, folder, scale=6.0, seed=2)
+    assert node2 == node and len(bpy.data.node_groups) == groups and len(nt.nodes) == nodes
+    assert node.node_tree["corner_tiles_seed"] == "2" and _links_to(nt, bsdf, "Roughness") == [(node, "Roughness")]
     # another mode is another group; the first stays as it was
     node3 = api.add_tiling_material(bpy.data.materials.new("m2"), folder, mode="stochastic")
     assert node3.node_tree != node.node_tree and node3.node_tree.get("corner_tiles_mode") == "stochastic"
