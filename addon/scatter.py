@@ -20,6 +20,7 @@ box, with ``spacing`` in UV units, and maps the points with Sample UV Surface.
 from __future__ import annotations
 
 import math
+import re
 import warnings
 
 import bpy
@@ -122,7 +123,7 @@ def is_scatter_modifier(mod) -> bool:
 def add_scatter(target, instance, spacing=1.0, seed=0, mode="WORLD", density=None, scale_range=(1.0, 1.0),
                 rotation="NORMAL", align=1.0, viewport_percent=100.0, name=None, *,
                 tiling="deterministic", pointtiles=None, uv_map=None, keep_surface=True,
-                max_instances=DEFAULT_LIMIT, force=False):
+                max_instances=DEFAULT_LIMIT, force=False, weights=None):
     """Add a tiled scatter of ``instance`` (object or collection) on mesh object ``target``.
 
     ``density``: None (all points), a float in [0, 1], a vertex-group name, a ``bpy.types.Image``
@@ -130,7 +131,9 @@ def add_scatter(target, instance, spacing=1.0, seed=0, mode="WORLD", density=Non
     ``("ATTRIBUTE", name)`` (a float attribute of the mesh). A point is kept iff its rank < density.
     ``tiling``: lattice color mode ("deterministic" | "stochastic"); ``pointtiles``: a point tile
     set, a path or None (bundled C=2 FPO set). Requests above ``max_instances`` expected instances
-    raise unless ``force=True`` (then only a warning). Returns the ``NodesModifier``.
+    raise unless ``force=True`` (then only a warning). ``weights`` (collections only): how often
+    each child is picked, a mapping ``{object name: weight}`` (missing names: 1) or a sequence in
+    :func:`pick_order`; at most 8 children. Returns the ``NodesModifier``.
     """
     _check_target(target)
     s = _check_spacing(spacing)
@@ -158,6 +161,7 @@ def add_scatter(target, instance, spacing=1.0, seed=0, mode="WORLD", density=Non
         use_collection = True
     else:
         raise CornerTilesError(f"the instance must be an object or a collection, not {instance!r}")
+    pick_weights = _pick_weights(instance, weights) if weights is not None else None
     try:
         smin, smax = (float(v) for v in scale_range)
     except (TypeError, ValueError):
@@ -260,10 +264,51 @@ def add_scatter(target, instance, spacing=1.0, seed=0, mode="WORLD", density=Non
     put("Align to Normal", align)
     put("Viewport Percent", viewport_percent)
     put("Keep Surface", bool(keep_surface))
+    put("Use Weights", pick_weights is not None)
+    for k, w in enumerate(pick_weights or ()):
+        put(f"Weight {k + 1}", w)
     _add_layer(target, mod, instance, mode, s, seed_i, density, dens_value, dens_attr, dens_image,
                smin, smax, rotation, align, viewport_percent)
     target.update_tag()
     return mod
+
+
+def _natural_key(name: str):
+    return [int(t) if t.isdigit() else t.casefold() for t in re.split(r"(\d+)", name)]
+
+
+def pick_order(collection) -> list:
+    """The children of ``collection`` in the order the scatter picks them (Collection Info order:
+    names sorted case-insensitively, numbers by value)."""
+    return sorted(collection.objects, key=lambda o: _natural_key(o.name))
+
+
+def _pick_weights(instance, weights) -> list[float]:
+    if not isinstance(instance, bpy.types.Collection):
+        raise CornerTilesError("pick weights need a collection to pick from, not a single object")
+    if len(instance.children):
+        raise CornerTilesError(
+            f"weighted picks take a collection of objects only; {instance.name!r} has child collections")
+    order = pick_order(instance)
+    if len(order) > sn.PICK_WEIGHTS:
+        raise CornerTilesError(f"weighted picks take at most {sn.PICK_WEIGHTS} objects; "
+                               f"{instance.name!r} has {len(order)}")
+    if isinstance(weights, dict):
+        unknown = set(weights) - {o.name for o in order}
+        if unknown:
+            raise CornerTilesError(f"the collection {instance.name!r} has no object(s) {', '.join(sorted(unknown))}")
+        ws = [weights.get(o.name, 1.0) for o in order]
+    else:
+        ws = list(weights)
+        if len(ws) != len(order):
+            raise CornerTilesError(f"give one weight per object of {instance.name!r} ({len(order)}), not {len(ws)}")
+    try:
+        ws = [float(w) for w in ws]
+    except (TypeError, ValueError):
+        raise CornerTilesError(f"pick weights must be numbers, not {weights!r}") from None
+    if any(not math.isfinite(w) or w < 0 for w in ws) or not sum(ws) > 0:
+        raise CornerTilesError(f"pick weights must be >= 0 with a positive sum, not {weights!r}")
+    return ws
 
 
 def _add_layer(target, mod, instance, mode, spacing, seed, density, dens_value, dens_attr, dens_image,

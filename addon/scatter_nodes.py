@@ -37,7 +37,7 @@ ATTR_TILE = "ct_tile"
 ATTR_OFFSET = "ct_tile_offset"
 ATTR_COUNT = "ct_tile_count"
 ATTR_ID = "id"
-BUILDER_VERSION = 3
+BUILDER_VERSION = 4
 MAX_CELLS = 80_000  # clamp of the cell grid inside the tree (~10 M points), against runaway live edits
 
 # Interface of the scatter group: (name, socket type, default, extra settings)
@@ -60,7 +60,9 @@ INPUTS = (
     ("Viewport Percent", "NodeSocketFloat", 100.0, {"min_value": 0.0, "max_value": 100.0,
                                                      "subtype": "PERCENTAGE"}),
     ("Keep Surface", "NodeSocketBool", True, {}),
-)
+    ("Use Weights", "NodeSocketBool", False, {}),
+) + tuple((f"Weight {k + 1}", "NodeSocketFloat", 1.0, {"min_value": 0.0}) for k in range(8))
+PICK_WEIGHTS = 8  # weighted picks for collections of up to this many children
 ROTATION_MODES = {"NONE": 0, "NORMAL": 1, "Z": 2}
 
 
@@ -447,7 +449,8 @@ def _build(ng, pt, tiling, tiles_ob):
 
     iop = b.node("GeometryNodeInstanceOnPoints", kept, True, inst_geo)
     b.link(I["Use Collection"], iop.inputs["Pick Instance"])
-    b.link(_value_out(rnd_pick, "INT"), iop.inputs["Instance Index"])
+    b.link(_weighted_pick(b, I, colinfo.outputs[0], pid, _value_out(rnd_pick, "INT")),
+           iop.inputs["Instance Index"])
     b.link(rsw.outputs[0], iop.inputs["Rotation"])
     b.link(_value_out(rnd_scale, "FLOAT"), iop.inputs["Scale"])
 
@@ -476,6 +479,34 @@ def _place(b, pts, valid, position, normal, density):
     g = b.store(g, "ct_density", outs[3], "FLOAT")
     g = b.store(g, "ct_normal", outs[2], "FLOAT_VECTOR")
     return b.node("GeometryNodeSetPosition", g, True, outs[1]).outputs[0]
+
+
+def _weighted_pick(b, I, children, pid, uniform):
+    """Instance index: uniform, or by the weights of the first children (Collection Info order).
+
+    ``r`` uniform in [0, W) (W = sum of the weights of the existing children); the index is the
+    number of cumulative weights at or below ``r``.
+    """
+    size = b.node("GeometryNodeAttributeDomainSize", component="INSTANCES")
+    b.link(children, size.inputs[0])
+    n = size.outputs["Instance Count"]
+    cum = []
+    total = 0.0
+    for k in range(PICK_WEIGHTS):
+        w = b.math("MULTIPLY", I[f"Weight {k + 1}"], b.math("GREATER_THAN", n, k + 0.5))
+        total = w if k == 0 else b.math("ADD", total, w)
+        cum.append(total)
+    rnd = b.node("FunctionNodeRandomValue", data_type="FLOAT")
+    _sock(rnd.inputs, "Min_001").default_value = 0.0
+    b.link(total, _sock(rnd.inputs, "Max_001"))
+    b.link(pid, rnd.inputs["ID"])
+    b.link(b.math("ADD", I["Seed"], 3.0), rnd.inputs["Seed"])
+    r = _value_out(rnd, "FLOAT")
+    idx = None
+    for c in cum[:-1]:
+        step = b.math("GREATER_THAN", b.math("SUBTRACT", r, c), -1e-12)  # r >= c
+        idx = step if idx is None else b.math("ADD", idx, step)
+    return b.switch("INT", I["Use Weights"], uniform, idx)
 
 
 def _value_out(random_node, data_type):

@@ -412,3 +412,29 @@ def test_live_edits_without_faces_or_uvs_do_not_fail(scene):
     bm.free()
     ob.data.update()
     assert scatter_instance_count(ob, world) == 0
+
+
+def test_weighted_collection_pick(scene):
+    bpy = scene
+    from corner_tiles.addon.scatter import add_scatter, pick_order
+    from corner_tiles.core.errors import CornerTilesError
+
+    ob = _plane(bpy, size=40.0)
+    coll = bpy.data.collections.new("Rocks")
+    for name in ("rock10", "Rock2", "rock1"):
+        coll.objects.link(_cube(bpy, name))
+    assert [o.name for o in pick_order(coll)] == ["rock1", "Rock2", "rock10"]
+    weights = {"rock1": 6.0, "Rock2": 3.0, "rock10": 1.0}
+    add_scatter(ob, coll, spacing=0.5, seed=4, weights=weights)
+    dg = bpy.context.evaluated_depsgraph_get()
+    names = [inst.object.original.name for inst in dg.object_instances
+             if inst.is_instance and inst.parent and inst.parent.original == ob]
+    n = len(names)
+    assert n > 5000
+    for name, w in weights.items():
+        share = names.count(name) / n
+        assert abs(share - w / 10.0) < 0.02, (name, share)
+    with pytest.raises(CornerTilesError, match="no object"):
+        add_scatter(ob, coll, weights={"nope": 1.0})
+    with pytest.raises(CornerTilesError, match="positive sum"):
+        add_scatter(ob, coll, weights=[0, 0, 0])
