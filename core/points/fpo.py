@@ -374,13 +374,27 @@ def _round(allp, own, tree, R, n, torus, allow, dm, use_global, local_radius):
     # exact check; a point sent back to its old place is farther than their circles from every new
     # point, so reverting never creates a new violation
     gain = chosen_rad[go] - own_R[go]
+    cand, moving, ctree = _settle_moves(allp, cand, moving, own, gain, torus)
+    if len(moving) == 0:
+        return allp, own, tree, 0
+    return cand, own_radius_of(ctree, cand, n), ctree, len(moving)
+
+
+
+def _settle_moves(allp, cand, moving, own, gain, torus):
+    """Exact check of a batch of moves; send back the points that came too close to anything.
+
+    ``cand`` holds the proposed positions (modified in place), ``moving`` the indices that moved,
+    ``own`` every point's current empty-circle radius and ``gain`` each move's radius gain. Of two
+    new points too close to each other only the one that gains less goes back. Returns
+    ``(cand, moving, tree)`` with the moves that stand (``moving`` empty if none does).
+    """
     while True:
         ctree = _tree(cand, torus)
         d, nbr = ctree.query(cand[moving], k=2)
         bad = d[:, 1] <= own[moving]
         if not bad.any():
-            break
-        # two new points too close to each other: only the one that gains less goes back
+            return cand, moving, ctree
         where = np.full(len(allp), -1, dtype=np.intp)
         where[moving] = np.arange(len(moving))
         partner = where[nbr[:, 1]]
@@ -393,9 +407,7 @@ def _round(allp, own, tree, R, n, torus, allow, dm, use_global, local_radius):
         cand[back] = allp[back]
         moving, gain = moving[~bad], gain[~bad]
         if len(moving) == 0:
-            return allp, own, tree, 0
-    return cand, own_radius_of(ctree, cand, n), ctree, len(moving)
-
+            return cand, moving, ctree
 
 
 def _firsts(sorted_keys):
@@ -538,26 +550,9 @@ def _round_knn(allp, own, nnidx, tree, R, n, torus, allow, holes, k, stats):
     # was empty of the old positions), so reverting never creates a new violation.
     gain = rad[go] - own_R[go]
     stats["proposed"] += len(moving)
-    while True:
-        ctree = _tree(cand, torus)
-        d, nbr = ctree.query(cand[moving], k=2)
-        bad = d[:, 1] <= own[moving]
-        if not bad.any():
-            break
-        # two new points too close to each other: only the one that gains less goes back
-        where = np.full(len(allp), -1, dtype=np.intp)
-        where[moving] = np.arange(len(moving))
-        partner = where[nbr[:, 1]]
-        mutual = bad & (partner >= 0)
-        spare = np.zeros(len(moving), dtype=bool)
-        pm = partner[mutual]
-        spare[np.flatnonzero(mutual)] = bad[pm] & (gain[np.flatnonzero(mutual)] > gain[pm])
-        bad &= ~spare
-        back = moving[bad]
-        cand[back] = allp[back]
-        moving, gain = moving[~bad], gain[~bad]
-        if len(moving) == 0:
-            return allp, own, nnidx, tree, 0
+    cand, moving, ctree = _settle_moves(allp, cand, moving, own, gain, torus)
+    if len(moving) == 0:
+        return allp, own, nnidx, tree, 0
     own, nnidx = _update_own(cand, ctree, own, nnidx, moving, n, torus)
     return cand, own, nnidx, ctree, len(moving)
 
