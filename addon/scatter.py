@@ -60,6 +60,16 @@ def _check_spacing(spacing) -> float:
     return s
 
 
+def _number(what, value, lo, hi) -> float:
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise CornerTilesError(f"{what} must be a number from {lo:g} to {hi:g}, not {value!r}") from None
+    if not lo <= v <= hi:
+        raise CornerTilesError(f"{what} must be a number from {lo:g} to {hi:g}, not {value!r}")
+    return v
+
+
 def world_footprint(target):
     """World-space XY bounding box (x0, y0, x1, y1) of the target's vertices."""
     import numpy as np
@@ -168,12 +178,8 @@ def add_scatter(target, instance, spacing=1.0, seed=0, mode="WORLD", density=Non
         raise CornerTilesError(f"scale_range must be two numbers (min, max), not {scale_range!r}") from None
     if not (0 <= smin <= smax) or not math.isfinite(smax):
         raise CornerTilesError(f"scale_range must satisfy 0 <= min <= max, not {scale_range!r}")
-    align = float(align)
-    if not 0.0 <= align <= 1.0:
-        raise CornerTilesError(f"align must be a factor from 0 to 1, not {align!r}")
-    viewport_percent = float(viewport_percent)
-    if not 0.0 <= viewport_percent <= 100.0:
-        raise CornerTilesError(f"viewport_percent must be from 0 to 100, not {viewport_percent!r}")
+    align = _number("align", align, 0.0, 1.0)
+    viewport_percent = _number("viewport_percent", viewport_percent, 0.0, 100.0)
 
     # density source
     dens_value, dens_attr, dens_image = 1.0, None, None

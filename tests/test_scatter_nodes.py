@@ -378,6 +378,10 @@ def test_errors(scene):
     assert estimate_count(ground, 0.001) > 10_000_000
     with pytest.raises(CornerTilesError, match="vertex group"):
         add_scatter(ground, rock, density="nope")
+    for kw in ({"align": 2.0}, {"align": "x"}, {"viewport_percent": -1}, {"rotation": "SPIN"},
+               {"mode": "XY"}, {"seed": -1}, {"scale_range": (2, 1)}, {"density": 1.5}):
+        with pytest.raises(CornerTilesError):
+            add_scatter(ground, rock, **kw)
     with pytest.raises(CornerTilesError, match="itself"):
         add_scatter(ground, ground)
     with pytest.raises(CornerTilesError, match="lattice cells"), pytest.warns(RuntimeWarning, match="limit"):
