@@ -442,3 +442,18 @@ def test_weighted_collection_pick(scene):
         add_scatter(ob, coll, weights={"nope": 1.0})
     with pytest.raises(CornerTilesError, match="positive sum"):
         add_scatter(ob, coll, weights=[0, 0, 0])
+
+
+def test_viewport_percent_thins_by_rank(scene):
+    bpy = scene
+    from corner_tiles.addon.scatter import add_scatter
+
+    ob = _plane(bpy, size=20.0)
+    rock = _cube(bpy)
+    add_scatter(ob, rock, spacing=0.4, seed=1)
+    t_full, _ = _instances(bpy, ob)
+    ob.modifiers.clear()
+    add_scatter(ob, rock, spacing=0.4, seed=1, viewport_percent=30)
+    t, attrs = _instances(bpy, ob)  # the view layer's depsgraph is a viewport depsgraph
+    assert attrs["ct_rank"].max() < 0.3
+    assert abs(len(t) - 0.3 * len(t_full)) < 0.05 * 0.3 * len(t_full)
