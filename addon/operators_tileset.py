@@ -12,6 +12,14 @@
   material with :func:`addon.api.add_tiling_material` (wired to the Principled BSDF).
 * ``corner_tiles.set_tiling_mode`` -- switches the active tiling node to the group of another
   color mode (links, scale and seed stay).
+* ``corner_tiles.set_tiling_seed`` -- another seed for the active tiling node: with an index map
+  (the default) the node is switched to the group built for that seed, with the live-seed node
+  math only its Seed input changes.
+* ``corner_tiles.set_live_seed`` -- switches the active tiling node between the index map (fast
+  render, seed baked in) and the node math with a live Seed input (slower render).
+
+These three go through :func:`addon.materials.update_tiling_node`: groups nothing uses any more
+are removed with their images, so browsing seeds leaves no clutter in the file.
 
 Errors from the API are :class:`CornerTilesError` with a sentence for the artist: they are shown
 with ``self.report({'ERROR'}, ...)`` and the operator returns ``{'CANCELLED'}`` with nothing added
@@ -26,7 +34,7 @@ import re
 from pathlib import Path
 
 import bpy
-from bpy.props import EnumProperty, FloatProperty, IntProperty
+from bpy.props import BoolProperty, EnumProperty, FloatProperty, IntProperty
 
 from ..core.errors import CornerTilesError
 from . import jobs, preferences
@@ -181,7 +189,8 @@ def finish_build(context, tileset_dir) -> "bpy.types.NodeTree":
     """Main-thread part after a build: make (or update) the tiling group with packed images and
     remember the tile set in the scene settings."""
     s = context.scene.corner_tiles
-    group = _api().tiling_group(tileset_dir, s.material_mode.lower())
+    group = _api().tiling_group(tileset_dir, s.material_mode.lower(), live_seed=s.material_live_seed,
+                                seed=int(s.material_seed))
     store_metadata(group, tileset_dir)
     s.tileset_dir = str(tileset_dir)
     s.node_group = group
@@ -409,6 +418,12 @@ class CORNER_TILES_OT_example_remove(bpy.types.Operator):
         return {"FINISHED"}
 
 
+LIVE_SEED_TEXT = "Live seed (slower render)"
+LIVE_SEED_DESCRIPTION = ("Compute the tile index with nodes, so the node gets a Seed input you can edit or "
+                         "animate; off, the index comes from an index map built for the seed: faster to render, "
+                         "and changing the seed rebuilds the map")
+
+
 def _active_material(context):
     ob = context.object
     return ob.active_material if ob is not None else None
@@ -432,6 +447,7 @@ class CORNER_TILES_OT_add_to_material(bpy.types.Operator):
     )
     scale: FloatProperty(name="Scale", default=4.0, min=1e-3, soft_max=100.0, description="Tiles per UV unit")
     seed: IntProperty(name="Seed", default=0, min=0, max=2**24 - 1, description="Which tiling of the tile set")
+    live_seed: BoolProperty(name=LIVE_SEED_TEXT, default=False, description=LIVE_SEED_DESCRIPTION)
 
     @classmethod
     def poll(cls, context):
@@ -455,11 +471,15 @@ class CORNER_TILES_OT_add_to_material(bpy.types.Operator):
             if not folder.is_dir():
                 raise CornerTilesError(f"{folder}: the tile set folder is gone; build the tile set again")
             node = _api().add_tiling_material(context.object, folder, mode=self.mode.lower(), scale=float(self.scale),
-                                              seed=int(self.seed))
+                                              seed=int(self.seed), live_seed=bool(self.live_seed))
         except CornerTilesError as err:
             self.report({"ERROR"}, str(err))
             return {"CANCELLED"}
-        s.node_group = node.node_tree
+        prev, s.node_group = s.node_group, node.node_tree
+        if prev is not None and prev != node.node_tree:
+            # e.g. the group the build made for another seed: dropped when no node shows it
+            from . import materials
+            materials.remove_group_if_unused(prev, replacement=node.node_tree)
         store_metadata(node.node_tree, folder)
         self.report({"INFO"}, f"Added {node.node_tree.name!r} to material {mat.name!r}")
         return {"FINISHED"}
@@ -509,24 +529,116 @@ class CORNER_TILES_OT_set_tiling_mode(bpy.types.Operator):
 
     def execute(self, context):
         node = active_tiling_node(context)
-        tree = node.node_tree
-        folder = Path(bpy.path.abspath(str(tree[GROUP_KEY])))
         mode = self.mode.lower()
-        if str(tree.get("corner_tiles_mode", "")) == mode:
+        if str(node.node_tree.get("corner_tiles_mode", "")) == mode:
             return {"FINISHED"}
+        return _update_node(self, context, node, f"{mode.capitalize()} tiling: node group {{group}}",
+                            mode=mode)
+
+
+def _update_node(op, context, node, message: str, **changes):
+    """Apply ``changes`` to a tiling node (``materials.update_tiling_node``) and report."""
+    from . import materials
+
+    wm = getattr(context, "window_manager", None)
+    try:
+        if wm is not None and hasattr(wm, "progress_begin"):
+            wm.progress_begin(0, 1)  # a busy cursor while an index map or node math is built
         try:
-            if not (folder / "tileset.json").is_file():
-                raise CornerTilesError(f"{folder}: the tile set folder of {tree.name!r} is gone; "
-                                       "build the tile set again to change its mode")
-            group = _api().tiling_group(folder, mode)
-        except CornerTilesError as err:
-            self.report({"ERROR"}, str(err))
-            return {"CANCELLED"}
+            group = materials.update_tiling_node(node, **changes)
+        finally:
+            if wm is not None and hasattr(wm, "progress_end"):
+                wm.progress_end()
+    except CornerTilesError as err:
+        op.report({"ERROR"}, str(err))
+        return {"CANCELLED"}
+    store_metadata_from_tree(group)
+    op.report({"INFO"}, message.format(group=repr(group.name)))
+    return {"FINISHED"}
+
+
+def store_metadata_from_tree(group) -> None:
+    """Keep the tile set description on ``group`` when its folder is still there."""
+    folder = group.get(GROUP_KEY)
+    if folder and META_KEY not in group:
         store_metadata(group, folder)
-        node.node_tree = group
-        node.label = group.name
-        self.report({"INFO"}, f"{node.name} now uses {group.name!r}")
-        return {"FINISHED"}
+
+
+def node_seed(node) -> int:
+    """The seed the tiling node shows (its Seed input, else the seed of its index map)."""
+    from . import materials
+
+    return materials.tiling_node_settings(node)["seed"]
+
+
+def node_is_live(node) -> bool:
+    return node.node_tree.get("corner_tiles_index_source", "nodes") == "nodes"
+
+
+class CORNER_TILES_OT_set_tiling_seed(bpy.types.Operator):
+    """Show another tiling of the tile set on the active tiling node. With the index map (no live
+    seed) the map is rebuilt for the new seed, which takes a few seconds"""
+
+    bl_idname = "corner_tiles.set_tiling_seed"
+    bl_label = "Set Tiling Seed"
+    bl_options = {"REGISTER", "UNDO"}
+
+    seed: IntProperty(name="Seed", default=0, min=0, max=2**24 - 1, description="Which tiling of the tile set")
+
+    @classmethod
+    def poll(cls, context):
+        if active_tiling_node(context) is None:
+            cls.poll_message_set("Make a Corner Tiles tiling node active in the Shader Editor first")
+            return False
+        return True
+
+    def invoke(self, context, event):
+        if not self.properties.is_property_set("seed"):  # the panel's "Seed..." button: ask for it
+            self.seed = node_seed(active_tiling_node(context))
+            return context.window_manager.invoke_props_dialog(self)
+        return self.execute(context)
+
+    def execute(self, context):
+        node = active_tiling_node(context)
+        sock = node.inputs.get("Seed") if node_is_live(node) else None
+        if sock is not None and sock.is_linked:
+            self.report({"ERROR"}, f"The Seed input of {node.name} is connected to another node; "
+                                   "change the seed there")
+            return {"CANCELLED"}
+        if node_seed(node) == self.seed:
+            return {"FINISHED"}
+        return _update_node(self, context, node, f"Tiling seed {self.seed}: node group {{group}}",
+                            seed=self.seed)
+
+
+class CORNER_TILES_OT_set_live_seed(bpy.types.Operator):
+    """Switch the active tiling node between the index map (fast render, the seed is baked in) and
+    node math with a live Seed input (slower render). The tiling shown stays the same"""
+
+    bl_idname = "corner_tiles.set_live_seed"
+    bl_label = LIVE_SEED_TEXT
+    bl_options = {"REGISTER", "UNDO"}
+
+    live: BoolProperty(name=LIVE_SEED_TEXT, default=True, description=LIVE_SEED_DESCRIPTION)
+
+    @classmethod
+    def poll(cls, context):
+        node = active_tiling_node(context)
+        if node is None:
+            cls.poll_message_set("Make a Corner Tiles tiling node active in the Shader Editor first")
+            return False
+        if str(node.node_tree.get("corner_tiles_mode", "")) == "semi-stochastic":
+            cls.poll_message_set("Semi-stochastic tilings always use the live node math (they do not repeat)")
+            return False
+        return True
+
+    def execute(self, context):
+        node = active_tiling_node(context)
+        if node_is_live(node) == self.live:
+            return {"FINISHED"}
+        what = ("Live seed on: the Seed input is computed by nodes (slower render)" if self.live
+                else "Live seed off: the tile index comes from an index map (faster render)")
+        return _update_node(self, context, node, f"{what}; node group {{group}}", live_seed=self.live)
 
 
 CLASSES = (
@@ -536,4 +648,6 @@ CLASSES = (
     CORNER_TILES_OT_example_remove,
     CORNER_TILES_OT_add_to_material,
     CORNER_TILES_OT_set_tiling_mode,
+    CORNER_TILES_OT_set_tiling_seed,
+    CORNER_TILES_OT_set_live_seed,
 )

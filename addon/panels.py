@@ -136,10 +136,12 @@ class CORNER_TILES_PT_material(bpy.types.Panel):
         col.prop(s, "material_mode")
         col.prop(s, "material_scale")
         col.prop(s, "material_seed")
+        col.prop(s, "material_live_seed")
         op = layout.operator("corner_tiles.add_to_material", icon="MATERIAL")
         op.mode = s.material_mode
         op.scale = s.material_scale
         op.seed = s.material_seed
+        op.live_seed = s.material_live_seed
 
         node = operators_tileset.active_tiling_node(context)
         if node is not None:
@@ -153,10 +155,23 @@ class CORNER_TILES_PT_material(bpy.types.Panel):
                 sub = row.row(align=True)
                 sub.enabled = mode != key.lower()
                 sub.operator("corner_tiles.set_tiling_mode", text=text).mode = key
+            live = tree.get("corner_tiles_index_source", "nodes") == "nodes"
             for name in ("Scale", "Seed"):
                 sock = node.inputs.get(name)
                 if sock is not None and not sock.is_linked:
                     box.prop(sock, "default_value", text=name)
+            if not live:
+                # the seed is baked into the index map: each change rebuilds it (an undoable step)
+                seed = int(str(tree.get("corner_tiles_seed", "0")))
+                row = box.row(align=True)
+                row.operator("corner_tiles.set_tiling_seed", text="", icon="TRIA_LEFT").seed = max(seed - 1, 0)
+                row.operator("corner_tiles.set_tiling_seed", text=f"Seed: {seed}")
+                row.operator("corner_tiles.set_tiling_seed", text="", icon="TRIA_RIGHT").seed = min(seed + 1, 2**24 - 1)
+                box.label(text="Seed baked in an index map: a new seed rebuilds it", icon="INFO")
+            row = box.row()
+            row.enabled = mode != "semi-stochastic"
+            row.operator("corner_tiles.set_live_seed", text="Live seed (slower render)",
+                         icon="CHECKBOX_HLT" if live else "CHECKBOX_DEHLT", emboss=False).live = not live
 
 
 # ----------------------------------------------------------------------------- 3D Viewport

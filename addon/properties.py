@@ -100,6 +100,11 @@ class CornerTilesTileSetSettings(bpy.types.PropertyGroup):
                                   description="Tiles per UV unit")
     material_seed: IntProperty(name="Tiling Seed", default=0, min=0, max=2**24 - 1,
                                description="Which tiling of the tile set (editable later on the node)")
+    material_live_seed: BoolProperty(
+        name="Live seed (slower render)", default=False,
+        description=("Compute the tile index with nodes, so the node gets a Seed input you can edit or animate; "
+                     "off, the index comes from an index map built for the seed: faster to render, and "
+                     "changing the seed rebuilds the map"))
 
     def resolved_tile_size(self, context=None) -> int:
         """The tile size in effect: this scene's value, else the preferences' default."""

@@ -118,7 +118,13 @@ def test_build_from_packed_image_add_to_material_undo_redo(ui):
     assert after_build["node_groups"] == [group.name]
     assert json.loads(group["corner_tiles_tileset_json"]) == meta  # the file describes its tile set
 
+    assert group["corner_tiles_index_source"] == "map" and group["corner_tiles_seed"] == "0"  # the panel's seed
+    build_group = group.name
     assert bpy.ops.corner_tiles.add_to_material("EXEC_DEFAULT", True, mode="STOCHASTIC", scale=3.0, seed=5) == {"FINISHED"}
+    # another seed than the build's: the index map group for seed 5; the unused seed-0 group is gone
+    group = s.node_group
+    assert group["corner_tiles_seed"] == "5" and [g.name for g in bpy.data.node_groups] == [group.name]
+    assert build_group not in bpy.data.node_groups
     nodes = mat.node_tree.nodes
     gnodes = [n for n in nodes if n.bl_idname == "ShaderNodeGroup" and n.node_tree == group]
     assert len(gnodes) == 1
@@ -286,18 +292,20 @@ def test_switch_mode_on_the_material_node_keeps_links_and_values(ui):
     with pytest.raises(RuntimeError, match="Make a Corner Tiles tiling node active"):
         bpy.ops.corner_tiles.set_tiling_mode(mode="DETERMINISTIC")
     nt.nodes.active = node
+    meta_json, stochastic_name = stochastic["corner_tiles_tileset_json"], stochastic.name
     bpy.ops.ed.undo_push(message="material ready")
     links_before = sorted((lk.from_socket.name, lk.to_node.name, lk.to_socket.name)
                           for lk in nt.links if lk.from_node == node or lk.to_node == node)
 
     assert bpy.ops.corner_tiles.set_tiling_mode("EXEC_DEFAULT", True, mode="DETERMINISTIC") == {"FINISHED"}
-    assert node.node_tree != stochastic and node.node_tree["corner_tiles_mode"] == "deterministic"
-    assert node.node_tree["corner_tiles_tileset_json"] == stochastic["corner_tiles_tileset_json"]
+    assert node.node_tree["corner_tiles_mode"] == "deterministic"
+    assert node.node_tree["corner_tiles_tileset_json"] == meta_json
+    assert stochastic_name not in bpy.data.node_groups  # no node shows it any more: removed
     links_after = sorted((lk.from_socket.name, lk.to_node.name, lk.to_socket.name)
                          for lk in nt.links if lk.from_node == node or lk.to_node == node)
     assert links_after == links_before and ("Color", "Principled BSDF", "Base Color") in links_after
     assert node.inputs["Scale"].default_value == pytest.approx(3.0)
-    assert node.inputs["Seed"].default_value == pytest.approx(5.0)
+    assert "Seed" not in node.inputs and node.node_tree["corner_tiles_seed"] == "5"  # index map, same seed
 
     mat_name = mat.name
     bpy.ops.ed.undo()
