@@ -174,7 +174,15 @@ def _sock(sockets, identifier):
 # ----------------------------------------------------------------------------- point-tile data
 
 def pointtiles_key(pt) -> str:
-    return f"C{pt.colors} {pt.method} {pt.x.size}"
+    """Names the data: colors, method and a digest of the arrays (a rebuilt set gets new data-blocks,
+    files made with the old one keep theirs)."""
+    import hashlib
+
+    h = hashlib.sha1()
+    for a in (pt.offsets.astype(np.int64), pt.x.astype(np.float64), pt.y.astype(np.float64),
+              pt.rank.astype(np.float64)):
+        h.update(np.ascontiguousarray(a).tobytes())
+    return f"C{pt.colors} {pt.method} {h.hexdigest()[:8]}"
 
 
 def ensure_pointtiles_object(pt):
@@ -183,7 +191,7 @@ def ensure_pointtiles_object(pt):
 
     name = f"{TILES_PREFIX} {pointtiles_key(pt)}"
     ob = bpy.data.objects.get(name)
-    if ob is not None and ob.type == "MESH" and len(ob.data.vertices) == pt.x.size:
+    if ob is not None and ob.type == "MESH" and ob.data is not None and len(ob.data.vertices) == pt.x.size:
         return ob
     n = int(pt.x.size)
     me = bpy.data.meshes.new(name)

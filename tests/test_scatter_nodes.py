@@ -293,9 +293,16 @@ def test_uv_mode_and_collection(scene):
              if inst.is_instance and inst.parent and inst.parent.original == ob}
     assert {"Rock0", "Rock1", "Rock2"} <= names
     assert scatter_instance_count(ob, mod) == len(t)
+    ng = mod.node_group
+    name = ng.name
+    ng.use_fake_user = False  # (the template keeps it): now only this modifier uses the group
+    for other in [g for g in bpy.data.node_groups if g.name.startswith("CT Scatter") and g != ng]:
+        bpy.data.node_groups.remove(other)  # the template's stochastic group shares the point tiles
     remove_scatter(ob, mod)
     assert len(ob.modifiers) == 0
-    assert not any(ng.name.startswith("CT Scatter C2 fpo 2048 deterministic") and ng.users for ng in bpy.data.node_groups)
+    # nothing left behind: the shared group and its point-tile object go with the last user
+    assert name not in bpy.data.node_groups
+    assert not any(o.name.startswith("CT Point Tiles") for o in bpy.data.objects)
 
 
 def test_stable_ids_under_density_edits(scene):
