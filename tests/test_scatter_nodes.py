@@ -464,3 +464,34 @@ def test_viewport_percent_thins_by_rank(scene):
     t, attrs = _instances(bpy, ob)  # the view layer's depsgraph is a viewport depsgraph
     assert attrs["ct_rank"].max() < 0.3
     assert abs(len(t) - 0.3 * len(t_full)) < 0.05 * 0.3 * len(t_full)
+
+
+def test_rotated_scaled_object_world_space(scene):
+    """A tilted, rotated, non-uniformly scaled plane: the instances are core's points over its world
+    XY box that lie over the plane, each on the plane, aligned to its world normal, at unit world scale."""
+    bpy = scene
+    from corner_tiles.addon.scatter import add_scatter, world_footprint
+    from corner_tiles.core.points.region import points_in_region, resolve_pointtiles
+
+    ob = _plane(bpy, size=10.0)
+    ob.rotation_euler = (0.3, 0.0, 0.5)
+    ob.scale = (2.0, 1.5, 1.0)
+    ob.location = (3.0, 4.0, 5.0)
+    bpy.context.view_layer.update()
+    add_scatter(ob, _cube(bpy), spacing=0.3, seed=1, rotation="NONE", align=1.0)
+    t, _ = _instances(bpy, ob)
+    M = np.array(ob.matrix_world, np.float64)
+    ref = points_in_region(resolve_pointtiles(None, None), *world_footprint(ob), 0.3, 1)
+    uv = np.linalg.solve(M[:2, :2], (ref[:, :2] - M[:2, 3]).T).T  # local (u, v) under each point
+    inside = np.all(np.abs(uv) <= 5.0, axis=1)
+    ok, msg = _match(t[:, :2], ref[inside, :2], 1e-4)
+    assert ok, msg
+    normal = M[:3, :3] @ np.array([0.0, 0.0, 1.0])
+    normal /= np.linalg.norm(normal)
+    assert np.abs((t - M[:3, 3]) @ normal).max() < 1e-4  # on the plane
+    dg = bpy.context.evaluated_depsgraph_get()
+    mats = [np.array(i.matrix_world) for i in dg.object_instances
+            if i.is_instance and i.parent and i.parent.original == ob]
+    z = np.array([m[:3, 2] / np.linalg.norm(m[:3, 2]) for m in mats])
+    assert (z @ normal).min() > 1 - 1e-5
+    assert np.allclose([np.linalg.norm(m[:3, 0]) for m in mats], 1.0, atol=1e-5)
