@@ -377,7 +377,11 @@ def _purge_unused(ng):
         return
     tiles = [n.inputs["Object"].default_value for n in ng.nodes
              if n.bl_idname == "GeometryNodeObjectInfo" and n.inputs["Object"].default_value is not None]
+    nested = [n.node_tree for n in ng.nodes if n.bl_idname == "GeometryNodeGroup" and n.node_tree is not None]
     bpy.data.node_groups.remove(ng)
+    for sub in nested:
+        if sub.users == 0 and not sub.use_fake_user:
+            bpy.data.node_groups.remove(sub)
     for ob in tiles:
         if ob.name.startswith(sn.TILES_PREFIX) and ob.users == 0:
             me = ob.data

@@ -14,7 +14,8 @@ Evaluation (world mode; everything in world space, results mapped back by the in
 1. footprint: the bounding box ``[x0, x1) x [y0, y1)`` of the target in world space, the tile side
    ``L = spacing * sqrt(sqrt(3) * n / 2)`` (``core.points.region.tile_side``);
 2. one point per lattice cell over the footprint (one cell of margin), at ``(i, j, 0)``;
-3. the cell's tile ``t`` from ``shader_nodes.build_tile_index_nodes`` (the ``core.formula`` math);
+3. the cell's tile ``t`` from ``shader_nodes.build_tile_index_nodes`` (the ``core.formula`` math),
+   in a shared nested group ``CT Tile Index C<C> <tiling>``;
 4. **Duplicate Elements** with amount ``count[t]``: the duplicate ``k`` takes vertex ``offset[t] + k``
    of the point-tile mesh (Sample Index), position ``(i + x, j + y) * L``;
 5. keep points inside the footprint, raycast them down (-Z) onto the surface (UV mode: points over
@@ -37,7 +38,7 @@ ATTR_TILE = "ct_tile"
 ATTR_OFFSET = "ct_tile_offset"
 ATTR_COUNT = "ct_tile_count"
 ATTR_ID = "id"
-BUILDER_VERSION = 4
+BUILDER_VERSION = 5
 MAX_CELLS = 80_000  # clamp of the cell grid inside the tree (~10 M points), against runaway live edits
 
 # Interface of the scatter group: (name, socket type, default, extra settings)
@@ -266,9 +267,48 @@ def _interface(ng):
     ng.interface.new_socket(name="Geometry", in_out="OUTPUT", socket_type="NodeSocketGeometry")
 
 
-def _build(ng, pt, tiling, tiles_ob):
+def tile_index_group_name(colors: int, tiling: str) -> str:
+    return f"CT Tile Index C{colors} {tiling}"
+
+
+def ensure_tile_index_group(colors: int, tiling: str):
+    """Node group (i, j, Seed) -> Tile: the lattice cell's tile index, ``core.formula`` as Math nodes.
+
+    Built by ``shader_nodes.build_tile_index_nodes`` in a group of its own (node creation slows down
+    with the size of the tree, so a small tree builds faster) and shared by every scatter group.
+    """
+    import bpy
+
     from ..shader_nodes import build_tile_index_nodes
 
+    name = tile_index_group_name(colors, tiling)
+    ng = bpy.data.node_groups.get(name)
+    if ng is not None and ng.get("corner_tiles_builder") == BUILDER_VERSION:
+        return ng
+    if ng is None:
+        ng = bpy.data.node_groups.new(name, "GeometryNodeTree")
+    else:
+        ng.nodes.clear()
+        ng.interface.clear()
+    for nm, typ in (("i", "NodeSocketFloat"), ("j", "NodeSocketFloat"), ("Seed", "NodeSocketInt")):
+        ng.interface.new_socket(name=nm, in_out="INPUT", socket_type=typ)
+    ng.interface.new_socket(name="Tile", in_out="OUTPUT", socket_type="NodeSocketFloat")
+    gin = ng.nodes.new("NodeGroupInput")
+    gin.location = (-300.0, 0.0)
+    try:
+        tsock, ops = build_tile_index_nodes(ng, gin.outputs["i"], gin.outputs["j"], colors, tiling,
+                                            seed_socket=gin.outputs["Seed"])
+    except Exception:
+        bpy.data.node_groups.remove(ng)
+        raise
+    gout = ng.nodes.new("NodeGroupOutput")
+    gout.location = (ops.width + 200.0, 0.0)
+    ng.links.new(tsock, gout.inputs["Tile"])
+    ng["corner_tiles_builder"] = BUILDER_VERSION
+    return ng
+
+
+def _build(ng, pt, tiling, tiles_ob):
     _interface(ng)
     b = _B(ng)
     gin = b.node("NodeGroupInput", col=0)
@@ -317,9 +357,13 @@ def _build(ng, pt, tiling, tiles_ob):
     # --- tile index per cell (the shared lattice builder: core.formula as Math nodes)
     pos = b.node("GeometryNodeInputPosition", col=8).outputs[0]
     ci, cj, _ = b.xyz(pos)
-    tsock, ops = build_tile_index_nodes(ng, ci, cj, pt.colors, tiling, seed_socket=I["Seed"],
-                                        location=(9 * 220.0, -600.0))
-    b.col = 9 + int(ops.width / 220.0) + 2
+    tidx = b.node("GeometryNodeGroup", col=9)
+    tidx.node_tree = ensure_tile_index_group(pt.colors, tiling)
+    b.link(ci, tidx.inputs["i"])
+    b.link(cj, tidx.inputs["j"])
+    b.link(I["Seed"], tidx.inputs["Seed"])
+    tsock = tidx.outputs["Tile"]
+    b.col = 10
     b.row = 0
     tiles_info = b.node("GeometryNodeObjectInfo", transform_space="ORIGINAL")
     tiles_info.inputs["Object"].default_value = tiles_ob

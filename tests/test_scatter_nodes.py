@@ -302,6 +302,7 @@ def test_uv_mode_and_collection(scene):
     assert len(ob.modifiers) == 0
     # nothing left behind: the shared group and its point-tile object go with the last user
     assert name not in bpy.data.node_groups
+    assert "CT Tile Index C2 deterministic" not in bpy.data.node_groups
     assert not any(o.name.startswith("CT Point Tiles") for o in bpy.data.objects)
 
 
