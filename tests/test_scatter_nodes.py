@@ -287,6 +287,11 @@ def test_uv_mode_and_collection(scene):
     expect = 2 / (math.sqrt(3) * 0.02 ** 2)  # the UV square holds the points
     assert abs(len(t) - expect) < 0.05 * expect
     assert np.abs(t[:, :2]).max() <= 5.0 + 1e-4 and np.abs(t[:, 2]).max() < 1e-4
+    # exactly core's points over the UV box [0, 1)^2, mapped by the plane's UVs: world = 10 (uv - 1/2)
+    from corner_tiles.core.points.region import points_in_region, resolve_pointtiles
+    ref = points_in_region(resolve_pointtiles(None, None), 0, 0, 1, 1, 0.02, 2, "deterministic")
+    ok, msg = _match(t[:, :2], 10.0 * (ref[:, :2] - 0.5), 1e-4)
+    assert ok, msg
     # all three children are picked
     dg = bpy.context.evaluated_depsgraph_get()
     names = {inst.object.original.name for inst in dg.object_instances
