@@ -583,7 +583,9 @@ class CORNER_TILES_OT_set_tiling_seed(bpy.types.Operator):
     bl_label = "Set Tiling Seed"
     bl_options = {"REGISTER", "UNDO"}
 
-    seed: IntProperty(name="Seed", default=0, min=0, max=2**24 - 1, description="Which tiling of the tile set")
+    # SKIP_SAVE: a button that sets no seed opens the dialog (a remembered last value would count as set)
+    seed: IntProperty(name="Seed", default=0, min=0, max=2**24 - 1, options={"SKIP_SAVE"},
+                      description="Which tiling of the tile set")
 
     @classmethod
     def poll(cls, context):
