@@ -22,7 +22,7 @@ import conftest  # noqa: E402,F401  (makes the repo importable as corner_tiles)
 
 from bench._report import write_section  # noqa: E402
 
-RES, SAMPLES, REPEATS = 384, 16, 3
+RES, SAMPLES, REPEATS = 384, 16, 5
 
 
 def _scene(bpy, res=RES):
@@ -93,7 +93,8 @@ def main() -> None:
                 continue
             build = time.perf_counter() - t0
             math_nodes = sum(1 for n in group.nodes if n.bl_idname == "ShaderNodeMath")
-            variants.append((f"tiling group, {mode}, index from {source}", group,
+            label = "map (default)" if source == "map" else "nodes (live seed)"
+            variants.append((f"tiling group, {mode}, index from {label}", group,
                              f"{len(group.nodes)} ({math_nodes} Math)", f"{build:.1f} s"))
 
     def tiled(group):
@@ -142,11 +143,16 @@ def main() -> None:
         body.append(f"| {name} | {nodes} | {t * 1000:.0f} ms | {ratio:.2f}x | {c * 1000:.0f} ms | "
                     f"{cratio:.2f}x | {build} |")
     body.append("")
-    body.append("Aim: at most 1.3x. *index from nodes*: the tile index is computed per shading point by "
-                "the Math nodes built from core.formula (live Seed input; left unconnected here, so Cycles "
-                "folds the seed schedule into constants at shader compile time). *index from map*: one "
-                "Closest lookup in a packed 2039x2039 index image (seed fixed at build time); offered only "
-                "for tilings that are periodic with period 2039.")
+    body.append("Aim: at most 1.3x. *index from map (default)*: one Closest lookup in a packed 2039x2039 "
+                "index image holding one full period of the tiling (computed by core.lattice; seed fixed at "
+                "build time, so a new seed rebuilds the group: the build time column). This is what "
+                "`add_tiling_material` and the UI make by default, for the deterministic and stochastic "
+                "modes (both periodic with period 2039). *index from nodes (live seed)*: the tile index is "
+                "computed per shading point by the Math nodes built from core.formula, with a live Seed "
+                "input (`live_seed=True`, the UI's \"Live seed (slower render)\"; left unconnected here, so "
+                "Cycles folds the seed schedule into constants at shader compile time). The two index-map "
+                "rows run the same 41 nodes and differ only in the map's contents, so the gap between "
+                "them shows the run-to-run variation of these timings.")
     text = "\n".join(body)
     print(text)
     write_section("shader", "Shader: tiling group vs plain Image Texture (Cycles CPU)",
