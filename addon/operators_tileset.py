@@ -602,6 +602,9 @@ class CORNER_TILES_OT_set_tiling_seed(bpy.types.Operator):
 
     def execute(self, context):
         node = active_tiling_node(context)
+        if not self.properties.is_property_set("seed"):  # scripts and background mode run no dialog
+            self.report({"ERROR"}, f"Give the seed to show (0..{2**24 - 1}); the node shows seed {node_seed(node)}")
+            return {"CANCELLED"}
         sock = node.inputs.get("Seed") if node_is_live(node) else None
         if sock is not None and sock.is_linked:
             self.report({"ERROR"}, f"The Seed input of {node.name} is connected to another node; "

@@ -89,6 +89,10 @@ def test_seed_and_live_seed_operators_with_undo(ui):
     node = _tiling_node(bpy, addon, mat)
     assert node.node_tree["corner_tiles_seed"] == "9"
 
+    # no seed given (a script, or background mode where no dialog opens): refused, nothing changed
+    with pytest.raises(RuntimeError, match="Give the seed to show"):
+        bpy.ops.corner_tiles.set_tiling_seed("EXEC_DEFAULT", True)
+    assert _data_state(bpy) == after
     # same seed again: nothing to do
     assert bpy.ops.corner_tiles.set_tiling_seed("EXEC_DEFAULT", True, seed=9) == {"FINISHED"}
     assert _data_state(bpy) == after
