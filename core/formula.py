@@ -217,18 +217,37 @@ def sector_color(ops, x, y, colors: int):
     return color
 
 
-def deterministic_color(ops, i, j, colors: int, seed):
-    """Our deterministic color distribution: sector of a high-pass filtered random vector field."""
-    offsets = hash_offsets(ops, seed, STREAM_DETERMINISTIC)
-    pts = [(0, 0), (1, 0), (-1, 0), (0, 1), (0, -1)]
-    vals = [_field_pair(ops, ops.add(i, dx), ops.add(j, dy), offsets) for dx, dy in pts]
+DET_NEIGHBOURS = ((1, 0), (-1, 0), (0, 1), (0, -1))
+
+
+def deterministic_field(ops, i, j, offsets):
+    """The random vector field (a, b) the deterministic colors filter; offsets from the seed."""
+    return _field_pair(ops, i, j, offsets)
+
+
+def deterministic_from_field(ops, i, j, colors: int, centre, neighbours):
+    """Deterministic color at (i, j) from the field at (i, j) and at its 4 neighbours.
+
+    ``neighbours`` are the field values at ``DET_NEIGHBOURS`` offsets, in that order. Split out so
+    a grid evaluation can hash every lattice point once and reuse it for its neighbours.
+    """
     # ties (filtered value 0) break up or down by the parity of (i mod P) + (j mod P): symmetric
     # overall, and it keeps the whole function periodic with period P (an index map of one period
     # holds the entire tiling, see shader_nodes.lattice_nodes.index_map)
     tie = ops.sub(ops.mul(ops.mod(ops.add(ops.mod(i, P), ops.mod(j, P)), 2), 2), 1)
-    x = _filtered(ops, vals[0][0], [v[0] for v in vals[1:]], tie)
-    y = _filtered(ops, vals[0][1], [v[1] for v in vals[1:]], tie)
+    x = _filtered(ops, centre[0], [v[0] for v in neighbours], tie)
+    y = _filtered(ops, centre[1], [v[1] for v in neighbours], tie)
     return sector_color(ops, x, y, colors)
+
+
+def deterministic_color(ops, i, j, colors: int, seed):
+    """Our deterministic color distribution: sector of a high-pass filtered random vector field."""
+    offsets = hash_offsets(ops, seed, STREAM_DETERMINISTIC)
+
+    def field(di, dj):
+        return deterministic_field(ops, ops.add(i, di), ops.add(j, dj), offsets)
+
+    return deterministic_from_field(ops, i, j, colors, field(0, 0), [field(dx, dy) for dx, dy in DET_NEIGHBOURS])
 
 
 # Semi-stochastic: per-color integer weights W_c in 0..255 at the lattice point (from a user color
