@@ -15,7 +15,8 @@ Writes to ``--out`` (default ``out/``):
 * ``points.png``                                 a region query of the bundled point tiles | its
                                                  power spectrum (log scale)
 
-The geometry-nodes scatter render is skipped until the scatter exists (issue 6).
+* ``render_scatter.png``                         the same view with a geometry-nodes scatter of stones
+                                                 (tiled blue-noise points, world mode, 0.7 m spacing)
 """
 
 from __future__ import annotations
@@ -113,7 +114,9 @@ def blender_scene(out: Path, tileset_dir: Path, res: tuple[int, int], samples: i
 
     bpy.ops.wm.read_factory_settings(use_empty=True)
     scene = bpy.context.scene
-    group = build_tiling_group(tileset_dir, name="Corner Tiles gravel", mode="deterministic")
+    # index map: one texture lookup per sample gives the tile index (the fast default of the add-on)
+    group = build_tiling_group(tileset_dir, name="Corner Tiles gravel", mode="deterministic",
+                               index_source="map", seed=seed)
 
     # ground: 60 m x 60 m, UV [0,1]^2, 0.5 m per tile
     size, tile_m = 60.0, 0.5
@@ -134,7 +137,6 @@ def blender_scene(out: Path, tileset_dir: Path, res: tuple[int, int], samples: i
     g.node_tree = group
     g.location = (-600, 0)
     g.inputs["Scale"].default_value = size / tile_m
-    g.inputs["Seed"].default_value = float(seed)
     bsdf = nt.nodes.new("ShaderNodeBsdfPrincipled")
     bsdf.location = (-100, 0)
     bsdf.inputs["Roughness"].default_value = 0.85
@@ -182,12 +184,48 @@ def blender_scene(out: Path, tileset_dir: Path, res: tuple[int, int], samples: i
     t = time.perf_counter()
     bpy.ops.render.render(write_still=True)
     render_s = time.perf_counter() - t
+
+    scatter_path = out / "render_scatter.png"
+    t = time.perf_counter()
+    count = add_demo_scatter(bpy, ground, seed)
+    scene.render.filepath = str(scatter_path)
+    bpy.ops.render.render(write_still=True)
+    scatter_s = time.perf_counter() - t
     for img in bpy.data.images:
         if img.source in ("FILE", "GENERATED") and img.packed_file is None and img.has_data:
             img.pack()
     blend_path = out / "demo.blend"
     bpy.ops.wm.save_as_mainfile(filepath=str(blend_path), compress=True)
-    return render_path, blend_path, render_s
+    return render_path, blend_path, render_s, scatter_path, count, scatter_s
+
+
+def add_demo_scatter(bpy, ground, seed: int) -> int:
+    """Scatter a collection of simple stones (two shapes, weighted) over the ground, world mode."""
+    from corner_tiles.addon.scatter import add_scatter, scatter_instance_count
+
+    stones = bpy.data.collections.new("demo stones")
+    mat = bpy.data.materials.new("stone")
+    mat.diffuse_color = (0.13, 0.12, 0.11, 1.0)
+    bsdf = mat.node_tree.nodes.get("Principled BSDF")
+    if bsdf is not None:
+        bsdf.inputs["Base Color"].default_value = (0.13, 0.12, 0.11, 1.0)
+        bsdf.inputs["Roughness"].default_value = 0.9
+    for name, subdiv, scale in (("pebble", 2, (0.09, 0.07, 0.05)), ("rock", 1, (0.17, 0.12, 0.08))):
+        me = bpy.data.meshes.new(name)
+        import bmesh
+
+        bm = bmesh.new()
+        bmesh.ops.create_icosphere(bm, subdivisions=subdiv, radius=1.0)  # faceted rock at subdiv 1
+        bmesh.ops.scale(bm, vec=scale, verts=bm.verts)
+        bmesh.ops.translate(bm, vec=(0.0, 0.0, scale[2] * 0.6), verts=bm.verts)
+        bm.to_mesh(me)
+        bm.free()
+        me.materials.append(mat)
+        ob = bpy.data.objects.new(name, me)
+        stones.objects.link(ob)  # not linked to the scene: only the instances show
+    mod = add_scatter(ground, stones, spacing=0.7, seed=seed, mode="WORLD", scale_range=(0.6, 1.5),
+                      rotation="NORMAL", align=1.0, weights={"pebble": 3.0, "rock": 1.0})
+    return scatter_instance_count(ground, mod)
 
 
 # ---------------------------------------------------------------------------------------- 4. points
@@ -265,11 +303,13 @@ def main(argv=None) -> int:
 
     if not args.no_render:
         t = time.perf_counter()
-        rp, bp, rs = blender_scene(out, out / "tileset", res=z["render"], samples=z["samples"], seed=args.seed)
+        rp, bp, rs, sp, count, ss = blender_scene(out, out / "tileset", res=z["render"], samples=z["samples"],
+                                                 seed=args.seed)
         times["bpy scene + save"] = time.perf_counter() - t
         times["  of which Cycles render"] = rs
-        files += [("Cycles render (tiling node group)", rp), ("scene, images packed", bp)]
-    notes.append("scatter render skipped: the geometry-nodes scatter does not exist yet (issue 6)")
+        times["  of which scatter + its render"] = ss
+        files += [("Cycles render (tiling node group)", rp),
+                  (f"Cycles render with a scatter of {count} stones", sp), ("scene, images packed", bp)]
 
     t = time.perf_counter()
     pp, n, m = points_figure(out, n_target=z["points"], px=z["points_px"], seed=args.seed)

@@ -28,7 +28,7 @@ def _read(path: Path) -> np.ndarray:
 def test_every_file_is_written(demo_out):
     out, _, _ = demo_out
     for name in ("tileset/tileset.json", "tileset/color.png", "compare_periodic_stochastic_deterministic.png",
-                 "render_tiled.png", "demo.blend", "points.png"):
+                 "render_tiled.png", "render_scatter.png", "demo.blend", "points.png"):
         assert (out / name).is_file(), name
         assert (out / name).stat().st_size > 0, name
 
@@ -62,6 +62,15 @@ def test_render_is_not_blank(demo_out):
     assert (rgb.std(axis=(1, 2)) > 0.01).all()
 
 
+def test_scatter_render_shows_stones(demo_out):
+    out, z, _ = demo_out
+    plain = _read(out / "render_tiled.png").astype(np.float64)[..., :3] / 255
+    stones = _read(out / "render_scatter.png").astype(np.float64)[..., :3] / 255
+    assert stones.shape == plain.shape
+    changed = np.abs(stones - plain).max(axis=2) > 0.1
+    assert 0.03 < changed.mean() < 0.8  # stones cover part of the ground, not all of it
+
+
 def test_points_plot_and_spectrum(demo_out):
     out, z, gap = demo_out
     img = _read(out / "points.png")
@@ -91,3 +100,10 @@ def test_blend_reloads_with_material_and_packed_images(demo_out, bpy_module):
         assert im.packed_file is not None, im.name
     assert bpy.data.objects["ground"].active_material == mat
     assert bpy.context.scene.camera is not None
+    # the saved scatter evaluates without the add-on registered: about 2/(sqrt(3) d^2) per m^2
+    ground = bpy.data.objects["ground"]
+    assert any(m.type == "NODES" for m in ground.modifiers)
+    dg = bpy.context.evaluated_depsgraph_get()
+    n = sum(1 for inst in dg.object_instances if inst.is_instance and inst.parent and inst.parent.name == "ground")
+    expected = 2 / (np.sqrt(3) * 0.7 ** 2) * 60.0 ** 2
+    assert abs(n - expected) < 0.05 * expected, (n, expected)
