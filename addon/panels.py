@@ -16,17 +16,34 @@ def _is_shader_editor(context) -> bool:
     return space is not None and space.type == "NODE_EDITOR" and space.tree_type == "ShaderNodeTree"
 
 
+def _property_column(layout):
+    """A column of properties with their labels on the left (no animation decorators)."""
+    col = layout.column()
+    col.use_property_split = True
+    col.use_property_decorate = False
+    return col
+
+
 # ----------------------------------------------------------------------------- Shader Editor
 
-class CORNER_TILES_PT_tileset(bpy.types.Panel):
+class _ShaderEditorTab:
+    """Where the tile-set panels live: the Shader Editor sidebar, tab "Corner Tiles"."""
+
     bl_space_type = "NODE_EDITOR"
     bl_region_type = "UI"
     bl_category = "Corner Tiles"
-    bl_label = "Tile Set"
+
+
+class _ShaderEditorTabPanel(_ShaderEditorTab):
+    """A top-level panel of the tab: shown in shader node trees once the add-on's settings exist."""
 
     @classmethod
     def poll(cls, context):
         return _is_shader_editor(context) and hasattr(context.scene, "corner_tiles")
+
+
+class CORNER_TILES_PT_tileset(_ShaderEditorTabPanel, bpy.types.Panel):
+    bl_label = "Tile Set"
 
     def draw(self, context):
         layout = self.layout
@@ -37,9 +54,7 @@ class CORNER_TILES_PT_tileset(bpy.types.Panel):
         else:
             layout.prop(s, "filepath", text="")
 
-        col = layout.column()
-        col.use_property_split = True
-        col.use_property_decorate = False
+        col = _property_column(layout)
         col.prop(s, "colors")
         sub = col.column(align=True)
         sub.prop(s, "tile_size", text="Tile Size")
@@ -59,10 +74,7 @@ class CORNER_TILES_PT_tileset(bpy.types.Panel):
                 layout.label(text=state.message, icon="INFO")
 
 
-class CORNER_TILES_PT_tileset_channels(bpy.types.Panel):
-    bl_space_type = "NODE_EDITOR"
-    bl_region_type = "UI"
-    bl_category = "Corner Tiles"
+class CORNER_TILES_PT_tileset_channels(_ShaderEditorTab, bpy.types.Panel):
     bl_label = "Channel Maps"
     bl_parent_id = "CORNER_TILES_PT_tileset"
     bl_options = {"DEFAULT_CLOSED"}
@@ -82,10 +94,7 @@ class CORNER_TILES_UL_examples(bpy.types.UIList):
         layout.prop(item, "image", text="", icon="IMAGE_DATA")
 
 
-class CORNER_TILES_PT_tileset_examples(bpy.types.Panel):
-    bl_space_type = "NODE_EDITOR"
-    bl_region_type = "UI"
-    bl_category = "Corner Tiles"
+class CORNER_TILES_PT_tileset_examples(_ShaderEditorTab, bpy.types.Panel):
     bl_label = "More Examples"
     bl_parent_id = "CORNER_TILES_PT_tileset"
     bl_options = {"DEFAULT_CLOSED"}
@@ -104,22 +113,13 @@ class CORNER_TILES_PT_tileset_examples(bpy.types.Panel):
         item = s.extra_examples[min(s.active_extra_index, len(s.extra_examples) - 1)]
         needed = [prop for _name, prop in operators_tileset.CHANNEL_PROPS if getattr(s, prop) is not None]
         if needed:
-            col = layout.column()
-            col.use_property_split = True
-            col.use_property_decorate = False
+            col = _property_column(layout)
             for prop in needed:
                 col.prop(item, prop)
 
 
-class CORNER_TILES_PT_material(bpy.types.Panel):
-    bl_space_type = "NODE_EDITOR"
-    bl_region_type = "UI"
-    bl_category = "Corner Tiles"
+class CORNER_TILES_PT_material(_ShaderEditorTabPanel, bpy.types.Panel):
     bl_label = "Material"
-
-    @classmethod
-    def poll(cls, context):
-        return _is_shader_editor(context) and hasattr(context.scene, "corner_tiles")
 
     def draw(self, context):
         layout = self.layout
@@ -130,9 +130,7 @@ class CORNER_TILES_PT_material(bpy.types.Panel):
             layout.label(text=bpy.path.basename(s.tileset_dir.rstrip("/\\")), icon="FILE_FOLDER")
         else:
             layout.label(text="Build a tile set first", icon="INFO")
-        col = layout.column()
-        col.use_property_split = True
-        col.use_property_decorate = False
+        col = _property_column(layout)
         col.prop(s, "material_mode")
         col.prop(s, "material_scale")
         col.prop(s, "material_seed")
@@ -212,9 +210,7 @@ class CORNER_TILES_PT_scatter(bpy.types.Panel):
         if layer is None:
             layout.label(text="Select the object to scatter, then this one, and press +", icon="INFO")
             return
-        col = layout.column()
-        col.use_property_split = True
-        col.use_property_decorate = False
+        col = _property_column(layout)
         col.prop(layer, "instance_type")
         col.prop(layer, "instance_object" if layer.instance_type == "OBJECT" else "instance_collection")
         col.prop(layer, "mode")
