@@ -423,6 +423,12 @@ LIVE_SEED_DESCRIPTION = ("Compute the tile index with nodes, so the node gets a 
                          "animate; off, the index comes from an index map built for the seed: faster to render, "
                          "and changing the seed rebuilds the map")
 
+# Color modes of a tiling node (the scene's Add to Material setting and the operators' ``mode``)
+TILING_MODE_ITEMS = (
+    ("DETERMINISTIC", "Deterministic", "Sector field without clusters of equal tiles"),
+    ("STOCHASTIC", "Stochastic", "Independent random color per lattice point"),
+)
+
 
 def _active_material(context):
     ob = context.object
@@ -437,14 +443,7 @@ class CORNER_TILES_OT_add_to_material(bpy.types.Operator):
     bl_label = "Add to Material"
     bl_options = {"REGISTER", "UNDO"}
 
-    mode: EnumProperty(
-        name="Mode",
-        items=(
-            ("DETERMINISTIC", "Deterministic", "Sector field without clusters of equal tiles"),
-            ("STOCHASTIC", "Stochastic", "Independent random color per lattice point"),
-        ),
-        default="DETERMINISTIC",
-    )
+    mode: EnumProperty(name="Mode", items=TILING_MODE_ITEMS, default="DETERMINISTIC")
     scale: FloatProperty(name="Scale", default=4.0, min=1e-3, soft_max=100.0, description="Tiles per UV unit")
     seed: IntProperty(name="Seed", default=0, min=0, max=2**24 - 1, description="Which tiling of the tile set")
     live_seed: BoolProperty(name=LIVE_SEED_TEXT, default=False, description=LIVE_SEED_DESCRIPTION)
@@ -511,14 +510,7 @@ class CORNER_TILES_OT_set_tiling_mode(bpy.types.Operator):
     bl_label = "Set Tiling Mode"
     bl_options = {"REGISTER", "UNDO"}
 
-    mode: EnumProperty(
-        name="Mode",
-        items=(
-            ("DETERMINISTIC", "Deterministic", "Sector field without clusters of equal tiles"),
-            ("STOCHASTIC", "Stochastic", "Independent random color per lattice point"),
-        ),
-        default="DETERMINISTIC",
-    )
+    mode: EnumProperty(name="Mode", items=TILING_MODE_ITEMS, default="DETERMINISTIC")
 
     @classmethod
     def poll(cls, context):

@@ -26,6 +26,7 @@ from bpy.props import (
 )
 
 from . import preferences
+from .operators_tileset import LIVE_SEED_DESCRIPTION, LIVE_SEED_TEXT, TILING_MODE_ITEMS
 
 SEED_MAX = 2**31 - 1
 COLORS_MIN, COLORS_MAX = 2, 8
@@ -87,24 +88,13 @@ class CornerTilesTileSetSettings(bpy.types.PropertyGroup):
                                 description="Folder of the tile set that Add to Material uses")
     node_group: PointerProperty(name="Tiling Group", type=bpy.types.NodeTree,
                                 description="Node group of the last built tile set (images packed in the file)")
-    material_mode: EnumProperty(
-        name="Mode",
-        description="How corner colors are chosen on the lattice",
-        items=(
-            ("DETERMINISTIC", "Deterministic", "Sector field without clusters of equal tiles"),
-            ("STOCHASTIC", "Stochastic", "Independent random color per lattice point"),
-        ),
-        default="DETERMINISTIC",
-    )
+    material_mode: EnumProperty(name="Mode", description="How corner colors are chosen on the lattice",
+                                items=TILING_MODE_ITEMS, default="DETERMINISTIC")
     material_scale: FloatProperty(name="Scale", default=4.0, min=1e-3, soft_max=100.0,
                                   description="Tiles per UV unit")
     material_seed: IntProperty(name="Tiling Seed", default=0, min=0, max=2**24 - 1,
                                description="Which tiling of the tile set (editable later on the node)")
-    material_live_seed: BoolProperty(
-        name="Live seed (slower render)", default=False,
-        description=("Compute the tile index with nodes, so the node gets a Seed input you can edit or animate; "
-                     "off, the index comes from an index map built for the seed: faster to render, and "
-                     "changing the seed rebuilds the map"))
+    material_live_seed: BoolProperty(name=LIVE_SEED_TEXT, default=False, description=LIVE_SEED_DESCRIPTION)
 
     def resolved_tile_size(self, context=None) -> int:
         """The tile size in effect: this scene's value, else the preferences' default."""
