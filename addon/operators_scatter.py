@@ -32,12 +32,21 @@ def _scatter():
 
 # ----------------------------------------------------------------------------- helpers
 
+def _active_index(st) -> int:
+    """Index of the active layer in ``st.layers`` (the stored index, clamped to the list)."""
+    return min(st.active_layer_index, len(st.layers) - 1)
+
+
+def _select_after_removal(st, k: int) -> None:
+    """The layer at ``k`` is gone: make its neighbour (or the first layer) active."""
+    st.active_layer_index = max(0, min(k, len(st.layers) - 1))
+
+
 def active_layer(ob):
     st = getattr(ob, "corner_tiles_scatter", None) if ob is not None else None
     if st is None or not len(st.layers):
         return None
-    k = min(st.active_layer_index, len(st.layers) - 1)
-    return st.layers[k]
+    return st.layers[_active_index(st)]
 
 
 def layer_modifier(ob, layer):
@@ -308,6 +317,8 @@ class CORNER_TILES_OT_scatter_count(bpy.types.Operator):
 
 
 class _LayerOperator:
+    """An operator on the active scatter layer of the active object."""
+
     @classmethod
     def poll(cls, context):
         ob = context.object
@@ -315,6 +326,14 @@ class _LayerOperator:
             cls.poll_message_set("The active object has no scatter layer")
             return False
         return True
+
+    @staticmethod
+    def _active(context):
+        """(object, its scatter settings, active layer index, the layer's modifier or None)."""
+        ob = context.object
+        st = ob.corner_tiles_scatter
+        k = _active_index(st)
+        return ob, st, k, layer_modifier(ob, st.layers[k])
 
 
 class CORNER_TILES_OT_scatter_remove(_LayerOperator, bpy.types.Operator):
@@ -325,10 +344,7 @@ class CORNER_TILES_OT_scatter_remove(_LayerOperator, bpy.types.Operator):
     bl_options = {"REGISTER", "UNDO"}
 
     def execute(self, context):
-        ob = context.object
-        st = ob.corner_tiles_scatter
-        k = min(st.active_layer_index, len(st.layers) - 1)
-        mod = layer_modifier(ob, st.layers[k])
+        ob, st, k, mod = self._active(context)
         if mod is None:  # its modifier was deleted by hand: only the list entry is left
             st.layers.remove(k)
         else:
@@ -337,7 +353,7 @@ class CORNER_TILES_OT_scatter_remove(_LayerOperator, bpy.types.Operator):
             except CornerTilesError as err:
                 self.report({"ERROR"}, str(err))
                 return {"CANCELLED"}
-        st.active_layer_index = max(0, min(k, len(st.layers) - 1))
+        _select_after_removal(st, k)
         return {"FINISHED"}
 
 
@@ -349,10 +365,7 @@ class CORNER_TILES_OT_scatter_apply(_LayerOperator, bpy.types.Operator):
     bl_options = {"REGISTER", "UNDO"}
 
     def execute(self, context):
-        ob = context.object
-        st = ob.corner_tiles_scatter
-        k = min(st.active_layer_index, len(st.layers) - 1)
-        mod = layer_modifier(ob, st.layers[k])
+        ob, st, k, mod = self._active(context)
         if mod is None:
             self.report({"ERROR"}, f"The modifier of scatter layer {st.layers[k].name!r} is gone")
             return {"CANCELLED"}
@@ -361,7 +374,7 @@ class CORNER_TILES_OT_scatter_apply(_LayerOperator, bpy.types.Operator):
         except CornerTilesError as err:
             self.report({"ERROR"}, str(err))
             return {"CANCELLED"}
-        st.active_layer_index = max(0, min(k, len(st.layers) - 1))
+        _select_after_removal(st, k)
         self.report({"INFO"}, f"Instances realized into {real.name}")
         return {"FINISHED"}
 
