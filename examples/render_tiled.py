@@ -59,13 +59,7 @@ def main(argv: list[str]) -> int:
     p.add_argument("--object", help="the object to texture (default: see above)")
     p.add_argument("--normal", help="normal map of the example")
     p.add_argument("--roughness", help="roughness map of the example")
-    p.add_argument("--tileset", type=Path, help="tile set folder (default: under the cache folder)")
-    p.add_argument("--colors", type=int, default=2)
-    p.add_argument("--tile-size", type=int, default=128)
-    p.add_argument("--gutter", type=int, default=4)
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--mode", default="deterministic", choices=("deterministic", "stochastic"))
-    p.add_argument("--scale", type=float, default=8.0, help="tiles per UV unit")
+    script_common.add_tileset_arguments(p)
     p.add_argument("--samples", type=int, default=16)
     p.add_argument("--resolution", type=int, nargs=2, metavar=("W", "H"), help="default: the scene's")
     p.add_argument("--save", type=Path, help="also save the textured scene here")
@@ -79,9 +73,7 @@ def main(argv: list[str]) -> int:
     from script_material import camera_above, render_cycles
 
     ground = find_ground(args.object)
-    channels = {k: v for k, v in (("normal", args.normal), ("roughness", args.roughness)) if v}
-    folder = api.build_tileset([args.texture], args.tileset, colors=args.colors, tile_size=args.tile_size,
-                               gutter=args.gutter, seed=args.seed, channels=channels or None)
+    folder = script_common.build_tileset(api, args)
     api.add_tiling_material(ground, folder, mode=args.mode, scale=args.scale, seed=args.seed)
     print(f"textured {ground.name!r} with {folder}")
     scene = bpy.context.scene

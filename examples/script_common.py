@@ -59,6 +59,50 @@ def api() -> ModuleType:
     return importlib.import_module(corner_tiles().__name__ + ".addon.api")
 
 
+def add_tileset_arguments(p) -> None:
+    """The tile-set and material options of ``script_material.py`` and ``render_tiled.py``
+    (read by :func:`build_tileset` and the scripts' ``api.add_tiling_material`` call)."""
+    p.add_argument("--tileset", type=Path, help="tile set folder (default: under the cache folder)")
+    p.add_argument("--colors", type=int, default=2)
+    p.add_argument("--tile-size", type=int, default=128)
+    p.add_argument("--gutter", type=int, default=4)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--mode", default="deterministic", choices=("deterministic", "stochastic"))
+    p.add_argument("--scale", type=float, default=8.0, help="tiles per UV unit")
+
+
+def build_tileset(api: ModuleType, args, progress=None) -> Path:
+    """``api.build_tileset`` of ``args.texture`` (with ``args.normal`` / ``args.roughness`` as
+    channel maps) and the options of :func:`add_tileset_arguments`; returns the tile set folder."""
+    channels = {k: v for k, v in (("normal", args.normal), ("roughness", args.roughness)) if v}
+    return api.build_tileset([args.texture], args.tileset, colors=args.colors, tile_size=args.tile_size,
+                             gutter=args.gutter, seed=args.seed, channels=channels or None, progress=progress)
+
+
+def ground_plane(size: float = 10.0, name: str = "Ground") -> "bpy.types.Object":
+    """A square plane at the origin with a UV map over [0, 1]^2, linked to the scene."""
+    import bpy
+
+    me = bpy.data.meshes.new(name)
+    h = size / 2
+    me.from_pydata([(-h, -h, 0), (h, -h, 0), (h, h, 0), (-h, h, 0)], [], [(0, 1, 2, 3)])
+    uv = me.uv_layers.new(name="UVMap")
+    for k, (u, v) in enumerate(((0, 0), (1, 0), (1, 1), (0, 1))):
+        uv.data[k].uv = (u, v)
+    ob = bpy.data.objects.new(name, me)
+    bpy.context.scene.collection.objects.link(ob)
+    return ob
+
+
+def save_blend(path: Path) -> None:
+    """Save the open file as ``path`` (compressed; its folder is made) and say so."""
+    import bpy
+
+    path.parent.mkdir(parents=True, exist_ok=True)
+    bpy.ops.wm.save_as_mainfile(filepath=str(path.resolve()), compress=True)
+    print(f"saved: {path}")
+
+
 def run(main) -> None:
     """Call ``main(args) -> int``; print a CornerTilesError as one line and exit non-zero (in Blender too)."""
     errors = importlib.import_module(corner_tiles().__name__ + ".core.errors")

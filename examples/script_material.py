@@ -22,17 +22,7 @@ import script_common  # noqa: E402
 import bpy  # noqa: E402
 
 
-def ground_plane(size: float = 10.0, name: str = "Ground") -> "bpy.types.Object":
-    """A square plane at the origin with a UV map over [0, 1]^2, linked to the scene."""
-    me = bpy.data.meshes.new(name)
-    h = size / 2
-    me.from_pydata([(-h, -h, 0), (h, -h, 0), (h, h, 0), (-h, h, 0)], [], [(0, 1, 2, 3)])
-    uv = me.uv_layers.new(name="UVMap")
-    for k, (u, v) in enumerate(((0, 0), (1, 0), (1, 1), (0, 1))):
-        uv.data[k].uv = (u, v)
-    ob = bpy.data.objects.new(name, me)
-    bpy.context.scene.collection.objects.link(ob)
-    return ob
+ground_plane = script_common.ground_plane  # a square plane with a UV map over [0, 1]^2
 
 
 def pick_object(name: str | None) -> "bpy.types.Object":
@@ -89,13 +79,7 @@ def main(argv: list[str]) -> int:
     p.add_argument("--normal", help="optional normal map of the example")
     p.add_argument("--roughness", help="optional roughness map of the example")
     p.add_argument("--object", help="object to texture (default: active mesh with UVs, else a new plane)")
-    p.add_argument("--tileset", type=Path, help="tile set folder (default: under the cache folder)")
-    p.add_argument("--colors", type=int, default=2)
-    p.add_argument("--tile-size", type=int, default=128)
-    p.add_argument("--gutter", type=int, default=4)
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--mode", default="deterministic", choices=("deterministic", "stochastic"))
-    p.add_argument("--scale", type=float, default=8.0, help="tiles per UV unit")
+    script_common.add_tileset_arguments(p)
     p.add_argument("--save", type=Path, help="save the .blend here (images packed)")
     p.add_argument("--render", type=Path, help="also render the camera view to this PNG")
     p.add_argument("--resolution", type=int, nargs=2, default=(320, 180))
@@ -103,10 +87,8 @@ def main(argv: list[str]) -> int:
     args = p.parse_args(argv)
     api = script_common.api()
 
-    channels = {k: v for k, v in (("normal", args.normal), ("roughness", args.roughness)) if v}
-    folder = api.build_tileset([args.texture], args.tileset, colors=args.colors, tile_size=args.tile_size,
-                               gutter=args.gutter, seed=args.seed, channels=channels or None,
-                               progress=lambda stage, f: print(f"  {stage} {100 * f:3.0f}%") if f >= 1 else None)
+    folder = script_common.build_tileset(
+        api, args, progress=lambda stage, f: print(f"  {stage} {100 * f:3.0f}%") if f >= 1 else None)
     print(f"tile set: {folder}")
     ob = pick_object(args.object)
     node = api.add_tiling_material(ob, folder, mode=args.mode, scale=args.scale, seed=args.seed)
@@ -116,9 +98,7 @@ def main(argv: list[str]) -> int:
             camera_above(ob)
         print(f"render: {render_cycles(args.render, tuple(args.resolution), args.samples)}")
     if args.save:
-        args.save.parent.mkdir(parents=True, exist_ok=True)
-        bpy.ops.wm.save_as_mainfile(filepath=str(args.save.resolve()), compress=True)
-        print(f"saved: {args.save}")
+        script_common.save_blend(args.save)
     return 0
 
 

@@ -23,15 +23,8 @@ import bpy  # noqa: E402
 
 
 def ground(size: float) -> "bpy.types.Object":
-    me = bpy.data.meshes.new("Ground")
-    h = size / 2
-    me.from_pydata([(-h, -h, 0), (h, -h, 0), (h, h, 0), (-h, h, 0)], [], [(0, 1, 2, 3)])
-    uv = me.uv_layers.new(name="UVMap")
-    for k, (u, v) in enumerate(((0, 0), (1, 0), (1, 1), (0, 1))):
-        uv.data[k].uv = (u, v)
-    ob = bpy.data.objects.new("Ground", me)
-    bpy.context.scene.collection.objects.link(ob)
-    return ob
+    """A ``size`` m square plane named Ground, with a UV map over [0, 1]^2."""
+    return script_common.ground_plane(size, "Ground")
 
 
 def cone(radius: float = 0.1, height: float = 0.3, sides: int = 8) -> "bpy.types.Object":
@@ -82,9 +75,7 @@ def main(argv: list[str]) -> int:
         api.apply_scatter(target, mod)
         print("applied")
     if args.save:
-        args.save.parent.mkdir(parents=True, exist_ok=True)
-        bpy.ops.wm.save_as_mainfile(filepath=str(args.save.resolve()), compress=True)
-        print(f"saved: {args.save}")
+        script_common.save_blend(args.save)
     return 0
 
 
