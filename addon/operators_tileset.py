@@ -503,14 +503,8 @@ def active_tiling_node(context):
     return node
 
 
-class CORNER_TILES_OT_set_tiling_mode(bpy.types.Operator):
-    """Switch the active tiling node to another color mode (its links, scale and seed stay)"""
-
-    bl_idname = "corner_tiles.set_tiling_mode"
-    bl_label = "Set Tiling Mode"
-    bl_options = {"REGISTER", "UNDO"}
-
-    mode: EnumProperty(name="Mode", items=TILING_MODE_ITEMS, default="DETERMINISTIC")
+class _TilingNodeOperator:
+    """An operator on the active tiling node (:func:`active_tiling_node`)."""
 
     @classmethod
     def poll(cls, context):
@@ -518,6 +512,16 @@ class CORNER_TILES_OT_set_tiling_mode(bpy.types.Operator):
             cls.poll_message_set("Make a Corner Tiles tiling node active in the Shader Editor first")
             return False
         return True
+
+
+class CORNER_TILES_OT_set_tiling_mode(_TilingNodeOperator, bpy.types.Operator):
+    """Switch the active tiling node to another color mode (its links, scale and seed stay)"""
+
+    bl_idname = "corner_tiles.set_tiling_mode"
+    bl_label = "Set Tiling Mode"
+    bl_options = {"REGISTER", "UNDO"}
+
+    mode: EnumProperty(name="Mode", items=TILING_MODE_ITEMS, default="DETERMINISTIC")
 
     def execute(self, context):
         node = active_tiling_node(context)
@@ -567,7 +571,7 @@ def node_is_live(node) -> bool:
     return node.node_tree.get("corner_tiles_index_source", "nodes") == "nodes"
 
 
-class CORNER_TILES_OT_set_tiling_seed(bpy.types.Operator):
+class CORNER_TILES_OT_set_tiling_seed(_TilingNodeOperator, bpy.types.Operator):
     """Show another tiling of the tile set on the active tiling node. With the index map (no live
     seed) the map is rebuilt for the new seed, which takes a few seconds"""
 
@@ -578,13 +582,6 @@ class CORNER_TILES_OT_set_tiling_seed(bpy.types.Operator):
     # SKIP_SAVE: a button that sets no seed opens the dialog (a remembered last value would count as set)
     seed: IntProperty(name="Seed", default=0, min=0, max=2**24 - 1, options={"SKIP_SAVE"},
                       description="Which tiling of the tile set")
-
-    @classmethod
-    def poll(cls, context):
-        if active_tiling_node(context) is None:
-            cls.poll_message_set("Make a Corner Tiles tiling node active in the Shader Editor first")
-            return False
-        return True
 
     def invoke(self, context, event):
         if not self.properties.is_property_set("seed"):  # the panel's "Seed..." button: ask for it
@@ -608,7 +605,7 @@ class CORNER_TILES_OT_set_tiling_seed(bpy.types.Operator):
                             seed=self.seed)
 
 
-class CORNER_TILES_OT_set_live_seed(bpy.types.Operator):
+class CORNER_TILES_OT_set_live_seed(_TilingNodeOperator, bpy.types.Operator):
     """Switch the active tiling node between the index map (fast render, the seed is baked in) and
     node math with a live Seed input (slower render). The tiling shown stays the same"""
 
@@ -620,11 +617,9 @@ class CORNER_TILES_OT_set_live_seed(bpy.types.Operator):
 
     @classmethod
     def poll(cls, context):
-        node = active_tiling_node(context)
-        if node is None:
-            cls.poll_message_set("Make a Corner Tiles tiling node active in the Shader Editor first")
+        if not super().poll(context):
             return False
-        if str(node.node_tree.get("corner_tiles_mode", "")) == "semi-stochastic":
+        if str(active_tiling_node(context).node_tree.get("corner_tiles_mode", "")) == "semi-stochastic":
             cls.poll_message_set("Semi-stochastic tilings always use the live node math (they do not repeat)")
             return False
         return True
