@@ -42,6 +42,13 @@ class _ShaderEditorTabPanel(_ShaderEditorTab):
         return _is_shader_editor(context) and hasattr(context.scene, "corner_tiles")
 
 
+class _TileSetSubPanel(_ShaderEditorTab):
+    """A sub-panel of Tile Set, closed until opened."""
+
+    bl_parent_id = "CORNER_TILES_PT_tileset"
+    bl_options = {"DEFAULT_CLOSED"}
+
+
 class CORNER_TILES_PT_tileset(_ShaderEditorTabPanel, bpy.types.Panel):
     bl_label = "Tile Set"
 
@@ -74,10 +81,8 @@ class CORNER_TILES_PT_tileset(_ShaderEditorTabPanel, bpy.types.Panel):
                 layout.label(text=state.message, icon="INFO")
 
 
-class CORNER_TILES_PT_tileset_channels(_ShaderEditorTab, bpy.types.Panel):
+class CORNER_TILES_PT_tileset_channels(_TileSetSubPanel, bpy.types.Panel):
     bl_label = "Channel Maps"
-    bl_parent_id = "CORNER_TILES_PT_tileset"
-    bl_options = {"DEFAULT_CLOSED"}
 
     def draw(self, context):
         layout = self.layout
@@ -94,10 +99,8 @@ class CORNER_TILES_UL_examples(bpy.types.UIList):
         layout.prop(item, "image", text="", icon="IMAGE_DATA")
 
 
-class CORNER_TILES_PT_tileset_examples(_ShaderEditorTab, bpy.types.Panel):
+class CORNER_TILES_PT_tileset_examples(_TileSetSubPanel, bpy.types.Panel):
     bl_label = "More Examples"
-    bl_parent_id = "CORNER_TILES_PT_tileset"
-    bl_options = {"DEFAULT_CLOSED"}
 
     def draw(self, context):
         layout = self.layout
