@@ -118,6 +118,7 @@ def corner_grid(i0: int, j0: int, width: int, height: int, colors: int, mode: st
     i0 + c.
     """
     _check_size(width, height)
+    check_origin(i0, j0, width, height)
     if mode == "deterministic":
         return _deterministic_grid(i0, j0, width + 1, height + 1, colors, seed)
     j, i = np.mgrid[j0 : j0 + height + 1, i0 : i0 + width + 1]
@@ -162,6 +163,17 @@ def cell_tiles(i, j, colors: int, mode: str = "deterministic", seed: int = 0, pr
     nw = corner_colors(ii, jj + 1, colors, mode, seed, probability)
     ne = corner_colors(ii + 1, jj + 1, colors, mode, seed, probability)
     return nw + colors * sw + colors ** 2 * se + colors ** 3 * ne
+
+
+COORD_LIMIT = 2 ** 40  # lattice coordinates numpy evaluates; node math is exact below 2**24
+
+
+def check_origin(i0, j0, width=0, height=0):
+    for name, v, extent in (("i", i0, width), ("j", j0, height)):
+        if int(v) != v or abs(int(v)) + int(extent) + 2 > COORD_LIMIT:
+            raise CornerTilesError(
+                f"lattice coordinate {name} = {v} is out of range (|{name}| must stay below 2**40; "
+                "shader and geometry nodes are exact below 2**24)")
 
 
 def _check_size(width, height, limit: int = 1 << 28):

@@ -42,8 +42,8 @@ def load_probability_images(paths, shape_hint=None) -> np.ndarray:
             raise CornerTilesError(f"probability image {path}: no such file")
         try:
             img = np.asarray(io.imread(path), dtype=np.float64)
-        except Exception as exc:  # any decoder failure is the file's fault
-            raise CornerTilesError(f"probability image {path}: cannot be read ({exc})") from None
+        except Exception:  # any decoder failure is the file's fault
+            raise CornerTilesError(f"probability image {path}: not a readable image") from None
         if img.ndim == 3:
             img = img[..., :3].mean(axis=2) if img.shape[2] >= 3 else img[..., 0]
         if img.ndim != 2:
@@ -77,6 +77,8 @@ def run_tiling(args) -> int:
         prob = ProbabilityMap(load_probability_images(args.probability), (i0, j0, i0 + w + 1, j0 + h + 1))
     elif args.probability:
         raise CornerTilesError("--probability only applies to --mode semi")
+    if Path(args.out).suffix.lower() != ".npy":
+        raise CornerTilesError(f"--out must be a .npy file, not {args.out}")
     fn = corner_grid if args.what == "corners" else tile_grid
     arr = fn(i0, j0, w, h, c, args.mode, args.seed, prob)
     _save_npy(args.out, arr.astype(np.int32))
@@ -100,6 +102,8 @@ def run_packing(args) -> int:
     if args.check:
         colors, rows, _ = read_packing_file(args.check)
         check_colors(colors)
+        if args.colors is not None and args.colors != colors:
+            raise CornerTilesError(f"{args.check} is a packing of {colors} colors, not {args.colors}")
         problems = explain_packing(rows, colors)
         if problems:
             print(f"{args.check}: INVALID packing of {colors} colors:", file=sys.stderr)
@@ -111,6 +115,8 @@ def run_packing(args) -> int:
     if args.colors is None:
         raise CornerTilesError("packing needs --colors C (or --check FILE)")
     c = check_colors(args.colors)
+    if args.out and not Path(args.out).resolve().parent.is_dir():
+        raise CornerTilesError(f"output folder {Path(args.out).parent} does not exist")
     if args.generate:
         rows, method = generate_packing(c)
     else:

@@ -198,6 +198,11 @@ def test_cli_semi_with_images(tmp_path):
     (["tiling", "--colors", "1", "--size", "4", "4", "--out", "x.npy"], "between 2 and 8"),
     (["tiling", "--colors", "9", "--size", "4", "4", "--out", "x.npy"], "between 2 and 8"),
     (["tiling", "--colors", "2", "--size", "-4", "4", "--out", "x.npy"], "positive"),
+    (["tiling", "--colors", "2", "--size", "4", "4", "--origin", "99999999999999999999", "0", "--out", "x.npy"],
+     "out of range"),
+    (["tiling", "--colors", "2", "--size", "4", "4", "--out", "x.txt"], ".npy"),
+    (["packing", "--colors", "3", "--check", str(ROOT / "core/data/packing_c4.json")], "not 3"),
+    (["packing", "--colors", "3", "--out", "/nonexistent-dir/p.json"], "does not exist"),
     (["tiling", "--colors", "2", "--mode", "semi", "--size", "4", "4", "--probability", "nope1.png",
       "nope2.png", "--out", "x.npy"], "no such file"),
 ])
@@ -216,6 +221,10 @@ def test_cli_semi_images_of_different_sizes(tmp_path):
     r = _cli("tiling", "--colors", "2", "--mode", "semi", "--size", "4", "4", "--probability",
              str(tmp_path / "a.png"), str(tmp_path / "b.png"), "--out", str(tmp_path / "x.npy"))
     assert r.returncode == 2 and "different sizes" in r.stderr
+    (tmp_path / "c.png").write_bytes(b"")  # empty file: one line, no decoder chatter
+    r = _cli("tiling", "--colors", "2", "--mode", "semi", "--size", "4", "4", "--probability",
+             str(tmp_path / "a.png"), str(tmp_path / "c.png"), "--out", str(tmp_path / "x.npy"))
+    assert r.returncode == 2 and "not a readable image" in r.stderr and len(r.stderr.strip().splitlines()) == 1
 
 
 def test_cli_packing_print_write_check(tmp_path):
