@@ -1,11 +1,13 @@
 """``python -m core points ...``: measure and optimise point sets.
 
 - ``points measure FILE [--open [--rect X0 Y0 X1 Y1] [--margin M]] [--spectrum]``: FILE holds one
-  "x y" line per point (text) or an (n, 2) ``.npy`` array; prints δX, δ̄X, ψ6 (thesis bond-angle form
+  "x y" line per point (text; commas allowed, extra columns and one header line such as the
+  "x,y,rank,tile" of ``points region --out x.csv`` are skipped) or an (n, >=2) ``.npy`` array; prints δX, δ̄X, ψ6 (thesis bond-angle form
   and PSA's ring-edge form) on the torus, or the border-corrected distances with ``--open``.
 - ``points optimize --method fpo|ccvt --n N --seed S --out FILE.txt``: optimises N uniform random
-  points on the unit torus and writes one "x y" line per point in [0,1), in progressive rank order
-  (every prefix of the file is well spaced).
+  points on the unit torus and writes them in [0,1), in progressive rank order (every prefix of the
+  file is well spaced): a real (n, 2) ``.npy`` array for a ``.npy`` name, else one "x y" text line
+  per point.
 
 Other point commands (``points region``) plug in through ``core.points.region.add_region_parser``.
 """
@@ -34,6 +36,8 @@ def load_points(path: str) -> np.ndarray:
         else:
             with open(path) as fh:
                 rows = [ln.replace(",", " ").split() for ln in fh if ln.strip() and not ln.lstrip().startswith("#")]
+            if rows and not _is_number(rows[0][0]):  # a header line such as "x,y,rank,tile"
+                rows = rows[1:]
             if any(len(r) < 2 for r in rows):
                 raise CornerTilesError(f"{path}: every line must hold two numbers 'x y'.")
             pts = np.array([[float(r[0]), float(r[1])] for r in rows], dtype=np.float64).reshape(-1, 2)
@@ -41,24 +45,42 @@ def load_points(path: str) -> np.ndarray:
         raise
     except (ValueError, OSError) as exc:
         raise CornerTilesError(f"cannot read points from {path}: {exc}") from None
-    pts = np.asarray(pts, dtype=np.float64)
+    try:
+        pts = np.asarray(pts, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise CornerTilesError(f"{path}: the array does not hold numbers (dtype {pts.dtype}).") from None
     if pts.ndim != 2 or pts.shape[1] < 2:
         raise CornerTilesError(f"{path}: expected an (n, 2) array of points, got shape {pts.shape}.")
     return pts[:, :2]
 
 
+def _is_number(text: str) -> bool:
+    try:
+        float(text)
+    except ValueError:
+        return False
+    return True
+
+
 def save_points(path: str, pts: np.ndarray) -> None:
-    """Write one "x y" line per point (round-trip exact)."""
+    """Write the points: an (n, 2) ``.npy`` array for a ``.npy`` name, else one "x y" text line per
+    point (round-trip exact)."""
     folder = os.path.dirname(os.path.abspath(path))
     if not os.path.isdir(folder):
-        raise CornerTilesError(f"cannot write {path}: folder {folder} does not exist.")
-    np.savetxt(path, pts, fmt="%.17g")
+        raise CornerTilesError(f"cannot write {path}: output folder {folder} does not exist.")
+    if path.lower().endswith(".npy"):
+        with open(path, "wb") as fh:  # np.save(path) would append ".npy" to other names
+            np.save(fh, np.asarray(pts, dtype=np.float64))
+    else:
+        np.savetxt(path, pts, fmt="%.17g")
 
 
 def _cmd_measure(args) -> int:
     from .measures import measure
 
     pts = load_points(args.file)
+    if len(pts) < 3:
+        raise CornerTilesError(f"{args.file}: need at least 3 points, got {len(pts)}.")
     if args.open:
         m = measure(pts, torus=False, rect=args.rect, margin=args.margin)
         print(f"points: {m['n']} ({m['n_inner']} away from the border)")
@@ -70,8 +92,6 @@ def _cmd_measure(args) -> int:
         raise CornerTilesError(
             f"{args.file}: coordinates must lie in [0,1) for toroidal measures; use --open for "
             "other sets.")
-    if len(pts) < 3:
-        raise CornerTilesError(f"{args.file}: need at least 3 points, got {len(pts)}.")
     m = measure(pts, spectrum=args.spectrum)
     print(f"points: {m['n']}")
     print(f"d_max: {m['d_max']:.6g}")
@@ -137,7 +157,7 @@ def add_parser(subparsers):
     points_sub = p.add_subparsers(dest="points_command", metavar="ACTION")
 
     pm = points_sub.add_parser("measure", help="print delta_X, mean delta_X, psi6 of a point file")
-    pm.add_argument("file", help='text file of "x y" lines, or an (n, 2) .npy array')
+    pm.add_argument("file", help='text file of "x y" lines (or the CSV of points region), or an (n, >=2) .npy array')
     pm.add_argument("--open", action="store_true",
                     help="not periodic: a set in a rectangle (border points left out)")
     pm.add_argument("--rect", type=float, nargs=4, metavar=("X0", "Y0", "X1", "Y1"),
@@ -150,7 +170,7 @@ def add_parser(subparsers):
     po.add_argument("--method", required=True, help="fpo or ccvt")
     po.add_argument("--n", type=int, required=True, help="number of points")
     po.add_argument("--seed", type=int, default=0, help="32-bit seed (default 0)")
-    po.add_argument("--out", required=True, help='output text file, one "x y" line per point')
+    po.add_argument("--out", required=True, help='output: FILE.npy (an (n, 2) array) or a text file, one "x y" line per point')
     po.add_argument("--iterations", type=int, help="maximum iterations")
     po.add_argument("--points-per-site", type=int, help="CCVT samples per site (default 512)")
     po.set_defaults(func=_cmd_optimize)

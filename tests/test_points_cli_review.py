@@ -1,0 +1,58 @@
+"""Review fixes of ``python -m core points``: clear one-line errors, CSV/npy round trips."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from core.cli import main
+
+
+def _err(capsys, argv):
+    rc = main(argv)
+    err = capsys.readouterr().err.strip()
+    assert rc == 2
+    assert err.startswith("error: ") and "\n" not in err
+    return err
+
+
+def test_measure_empty_and_non_numeric_files(tmp_path, capsys):
+    empty = tmp_path / "empty.txt"
+    empty.write_bytes(b"")
+    assert "got 0" in _err(capsys, ["points", "measure", str(empty)])
+    assert "got 0" in _err(capsys, ["points", "measure", "--open", str(empty)])
+    bad = tmp_path / "bad.txt"
+    bad.write_text("x y\nabc def\nghi jkl\n")
+    assert "bad.txt" in _err(capsys, ["points", "measure", str(bad)])
+    strs = tmp_path / "s.npy"
+    np.save(strs, np.array([["a", "b"], ["c", "d"]]))
+    assert "s.npy" in _err(capsys, ["points", "measure", str(strs)])
+
+
+def test_measure_reads_region_csv_and_wide_npy(tmp_path, capsys):
+    csv = tmp_path / "r.csv"
+    assert main(["points", "region", "--spacing", "0.05", "--region", "0", "0", "1", "1",
+                 "--out", str(csv)]) == 0
+    assert csv.read_text().splitlines()[0].startswith("x,")
+    capsys.readouterr()
+    assert main(["points", "measure", "--open", str(csv)]) == 0
+    out = capsys.readouterr().out
+    pts = np.loadtxt(csv, delimiter=",", skiprows=1)
+    assert f"points: {len(pts)} " in out
+    wide = tmp_path / "w.npy"
+    np.save(wide, np.column_stack([pts[:, :2], np.arange(len(pts))]))
+    assert main(["points", "measure", "--open", str(wide)]) == 0
+    assert f"points: {len(pts)} " in capsys.readouterr().out
+
+
+def test_optimize_writes_real_npy_and_text(tmp_path, capsys):
+    npy = tmp_path / "a.npy"
+    txt = tmp_path / "a.txt"
+    assert main(["points", "optimize", "--method", "fpo", "--n", "16", "--iterations", "3",
+                 "--out", str(npy)]) == 0
+    assert main(["points", "optimize", "--method", "fpo", "--n", "16", "--iterations", "3",
+                 "--out", str(txt)]) == 0
+    arr = np.load(npy, allow_pickle=False)
+    assert arr.shape == (16, 2) and arr.dtype == np.float64
+    np.testing.assert_array_equal(arr, np.loadtxt(txt))
+    assert ((arr >= 0) & (arr < 1)).all()
