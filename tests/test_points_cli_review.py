@@ -56,3 +56,19 @@ def test_optimize_writes_real_npy_and_text(tmp_path, capsys):
     assert arr.shape == (16, 2) and arr.dtype == np.float64
     np.testing.assert_array_equal(arr, np.loadtxt(txt))
     assert ((arr >= 0) & (arr < 1)).all()
+
+
+@pytest.mark.parametrize("content", [b"", b"this is not an image"])
+def test_bad_density_image_is_one_line(tmp_path, capsys, content):
+    bad = tmp_path / "bad.png"
+    bad.write_bytes(content)
+    out = tmp_path / "r.npy"
+    err = _err(capsys, ["points", "region", "--spacing", "0.2", "--region", "0", "0", "1", "1",
+                        "--density", str(bad), "--out", str(out)])
+    assert err == f"error: {bad}: not a readable image"
+    assert not out.exists()
+    out = tmp_path / "s.npy"
+    err = _err(capsys, ["scatter", "--region", "0", "0", "1", "1", "--spacing", "0.2",
+                        "--density", str(bad), "--out", str(out)])
+    assert err == f"error: {bad}: not a readable image"
+    assert list(tmp_path.iterdir()) == [bad]

@@ -222,8 +222,10 @@ def read_density_image(path) -> np.ndarray:
     try:
         from skimage import io as skio
         img = skio.imread(str(path))
-    except Exception as exc:
-        raise FormatError(f"density image {path}: cannot be read as an image ({exc})") from None
+    except Exception:  # the reader's own message spans lines (plugin hints): keep one sentence
+        raise FormatError(f"{path}: not a readable image") from None
+    if getattr(img, "size", 0) == 0:
+        raise FormatError(f"{path}: not a readable image")
     try:
         return density_image_array(img)
     except CornerTilesError as exc:
