@@ -89,6 +89,9 @@ def _preview(args) -> int:
     from .preview import render
     from .tileset_io import read_tileset
 
+    out = Path(args.out)
+    if out.suffix.lower() != ".png":
+        raise CornerTilesError(f"--out {out}: the preview is written as PNG; the file name must end in .png")
     ts = read_tileset(args.dir)
     prob = None
     if args.mode == "semi":
@@ -105,7 +108,6 @@ def _preview(args) -> int:
     img = render(ts, cells=tuple(args.cells), origin=tuple(args.origin), px_per_cell=args.scale,
                  mode=args.mode, seed=args.seed, filter=args.filter, channel=args.channel, probability=prob)
     depth = next(ch["bit_depth"] for ch in ts.meta["channels"] if ch["name"] == args.channel)
-    out = Path(args.out)
     if out.parent and not out.parent.exists():
         out.parent.mkdir(parents=True, exist_ok=True)
     write_png(out, from_float(img, depth))
