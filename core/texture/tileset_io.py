@@ -122,6 +122,7 @@ def write_tileset(ts: TileSet, out) -> Path:
         for ch in ts.meta["channels"]:
             write_png(tmp / ch["file"], ts.images[ch["name"]])
         (tmp / META_FILE).write_text(dump_meta(ts.meta))
+        os.chmod(tmp, 0o755 & ~_umask())  # mkdtemp makes it 0700; a built set gets the usual mode
         if out.exists():
             old = out.parent / f".{out.name}.old-{os.getpid()}"
             os.rename(out, old)
@@ -134,6 +135,12 @@ def write_tileset(ts: TileSet, out) -> Path:
         raise
     ts.path = out
     return out
+
+
+def _umask() -> int:
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
 
 
 def dump_meta(meta: dict) -> str:
