@@ -51,3 +51,38 @@ def test_built_set_folder_has_the_usual_mode(tset, tmp_path):
     finally:
         os.umask(old)
     assert (out.stat().st_mode & 0o777) == 0o750
+
+
+def test_build_prints_fractions_on_stderr_and_one_line_on_stdout(tmp_path, capsys):
+    import re
+    from core.texture.imageio import write_png
+    src = tmp_path / "g.png"
+    write_png(src, skimage.data.gravel()[:96, :96])
+    out = tmp_path / "set"
+    assert main(["texture", "build", "--example", str(src), "--colors", "2", "--tile-size", "16",
+                 "--out", str(out)]) == 0
+    cap = capsys.readouterr()
+    lines = cap.out.splitlines()
+    assert len(lines) == 1 and lines[0].startswith(f"wrote {out.resolve()}")
+    err = cap.err.splitlines()
+    assert err and all(re.fullmatch(r"building: [a-z]+ (25|50|75|100)%", ln) for ln in err), err
+    assert "building: corners 100%" in err and "building: write 100%" in err
+
+
+def test_build_progress_on_a_terminal_is_one_updating_line():
+    import io
+    from core.texture.cli import BuildProgress
+
+    class Tty(io.StringIO):
+        def isatty(self):
+            return True
+
+    s = Tty()
+    p = BuildProgress(s)
+    for stage in ("read", "corners", "tiles"):
+        for k in range(5):
+            p(stage, k / 4)
+    assert "\n" not in s.getvalue()
+    assert s.getvalue().split("\r")[-1].strip() == "building: tiles 100%"
+    p.close()
+    assert s.getvalue().split("\r")[-2].strip() == "" and s.getvalue().endswith("\r")

@@ -54,6 +54,44 @@ def add_parser(subparsers) -> None:
     v.set_defaults(func=_preview)
 
 
+class BuildProgress:
+    """``progress(stage, fraction)`` for ``texture build``, on ``stream`` (stderr) only.
+
+    On a terminal: one line "building: corners 40%" rewritten in place and erased at the end.
+    Otherwise (log files, pipes): a "building: STAGE N%" line each time a stage passes 25, 50, 75
+    or 100 %.
+    """
+
+    def __init__(self, stream, enabled: bool = True) -> None:
+        self.stream = stream
+        self.enabled = enabled
+        self.tty = bool(getattr(stream, "isatty", lambda: False)())
+        self.last = None  # (stage, shown value)
+        self.width = 0
+
+    def __call__(self, stage: str, fraction: float) -> None:
+        if not self.enabled:
+            return
+        pct = int(round(100 * min(max(float(fraction), 0.0), 1.0)))
+        shown = pct if self.tty else 25 * (pct // 25)
+        if (stage, shown) == self.last or (not self.tty and shown == 0):
+            return
+        self.last = (stage, shown)
+        text = f"building: {stage} {shown}%"
+        if self.tty:
+            self.stream.write("\r" + text.ljust(self.width))
+            self.width = max(self.width, len(text))
+        else:
+            self.stream.write(text + "\n")
+        self.stream.flush()
+
+    def close(self) -> None:
+        if self.enabled and self.tty and self.width:
+            self.stream.write("\r" + " " * self.width + "\r")
+            self.stream.flush()
+        self.width = 0
+
+
 def _build(args) -> int:
     from .build import build_tileset, load_example
 
@@ -72,12 +110,12 @@ def _build(args) -> int:
             groups[-1][1][name] = path
     exs = [load_example(path, chans, name=path) for path, chans in groups]
 
-    def progress(stage, fraction):
-        if not args.quiet and fraction >= 1.0:
-            print(f"{stage} done", file=sys.stderr)
-
-    ts = build_tileset(exs, args.colors, args.tile_size, gutter=args.gutter, seed=args.seed,
-                       out=args.out, progress=progress, assign=args.assign)
+    progress = BuildProgress(sys.stderr, enabled=not args.quiet)
+    try:
+        ts = build_tileset(exs, args.colors, args.tile_size, gutter=args.gutter, seed=args.seed,
+                           out=args.out, progress=progress, assign=args.assign)
+    finally:
+        progress.close()
     print(f"wrote {ts.path} ({ts.colors ** 4} tiles of {ts.tile_size} px, atlas "
           f"{ts.meta['atlas_size'][0]}x{ts.meta['atlas_size'][1]}, channels {', '.join(ts.channel_names)}, "
           f"{ts.meta['method']['build_seconds']} s)")
