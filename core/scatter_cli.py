@@ -221,6 +221,8 @@ def run(args) -> int:
                                "use --format csv|npy|json")
     if out.is_dir():
         raise CornerTilesError(f"--out {out} is a folder; give a file name")
+    if not out.parent.is_dir():
+        raise CornerTilesError(f"output folder {out.parent} does not exist")
     x0, y0, x1, y1 = args.region
     for v, what in ((x0, "X0"), (y0, "Y0"), (x1, "X1"), (y1, "Y1")):
         if not math.isfinite(v):
@@ -252,7 +254,6 @@ def run(args) -> int:
         raise CornerTilesError(
             f"the region would hold about {est:,.0f} instances, more than --max-points {args.max_points:,}; "
             "use a smaller region, larger spacings, --tile-of K N, or --force")
-    out.parent.mkdir(parents=True, exist_ok=True)
     meta = {"region": list(region) if region else None, "band": band,
             "layers": [{"name": la.name, "spacing": la.spacing, "seed": la.seed, "radius": la.r}
                        for la in layers],

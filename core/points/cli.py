@@ -67,7 +67,7 @@ def save_points(path: str, pts: np.ndarray) -> None:
     point (round-trip exact)."""
     folder = os.path.dirname(os.path.abspath(path))
     if not os.path.isdir(folder):
-        raise CornerTilesError(f"cannot write {path}: output folder {folder} does not exist.")
+        raise CornerTilesError(f"output folder {folder} does not exist (cannot write {path})")
     if path.lower().endswith(".npy"):
         with open(path, "wb") as fh:  # np.save(path) would append ".npy" to other names
             np.save(fh, np.asarray(pts, dtype=np.float64))
@@ -139,6 +139,9 @@ def optimize(method: str, n: int, seed: int, iterations: int | None = None,
 def _cmd_optimize(args) -> int:
     from .measures import measure
 
+    folder = os.path.dirname(os.path.abspath(args.out))
+    if not os.path.isdir(folder):  # before the optimisation, not after it
+        raise CornerTilesError(f"output folder {folder} does not exist (cannot write {args.out})")
     t0 = time.perf_counter()
     pts, info = optimize(args.method, args.n, args.seed, args.iterations, args.points_per_site)
     save_points(args.out, pts)

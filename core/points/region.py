@@ -257,6 +257,8 @@ def _cmd_region(args) -> int:
     out = Path(args.out)
     if out.suffix.lower() not in (".csv", ".npy"):
         raise CornerTilesError(f"--out {out}: the file name must end in .csv or .npy")
+    if not out.parent.is_dir():
+        raise CornerTilesError(f"output folder {out.parent} does not exist")
     if args.seed < 0 or args.seed >= 2 ** 32:
         raise CornerTilesError(f"--seed must be an unsigned 32-bit integer, not {args.seed}")
     x0, y0, x1, y1 = args.region
@@ -271,7 +273,6 @@ def _cmd_region(args) -> int:
         if "limit" in str(exc) and not args.force:
             raise CornerTilesError(f"{exc}; --max-points N raises the limit, --force removes it") from None
         raise
-    out.parent.mkdir(parents=True, exist_ok=True)
     if out.suffix.lower() == ".npy":
         np.save(out, pts)
     else:

@@ -95,6 +95,9 @@ class BuildProgress:
 def _build(args) -> int:
     from .build import build_tileset, load_example
 
+    out = Path(args.out)
+    if not out.parent.is_dir():
+        raise CornerTilesError(f"output folder {out.parent} does not exist")
     groups: list[tuple[str, dict]] = []
     for kind, value in args.inputs or []:
         if kind == "example":
@@ -130,6 +133,8 @@ def _preview(args) -> int:
     out = Path(args.out)
     if out.suffix.lower() != ".png":
         raise CornerTilesError(f"--out {out}: the preview is written as PNG; the file name must end in .png")
+    if not out.parent.is_dir():
+        raise CornerTilesError(f"output folder {out.parent} does not exist")
     ts = read_tileset(args.dir)
     prob = None
     if args.mode == "semi":
@@ -146,8 +151,6 @@ def _preview(args) -> int:
     img = render(ts, cells=tuple(args.cells), origin=tuple(args.origin), px_per_cell=args.scale,
                  mode=args.mode, seed=args.seed, filter=args.filter, channel=args.channel, probability=prob)
     depth = next(ch["bit_depth"] for ch in ts.meta["channels"] if ch["name"] == args.channel)
-    if out.parent and not out.parent.exists():
-        out.parent.mkdir(parents=True, exist_ok=True)
     write_png(out, from_float(img, depth))
     print(f"wrote {out} ({img.shape[1]}x{img.shape[0]} px, {args.mode}, {args.filter})")
     return 0
