@@ -72,3 +72,17 @@ def test_bad_density_image_is_one_line(tmp_path, capsys, content):
                         "--density", str(bad), "--out", str(out)])
     assert err == f"error: {bad}: not a readable image"
     assert list(tmp_path.iterdir()) == [bad]
+
+
+def test_region_interrupted_while_writing_leaves_no_file(tmp_path, capsys, monkeypatch):
+    from core.points import region
+
+    def broken_save(fh, arr):
+        fh.write(b"partial")
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(region.np, "save", broken_save)
+    rc = main(["points", "region", "--spacing", "0.2", "--region", "0", "0", "1", "1",
+               "--out", str(tmp_path / "r.npy")])
+    assert rc == 130 and capsys.readouterr().err.strip() == "error: interrupted"
+    assert list(tmp_path.iterdir()) == []

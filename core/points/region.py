@@ -26,6 +26,7 @@ not fit float32; node trees that need an integer id should build it from (cell, 
 from __future__ import annotations
 
 import math
+import os
 from pathlib import Path
 
 import numpy as np
@@ -273,10 +274,17 @@ def _cmd_region(args) -> int:
         if "limit" in str(exc) and not args.force:
             raise CornerTilesError(f"{exc}; --max-points N raises the limit, --force removes it") from None
         raise
-    if out.suffix.lower() == ".npy":
-        np.save(out, pts)
-    else:
-        np.savetxt(out, pts, delimiter=",", header="x,y,rank,tile", comments="",
-                   fmt=["%.17g", "%.17g", "%.17g", "%d"])
+    tmp = out.with_name(f".{out.name}.part-{os.getpid()}")  # renamed into place when complete
+    try:
+        with open(tmp, "wb") as fh:
+            if out.suffix.lower() == ".npy":
+                np.save(fh, pts)
+            else:
+                np.savetxt(fh, pts, delimiter=",", header="x,y,rank,tile", comments="",
+                           fmt=["%.17g", "%.17g", "%.17g", "%d"])
+        os.replace(tmp, out)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
     print(f"wrote {pts.shape[0]} points to {out}")
     return 0
