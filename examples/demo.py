@@ -22,7 +22,6 @@ Writes to ``--out`` (default ``out/``):
 from __future__ import annotations
 
 import argparse
-import importlib.util
 import os
 import sys
 import time
@@ -34,6 +33,8 @@ ROOT = Path(__file__).resolve().parent.parent
 if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
+from examples.script_common import alias_repo_package  # noqa: E402
+
 TINT = np.array([1.0, 0.9, 0.76])  # warm sand: the bundled textures are gray
 PANEL_GAP = 8  # px of white between side-by-side panels
 # sizes of the full demo and of --quick (tests read these)
@@ -41,19 +42,6 @@ SIZES = {
     "full": dict(tile_size=128, cells=10, px_per_cell=48, render=(640, 360), samples=8, points=4096, points_px=512),
     "quick": dict(tile_size=64, cells=6, px_per_cell=16, render=(192, 108), samples=4, points=1000, points_px=256),
 }
-
-
-def alias_package(name: str = "corner_tiles"):
-    """Import the repository as the package ``corner_tiles`` (as Blender installs it), so the
-    relative imports of ``shader_nodes`` (``from ..core import ...``) resolve."""
-    if name in sys.modules:
-        return sys.modules[name]
-    spec = importlib.util.spec_from_file_location(name, ROOT / "__init__.py",
-                                                  submodule_search_locations=[str(ROOT)])
-    mod = importlib.util.module_from_spec(spec)
-    sys.modules[name] = mod
-    spec.loader.exec_module(mod)
-    return mod
 
 
 def _to_u8(img: np.ndarray) -> np.ndarray:
@@ -109,7 +97,7 @@ def blender_scene(out: Path, tileset_dir: Path, res: tuple[int, int], samples: i
     os.environ.setdefault("BLENDER_USER_RESOURCES", str(out / ".blender_user"))
     import bpy
 
-    alias_package()
+    alias_repo_package()
     from corner_tiles.shader_nodes import build_tiling_group
 
     bpy.ops.wm.read_factory_settings(use_empty=True)

@@ -29,17 +29,24 @@ def script_args(argv: list[str] | None = None) -> list[str]:
     return argv[1:]
 
 
+def alias_repo_package(name: str = "corner_tiles") -> ModuleType:
+    """Import this checkout as the package ``name`` (as Blender installs it), so the relative
+    imports of ``shader_nodes`` and ``addon`` (``from ..core import ...``) resolve. Importing the
+    root package does not import bpy. Used by the scripts, the demo and the tests."""
+    if name in sys.modules:
+        return sys.modules[name]
+    spec = importlib.util.spec_from_file_location(name, ROOT / "__init__.py",
+                                                  submodule_search_locations=[str(ROOT)])
+    mod = importlib.util.module_from_spec(spec)
+    sys.modules[name] = mod
+    spec.loader.exec_module(mod)
+    return mod
+
+
 def corner_tiles() -> ModuleType:
     """The Corner Tiles package (see module docstring)."""
     if (ROOT / "__init__.py").is_file() and (ROOT / "core").is_dir() and (ROOT / "addon").is_dir():
-        if "corner_tiles" in sys.modules:
-            return sys.modules["corner_tiles"]
-        spec = importlib.util.spec_from_file_location("corner_tiles", ROOT / "__init__.py",
-                                                      submodule_search_locations=[str(ROOT)])
-        mod = importlib.util.module_from_spec(spec)
-        sys.modules["corner_tiles"] = mod
-        spec.loader.exec_module(mod)
-        return mod
+        return alias_repo_package()
     for name, mod in list(sys.modules.items()):
         if name.startswith("bl_ext.") and name.endswith(".corner_tiles"):
             return mod

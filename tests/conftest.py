@@ -7,7 +7,6 @@ settings with user resources isolated in a temporary folder.
 
 from __future__ import annotations
 
-import importlib.util
 import os
 import sys
 from pathlib import Path
@@ -19,25 +18,11 @@ if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
 
-def _alias_package(name: str = "corner_tiles"):
-    """Make the repository importable as the package ``corner_tiles`` (as Blender installs it).
+# the repository is imported as the package ``corner_tiles`` (as Blender installs it), so that
+# ``shader_nodes`` and ``addon`` (relative imports only) work in tests: ``corner_tiles.shader_nodes``
+from examples.script_common import alias_repo_package  # noqa: E402
 
-    ``shader_nodes`` and ``addon`` use relative imports (``from ..core import ...``), as Blender's
-    extension rules require, so tests import them as ``corner_tiles.shader_nodes`` etc. Importing the
-    root package does not import bpy.
-    """
-    if name in sys.modules:
-        return sys.modules[name]
-    spec = importlib.util.spec_from_file_location(
-        name, ROOT / "__init__.py", submodule_search_locations=[str(ROOT)]
-    )
-    mod = importlib.util.module_from_spec(spec)
-    sys.modules[name] = mod
-    spec.loader.exec_module(mod)
-    return mod
-
-
-_alias_package()
+alias_repo_package()
 
 
 def pytest_configure(config):
