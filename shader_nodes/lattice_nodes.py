@@ -170,9 +170,31 @@ def make_index_map_image(bpy, name: str, colors: int, mode: str, seed: int):
     return img
 
 
+def _closest_lookup(tree, image, si, sj, u_map, v_map, extension, location, label, parent):
+    """Image Texture (Closest) read at (u, v) = (si*a + b, sj*c + d); returns (texture, separate).
+
+    ``u_map = (a, b)``, ``v_map = (c, d)``: the affine maps from lattice coordinates to image UV.
+    """
+    from .builders import link, math, node
+
+    x, y = location
+    u = math(tree, "MULTIPLY_ADD", si, u_map[0], u_map[1], (x, y), f"{label} u", parent)
+    v = math(tree, "MULTIPLY_ADD", sj, v_map[0], v_map[1], (x, y - 40), f"{label} v", parent)
+    uv = node(tree, "ShaderNodeCombineXYZ", (x + 160, y), f"{label} coord", parent, hide=True)
+    link(tree, u, uv.inputs[0])
+    link(tree, v, uv.inputs[1])
+    tex = node(tree, "ShaderNodeTexImage", (x + 320, y), label, parent,
+               interpolation="Closest", extension=extension)
+    tex.image = image
+    link(tree, uv.outputs[0], tex.inputs["Vector"])
+    sep = node(tree, "ShaderNodeSeparateColor", (x + 600, y), parent=parent, hide=True)
+    link(tree, tex.outputs["Color"], sep.inputs[0])
+    return tex, sep
+
+
 def build_tile_index_map_nodes(tree, i_socket, j_socket, image, location=(0.0, 0.0), parent=None):
     """Tile index of cell (i, j) read from an index map image (one Closest lookup); returns socket."""
-    from .builders import link, math, node
+    from .builders import math
 
     x, y = location
     ops = NodeOps(tree, location=(x, y), parent=parent)
@@ -180,17 +202,8 @@ def build_tile_index_map_nodes(tree, i_socket, j_socket, image, location=(0.0, 0
     im = ops.mod(ops.input(i_socket, -COORD_LIMIT, COORD_LIMIT), p)
     jm = ops.mod(ops.input(j_socket, -COORD_LIMIT, COORD_LIMIT), p)
     ops.finish()
-    u = math(tree, "MULTIPLY_ADD", ops.socket(im), 1.0 / p, 0.5 / p, (x + 200, y), "map u", parent)
-    v = math(tree, "MULTIPLY_ADD", ops.socket(jm), 1.0 / p, 0.5 / p, (x + 200, y - 40), "map v", parent)
-    uv = node(tree, "ShaderNodeCombineXYZ", (x + 360, y), "map coord", parent, hide=True)
-    link(tree, u, uv.inputs[0])
-    link(tree, v, uv.inputs[1])
-    tex = node(tree, "ShaderNodeTexImage", (x + 520, y), "tile index map", parent,
-               interpolation="Closest", extension="REPEAT")
-    tex.image = image
-    link(tree, uv.outputs[0], tex.inputs["Vector"])
-    sep = node(tree, "ShaderNodeSeparateColor", (x + 800, y), parent=parent, hide=True)
-    link(tree, tex.outputs["Color"], sep.inputs[0])
+    tex, sep = _closest_lookup(tree, image, ops.socket(im), ops.socket(jm), (1.0 / p, 0.5 / p),
+                               (1.0 / p, 0.5 / p), "REPEAT", (x + 200, y), "tile index map", parent)
     scale = float(image.get("corner_tiles_scale", 255))
     t = math(tree, "MULTIPLY", sep.outputs[0], scale, 0.0, (x + 960, y), "index", parent)
     return math(tree, "ROUND", t, 0.0, 0.0, (x + 1120, y), "tile index", parent)
@@ -245,7 +258,7 @@ def weights_from_image(tree, image, extent, colors: int, location=(0.0, 0.0), pa
     clamped (``core.lattice.ProbabilityMap``). Every pixel covers whole lattice points, so sampling
     at i + 0.5 picks the same pixel with half a lattice step of margin: exact with Closest lookups.
     """
-    from .builders import link, math, node
+    from .builders import math
 
     i0, j0, i1, j1 = extent
     cache = {}
@@ -256,18 +269,10 @@ def weights_from_image(tree, image, extent, colors: int, location=(0.0, 0.0), pa
         if key in cache:
             return cache[key]
         y = y0 - 300 * len(cache)
-        si, sj = ops.socket(i), ops.socket(j)
-        u = math(tree, "MULTIPLY_ADD", si, 1.0 / (i1 - i0), (0.5 - i0) / (i1 - i0), (x0, y), "weights u", parent)
-        v = math(tree, "MULTIPLY_ADD", sj, 1.0 / (j1 - j0), (0.5 - j0) / (j1 - j0), (x0, y - 40), "weights v", parent)
-        uv = node(tree, "ShaderNodeCombineXYZ", (x0 + 160, y), "", parent, hide=True)
-        link(tree, u, uv.inputs[0])
-        link(tree, v, uv.inputs[1])
-        tex = node(tree, "ShaderNodeTexImage", (x0 + 320, y), "color weights", parent,
-                   interpolation="Closest", extension="EXTEND")
-        tex.image = image
-        link(tree, uv.outputs[0], tex.inputs["Vector"])
-        sep = node(tree, "ShaderNodeSeparateColor", (x0 + 600, y), "", parent, hide=True)
-        link(tree, tex.outputs["Color"], sep.inputs[0])
+        tex, sep = _closest_lookup(tree, image, ops.socket(i), ops.socket(j),
+                                   (1.0 / (i1 - i0), (0.5 - i0) / (i1 - i0)),
+                                   (1.0 / (j1 - j0), (0.5 - j0) / (j1 - j0)), "EXTEND", (x0, y),
+                                   "color weights", parent)
         chans = list(sep.outputs[:3]) + [tex.outputs["Alpha"]]
         out = []
         for k in range(colors):
