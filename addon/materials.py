@@ -34,6 +34,7 @@ import bpy
 
 from ..core.errors import CornerTilesError
 from ..core.texture.tileset_io import read_tileset
+from ..shader_nodes.ops import nested_groups, remove_unused_groups
 
 NODE_KEY = "corner_tiles_node"  # custom property on nodes this module made: their role
 GROUP_KEY = "corner_tiles_tileset"  # set by shader_nodes.build_tiling_group on its groups
@@ -173,7 +174,9 @@ def remove_group_if_unused(group, replacement=None) -> bool:
     for img in list(bpy.data.images):
         if img.get(OWNER_KEY) == name:
             bpy.data.images.remove(img)
+    shared = nested_groups(group)
     bpy.data.node_groups.remove(group)
+    remove_unused_groups(shared)  # its shared sub-formula groups (live-seed node math), if unused now
     return True
 
 

@@ -15,7 +15,8 @@ Evaluation (world mode; everything in world space, results mapped back by the in
    ``L = spacing * sqrt(sqrt(3) * n / 2)`` (``core.points.region.tile_side``);
 2. one point per lattice cell over the footprint (one cell of margin), at ``(i, j, 0)``;
 3. the cell's tile ``t`` from ``shader_nodes.build_tile_index_nodes`` (the ``core.formula`` math),
-   in a shared nested group ``CT Tile Index C<C> <tiling>``;
+   in a shared nested group ``CT Tile Index C<C> <tiling>`` (deterministic: Group nodes of the
+   shared ``CT Lattice Field`` / ``CT Deterministic Color C<C>`` groups, see ``shader_nodes.ops``);
 4. **Duplicate Elements** with amount ``count[t]``: the duplicate ``k`` takes vertex ``offset[t] + k``
    of the point-tile mesh (Sample Index), position ``(i + x, j + y) * L``;
 5. keep points inside the footprint, raycast them down (-Z) onto the surface (UV mode: points over
@@ -280,14 +281,17 @@ def ensure_tile_index_group(colors: int, tiling: str):
     import bpy
 
     from ..shader_nodes import build_tile_index_nodes
+    from ..shader_nodes.ops import nested_groups, remove_unused_groups
 
     name = tile_index_group_name(colors, tiling)
     ng = bpy.data.node_groups.get(name)
     if ng is not None and ng.get("corner_tiles_builder") == BUILDER_VERSION:
         return ng
+    shared = []
     if ng is None:
         ng = bpy.data.node_groups.new(name, "GeometryNodeTree")
     else:
+        shared = nested_groups(ng)
         ng.nodes.clear()
         ng.interface.clear()
     for nm, typ in (("i", "NodeSocketFloat"), ("j", "NodeSocketFloat"), ("Seed", "NodeSocketInt")):
@@ -304,6 +308,7 @@ def ensure_tile_index_group(colors: int, tiling: str):
     gout = ng.nodes.new("NodeGroupOutput")
     gout.location = (ops.width + 200.0, 0.0)
     ng.links.new(tsock, gout.inputs["Tile"])
+    remove_unused_groups(shared)  # shared sub-formula groups of the old build, if unused now
     ng["corner_tiles_builder"] = BUILDER_VERSION
     return ng
 

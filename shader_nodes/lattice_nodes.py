@@ -94,10 +94,63 @@ def build_tile_index_nodes(tree, i_socket, j_socket, colors: int, mode: str = "s
     i = ops.input(i_socket, -coord_limit, coord_limit)
     j = ops.input(j_socket, -coord_limit, coord_limit)
     seed = _seed_value(ops, seed_socket)
-    t = cell_tile_index(ops, i, j, colors, mode, seed, weights_fn)
+    if normalize_mode(mode) == "deterministic":
+        color_function(mode, colors)  # fails early if core lacks it
+        color_fn = deterministic_color_nodes(ops, check_colors(colors), seed)
+        t = formula.cell_tile_index(ops, i, j, check_colors(colors), color_fn)
+    else:
+        t = cell_tile_index(ops, i, j, colors, mode, seed, weights_fn)
     sock = ops.socket(t)
     ops.finish()
     return sock, ops
+
+
+FIELD_GROUP = "CT Lattice Field"
+COLOR_GROUP = "CT Deterministic Color C{}"
+
+
+def _field(ops, i, j, o0, o1, o2):
+    return formula.deterministic_field(ops, i, j, (o0, o1, o2))
+
+
+def _color_from_field(colors, ops, i, j, *f):
+    fields = [(f[2 * k], f[2 * k + 1]) for k in range(len(f) // 2)]
+    return [formula.deterministic_from_field(ops, i, j, colors, fields[0], fields[1:])]
+
+
+def deterministic_color_nodes(ops: NodeOps, colors: int, seed):
+    """``color_fn(i, j)``: ``formula.deterministic_color`` as two shared node groups.
+
+    Composed as ``core.lattice``'s grid evaluation composes it: the seed offsets once, the field of
+    each lattice point once (Group node ``CT Lattice Field``: 12 points for the 4 corners of a
+    cell and their neighbours, shared by CSE), the color of each corner from its field stencil
+    (``CT Deterministic Color C<C>``). Both read the lattice point only through ``i mod P`` and
+    ``j mod P`` (the period of the tiling, see :func:`index_map`), so the groups take ``i mod P``
+    and ``j mod P``, reduced once here for the 4 columns and 4 rows instead of once per group
+    (inside, ``mod`` of a reduced value builds no node). Same formula functions, same values; the
+    tree that builds the cell holds ~50 nodes instead of ~670, and the two groups are built once
+    per file.
+    """
+    from functools import partial
+
+    p = formula.P
+    offsets = formula.hash_offsets(ops, seed, formula.STREAM_DETERMINISTIC)
+
+    def field(i, j):
+        inputs = [("i mod P", ops.mod(i, p), 0, p - 1), ("j mod P", ops.mod(j, p), 0, p - 1)]
+        inputs += [(f"offset {k}", o, 0, p - 1) for k, o in enumerate(offsets)]
+        return ops.group(FIELD_GROUP, _field, inputs, ["a", "b"])
+
+    def color_fn(i, j):
+        stencil = [((0, 0), field(i, j))]
+        stencil += [((dx, dy), field(ops.add(i, dx), ops.add(j, dy))) for dx, dy in formula.DET_NEIGHBOURS]
+        inputs = [("i mod P", ops.mod(i, p), 0, p - 1), ("j mod P", ops.mod(j, p), 0, p - 1)]
+        for (dx, dy), ab in stencil:
+            for part, v in zip("ab", ab):
+                inputs.append((f"{part} at {dx:+d} {dy:+d}", v, *ops.value_range(v)))
+        return ops.group(COLOR_GROUP.format(colors), partial(_color_from_field, colors), inputs, ["color"])[0]
+
+    return color_fn
 
 
 def value_socket(ops: NodeOps, v):
@@ -107,14 +160,21 @@ def value_socket(ops: NodeOps, v):
 
 # ----------------------------------------------------------------------------- the index map
 
+MAP_BAND = 64  # rows of the index map computed at once
+MAP_PNG_LEVEL = 1  # zlib level of the packed index map: 0.05 s instead of 0.35 s, ~10 % larger
+
+
 def index_map(colors: int, mode: str, seed: int):
     """Tile indices of one full period of the tiling: (P, P) array, row = j mod P, column = i mod P.
 
     The hash of ``core.formula`` reads the lattice only through ``i mod P`` and ``j mod P``
     (P = 2039); when a color function keeps that period (checked by :func:`is_periodic`, else
     :class:`CornerTilesError`) this map holds the whole infinite tiling. Computed by
-    ``core.lattice`` (numpy, the same formula).
+    ``core.lattice`` (numpy, the same formula) in bands of :data:`MAP_BAND` rows: the same
+    values, but arrays that fit the CPU cache (measured: deterministic 0.5 s instead of 2.5 s).
     """
+    import numpy as np
+
     from ..core import lattice
 
     core_mode = _CORE_MODE[normalize_mode(mode)]
@@ -126,7 +186,8 @@ def index_map(colors: int, mode: str, seed: int):
     if not is_periodic(c, core_mode, seed):
         raise CornerTilesError(f"the {mode} tiling of core.formula is not periodic with period {p}, so an "
                                "index map cannot hold it; use index_source='nodes'")
-    return lattice.tile_grid(0, 0, p, p, c, core_mode, seed)
+    return np.concatenate([lattice.tile_grid(0, j, p, min(MAP_BAND, p - j), c, core_mode, seed)
+                           for j in range(0, p, MAP_BAND)])
 
 
 def is_periodic(colors: int, core_mode: str, seed: int, samples: int = 4096) -> bool:
@@ -149,7 +210,7 @@ def make_index_map_image(bpy, name: str, colors: int, mode: str, seed: int):
 
     import numpy as np
 
-    from ..core.texture.imageio import write_png
+    from ..core.texture.imageio import png_bytes
 
     t = index_map(colors, mode, seed)
     top = 255 if colors ** 4 <= 256 else 65535
@@ -157,7 +218,8 @@ def make_index_map_image(bpy, name: str, colors: int, mode: str, seed: int):
     fd, path = tempfile.mkstemp(suffix=".png", prefix="ct-index-")
     os.close(fd)
     try:
-        write_png(path, arr)
+        with open(path, "wb") as fh:
+            fh.write(png_bytes(arr, MAP_PNG_LEVEL))
         img = bpy.data.images.load(path, check_existing=False)
         img.name = name
         img.colorspace_settings.name = "Non-Color"

@@ -34,20 +34,39 @@ How each primitive is emitted (m a positive integer constant):
 * ``greater(a, b)``: ``GREATER_THAN``.
 
 Constant folding: constant op constant gives a Python number; ``x*1``, ``x+0``, ``x-0`` give ``x``;
-``x*0`` gives 0. Identical operations on identical operands are built once (common subexpressions,
-e.g. the corners of neighbouring cells share ``i mod P``). Nodes are laid out in columns by depth.
+``x*0`` gives 0; a constant added to ``x + c`` folds into one addition, ``(x + c1) + c2 = x + (c1+c2)``
+(exact: every value is an integer below 2**24), so ``(i + 1) - 1`` is ``i`` itself. Identical
+operations on identical operands are built once (common subexpressions, e.g. the corners of
+neighbouring cells share ``i mod P`` and the lattice hashes of shared points). Nodes are laid out in
+columns by depth.
+
+Shared node groups (:meth:`NodeOps.group`). Blender's ``nodes.new`` / ``links.new`` and every
+property write update the whole tree, so building a tree of n nodes costs ~n**2 (measured: 0.3 ms
+per node at 200 nodes, 4 ms at 1000). A sub-formula used many times (the deterministic field of a
+lattice point, the color from a field stencil) is therefore built once into a small node group of
+its own, by this same backend from the same core.formula functions, and placed as Group nodes:
+the same exact integer operations, so the same float32 values (Cycles, EEVEE and geometry nodes
+inline groups). The groups are stored in the .blend with the trees that use them and reused by
+every later build (looked up by a signature of their inputs and of this code).
 """
 
 from __future__ import annotations
 
+import hashlib
+import json
 import math
 from dataclasses import dataclass
+from pathlib import Path
 
 from ..core.errors import CornerTilesError
 
 EXACT_LIMIT = 2 ** 24  # float32 holds every integer below this
 HALF_EXACT = 2 ** 23  # a + 0.5 is exact below this
 GPU_SAFE = 2 ** 21  # divisions with a few ulp of error still floor correctly below this
+SUBGROUP_KEY = "corner_tiles_subgroup"  # custom property on shared sub-formula groups: their signature
+SUBGROUP_INFO = "corner_tiles_subgroup_info"  # JSON: output ranges, notes, max magnitude of the build
+GROUP_NODE = {"ShaderNodeTree": "ShaderNodeGroup", "GeometryNodeTree": "GeometryNodeGroup"}
+TREE_KIND = {"ShaderNodeTree": "shader", "GeometryNodeTree": "geometry"}
 
 
 @dataclass(frozen=True)
@@ -96,6 +115,8 @@ class NodeOps:
         self._rows: dict[int, int] = {}
         self._locations: dict[str, tuple] = {}
         self._cse: dict[tuple, NodeValue] = {}
+        self._offsets: dict[int, tuple] = {}  # key of x + c -> (x, c), for folding constants
+        self.groups: list = []  # Group nodes placed by group()
         self._next_key = 0
 
     # ------------------------------------------------------------------ values
@@ -158,7 +179,7 @@ class NodeOps:
                 loc[k] = xy
         nodes.foreach_set("location", loc.ravel())
         if self.parent is not None:
-            for n in self.nodes:
+            for n in self.nodes + self.groups:
                 n.parent = self.parent
         self._locations.clear()
 
@@ -197,8 +218,14 @@ class NodeOps:
             a, b = b, a
         if _is_num(b) and b == 0:
             return a
+        if _is_num(b) and a.key in self._offsets:  # (x + c) + b = x + (c + b)
+            x, c = self._offsets[a.key]
+            return self.add(x, c + b)
         (alo, ahi), (blo, bhi) = self.value_range(a), self.value_range(b)
-        return self._emit("ADD", [a, b], alo + blo, ahi + bhi, "+")
+        out = self._emit("ADD", [a, b], alo + blo, ahi + bhi, "+")
+        if _is_num(b) and isinstance(b, int):
+            self._offsets[out.key] = (a, b)
+        return out
 
     def sub(self, a, b):
         a, b = _as_int(a), _as_int(b)
@@ -206,8 +233,14 @@ class NodeOps:
             return a - b
         if _is_num(b) and b == 0:
             return a
+        if _is_num(b) and a.key in self._offsets:  # (x + c) - b = x + (c - b)
+            x, c = self._offsets[a.key]
+            return self.add(x, c - b)
         (alo, ahi), (blo, bhi) = self.value_range(a), self.value_range(b)
-        return self._emit("SUBTRACT", [a, b], alo - bhi, ahi - blo, "-")
+        out = self._emit("SUBTRACT", [a, b], alo - bhi, ahi - blo, "-")
+        if _is_num(b) and isinstance(b, int):
+            self._offsets[out.key] = (a, -b)
+        return out
 
     def mul(self, a, b):
         a, b = _as_int(a), _as_int(b)
@@ -276,9 +309,142 @@ class NodeOps:
         if text not in self.notes:
             self.notes.append(text)
 
+    # ------------------------------------------------------------------ shared node groups
+
+    def group(self, name: str, fn, inputs: list, outputs: list) -> list:
+        """``fn(ops, *values)`` built once into the shared node group ``name``; one Group node here.
+
+        ``inputs``: ``[(socket name, value, lo, hi)]``, the group's integer inputs with the range the
+        group is built for (every value passed must lie in it; Python numbers become the Group
+        node's input values). ``fn`` returns one backend value per name in ``outputs``. Returns the
+        output values (ranges as built). The same call with the same operands is placed once.
+        """
+        for sock_name, v, lo, hi in inputs:
+            vlo, vhi = self.value_range(v)
+            if not lo <= vlo <= vhi <= hi:
+                raise CornerTilesError(f"input {sock_name!r} of {name!r} ranges over [{vlo}, {vhi}], "
+                                       f"outside the [{lo}, {hi}] the group is built for")
+        key = ("group", name) + tuple(("n", v.key) if isinstance(v, NodeValue) else ("c", float(v))
+                                      for _, v, _, _ in inputs)
+        hit = self._cse.get(key)
+        if hit is not None:
+            return hit
+        sub, info = shared_group(self.tree.bl_idname, name, fn, [(n, lo, hi) for n, _, lo, hi in inputs],
+                                 outputs)
+        for text in info["notes"]:
+            self._note(text)
+        self.max_magnitude = max(self.max_magnitude, info["max_magnitude"])
+        node = self.tree.nodes.new(GROUP_NODE[self.tree.bl_idname])
+        node.node_tree = sub
+        for k, (_, v, _, _) in enumerate(inputs):
+            if isinstance(v, NodeValue):
+                self.tree.links.new(v.socket, node.inputs[k])
+            else:
+                node.inputs[k].default_value = float(v)
+        depth = 1 + max((v.depth for _, v, _, _ in inputs if isinstance(v, NodeValue)), default=0)
+        row = self._rows.get(depth, 0)
+        self._rows[depth] = row + 1
+        self._locations[node.name] = (self.x0 + depth * self.column_width, self.y0 - row * self.row_height)
+        node.hide = True
+        self.groups.append(node)
+        out = [self._wrap(node.outputs[k], lo, hi, depth) for k, (lo, hi) in enumerate(info["ranges"])]
+        self._cse[key] = out
+        return out
+
     # ------------------------------------------------------------------ layout helpers
 
     @property
     def width(self) -> float:
         """Horizontal extent of the emitted columns (for placing what follows)."""
         return (max(self._rows, default=0) + 1) * self.column_width
+
+
+# ----------------------------------------------------------------------------- shared groups
+
+_CODE_DIGESTS: dict[str, str] = {}
+
+
+def _code_digest(fn) -> str:
+    """Digest of the code that decides what a shared group holds: core.formula, this file, ``fn``'s file."""
+    fn = getattr(fn, "func", fn)  # functools.partial
+    files = (Path(__file__).resolve().parent.parent / "core" / "formula.py", Path(__file__).resolve(),
+             Path(fn.__code__.co_filename).resolve())
+    key = "|".join(map(str, files))
+    if key not in _CODE_DIGESTS:
+        h = hashlib.sha1()
+        for path in files:
+            h.update(path.read_bytes())
+        _CODE_DIGESTS[key] = h.hexdigest()[:12]
+    return _CODE_DIGESTS[key]
+
+
+def shared_group(tree_type: str, name: str, fn, inputs: list, outputs: list):
+    """The node group ``fn`` builds for ``inputs`` ``[(name, lo, hi)]``: reused or built; (group, info).
+
+    Groups are found by their signature (``name``, tree type, input names and ranges, outputs and
+    the digest of the formula code), not by name alone: a group of that name made by someone else,
+    or by another version of this code, is left alone and a new one is made next to it.
+    """
+    import bpy
+
+    signature = json.dumps([name, tree_type, inputs, outputs, _code_digest(fn)])
+    full_name = f"{name} ({TREE_KIND[tree_type]})"
+    found = [ng for ng in bpy.data.node_groups if ng.get(SUBGROUP_KEY) == signature and ng.bl_idname == tree_type]
+    if found:  # the one of the plain name first (a user's duplicate carries the signature too)
+        ng = min(found, key=lambda g: g.name != full_name)
+        return ng, json.loads(ng[SUBGROUP_INFO])
+    ng = bpy.data.node_groups.new(full_name, tree_type)
+    try:
+        for sock_name, _, _ in inputs:
+            ng.interface.new_socket(name=sock_name, in_out="INPUT", socket_type="NodeSocketFloat")
+        for sock_name in outputs:
+            ng.interface.new_socket(name=sock_name, in_out="OUTPUT", socket_type="NodeSocketFloat")
+        gin = ng.nodes.new("NodeGroupInput")
+        gin.location = (-200.0, 0.0)
+        ops = NodeOps(ng)
+        values = [ops.input(gin.outputs[k], lo, hi) for k, (_, lo, hi) in enumerate(inputs)]
+        result = list(fn(ops, *values))
+        if len(result) != len(outputs):
+            raise CornerTilesError(f"{name!r} gives {len(result)} values for {len(outputs)} outputs")
+        sockets = [ops.socket(v) for v in result]
+        gout = ng.nodes.new("NodeGroupOutput")
+        gout.location = (ops.width + 100.0, 0.0)
+        for k, sock in enumerate(sockets):
+            ng.links.new(sock, gout.inputs[k])
+        ops.finish()
+    except BaseException:
+        bpy.data.node_groups.remove(ng)
+        raise
+    info = {"ranges": [list(ops.value_range(v)) for v in result], "notes": ops.notes,
+            "max_magnitude": ops.max_magnitude}
+    ng[SUBGROUP_KEY] = signature
+    ng[SUBGROUP_INFO] = json.dumps(info)
+    return ng, info
+
+
+def nested_groups(tree) -> list:
+    """The shared sub-formula groups that ``tree``'s Group nodes show, directly or further down."""
+    out, todo = [], [tree]
+    while todo:
+        t = todo.pop()
+        for n in t.nodes:
+            sub = getattr(n, "node_tree", None)
+            if sub is not None and SUBGROUP_KEY in sub and sub not in out:
+                out.append(sub)
+                todo.append(sub)
+    return out
+
+
+def remove_unused_groups(groups) -> None:
+    """Remove those of ``groups`` (shared sub-formula groups) that nothing uses any more."""
+    import bpy
+
+    groups = list(groups)
+    removed = True
+    while removed:
+        removed = False
+        for ng in list(groups):
+            if ng.users == 0 and not ng.use_fake_user:
+                groups.remove(ng)
+                bpy.data.node_groups.remove(ng)
+                removed = True

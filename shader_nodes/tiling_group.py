@@ -22,7 +22,7 @@ from .builders import UNLINKED_Z, build_lattice_cell, link, math, node, uv_or_de
 from .lattice_nodes import (COORD_LIMIT, SEED_MAX, build_tile_index_map_nodes, build_tile_index_nodes,
                             check_probability_map, color_function, make_index_map_image, make_weights_image,
                             normalize_mode, weights_from_image)
-from .ops import NodeOps
+from .ops import NodeOps, nested_groups, remove_unused_groups
 
 OWNER_KEY = "corner_tiles_group"  # custom property on our images: the group that owns them
 GROUP_KEY = "corner_tiles_tileset"  # custom property on our groups: the tile set folder
@@ -191,9 +191,11 @@ def build_tiling_group(tileset_dir, name: str | None = None, mode: str = "determ
         img.name = img.name[: -len(PENDING)]
         img[OWNER_KEY] = name
     _sync_interface(ng, _interface_spec(meta, live_seed=map_img is None, seed=int(seed)))
+    shared = nested_groups(ng)
     ng.nodes.clear()
     _build_nodes(ng, meta, colors, mode, images, lut_img, interpolation, map_img,
                  (weights_img, weights[1]) if weights is not None else None)
+    remove_unused_groups(shared)  # the shared sub-formula groups the old nodes used, if unused now
     ng[GROUP_KEY] = str(folder.resolve())
     ng["corner_tiles_mode"] = mode
     ng["corner_tiles_index_source"] = index_source
