@@ -1,35 +1,40 @@
 """Farthest-point optimisation (FPO; Schlömer, Heck & Deussen, HPG 2011; digest §4.3).
 
-The original algorithm takes the points one at a time: remove point p, find the largest empty circle
-of the remaining set (the largest Delaunay circumcircle), and re-insert p at its centre if that circle
-is larger than p's own empty circle (radius = distance to p's nearest neighbour). The global mindist
-therefore never decreases.
+The algorithm takes the points one at a time: remove point p, find the largest empty circle of the
+remaining set (the largest Delaunay circumcircle), and re-insert p at its centre if that circle is
+larger than p's own empty circle (radius = distance to p's nearest neighbour). The global mindist
+therefore never decreases. One "iteration" takes every movable point once, in a random order.
 
-scipy has no dynamic Delaunay triangulation, and a Python loop over single points would be slow, so
-FPO runs here in *batches* ("rounds"): every iteration (one "full iteration" of the paper: each
-movable point is taken once, in a random order fixed per iteration) is split into rounds of about
-``batch · n`` points (plus the ``worst_fraction`` points with the smallest empty circles, which get
-an extra chance every round). All points of a round are moved at once:
+Two engines:
 
-- **kNN engine** (default, no triangulation per round): for each point p of the round, the
-  candidate empty circles are the circumcircles of all triples of p's k nearest neighbours
-  (``neighbours``, p itself left out), each shrunk to its distance from the nearest of the k
-  neighbours and kept only if it provably contains no point beyond them. That is the paper's LOCAL
-  variant (the best circle in p's cavity is among these). In the GLOBAL phase (``mode``) one toroidal
-  Delaunay triangulation per *iteration* gives the big empty circles; in each round their current
-  radius is re-measured with the KD-tree and the largest (thinned so no chosen centre lies inside
-  another chosen circle) go to the points with the smallest own circles when they beat those points'
-  local best.
-- **Delaunay engine** (``engine="delaunay"``): the round's points are removed and the rest is
-  triangulated by scipy; circles containing none of the removed points are true holes, circles
-  containing exactly one are that point's cavity. One triangulation per round: slower.
+- **dynamic** (default on the torus): one toroidal Delaunay triangulation
+  (:class:`core.points.torus_dt.TorusTriangulation`), updated locally and never rebuilt. Points are
+  taken in batches ("rounds") of the iteration's order: a batch is a set of points no two of which
+  are within two Delaunay edges of each other (so their holes neither overlap nor touch), removed
+  together (each hole re-triangulated on its own) and re-inserted together by Bowyer–Watson. Each
+  removed point goes to the largest empty circle around its old place (the triangles within two
+  steps), or stays where it was when that circle is not larger than its own; in the global phase
+  the points with the smallest such circles are offered the largest circles of the whole set
+  instead (largest circle to the worst point). Insertions whose cavities would interact wait for
+  the next pass of the round; none may come closer to a point than the global mindist at the start
+  of the iteration, so δX never decreases. Points that could not join a batch because a neighbour
+  went first stay at the front of the queue.
+- **kNN** (the plane, ``torus=False``, used for tile windows with a fixed ring of points; also
+  available on the torus): for each point p of a batch, the candidate empty circles are the
+  circumcircles of all triples of p's k nearest neighbours (``neighbours``, p itself left out), each
+  shrunk to its distance from the nearest of the k neighbours and kept only if it provably contains
+  no point beyond them (the paper's LOCAL variant: the best circle in p's cavity is among these). In
+  the GLOBAL phase (``mode``) one Delaunay triangulation per *iteration* gives the big empty circles;
+  in each round their current radius is re-measured with the KD-tree and the largest (thinned so no
+  chosen centre lies inside another chosen circle) go to the points with the smallest own circles
+  when they beat those points' local best. Every proposal is then checked exactly with a KD-tree
+  over all points: a moved point must end up farther from every other point than its own old
+  nearest-neighbour distance; when two new points came too close, the one that gains less goes back
+  (the old places are at least the new circles' radii away from all new points, so going back never
+  creates a new violation). δX never decreases either.
 
-Every proposal is then checked exactly with a KD-tree over all points (fixed ones included): a moved
-point must end up farther from every other point than its own old nearest-neighbour distance. When
-two new points came too close, the one that gains less goes back to its old place (the old places
-are at least the new circles' radii away from all new points, so going back never creates a new
-violation); this repeats until no violation is left. So after every round each moved point's local
-mindist grew and no distance dropped below the old global mindist: δX never decreases.
+``mode``: "global" (the paper's algorithm), "local" (a point only moves within its own
+neighbourhood), "hybrid" (global until δ̄X reaches ``hybrid_switch``, then local; the default).
 """
 
 from __future__ import annotations
@@ -42,27 +47,9 @@ from scipy.spatial import Delaunay, cKDTree
 
 from ..errors import CornerTilesError
 from .measures import as_points, d_max as _d_max
+from .torus_dt import TorusTriangulation, circumcircles, wrap
 
 __all__ = ["fpo", "circumcircles", "empty_circles"]
-
-
-def circumcircles(a: np.ndarray, b: np.ndarray, c: np.ndarray):
-    """Centres (k,2) and radii (k,) of the circumcircles of triangles (a, b, c)."""
-    bx, by = b[:, 0] - a[:, 0], b[:, 1] - a[:, 1]
-    cx, cy = c[:, 0] - a[:, 0], c[:, 1] - a[:, 1]
-    d = 2.0 * (bx * cy - by * cx)
-    b2 = bx * bx + by * by
-    c2 = cx * cx + cy * cy
-    with np.errstate(divide="ignore", invalid="ignore"):
-        ux = (cy * b2 - by * c2) / d
-        uy = (bx * c2 - cx * b2) / d
-    centre = np.stack([a[:, 0] + ux, a[:, 1] + uy], axis=1)
-    radius = np.hypot(ux, uy)
-    bad = ~np.isfinite(radius)
-    if bad.any():
-        radius[bad] = 0.0
-        centre[bad] = a[bad]
-    return centre, radius
 
 
 def empty_circles(pts: np.ndarray, torus: bool = True):
@@ -119,8 +106,8 @@ def _default_allowed(torus: bool):
 
 def fpo(points, *, fixed=None, allowed=None, torus: bool = True, target: float = 0.925,
         max_iterations: int = 200, seed: int = 0, progress=None, d_max: float | None = None,
-        mode: str = "hybrid", batch: float = 0.125, local_radius: float = 2.5,
-        hybrid_switch: float = 0.93, patience: int = 10, engine: str = "knn", neighbours: int = 6,
+        mode: str = "hybrid", batch: float | None = None,
+        hybrid_switch: float = 0.93, patience: int = 10, engine: str = "auto", neighbours: int = 6,
         worst_fraction: float = 0.02):
     """Farthest-point optimisation of ``points`` (batched, see the module docstring).
 
@@ -153,17 +140,18 @@ def fpo(points, *, fixed=None, allowed=None, torus: bool = True, target: float =
         cover more than the unit square, or the movable points less.
     mode : "hybrid" | "global" | "local"
         Which empty circles a point may move to (module docstring).
-    batch : float
-        Fraction of the movable points processed together in one round (0 < batch <= 1).
-    local_radius : float
-        Search radius of the local variant, in units of d_max.
+    batch : float, optional
+        Fraction of the movable points offered to one round (0 < batch <= 1). Default: 1 for the
+        dynamic engine (a round takes every point of the queue that fits, see the module docstring),
+        1/8 for the kNN engine.
     hybrid_switch : float
         δ̄X at which the hybrid mode switches from global to local.
     patience : int
         Stop ("converged") when δX has not grown for this many iterations.
-    engine : "knn" | "delaunay"
-        How empty circles are found (module docstring). ``local_radius`` only matters for
-        "delaunay".
+    engine : "auto" | "dynamic" | "knn"
+        How empty circles are found (module docstring). "auto": dynamic on the torus (unless the set
+        is too sparse for it: fewer than 16 points, or an empty circle of radius >= 1/4), kNN in the
+        plane.
     neighbours : int
         k of the kNN engine (candidate circles from all triples of the k nearest neighbours).
     worst_fraction : float
@@ -175,8 +163,10 @@ def fpo(points, *, fixed=None, allowed=None, torus: bool = True, target: float =
     points : (n, 2) array
         The optimised movable points (same order as the input; fixed points are not returned).
     info : dict
-        ``iterations, rounds, moves, proposed, engine, delta_min, delta_avg, d_max, history`` (per iteration
-        ``(delta_min, delta_avg)``), ``stopped`` ("target", "converged", "max_iterations",
+        ``iterations, rounds, passes, moves, proposed, engine, delta_min, delta_avg, d_max, history``
+        (per iteration ``(delta_min, delta_avg)``), ``floor_breaks`` (dynamic engine: insertion
+        passes that had to place a point closer than the iteration's mindist; 0 in practice),
+        ``stopped`` ("target", "converged", "max_iterations",
         "nothing to move") and ``seconds``.
     """
     t0 = time.perf_counter()
@@ -187,7 +177,7 @@ def fpo(points, *, fixed=None, allowed=None, torus: bool = True, target: float =
         fix = as_points(fixed, name="fixed points", min_points=0, torus=torus)
     if mode not in ("hybrid", "global", "local"):
         raise CornerTilesError(f"unknown FPO mode {mode!r}; use 'hybrid', 'global' or 'local'.")
-    if not 0.0 < batch <= 1.0:
+    if batch is not None and not 0.0 < batch <= 1.0:
         raise CornerTilesError(f"FPO batch must be in (0, 1], got {batch}.")
     if max_iterations < 0:
         raise CornerTilesError(f"max_iterations must be >= 0, got {max_iterations}.")
@@ -210,7 +200,8 @@ def fpo(points, *, fixed=None, allowed=None, torus: bool = True, target: float =
 
     own = own_radius(tree, allp) if n else np.zeros(0)
     nnidx = tree.query(allp[:n], k=2)[1][:, 1] if n else np.zeros(0, dtype=np.intp)
-    info = {"iterations": 0, "rounds": 0, "moves": 0, "proposed": 0, "d_max": dm, "history": [],
+    info = {"iterations": 0, "rounds": 0, "passes": 0, "floor_breaks": 0, "moves": 0, "proposed": 0,
+            "d_max": dm, "history": [],
             "engine": engine}
 
     def finish(stopped):
@@ -224,12 +215,31 @@ def fpo(points, *, fixed=None, allowed=None, torus: bool = True, target: float =
     if n == 0:
         return finish("nothing to move")
 
-    if engine not in ("knn", "delaunay"):
-        raise CornerTilesError(f"unknown FPO engine {engine!r}; use 'knn' or 'delaunay'.")
+    if engine not in ("auto", "dynamic", "knn"):
+        raise CornerTilesError(f"unknown FPO engine {engine!r}; use 'auto', 'dynamic' or 'knn'.")
+    if engine in ("auto", "dynamic"):
+        if not torus:
+            if engine == "dynamic":
+                raise CornerTilesError("the dynamic FPO engine works on the torus only; use engine='knn'.")
+            engine = "knn"
+        else:
+            try:
+                tri = TorusTriangulation(allp)  # too sparse / degenerate sets raise here
+                engine = "dynamic"
+            except CornerTilesError:
+                if engine == "dynamic":
+                    raise
+                engine = "knn"
+    info["engine"] = engine
+    if engine == "dynamic":
+        allp, stopped = _fpo_dynamic(tri, n, allow, dm, target, max_iterations, rng, mode,
+                                     1.0 if batch is None else batch, hybrid_switch, patience,
+                                     progress, info)
+        return finish(stopped)
     kk = int(min(neighbours, total - 1))
     if kk < 3:
         raise CornerTilesError(f"FPO needs at least 3 neighbours per point, got {neighbours}.")
-    nrounds = max(1, int(math.ceil(1.0 / batch)))
+    nrounds = max(1, int(math.ceil(1.0 / (0.125 if batch is None else batch))))
     extra_worst = int(round(worst_fraction * n)) if n > 8 else 0
     best = own.min()
     stale = 0
@@ -241,7 +251,7 @@ def fpo(points, *, fixed=None, allowed=None, torus: bool = True, target: float =
             break
         use_global = mode == "global" or (mode == "hybrid" and davg < hybrid_switch)
         holes = None
-        if engine == "knn" and use_global:
+        if use_global:
             hc, hr = empty_circles(allp, torus)
             if allow is not None and len(hc):
                 ok = np.asarray(allow(hc), dtype=bool).reshape(-1)
@@ -253,15 +263,11 @@ def fpo(points, *, fixed=None, allowed=None, torus: bool = True, target: float =
                 R = R[: total - 3]
             if len(R) == 0:
                 continue
-            if extra_worst and engine == "knn":
+            if extra_worst:
                 worst = np.argpartition(own, min(extra_worst, n - 1))[:extra_worst]
                 R = np.union1d(R, worst)
-            if engine == "knn":
-                allp, own, nnidx, tree, moved = _round_knn(allp, own, nnidx, tree, R, n, torus,
-                                                           allow, holes, kk, info)
-            else:
-                allp, own, tree, moved = _round(allp, own, tree, R, n, torus, allow, dm,
-                                                use_global, local_radius)
+            allp, own, nnidx, tree, moved = _round_knn(allp, own, nnidx, tree, R, n, torus, allow,
+                                                       holes, kk, info)
             info["rounds"] += 1
             info["moves"] += moved
         info["iterations"] = it + 1
@@ -280,105 +286,6 @@ def fpo(points, *, fixed=None, allowed=None, torus: bool = True, target: float =
         if own.min() / dm >= target:
             stopped = "target"
     return finish(stopped)
-
-
-def _round(allp, own, tree, R, n, torus, allow, dm, use_global, local_radius):
-    """One batch: remove R, propose moves into empty circles, validate exactly. Returns new state."""
-    total = len(allp)
-    keep = np.ones(total, dtype=bool)
-    keep[R] = False
-    cen, rad = empty_circles(allp[keep], torus)
-    nR = len(R)
-    if len(cen) == 0:
-        return allp, own, tree, 0
-    # which removed points lie inside each empty circle of the reduced set?
-    #   none -> a true hole (empty of every current point)
-    #   one  -> part of that point's cavity: only that point may use it
-    #   more -> shared by neighbouring removed points: nobody uses it
-    rtree = _tree(allp[R], torus)
-    ftree = _tree(np.mod(cen, 1.0) if torus else cen, torus)
-    sdm = ftree.sparse_distance_matrix(rtree, float(rad.max()), output_type="ndarray")
-    fi, ri = sdm["i"], sdm["j"]
-    inside = sdm["v"] < rad[fi]
-    fi, ri = fi[inside], ri[inside]
-    count = np.bincount(fi, minlength=len(rad))
-    owner = np.full(len(rad), -1, dtype=np.intp)
-    excl = count[fi] == 1
-    owner[fi[excl]] = ri[excl]
-    usable = np.ones(len(rad), dtype=bool)
-    if allow is not None:
-        ok = np.asarray(allow(np.mod(cen, 1.0) if torus else cen), dtype=bool).reshape(-1)
-        if ok.shape != (len(cen),):
-            raise CornerTilesError("the 'allowed' callable must return one boolean per position.")
-        usable &= ok
-    own_R = own[R]
-    # each removed point's best circle inside its own cavity (radius >= its own circle on the torus)
-    loc_face = np.full(nR, -1, dtype=np.intp)
-    loc_rad = np.full(nR, -np.inf)
-    cav = np.flatnonzero((owner >= 0) & usable)
-    if len(cav):
-        o = cav[np.lexsort((-rad[cav], owner[cav]))]
-        first = _firsts(owner[o])
-        best = o[first]
-        loc_face[owner[best]] = best
-        loc_rad[owner[best]] = rad[best]
-    holes = np.flatnonzero((count == 0) & usable)
-    choice = loc_face.copy()
-    chosen_rad = loc_rad.copy()
-    if len(holes):
-        if use_global:
-            holes = holes[rad[holes] > own_R.min()]  # only circles that can beat someone
-        if use_global and len(holes):
-            k = min(len(holes), 2 * nR)
-            top = holes[np.argpartition(-rad[holes], k - 1)[:k]] if k < len(holes) else holes
-            top = top[np.argsort(-rad[top], kind="stable")]
-            c, r = cen[top], rad[top]
-            dist = _wrapdist(c, c, torus)
-            earlier = np.tri(len(top), len(top), -1, dtype=bool)  # [j, i]: i < j (i larger)
-            blocked = np.any(earlier & (dist < r[None, :]), axis=1)
-            top = top[~blocked]
-            byown = np.argsort(own_R, kind="stable")
-            t = min(len(top), nR)
-            pts_i = byown[:t]
-            better = rad[top[:t]] > loc_rad[pts_i]
-            choice[pts_i[better]] = top[:t][better]
-            chosen_rad[pts_i[better]] = rad[top[:t]][better]
-        elif not use_global:
-            htree = _tree(np.mod(cen[holes], 1.0) if torus else cen[holes], torus)
-            sd = rtree.sparse_distance_matrix(htree, local_radius * dm, output_type="ndarray")
-            if len(sd):
-                i, j = sd["i"], holes[sd["j"]]
-                o = np.lexsort((-rad[j], i))
-                i, j = i[o], j[o]
-                first = _firsts(i)
-                i, j = i[first], j[first]
-                better = rad[j] > loc_rad[i]
-                i, j = i[better], j[better]
-                # one point per hole: the one that gains most
-                o = np.lexsort((own_R[i] - rad[j], j))
-                i, j = i[o], j[o]
-                first = _firsts(j)
-                i, j = i[first], j[first]
-                choice[i] = j
-                chosen_rad[i] = rad[j]
-    go = (choice >= 0) & (chosen_rad > own_R)
-    if not go.any():
-        return allp, own, tree, 0
-    moving = R[go]
-    new_pos = cen[choice[go]]
-    if torus:
-        new_pos = np.mod(new_pos, 1.0)
-        new_pos[new_pos >= 1.0] = 0.0
-    cand = allp.copy()
-    cand[moving] = new_pos
-    # exact check; a point sent back to its old place is farther than their circles from every new
-    # point, so reverting never creates a new violation
-    gain = chosen_rad[go] - own_R[go]
-    cand, moving, ctree = _settle_moves(allp, cand, moving, own, gain, torus)
-    if len(moving) == 0:
-        return allp, own, tree, 0
-    return cand, own_radius_of(ctree, cand, n), ctree, len(moving)
-
 
 
 def _settle_moves(allp, cand, moving, own, gain, torus):
@@ -424,7 +331,7 @@ def own_radius_of(tree, pts, n):
 
 
 # --------------------------------------------------------------------------------------------------
-# k-nearest-neighbour engine (default): no triangulation per round
+# k-nearest-neighbour engine (the plane): no triangulation per round
 # --------------------------------------------------------------------------------------------------
 _TRIPLES = {}
 
@@ -577,3 +484,128 @@ def _update_own(cand, ctree, own, nnidx, moving, n, torus):
         nnidx[aff] = i[:, 1]
     return own, nnidx
 
+
+
+# --------------------------------------------------------------------------------------------------
+# dynamic engine: one toroidal Delaunay triangulation, updated locally (core/points/torus_dt.py)
+# --------------------------------------------------------------------------------------------------
+def _fpo_dynamic(tri, n, allow, dm, target, max_iterations, rng, mode, batch, hybrid_switch, patience,
+                 progress, info):
+    """FPO on the locally updated triangulation ``tri`` (module docstring). The movable points are
+    vertices 0..n-1. Returns (all points, stopped)."""
+    own = tri.nearest_distances()
+    queue = np.zeros(0, dtype=np.intp)
+    size = max(1, int(round(batch * n)))
+    best = own[:n].min()
+    stale = 0
+    stopped = "max_iterations"
+    for it in range(max_iterations):
+        if own[:n].min() / dm >= target:
+            stopped = "target"
+            break
+        use_global = mode == "global" or (mode == "hybrid" and own[:n].mean() / dm < hybrid_switch)
+        floor = own[:n].min()
+        # one iteration takes n points; points kept out of a round by an earlier neighbour stay at
+        # the front of the queue
+        fresh = rng.permutation(n)
+        queue = np.concatenate([queue, fresh[~np.isin(fresh, queue)]])
+        taken = 0
+        while taken < n:
+            S = tri.independent(queue[:size], hops=2)
+            queue = queue[~np.isin(queue, S)]
+            taken += max(1, len(S))
+            removed, rem = tri.remove(S)
+            if len(removed):
+                info["moves"] += _reinsert(tri, removed, rem, use_global, allow, floor, info)
+            info["rounds"] += 1
+        own = tri.nearest_distances()
+        info["iterations"] = it + 1
+        info["history"].append((float(own[:n].min() / dm), float(own[:n].mean() / dm)))
+        if progress is not None:
+            progress((it + 1) / max(1, max_iterations))
+        if own[:n].min() > best * (1.0 + 1e-9):
+            best = own[:n].min()
+            stale = 0
+        else:
+            stale += 1
+            if stale >= patience:
+                stopped = "converged"
+                break
+    else:
+        if own[:n].min() / dm >= target:
+            stopped = "target"
+    return tri.P.copy(), stopped
+
+
+def _ring_triangles(tri, t0):
+    """t0, its 3 neighbours and their neighbours: (k, 13) triangle ids around each t0."""
+    n1 = tri.N[t0]
+    n2 = tri.N[n1.ravel()].reshape(len(t0), 9)
+    return np.concatenate([t0[:, None], n1, n2], axis=1)
+
+
+def _reinsert(tri, removed, rem, use_global, allow, floor, info):
+    """Insert the removed vertices again. Every pass gives each pending point one candidate: the
+    largest empty circle around its old place (the triangles within two steps of the one containing
+    it) if that is larger than its old nearest-neighbour distance, else its old place; in the
+    global mode, the pending points with the smallest such radii are offered the largest circles of
+    the whole set instead when those are larger (largest circle to the worst point). The
+    triangulation's batch insertion keeps the non-conflicting candidates (larger radius first) and
+    refuses any that would come closer than ``floor`` (the global mindist before the round) to a
+    point, so δX never decreases; the rest try again in the next pass. Returns how many points
+    went to a new place."""
+    pending, old, own, near = removed, rem["old"], rem["own"], rem["near"]
+    moved = 0
+    strict = True
+    for _ in range(64):
+        if len(pending) == 0:
+            return moved
+        info["passes"] += 1
+        k = len(pending)
+        t0 = tri.locate(old, tri.VT[near])  # old neighbours are still vertices, near the old places
+        ring = _ring_triangles(tri, t0)
+        rad = tri.R[ring]
+        if allow is not None:
+            ok = np.asarray(allow(tri.C[ring.ravel()]), dtype=bool).reshape(ring.shape)
+            rad = np.where(ok, rad, -1.0)
+        j = np.argmax(rad, axis=1)
+        bt = ring[np.arange(k), j]
+        gain = rad[np.arange(k), j]
+        # the old place's current empty radius (points inserted this round may have come close)
+        d = wrap(tri.P[tri.T[ring].reshape(k, -1)] - old[:, None, :])
+        stay = np.minimum(own, np.sqrt((d * d).sum(-1)).min(axis=1))
+        go = gain > stay
+        seed = np.where(go, bt, t0)
+        xy = np.where(go[:, None], tri.C[bt], old)
+        radius = np.where(go, gain, stay)
+        if use_global:
+            # the largest circles away from the pending points' own holes (those are their local
+            # candidates already)
+            reff = tri.R.copy()
+            reff[ring.ravel()] = -1.0
+            m = min(len(reff), k + 8)
+            top = np.argpartition(-reff, m - 1)[:m]
+            top = top[reff[top] > 0]
+            if allow is not None:
+                top = top[np.asarray(allow(tri.C[top]), dtype=bool).reshape(-1)]
+            top = top[np.argsort(-tri.R[top], kind="stable")][:k]
+            worst = np.argsort(radius, kind="stable")[:len(top)]
+            better = tri.R[top] > radius[worst]
+            w, g = worst[better], top[better]
+            seed[w], xy[w], radius[w] = g, tri.C[g], tri.R[g]
+            go[w] = True
+        order = np.argsort(-radius, kind="stable")
+        acc = np.zeros(k, dtype=bool)
+        acc[order] = tri.insert(xy[order], seed[order], pending[order],
+                                min_dist=floor * (1.0 - 1e-9) if strict else 0.0)
+        if not acc.any():
+            if not strict:
+                raise CornerTilesError("internal error: FPO could not re-insert a point.")
+            strict = False  # nothing fits above the floor: place the best of them anyway (rare)
+            info["floor_breaks"] += 1
+            continue
+        strict = True
+        moved += int((acc & go).sum())
+        keep = ~acc
+        pending, old, own, near = pending[keep], old[keep], own[keep], near[keep]
+    raise CornerTilesError("internal error: FPO could not re-insert all points.")
