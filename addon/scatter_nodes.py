@@ -70,13 +70,25 @@ ROTATION_MODES = {"NONE": 0, "NORMAL": 1, "Z": 2}
 
 # ----------------------------------------------------------------------------- small helpers
 
+def _same_value(current, v) -> bool:
+    if isinstance(v, (tuple, list)):
+        return tuple(current) == tuple(v)
+    return current == v
+
+
 class _B:
-    """Node creation with automatic column layout."""
+    """Node creation with automatic column layout.
+
+    Every RNA write updates the whole tree (the build cost grows with its size), so only values that
+    matter are written: none to an input the node does not use (``enabled`` is False: a Math node's
+    second value for Floor...) or that already holds it; locations go in one batch in :meth:`finish`.
+    """
 
     def __init__(self, tree):
         self.tree = tree
         self.col = 0
         self.row = 0
+        self._locations = {}
 
     def node(self, idname, *inputs, col=None, **props):
         n = self.tree.nodes.new(idname)
@@ -85,7 +97,7 @@ class _B:
         if col is not None:
             self.col = col
             self.row = 0
-        n.location = (self.col * 220.0, -self.row * 160.0)
+        self._locations[n.name] = (self.col * 220.0, -self.row * 160.0)
         self.row += 1
         for k, v in enumerate(inputs):
             if v is None:
@@ -93,12 +105,25 @@ class _B:
             self.set(n.inputs[k], v)
         return n
 
+    def finish(self):
+        """Write the locations of the nodes made so far (one batch)."""
+        nodes = self.tree.nodes
+        loc = np.zeros(2 * len(nodes), np.float32)
+        nodes.foreach_get("location", loc)
+        loc = loc.reshape(-1, 2)
+        for k, n in enumerate(nodes):
+            xy = self._locations.get(n.name)
+            if xy is not None:
+                loc[k] = xy
+        nodes.foreach_set("location", loc.ravel())
+        self._locations.clear()
+
     def set(self, sock, v):
         if v is None:
             return
         if hasattr(v, "is_linked") or hasattr(v, "links"):
             self.tree.links.new(v, sock)
-        else:
+        elif sock.enabled and not _same_value(sock.default_value, v):
             sock.default_value = v
 
     def link(self, a, b):
@@ -519,6 +544,7 @@ def _build(ng, pt, tiling, tiles_ob):
     b.link(back.outputs[0], join.inputs[0])
     b.link(surface, join.inputs[0])
     b.link(join.outputs[0], gout.inputs["Geometry"])
+    b.finish()
 
 
 def _place(b, pts, valid, position, normal, density):
