@@ -1,13 +1,19 @@
-"""Benchmark: Cycles CPU render time of a plain repeating Image Texture vs the tiling group.
+"""Benchmark: node-group build times, and Cycles CPU render time of the tiling group vs a plain Image Texture.
 
-Run from the repo root: ``.venv/bin/python bench/shader.py``. Same scene, same atlas image, same
-samples; (a) a plain Image Texture repeating the color atlas, (b) our group per color mode. Each
-render is timed several times in one run and the median is reported as a ratio to (a). Writes the
-"shader" section of docs/benchmarks.md.
+Run from the repo root: ``.venv/bin/python bench/shader.py [--only build|render]``.
+
+* build: wall time of building each kind of node group (index-map group, live-seed group C=2/4
+  stochastic/deterministic, the geometry-nodes scatter group) in a fresh file, and again in the
+  same file (shared sub-formula groups reused), median of a few rounds; nodes per tree. Writes
+  the "shader-build" section of docs/benchmarks.md.
+* render: same scene, same atlas image, same samples; (a) a plain Image Texture repeating the
+  color atlas, (b) our group per color mode. Each render is timed several times in one run and the
+  median is reported as a ratio to (a). Writes the "shader" section.
 """
 
 from __future__ import annotations
 
+import argparse
 import statistics
 import sys
 import tempfile
@@ -23,6 +29,7 @@ import conftest  # noqa: E402,F401  (makes the repo importable as corner_tiles)
 from bench._report import write_section  # noqa: E402
 
 RES, SAMPLES, REPEATS = 384, 16, 5
+BUILD_ROUNDS = 5
 
 
 def _scene(bpy, res=RES):
@@ -59,7 +66,108 @@ def _time_render(bpy, repeats=REPEATS):
     return statistics.median(times)
 
 
+def _tree_nodes(tree) -> list[tuple[str, int]]:
+    """(name, node count) of ``tree`` and of every node group nested in it (each once)."""
+    out, todo, seen = [], [tree], set()
+    while todo:
+        t = todo.pop(0)
+        if t.name in seen:
+            continue
+        seen.add(t.name)
+        out.append((t.name, len(t.nodes)))
+        todo += [n.node_tree for n in t.nodes if getattr(n, "node_tree", None) is not None]
+    return out
+
+
+def build_times() -> str:
+    """The build-time table (markdown body of the "shader-build" section)."""
+    import bpy
+
+    import corner_tiles.shader_nodes as sn
+    from corner_tiles.addon import scatter_nodes
+    from corner_tiles.core.points.region import resolve_pointtiles
+    from test_shader_group import make_tileset
+
+    tmp = Path(tempfile.mkdtemp(prefix="ct-bench-build-"))
+    sets = {c: make_tileset(tmp / f"c{c}", c, tile_size=16, gutter=2) for c in (2, 4)}
+    pt = resolve_pointtiles(None, None)
+
+    def tiling(c, mode, source):
+        def build(k):
+            return sn.build_tiling_group(sets[c], name=f"bench {k}", mode=mode, index_source=source, seed=7 + k)
+        return build
+
+    def scatter(mode):
+        def build(k):  # one scatter group per (point tile set, tiling) and file: no second build
+            return None if k else scatter_nodes.ensure_scatter_group(pt, mode)
+        return build
+
+    kinds = [(f"index map (default), C=2, {m}", tiling(2, m, "map")) for m in ("deterministic", "stochastic")]
+    kinds += [(f"live seed, C={c}, {m}", tiling(c, m, "nodes")) for c in (2, 4) for m in ("deterministic", "stochastic")]
+    kinds += [(f"scatter (geometry nodes), C={pt.colors}, {m}", scatter(m)) for m in ("deterministic", "stochastic")]
+    rows = []
+    for label, build in kinds:
+        first, again, trees = [], [], None
+        for rnd in range(BUILD_ROUNDS + 1):  # round 0: warm-up (first use of a tree type, imports)
+            bpy.ops.wm.read_factory_settings(use_empty=True)
+            t = time.perf_counter()
+            ng = build(0)
+            t1 = time.perf_counter() - t
+            trees = _tree_nodes(ng)
+            t = time.perf_counter()
+            ng = build(1)
+            t2 = time.perf_counter() - t
+            if rnd:
+                first.append(t1)
+                if ng is not None:
+                    again.append(t2)
+        top, nested = trees[0][1], [n for _, n in trees[1:]]
+        nodes = f"{top}" + (f" + {' + '.join(map(str, nested))}" if nested else "")
+        rows.append((label, nodes, top + sum(nested), statistics.median(first),
+                     statistics.median(again) if again else None))
+        print(f"{label}: {nodes} nodes, {rows[-1][3]:.3f} s", flush=True)
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    body = [
+        f"Wall time of one build call, median of {BUILD_ROUNDS} rounds after a warm-up round, each in a fresh "
+        "empty file; synthetic "
+        "tile sets (16 px tiles C=2, 8 px C=4), seed 7, the bundled point tile set for the scatter. "
+        "*again*: a second group of the same kind in the same file (another seed), when the shared "
+        "sub-formula groups already exist. Nodes: the group's own tree + each node group nested in it "
+        "(scatter: the scatter tree + `CT Tile Index` + its shared groups).",
+        "",
+        "| group | nodes (tree + nested groups) | nodes in all | first build | again, same file |",
+        "|---|---|---|---|---|",
+    ]
+    for label, nodes, total, t1, t2 in rows:
+        body.append(f"| {label} | {nodes} | {total} | {t1:.2f} s | {'-' if t2 is None else f'{t2:.2f} s'} |")
+    body += [
+        "",
+        "Where the time goes (profiled): every `nodes.new`, `links.new` and property write makes Blender "
+        "update the whole tree, so a tree of n nodes costs ~n^2 to build (a new Math node: 0.1-0.3 ms in a "
+        "200-node tree, 4 ms at 1000 nodes). The deterministic lattice math (12 lattice-point fields, 4 "
+        "corner colors) is therefore built as Group nodes of two small shared groups, `CT Lattice Field` "
+        "and `CT Deterministic Color C<C>`, made once per file (same core.formula functions, same values: "
+        "tests/test_shader_build.py, the zero-mismatch bakes of tests/test_shader_group.py). The index-map "
+        "groups have 41 nodes; their time is the numpy tiling of one 2039x2039 period (core.lattice, "
+        "computed in 64-row bands) and its PNG encoding.",
+    ]
+    return "\n".join(body)
+
+
 def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--only", choices=("build", "render"), help="run one of the two benchmarks")
+    args = parser.parse_args()
+    if args.only != "render":
+        text = build_times()
+        print(text)
+        write_section("shader-build", "Shader and scatter node groups: build time",
+                      ".venv/bin/python bench/shader.py --only build", text)
+    if args.only != "build":
+        render_times()
+
+
+def render_times() -> None:
     import bpy
 
     import corner_tiles.shader_nodes as sn
@@ -92,10 +200,12 @@ def main() -> None:
                 print(f"skip {mode}/{source}: {exc}")
                 continue
             build = time.perf_counter() - t0
-            math_nodes = sum(1 for n in group.nodes if n.bl_idname == "ShaderNodeMath")
+            trees = _tree_nodes(group)
+            math_nodes = sum(1 for name, _ in trees for n in bpy.data.node_groups[name].nodes
+                             if n.bl_idname == "ShaderNodeMath")
             label = "map (default)" if source == "map" else "nodes (live seed)"
             variants.append((f"tiling group, {mode}, index from {label}", group,
-                             f"{len(group.nodes)} ({math_nodes} Math)", f"{build:.1f} s"))
+                             f"{' + '.join(str(n) for _, n in trees)} ({math_nodes} Math)", f"{build:.1f} s"))
 
     def tiled(group):
         def fn(nt):
@@ -136,7 +246,7 @@ def main() -> None:
         "so wall times wander between runs; CPU time (all render threads of this process) is the steadier "
         "measure.",
         "",
-        "| shader | nodes in group | render wall time | ratio | render CPU time | ratio | group build time |",
+        "| shader | nodes in group (+ nested groups) | render wall time | ratio | render CPU time | ratio | group build time |",
         "|---|---|---|---|---|---|---|",
     ]
     for name, nodes, t, ratio, c, cratio, build in rows:
@@ -156,7 +266,7 @@ def main() -> None:
     text = "\n".join(body)
     print(text)
     write_section("shader", "Shader: tiling group vs plain Image Texture (Cycles CPU)",
-                  ".venv/bin/python bench/shader.py", text)
+                  ".venv/bin/python bench/shader.py --only render", text)
 
 
 if __name__ == "__main__":
