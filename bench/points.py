@@ -4,7 +4,8 @@ Run: .venv/bin/python bench/points.py [--quick]   (writes the "points" section o
 
 For each method: δX, δ̄X (relative to d_max), ψ6 in both conventions (thesis bond angles; PSA ring
 edges, the convention of reference-figures.md), wall and CPU time, peak traced memory, iterations,
-and δX of the 1/4 and 1/2 prefixes of the progressive order. Baselines: uniform random, and scipy's
+and δX of the 1/4 and 1/2 prefixes of the progressive order. FPO: the default engine (locally
+updated Delaunay triangulation) for three seeds, the kNN engine for one. Baselines: uniform random, and scipy's
 ``qmc.PoissonDisk`` (not periodic: measured as an open set, border points left out, as in
 reference-figures.md).
 """
@@ -54,9 +55,9 @@ def row(name, n, pts, wall, cpu, mem, iters="–", torus=True, prefix=True, ref=
     pq = "–"
     if prefix:
         q = prefix_quality(pts, progressive_rank(pts), fractions=(0.25, 0.5))
-        r = prefix_quality(pts, progressive_rank(pts, refine=True), fractions=(0.25, 0.5))
+        r = prefix_quality(pts, progressive_rank(pts, refine=False), fractions=(0.25, 0.5))
         pq = (f"{q[0.25]['delta_min']:.3f} / {q[0.5]['delta_min']:.3f} "
-              f"(refined {r[0.25]['delta_min']:.3f} / {r[0.5]['delta_min']:.3f})")
+              f"(greedy {r[0.25]['delta_min']:.3f} / {r[0.5]['delta_min']:.3f})")
     ratio = f"{cpu / ref:.1f}x" if ref else "–"
     t = f"{wall:.2f} s / {cpu:.2f} s" if wall is not None else "–"
     return (f"| {name} | {len(pts)} | {m['delta_min']:.3f} | {m['delta_avg']:.3f} | {psi_b} | "
@@ -71,23 +72,19 @@ def main(quick=False):
         rows.append(row("uniform random", n, init, None, None, 0.0, prefix=False))
         r = 0.725 * d_max(n)
         (pd, wall, cpu, mem) = run(lambda: qmc.PoissonDisk(d=2, radius=r, seed=n).fill_space())
-        rows.append(row(f"scipy qmc.PoissonDisk fill_space, r = 0.725 d_max (open square)", n, pd,
+        rows.append(row("scipy qmc.PoissonDisk fill_space, r = 0.725 d_max (open square)", n, pd,
                         wall, cpu, mem, torus=False, prefix=False))
-        for seed in (0, 1) if not quick else (0,):
-            init = np.random.default_rng(1000 * n + seed).random((n, 2))
-            (res, wall, cpu, mem) = run(lambda: fpo(init, seed=seed, max_iterations=1000),
-                                        lambda: fpo(init, seed=seed, max_iterations=3))
-            pts, info = res
-            rows.append(row(f"FPO (ours, kNN engine), seed {seed}", n, pts, wall, cpu, mem,
-                            f"{info['iterations']} ({info['stopped']})", ref=REF_TIME[("FPO", n)]))
-        if n == 1024:
-            init = np.random.default_rng(1000 * n).random((n, 2))
-            (res, wall, cpu, mem) = run(
-                lambda: fpo(init, seed=0, engine="delaunay", max_iterations=1000),
-                lambda: fpo(init, seed=0, engine="delaunay", max_iterations=3))
-            pts, info = res
-            rows.append(row("FPO (ours, Delaunay engine)", n, pts, wall, cpu, mem,
-                            f"{info['iterations']} ({info['stopped']})", ref=REF_TIME[("FPO", n)]))
+        for engine, seeds in (("dynamic", (0, 1, 2)), ("knn", (0,))):
+            for seed in seeds if not quick else seeds[:1]:
+                init = np.random.default_rng(1000 * n + seed).random((n, 2))
+                (res, wall, cpu, mem) = run(
+                    lambda: fpo(init, seed=seed, engine=engine, max_iterations=1000),
+                    lambda: fpo(init, seed=seed, engine=engine, max_iterations=3))
+                pts, info = res
+                label = ("locally updated Delaunay (default)" if engine == "dynamic"
+                         else "kNN engine (the plane's engine)")
+                rows.append(row(f"FPO (ours, {label}), seed {seed}", n, pts, wall, cpu, mem,
+                                f"{info['iterations']} ({info['stopped']})", ref=REF_TIME[("FPO", n)]))
         pps_list = (256, 512)
         for pps in pps_list:
             init = np.random.default_rng(2000 * n).random((n, 2))
@@ -108,8 +105,12 @@ def main(quick=False):
         "reference C++ figures 0.26 s / 2.5 s (FPO) and 4.7 s / 27 s (CCVT, 1024 samples per site)). "
         "Peak memory: tracemalloc peak of a short run of the same call (2-3 iterations; the peak "
         "is reached every round). Prefix: δX (relative to d_max of the prefix) of "
-        "the first 1/4 and 1/2 of the progressive (farthest-point) order, and of the refined order "
-        "(`progressive_rank(..., refine=True)`). FPO stops at δX >= 0.925.\n\n"
+        "the first 1/4 and 1/2 of the progressive order (`progressive_rank`, the ranks every "
+        "optimised set carries), and of the plain greedy farthest-point order "
+        "(`progressive_rank(..., refine=False)`). FPO stops at δX >= 0.925. Engines: the default "
+        "keeps one toroidal Delaunay triangulation updated locally (core/points/torus_dt.py); the "
+        "kNN engine (used in the plane for tile windows) finds empty circles from nearest "
+        "neighbours. Iteration counts vary with the seed (the reference's 62/131 are one run each).\n\n"
         + head + "\n" + "\n".join(rows) + "\n\n"
         "Reference (reference-figures.md, C++/PSA): FPO 1024: δX 0.925, δ̄X 0.933, ψ6 PSA 0.414, "
         "0.26 s (62 it.); FPO 4096: 0.925 / 0.932 / 0.420, 2.5 s (131 it.); CCVT 1024 (1024 samples "

@@ -18,7 +18,7 @@ import numpy as np  # noqa: E402
 import skimage.data  # noqa: E402
 
 from bench._report import write_section  # noqa: E402
-from core.texture import build_tileset, load_example, render, render_tiles  # noqa: E402
+from core.texture import build_tileset, load_example, render  # noqa: E402
 from core.texture.imageio import from_float, write_png  # noqa: E402
 
 PREVIEWS = ROOT / "docs" / "previews"

@@ -39,20 +39,14 @@ counter-clockwise) are skipped, leaving that part of the triangulation as it was
 from __future__ import annotations
 
 import numpy as np
-from scipy.spatial import Delaunay
-
 from ..errors import CornerTilesError
+from .measures import TorusDelaunay, _wrap as wrap  # per-axis toroidal difference
 
 __all__ = ["TorusTriangulation", "circumcircles", "wrap"]
 
 _NEXT = np.array([1, 2, 0])
 _PREV = np.array([2, 0, 1])
 _EPS = 1e-14  # orientation threshold, relative to the squared edge scale
-
-
-def wrap(d: np.ndarray) -> np.ndarray:
-    """Per-axis toroidal difference in [-0.5, 0.5]."""
-    return d - np.round(d)
 
 
 def circumcircles(a: np.ndarray, b: np.ndarray, c: np.ndarray):
@@ -100,10 +94,10 @@ class TorusTriangulation:
         n = len(P)
         if P.ndim != 2 or P.shape[1] != 2 or n < 16:
             raise CornerTilesError(f"a torus triangulation needs at least 16 points (n, 2), got {P.shape}.")
-        offs = np.array([(u, v) for u in (-1, 0, 1) for v in (-1, 0, 1)], dtype=np.float64)
-        allp = (P[None, :, :] + offs[:, None, :]).reshape(-1, 2)
-        owner = np.tile(np.arange(n), len(offs))
-        s = Delaunay(allp).simplices
+        # the periodic-copies triangulation of the measures; each toroidal triangle once: the copy
+        # whose centroid lies in [0,1)²
+        td = TorusDelaunay(P)
+        allp, owner, s = td.all_points, td.owner, td.simplices.copy()
         cen = allp[s].mean(axis=1)
         keep = np.all((cen >= 0.0) & (cen < 1.0), axis=1)
         s = s[keep]
@@ -201,7 +195,7 @@ class TorusTriangulation:
         np.minimum.at(out, b, length)
         return out
 
-    def independent(self, cand: np.ndarray, hops: int = 1, sweeps: int = 3) -> np.ndarray:
+    def independent(self, cand: np.ndarray, hops: int = 1, sweeps: int = 6) -> np.ndarray:
         """A set of vertices of ``cand``, no two within ``hops`` edges of each other (1: pairwise
         non-adjacent; 2: no common neighbours either), taken greedily in the order of ``cand``
         (``sweeps`` rounds of Luby's rule: a vertex earlier than every other live one near it goes
