@@ -195,7 +195,7 @@ class TorusTriangulation:
         np.minimum.at(out, b, length)
         return out
 
-    def independent(self, cand: np.ndarray, hops: int = 1, sweeps: int = 6) -> np.ndarray:
+    def independent(self, cand: np.ndarray, hops: int = 1, sweeps: int = 3) -> np.ndarray:
         """A set of vertices of ``cand``, no two within ``hops`` edges of each other (1: pairwise
         non-adjacent; 2: no common neighbours either), taken greedily in the order of ``cand``
         (``sweeps`` rounds of Luby's rule: a vertex earlier than every other live one near it goes
@@ -214,12 +214,14 @@ class TorusTriangulation:
                     np.minimum.at(x, T[:, k], tmin)
             return x
 
-        for _ in range(sweeps):
+        for sweep in range(sweeps):
             live = pr < big
             if not live.any():
                 break
             win = live & (pr <= spread(pr))
             chosen |= win
+            if sweep == sweeps - 1:
+                break
             near = spread(np.where(win, 0, big).astype(np.int64)) == 0
             pr[near] = big
         return cand[chosen[cand]]
