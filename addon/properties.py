@@ -25,10 +25,11 @@ from bpy.props import (
     StringProperty,
 )
 
+from ..core.formula import SEED_LIMIT_NODES
 from . import preferences
 from .operators_tileset import LIVE_SEED_DESCRIPTION, LIVE_SEED_TEXT, TILING_MODE_ITEMS
 
-SEED_MAX = 2**31 - 1
+SEED_MAX = SEED_LIMIT_NODES - 1  # node sockets carry seeds exactly up to here (the API checks the same)
 COLORS_MIN, COLORS_MAX = 2, 8
 
 

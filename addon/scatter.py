@@ -26,11 +26,12 @@ import warnings
 import bpy
 
 from ..core.errors import CornerTilesError
+from ..core.formula import SEED_LIMIT_NODES
 from . import scatter_nodes as sn
 
 SQRT3 = math.sqrt(3.0)
 DEFAULT_LIMIT = 2_000_000  # refuse (unless force=True) above this many expected instances
-SEED_MAX = 2 ** 24 - 1  # node sockets carry seeds exactly up to here
+SEED_MAX = SEED_LIMIT_NODES - 1  # node sockets carry seeds exactly up to here
 MODES = ("WORLD", "UV")
 ROTATIONS = tuple(sn.ROTATION_MODES)
 

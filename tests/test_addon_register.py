@@ -84,6 +84,15 @@ def test_property_groups_hold_values(bpy_clean):
         assert (s.seed, s.colors, s.image.name) == (props.SEED_MAX, 3, "example")
         s.colors = 99  # clamped to the documented range, never stored out of range
         assert s.colors == props.COLORS_MAX
+        # the seed field stops where the node sockets (and the API's check) stop
+        s.seed = props.SEED_MAX + 1000
+        assert s.seed == props.SEED_MAX
+        import importlib
+
+        materials = importlib.import_module("corner_tiles.addon.materials")
+        assert materials.check_seed(s.seed) == s.seed
+        with pytest.raises(Exception, match="seed must be a whole number"):
+            materials.check_seed(s.seed + 1)
 
         ob = bpy.data.objects.new("ground", None)
         scene.collection.objects.link(ob)
