@@ -241,15 +241,9 @@ def fpo(points, *, fixed=None, allowed=None, torus: bool = True, target: float =
         raise CornerTilesError(f"FPO needs at least 3 neighbours per point, got {neighbours}.")
     nrounds = max(1, int(math.ceil(1.0 / (0.125 if batch is None else batch))))
     extra_worst = int(round(worst_fraction * n)) if n > 8 else 0
-    best = own.min()
-    stale = 0
-    stopped = "max_iterations"
-    for it in range(max_iterations):
-        dmin, davg = own.min() / dm, own.mean() / dm
-        if dmin >= target:
-            stopped = "target"
-            break
-        use_global = mode == "global" or (mode == "hybrid" and davg < hybrid_switch)
+    watch = _Watch(own, info, dm, target, patience, max_iterations, progress)
+    while not watch.stopped:
+        use_global = mode == "global" or (mode == "hybrid" and own.mean() / dm < hybrid_switch)
         holes = None
         if use_global:
             hc, hr = empty_circles(allp, torus)
@@ -270,22 +264,38 @@ def fpo(points, *, fixed=None, allowed=None, torus: bool = True, target: float =
                                                        holes, kk, info)
             info["rounds"] += 1
             info["moves"] += moved
-        info["iterations"] = it + 1
-        info["history"].append((float(own.min() / dm), float(own.mean() / dm)))
-        if progress is not None:
-            progress((it + 1) / max(1, max_iterations))
-        if own.min() > best * (1.0 + 1e-9):
-            best = own.min()
-            stale = 0
+        watch.done(own)
+    return finish(watch.stopped)
+
+
+class _Watch:
+    """What both engines do after every iteration: history, progress, and when to stop ("target":
+    δX reached ``target``; "converged": δX has not grown for ``patience`` iterations;
+    "max_iterations"). ``stopped`` is None while the optimisation goes on."""
+
+    def __init__(self, own, info, dm, target, patience, max_iterations, progress):
+        self.info, self.dm, self.target, self.patience = info, dm, target, patience
+        self.max_iterations, self.progress = max_iterations, progress
+        self.best, self.stale = own.min(), 0
+        self.stopped = ("target" if own.min() / dm >= target
+                        else "max_iterations" if max_iterations == 0 else None)
+
+    def done(self, own):
+        info = self.info
+        info["iterations"] += 1
+        info["history"].append((float(own.min() / self.dm), float(own.mean() / self.dm)))
+        if self.progress is not None:
+            self.progress(info["iterations"] / max(1, self.max_iterations))
+        if own.min() > self.best * (1.0 + 1e-9):
+            self.best, self.stale = own.min(), 0
         else:
-            stale += 1
-            if stale >= patience:
-                stopped = "converged"
-                break
-    else:
-        if own.min() / dm >= target:
-            stopped = "target"
-    return finish(stopped)
+            self.stale += 1
+        if own.min() / self.dm >= self.target:
+            self.stopped = "target"
+        elif self.stale >= self.patience:
+            self.stopped = "converged"
+        elif info["iterations"] >= self.max_iterations:
+            self.stopped = "max_iterations"
 
 
 def _settle_moves(allp, cand, moving, own, gain, torus):
@@ -367,21 +377,11 @@ def _local_best(allp, tree, R, torus, allow, k, own_R=None, chunk=1024):
         vec = allp[nb] - p[:, None, :]
         if torus:
             vec -= np.round(vec)
-        A, B, C = vec[:, ta], vec[:, tb], vec[:, tc]
-        bx, by = B[..., 0] - A[..., 0], B[..., 1] - A[..., 1]
-        cx, cy = C[..., 0] - A[..., 0], C[..., 1] - A[..., 1]
-        den = 2.0 * (bx * cy - by * cx)
-        b2 = bx * bx + by * by
-        c2 = cx * cx + cy * cy
-        with np.errstate(divide="ignore", invalid="ignore"):
-            ox = (cy * b2 - by * c2) / den
-            oy = (bx * c2 - cx * b2) / den
-            rho = np.hypot(ox, oy)
-            ux = A[..., 0] + ox
-            uy = A[..., 1] + oy
-            dist_c = np.hypot(ux, uy)
-            floor = own_R[s:s + chunk, None] if own_R is not None else 0.0
-            keep = np.isfinite(rho) & (rho > floor) & (dist_c < dk[:, None])
+        cen, rho = circumcircles(vec[:, ta], vec[:, tb], vec[:, tc])  # degenerate: radius 0
+        ux, uy = cen[..., 0], cen[..., 1]
+        dist_c = np.hypot(ux, uy)
+        floor = own_R[s:s + chunk, None] if own_R is not None else 0.0
+        keep = (rho > floor) & (dist_c < dk[:, None])
         row, tri = np.nonzero(keep)
         if len(row) == 0:
             continue
@@ -496,13 +496,8 @@ def _fpo_dynamic(tri, n, allow, dm, target, max_iterations, rng, mode, batch, hy
     own = tri.nearest_distances()
     queue = np.zeros(0, dtype=np.intp)
     size = max(1, int(round(batch * n)))
-    best = own[:n].min()
-    stale = 0
-    stopped = "max_iterations"
-    for it in range(max_iterations):
-        if own[:n].min() / dm >= target:
-            stopped = "target"
-            break
+    watch = _Watch(own[:n], info, dm, target, patience, max_iterations, progress)
+    while not watch.stopped:
         use_global = mode == "global" or (mode == "hybrid" and own[:n].mean() / dm < hybrid_switch)
         floor = own[:n].min()
         # one iteration takes n points; points kept out of a round by an earlier neighbour stay at
@@ -519,22 +514,8 @@ def _fpo_dynamic(tri, n, allow, dm, target, max_iterations, rng, mode, batch, hy
                 info["moves"] += _reinsert(tri, removed, rem, use_global, allow, floor, info)
             info["rounds"] += 1
         own = tri.nearest_distances()
-        info["iterations"] = it + 1
-        info["history"].append((float(own[:n].min() / dm), float(own[:n].mean() / dm)))
-        if progress is not None:
-            progress((it + 1) / max(1, max_iterations))
-        if own[:n].min() > best * (1.0 + 1e-9):
-            best = own[:n].min()
-            stale = 0
-        else:
-            stale += 1
-            if stale >= patience:
-                stopped = "converged"
-                break
-    else:
-        if own[:n].min() / dm >= target:
-            stopped = "target"
-    return tri.P.copy(), stopped
+        watch.done(own[:n])
+    return tri.P.copy(), watch.stopped
 
 
 def _ring_triangles(tri, t0):

@@ -50,16 +50,17 @@ _EPS = 1e-14  # orientation threshold, relative to the squared edge scale
 
 
 def circumcircles(a: np.ndarray, b: np.ndarray, c: np.ndarray):
-    """Centres (k,2) and radii (k,) of the circumcircles of triangles (a, b, c) (plane coordinates)."""
-    bx, by = b[:, 0] - a[:, 0], b[:, 1] - a[:, 1]
-    cx, cy = c[:, 0] - a[:, 0], c[:, 1] - a[:, 1]
+    """Centres (..., 2) and radii (...) of the circumcircles of triangles (a, b, c), plane
+    coordinates of shape (..., 2). Degenerate (collinear) triangles get radius 0, centre a."""
+    bx, by = b[..., 0] - a[..., 0], b[..., 1] - a[..., 1]
+    cx, cy = c[..., 0] - a[..., 0], c[..., 1] - a[..., 1]
     d = 2.0 * (bx * cy - by * cx)
     b2 = bx * bx + by * by
     c2 = cx * cx + cy * cy
     with np.errstate(divide="ignore", invalid="ignore"):
         ux = (cy * b2 - by * c2) / d
         uy = (bx * c2 - cx * b2) / d
-    centre = np.stack([a[:, 0] + ux, a[:, 1] + uy], axis=1)
+    centre = np.stack([a[..., 0] + ux, a[..., 1] + uy], axis=-1)
     radius = np.hypot(ux, uy)
     bad = ~np.isfinite(radius)
     if bad.any():
