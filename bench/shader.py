@@ -108,24 +108,31 @@ def build_times() -> str:
     rows = []
     for label, build in kinds:
         first, again, trees = [], [], None
+
+        def timed(k):
+            t, c = time.perf_counter(), time.process_time()
+            ng = build(k)
+            return ng, (time.perf_counter() - t, time.process_time() - c)
+
         for rnd in range(BUILD_ROUNDS + 1):  # round 0: warm-up (first use of a tree type, imports)
             bpy.ops.wm.read_factory_settings(use_empty=True)
-            t = time.perf_counter()
-            ng = build(0)
-            t1 = time.perf_counter() - t
+            ng, t1 = timed(0)
             trees = _tree_nodes(ng)
-            t = time.perf_counter()
-            ng = build(1)
-            t2 = time.perf_counter() - t
+            ng, t2 = timed(1)
             if rnd:
                 first.append(t1)
                 if ng is not None:
                     again.append(t2)
         top, nested = trees[0][1], [n for _, n in trees[1:]]
         nodes = f"{top}" + (f" + {' + '.join(map(str, nested))}" if nested else "")
-        rows.append((label, nodes, top + sum(nested), statistics.median(first),
-                     statistics.median(again) if again else None))
-        print(f"{label}: {nodes} nodes, {rows[-1][3]:.3f} s", flush=True)
+
+        def med(ts):
+            if not ts:
+                return "-"
+            return f"{statistics.median(t for t, _ in ts):.2f} s ({statistics.median(c for _, c in ts):.2f} s)"
+
+        rows.append((label, nodes, top + sum(nested), med(first), med(again)))
+        print(f"{label}: {nodes} nodes, {rows[-1][3]}", flush=True)
     bpy.ops.wm.read_factory_settings(use_empty=True)
     body = [
         f"Wall time of one build call, median of {BUILD_ROUNDS} rounds after a warm-up round, each in a fresh "
@@ -133,13 +140,15 @@ def build_times() -> str:
         "tile sets (16 px tiles C=2, 8 px C=4), seed 7, the bundled point tile set for the scatter. "
         "*again*: a second group of the same kind in the same file (another seed), when the shared "
         "sub-formula groups already exist. Nodes: the group's own tree + each node group nested in it "
-        "(scatter: the scatter tree + `CT Tile Index` + its shared groups).",
+        "(scatter: the scatter tree + `CT Tile Index` + its shared groups). CPU: all threads of this process "
+        "(Blender's tree updates use worker threads, so it can exceed the wall time). The machine is shared "
+        "with other jobs: between runs these figures moved by up to 2x (the scatter rows 0.25-0.7 s).",
         "",
-        "| group | nodes (tree + nested groups) | nodes in all | first build | again, same file |",
+        "| group | nodes (tree + nested groups) | nodes in all | first build: wall (CPU) | again, same file |",
         "|---|---|---|---|---|",
     ]
     for label, nodes, total, t1, t2 in rows:
-        body.append(f"| {label} | {nodes} | {total} | {t1:.2f} s | {'-' if t2 is None else f'{t2:.2f} s'} |")
+        body.append(f"| {label} | {nodes} | {total} | {t1} | {t2} |")
     body += [
         "",
         "Where the time goes (profiled): every `nodes.new`, `links.new` and property write makes Blender "
@@ -150,6 +159,11 @@ def build_times() -> str:
         "tests/test_shader_build.py, the zero-mismatch bakes of tests/test_shader_group.py). The index-map "
         "groups have 41 nodes; their time is the numpy tiling of one 2039x2039 period (core.lattice, "
         "computed in 64-row bands) and its PNG encoding.",
+        "",
+        "Before this (commit a2862dc, all Math nodes inline, index map in one block and PNG level 6; this "
+        "script, this machine, 2026-12-14, CPU time): live seed deterministic 706 (C=2) / 722 (C=4) nodes "
+        "1.6 / 1.5 s; scatter deterministic 199 + 672 nodes 1.9 s; index map deterministic 1.8 s, stochastic "
+        "0.7 s; live seed stochastic and the stochastic scatter as now.",
     ]
     return "\n".join(body)
 
