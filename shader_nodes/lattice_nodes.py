@@ -2,7 +2,8 @@
 
 Nothing here re-states the math: the color functions of :mod:`core.formula` are called with a
 :class:`NodeOps` backend and so *build* the nodes. Works in shader trees and geometry-node trees
-(only ``ShaderNodeMath`` is used), which is how the scatter reuses it.
+(only ``ShaderNodeMath`` is used, and Group nodes of shared groups made of it: the deterministic
+mode, :func:`deterministic_color_nodes`), which is how the scatter reuses it.
 """
 
 from __future__ import annotations
