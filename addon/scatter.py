@@ -27,6 +27,7 @@ import bpy
 
 from ..core.errors import CornerTilesError
 from ..core.formula import SEED_LIMIT_NODES
+from ..shader_nodes.ops import nested_groups, remove_unused_groups
 from . import scatter_nodes as sn
 
 SQRT3 = math.sqrt(3.0)
@@ -379,10 +380,13 @@ def _purge_unused(ng):
     tiles = [n.inputs["Object"].default_value for n in ng.nodes
              if n.bl_idname == "GeometryNodeObjectInfo" and n.inputs["Object"].default_value is not None]
     nested = [n.node_tree for n in ng.nodes if n.bl_idname == "GeometryNodeGroup" and n.node_tree is not None]
+    # the shared sub-formula groups further down (deterministic mode: inside the tile-index group)
+    shared = list({g.name: g for t in [ng] + nested for g in nested_groups(t)}.values())
     bpy.data.node_groups.remove(ng)
     for sub in nested:
-        if sub.users == 0 and not sub.use_fake_user:
+        if sub.users == 0 and not sub.use_fake_user and sub not in shared:
             bpy.data.node_groups.remove(sub)
+    remove_unused_groups(shared)
     for ob in tiles:
         if ob.name.startswith(sn.TILES_PREFIX) and ob.users == 0:
             me = ob.data

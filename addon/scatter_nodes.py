@@ -32,6 +32,8 @@ import math
 
 import numpy as np
 
+from ..shader_nodes.ops import write_locations
+
 GROUP_PREFIX = "CT Scatter"
 TILES_PREFIX = "CT Point Tiles"
 ATTR_RANK = "ct_rank"
@@ -107,15 +109,7 @@ class _B:
 
     def finish(self):
         """Write the locations of the nodes made so far (one batch)."""
-        nodes = self.tree.nodes
-        loc = np.zeros(2 * len(nodes), np.float32)
-        nodes.foreach_get("location", loc)
-        loc = loc.reshape(-1, 2)
-        for k, n in enumerate(nodes):
-            xy = self._locations.get(n.name)
-            if xy is not None:
-                loc[k] = xy
-        nodes.foreach_set("location", loc.ravel())
+        write_locations(self.tree.nodes, self._locations)
         self._locations.clear()
 
     def set(self, sock, v):

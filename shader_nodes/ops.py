@@ -167,17 +167,7 @@ class NodeOps:
         """Write the emitted nodes' locations (and frame) in one batch; call once after building."""
         if not self._locations:
             return
-        import numpy as np
-
-        nodes = self.tree.nodes
-        loc = np.zeros(2 * len(nodes), np.float32)
-        nodes.foreach_get("location", loc)
-        loc = loc.reshape(-1, 2)
-        for k, n in enumerate(nodes):
-            xy = self._locations.get(n.name)
-            if xy is not None:
-                loc[k] = xy
-        nodes.foreach_set("location", loc.ravel())
+        write_locations(self.tree.nodes, self._locations)
         if self.parent is not None:
             for n in self.nodes + self.groups:
                 n.parent = self.parent
@@ -420,6 +410,21 @@ def shared_group(tree_type: str, name: str, fn, inputs: list, outputs: list):
     ng[SUBGROUP_KEY] = signature
     ng[SUBGROUP_INFO] = json.dumps(info)
     return ng, info
+
+
+def write_locations(nodes, locations: dict) -> None:
+    """Set the locations of ``nodes`` named in ``locations`` ({name: (x, y)}) in one batch: every
+    single RNA write would update the whole tree."""
+    import numpy as np
+
+    loc = np.zeros(2 * len(nodes), np.float32)
+    nodes.foreach_get("location", loc)
+    loc = loc.reshape(-1, 2)
+    for k, n in enumerate(nodes):
+        xy = locations.get(n.name)
+        if xy is not None:
+            loc[k] = xy
+    nodes.foreach_set("location", loc.ravel())
 
 
 def nested_groups(tree) -> list:

@@ -7,7 +7,6 @@ Real bpy, evaluated depsgraph. The node group is built once per module and saved
 
 from __future__ import annotations
 
-import json
 import math
 import os
 import subprocess
@@ -309,6 +308,9 @@ def test_uv_mode_and_collection(scene):
     assert name not in bpy.data.node_groups
     assert "CT Tile Index C2 deterministic" not in bpy.data.node_groups
     assert not any(o.name.startswith("CT Point Tiles") for o in bpy.data.objects)
+    # nor the shared deterministic sub-formula groups (CT Lattice Field, CT Deterministic Color)
+    from corner_tiles.shader_nodes.ops import SUBGROUP_KEY
+    assert not [g.name for g in bpy.data.node_groups if SUBGROUP_KEY in g]
 
 
 def test_stable_ids_under_density_edits(scene):
