@@ -16,7 +16,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from ..core.errors import CornerTilesError
-from ..core.texture.tileset_io import META_FILE, read_tileset
+from ..core.texture.tileset_io import read_tileset
 from .atlas_nodes import build_atlas_lookups, build_atlas_uv, build_packing_lookup, make_lut_image
 from .builders import UNLINKED_Z, build_lattice_cell, link, math, node, uv_or_default
 from .lattice_nodes import (COORD_LIMIT, SEED_MAX, build_tile_index_map_nodes, build_tile_index_nodes,

@@ -56,7 +56,6 @@ def masked_ssd(source: np.ndarray, template: np.ndarray, mask: np.ndarray,
     the template).
     """
     m = np.asarray(mask, np.float64)
-    mf = m[::-1, ::-1]
     if source_sq is None:
         source_sq = masked_energy(source, m)
     cross = 0.0
