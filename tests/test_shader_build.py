@@ -10,8 +10,6 @@ reused and removed with their last user, and a saved .blend renders the same wit
 from __future__ import annotations
 
 import json
-import subprocess
-import sys
 from functools import partial
 
 import numpy as np
@@ -188,9 +186,8 @@ def test_shared_groups_go_with_the_last_tiling_group(bpy_clean, tmp_path):
 
 
 def test_saved_deterministic_live_group_renders_identically_without_the_addon(bpy_clean, tmp_path):
-    from test_shader_group import RENDER_SCRIPT, _camera_scene, _emit_material, _plane, make_tileset
+    from test_shader_group import _camera_scene, _emit_material, _plane, make_tileset, render_here_and_reloaded
 
-    from corner_tiles.core.texture.imageio import read_image
 
     bpy = bpy_clean
     folder = make_tileset(tmp_path / "set", 3, tile_size=8)
@@ -200,16 +197,6 @@ def test_saved_deterministic_live_group_renders_identically_without_the_addon(bp
     mat, _ = _emit_material(bpy, ob, group, "Tile Index", 8, 5)
     mat.node_tree.nodes["Emission"].inputs["Strength"].default_value = 1.0 / 81.0  # index 0..80 -> [0, 1]
     _camera_scene(bpy, ob, 48)
-    bpy.context.scene.render.filepath = str(tmp_path / "here.png")
-    bpy.ops.render.render(write_still=True)
-    blend = tmp_path / "scene.blend"
-    bpy.ops.wm.save_as_mainfile(filepath=str(blend))
-    script = tmp_path / "render.py"
-    script.write_text(RENDER_SCRIPT)
-    env = dict(__import__("os").environ, BLENDER_USER_RESOURCES=str(tmp_path / "user"))
-    res = subprocess.run([sys.executable, str(script), str(blend), str(tmp_path / "there.png")],
-                         cwd=tmp_path, env=env, capture_output=True, text=True, timeout=120)
-    assert "RENDERED" in res.stdout, res.stdout[-2000:] + res.stderr[-2000:]
-    here, there = read_image(tmp_path / "here.png"), read_image(tmp_path / "there.png")
+    here, there, _ = render_here_and_reloaded(bpy, tmp_path)
     assert len(np.unique(here)) > 10  # many tiles, not a flat color
     assert np.array_equal(here, there)

@@ -268,6 +268,24 @@ RENDER_SCRIPT = textwrap.dedent("""
 """)
 
 
+def render_here_and_reloaded(bpy, tmp_path):
+    """Render the scene here, save it, and render the saved .blend in a fresh Blender process without
+    the add-on (RENDER_SCRIPT). Returns (here, there, that process's stdout)."""
+    from corner_tiles.core.texture.imageio import read_image
+
+    bpy.context.scene.render.filepath = str(tmp_path / "here.png")
+    bpy.ops.render.render(write_still=True)
+    blend = tmp_path / "scene.blend"
+    bpy.ops.wm.save_as_mainfile(filepath=str(blend))
+    script = tmp_path / "render.py"
+    script.write_text(RENDER_SCRIPT)
+    env = dict(__import__("os").environ, BLENDER_USER_RESOURCES=str(tmp_path / "user"))
+    res = subprocess.run([sys.executable, str(script), str(blend), str(tmp_path / "there.png")],
+                         cwd=tmp_path, env=env, capture_output=True, text=True, timeout=120)
+    assert "RENDERED" in res.stdout, res.stdout[-2000:] + res.stderr[-2000:]
+    return read_image(tmp_path / "here.png"), read_image(tmp_path / "there.png"), res.stdout
+
+
 def _camera_scene(bpy, ob, res=64):
     scene = bpy.context.scene
     cam = bpy.data.objects.new("cam", bpy.data.cameras.new("cam"))
@@ -292,7 +310,6 @@ def _camera_scene(bpy, ob, res=64):
 def test_saved_blend_renders_identically_without_the_addon(bpy_clean, tilesets, tmp_path, index_source):
     import shutil
 
-    from corner_tiles.core.texture.imageio import read_image
 
     bpy = bpy_clean
     folder = tmp_path / "set"
@@ -302,19 +319,8 @@ def test_saved_blend_renders_identically_without_the_addon(bpy_clean, tilesets, 
     ob = _plane(bpy, (-3.3, 1.7), (-2.3, 2.7))
     mat, _ = _emit_material(bpy, ob, group, "Color", 6, 11 if index_source == "nodes" else None)
     _camera_scene(bpy, ob)
-    blend = tmp_path / "scene.blend"
-    bpy.context.scene.render.filepath = str(tmp_path / "here.png")
-    bpy.ops.render.render(write_still=True)
-    bpy.ops.wm.save_as_mainfile(filepath=str(blend))
-    script = tmp_path / "render.py"
-    script.write_text(RENDER_SCRIPT)
-    env = dict(__import__("os").environ, BLENDER_USER_RESOURCES=str(tmp_path / "user"))
-    res = subprocess.run([sys.executable, str(script), str(blend), str(tmp_path / "there.png")],
-                         cwd=tmp_path, env=env, capture_output=True, text=True, timeout=120)
-    assert "RENDERED" in res.stdout, res.stdout[-2000:] + res.stderr[-2000:]
-    assert "False" not in res.stdout.split("RENDERED")[1]  # every file image is packed
-    here = read_image(tmp_path / "here.png")
-    there = read_image(tmp_path / "there.png")
+    here, there, out = render_here_and_reloaded(bpy, tmp_path)
+    assert "False" not in out.split("RENDERED")[1]  # every file image is packed
     assert here.std() > 0  # a real texture, not a flat color
     assert np.array_equal(here, there)
 
