@@ -161,7 +161,6 @@ def value_socket(ops: NodeOps, v):
 
 # ----------------------------------------------------------------------------- the index map
 
-MAP_BAND = 64  # rows of the index map computed at once
 MAP_PNG_LEVEL = 1  # zlib level of the packed index map: 0.05 s instead of 0.35 s, ~10 % larger
 
 
@@ -171,11 +170,8 @@ def index_map(colors: int, mode: str, seed: int):
     The hash of ``core.formula`` reads the lattice only through ``i mod P`` and ``j mod P``
     (P = 2039); when a color function keeps that period (checked by :func:`is_periodic`, else
     :class:`CornerTilesError`) this map holds the whole infinite tiling. Computed by
-    ``core.lattice`` (numpy, the same formula) in bands of :data:`MAP_BAND` rows: the same
-    values, but arrays that fit the CPU cache (measured: deterministic 0.5 s instead of 2.5 s).
+    ``core.lattice.tile_grid`` (numpy, the same formula; it works in cache-sized bands).
     """
-    import numpy as np
-
     from ..core import lattice
 
     core_mode = _CORE_MODE[normalize_mode(mode)]
@@ -187,8 +183,7 @@ def index_map(colors: int, mode: str, seed: int):
     if not is_periodic(c, core_mode, seed):
         raise CornerTilesError(f"the {mode} tiling of core.formula is not periodic with period {p}, so an "
                                "index map cannot hold it; use index_source='nodes'")
-    return np.concatenate([lattice.tile_grid(0, j, p, min(MAP_BAND, p - j), c, core_mode, seed)
-                           for j in range(0, p, MAP_BAND)])
+    return lattice.tile_grid(0, 0, p, p, c, core_mode, seed)
 
 
 def is_periodic(colors: int, core_mode: str, seed: int, samples: int = 4096) -> bool:

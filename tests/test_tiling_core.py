@@ -72,6 +72,21 @@ def test_colors_in_range_deterministic_and_translation_consistent(mode):
         assert np.mean(other == g) < 0.5 + 1.0 / c
 
 
+@pytest.mark.parametrize("mode", ["stochastic", "deterministic", "semi"])
+def test_corner_grid_bands_join_exactly(mode):
+    """corner_grid works in bands of BAND_POINTS lattice points; a window taller than a band equals
+    the point-by-point corner colors across the band seams."""
+    pm = lattice.ProbabilityMap(np.random.default_rng(2).random((3, 8, 8)), (-10, -5000, 10, 90000))
+    width = 4
+    band = lattice.BAND_POINTS // (width + 1)
+    height = 2 * band + 10  # three bands, the last one short
+    g = lattice.corner_grid(-3, -2000, width, height, 3, mode, 77, pm if mode == "semi" else None)
+    j, i = np.mgrid[-2000:-2000 + height + 1, -3:-3 + width + 1]
+    ref = lattice.corner_colors(i, j, 3, mode, 77, pm if mode == "semi" else None)
+    assert g.shape == (height + 1, width + 1)
+    assert np.array_equal(g, ref)
+
+
 def test_tile_grid_matches_cell_tiles_and_corners():
     g = lattice.corner_grid(-7, 3, 30, 20, 3, "deterministic", 9)
     t = lattice.tile_grid(-7, 3, 30, 20, 3, "deterministic", 9)
