@@ -19,6 +19,7 @@ from scipy.spatial import cKDTree  # noqa: E402
 
 from bench._report import write_section  # noqa: E402
 from core.points import region, tiled  # noqa: E402
+from core.points.progressive import prefix_quality, progressive_rank  # noqa: E402
 from core.tiles import tiles_from_corners  # noqa: E402
 
 SIZE = 16
@@ -73,13 +74,16 @@ def set_section(name, pt):
     thin = []
     gname, g = lat_grid
     full = tiled.tiling_points(pt, g)
-    for rho in (0.5, 0.25):
+    for rho in (0.5, 0.25, 0.125):
         m = tiled.measure_tiling(pt, g, rho)
-        thin.append(f"| {int(rho * 100)} % | {m['points']} ({m['points'] / len(full):.3f} of {len(full)}) | "
+        thin.append(f"| {rho * 100:g} % | {m['points']} ({m['points'] / len(full):.3f} of {len(full)}) | "
                     f"{f3(m['delta_x'])} | {f3(m['avg_delta_x'])} | {f3(m['psi6_psa'])} |"
                     if "psi6_psa" in m else
-                    f"| {int(rho * 100)} % | {m['points']} ({m['points'] / len(full):.3f}) | "
+                    f"| {rho * 100:g} % | {m['points']} ({m['points'] / len(full):.3f}) | "
                     f"{f3(m['delta_x'])} | {f3(m['avg_delta_x'])} | – |")
+    c = rho_curve(pt, g)
+    thin.append(f"| every ρ = k/32, 1/8 <= ρ < 1 (28 values) | – | min {f3(c['min'])}, mean {f3(c['mean'])} | "
+                f"mean {f3(c['mean_avg'])} | – |")
     size = pt.x.size
     out = [
         f"### `{name}` (C = {pt.colors}, {pt.tiles} tiles, {size} points, method {pt.method})",
@@ -100,6 +104,64 @@ def set_section(name, pt):
         "",
     ]
     return "\n".join(out)
+
+
+def rho_curve(pt, g, ks=range(4, 32)):
+    """δX over the thinned tilings at ρ = k/32: min and mean, and the mean of δ̄X."""
+    ms = [tiled.measure_tiling(pt, g, k / 32, psi=False) for k in ks]
+    dx = np.array([m["delta_x"] for m in ms])
+    return {"min": float(dx.min()), "mean": float(dx.mean()),
+            "mean_avg": float(np.mean([m["avg_delta_x"] for m in ms]))}
+
+
+def prefix_curve(pts, ranks, step=32):
+    """δX of the prefixes rank < k for k = n/8, n/8 + n/32, ... < n: min and mean; mean of δ̄X."""
+    n = len(pts)
+    q = prefix_quality(pts, ranks, fractions=[k / n for k in range(n // 8, n, n // step)])
+    dx = np.array([v["delta_min"] for v in q.values()])
+    return float(dx.min()), float(dx.mean()), float(np.mean([v["delta_avg"] for v in q.values()]))
+
+
+def ranks_section():
+    """Nested against farthest-point (greedy) ranks: FPO sets on the torus, and the C = 2 FPO tile
+    regions (same positions as the bundled set) thinned on a 16x16 tiling."""
+    from core.points.fpo import fpo
+
+    lines = ["### Progressive ranks: nested levels against farthest-point order", "",
+             "Same positions, two orders (`core.points.progressive`): `greedy` = farthest-point order; "
+             "`nested` = the 1/4 set as a minimum-degree independent set at the largest spacing (bisection), "
+             "the 1/8 set inside it, the 1/2 set around it, swap-refined, farthest-point order inside each "
+             "level. FPO sets: `fpo(default_rng(1).random((n, 2)), seed=0)`. δX / δ̄X of the prefix "
+             "rank < f·n relative to d_max of the prefix; \"every k\": prefixes k = n/8, n/8 + n/32, ... < n.",
+             "", "| set | order | 1/8 | 1/4 | 1/2 | every k: min δX / mean δX / mean δ̄X | ranking time |",
+             "|---|---|---|---|---|---|---|"]
+    for n in (1024, 4096):
+        pts, _ = fpo(np.random.default_rng(1).random((n, 2)), seed=0)
+        for method in ("greedy", "nested"):
+            t0 = time.perf_counter()
+            r = progressive_rank(pts, method=method)
+            dt = time.perf_counter() - t0
+            q = prefix_quality(pts, r, (0.125, 0.25, 0.5))
+            lo, mean, mean_avg = prefix_curve(pts, r)
+            cells = " | ".join(f"{f3(q[f]['delta_min'])} / {f3(q[f]['delta_avg'])}" for f in (0.125, 0.25, 0.5))
+            lines.append(f"| FPO torus, n = {n} | {method} | {cells} | {f3(lo)} / {f3(mean)} / {f3(mean_avg)} | "
+                         f"{dt:.2f} s |")
+    lay = tiled.Layout.for_points(128)
+    regions = tiled.optimise_regions(2, lay, fpo, 0, 60, None, tiled.DEFAULT_LEVELS)
+    g = tiled.random_grid(SIZE, SIZE, 2, seed=1)
+    for method in ("greedy", "nested"):
+        t0 = time.perf_counter()
+        ranks = tiled.rank_regions(2, regions, 0, method=method)
+        dt = time.perf_counter() - t0
+        pt = tiled.assemble(2, regions, ranks)
+        cells = []
+        for rho in (0.125, 0.25, 0.5):
+            m = tiled.measure_tiling(pt, g, rho, psi=False)
+            cells.append(f"{f3(m['delta_x'])} / {f3(m['avg_delta_x'])}")
+        c = rho_curve(pt, g)
+        lines.append(f"| C = 2 FPO tiles, {SIZE}x{SIZE} random tiling, thinned to ρ | {method} | {' | '.join(cells)} | "
+                     f"{f3(c['min'])} / {f3(c['mean'])} / {f3(c['mean_avg'])} (ρ = k/32) | {dt:.2f} s (all regions) |")
+    return "\n".join(lines + [""])
 
 
 def throughput(pt):
@@ -139,6 +201,8 @@ def main():
         if path.is_file():
             print("measuring", name, flush=True)
             parts.append(set_section(name, tiled.load(path)))
+    print("measuring progressive ranks", flush=True)
+    parts.append(ranks_section())
     pt = tiled.load_bundled(2, "fpo")
     import os
     load = os.getloadavg()[0]

@@ -71,33 +71,8 @@ def test_fpo_bad_arguments():
         fpo(np.zeros((10, 3)))
 
 
-# ---- progressive ranks (of an FPO set) --------------------------------------------------------
-from core.points.progressive import prefix_quality, progressive_order, progressive_rank  # noqa: E402
-
-
-def test_progressive_prefixes_are_well_spaced():
-    pts, _ = fpo(np.random.default_rng(7).random((512, 2)), target=0.9, max_iterations=100)
-    ranks = progressive_rank(pts)
-    assert sorted(ranks.tolist()) == list(range(512))
-    np.testing.assert_array_equal(np.argsort(ranks), progressive_order(pts))
-    q = prefix_quality(pts, ranks, fractions=(0.125, 0.25, 0.5))
-    rnd = np.random.default_rng(1).random((512, 2))
-    rq = prefix_quality(rnd, np.arange(512), fractions=(0.125, 0.25, 0.5))  # random order
-    for f in (0.125, 0.25, 0.5):
-        assert q[f]["delta_min"] > 0.55, q
-        assert q[f]["delta_avg"] > 0.7, q
-        assert q[f]["delta_min"] > 2.5 * rq[f]["delta_min"]
-
-
-def test_progressive_order_is_farthest_point():
-    pts = np.random.default_rng(3).random((60, 2))
-    order = progressive_order(pts, torus=False)
-    taken = [order[0]]
-    for nxt in order[1:6]:
-        d = np.linalg.norm(pts[:, None] - pts[taken][None], axis=-1).min(axis=1)
-        d[taken] = -1
-        assert nxt == int(np.argmax(d))
-        taken.append(nxt)
+# ---- progressive ranks: tests/test_points_progressive.py ------------------------------------
+from core.points.progressive import prefix_quality  # noqa: E402
 
 
 # ---- CLI: optimize --------------------------------------------------------------------------
@@ -139,14 +114,3 @@ def test_cli_optimize_missing_folder(tmp_path, capsys):
     assert main(["points", "optimize", "--method", "fpo", "--n", "16",
                  "--out", str(tmp_path / "no" / "x.txt")]) == 2
     assert "does not exist" in capsys.readouterr().err
-
-
-def test_refined_progressive_order_is_nested_permutation():
-    pts, _ = fpo(np.random.default_rng(8).random((256, 2)), target=0.9, max_iterations=100)
-    plain = progressive_rank(pts)
-    refined = progressive_rank(pts, refine=True)
-    assert sorted(refined.tolist()) == list(range(256))
-    qp = prefix_quality(pts, plain, fractions=(0.125,))[0.125]
-    qr = prefix_quality(pts, refined, fractions=(0.125,))[0.125]
-    assert qr["delta_min"] >= qp["delta_min"] - 1e-12
-    assert qr["delta_avg"] >= qp["delta_avg"] - 0.02

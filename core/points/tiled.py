@@ -24,10 +24,11 @@ corner -> edge -> interior, each with everything it touches already fixed:
 3. interior of tile t: optimised with its whole ring of 4 squares and 4 strips (full, both halves)
    fixed.
 
-Progressive rank: in the same order each region's points get ranks ``(k + u) / m`` (k = 0..m-1, u a
-per-region offset) by greedy farthest-point order against the already ranked fixed surroundings
-(corners and edges ranked within the optimised context they were cut from), so ``rank < rho``
-keeps a well spaced subset across tile borders too.
+Progressive rank: in the same order each region's points are split into nested level sets
+1/8 ⊂ 1/4 ⊂ 1/2 ⊂ 1 against the already ranked fixed surroundings (:func:`nested_ranks`; corners
+and edges within the optimised context they were cut from), exactly ``round(f m)`` of its m
+points below each level f, and ranked by :func:`greedy_ranks` inside each level's interval, so
+``rank < rho`` keeps a well spaced subset across tile borders too.
 
 CCVT variant (:func:`optimise_regions_ccvt`): square boxes fully covered by fixed regions and a
 periodic filler, since CCVT has no "allowed" region; drifted or crowded sites re-placed by FPO.
@@ -54,6 +55,7 @@ from scipy.spatial import cKDTree
 from ..errors import CornerTilesError
 from ..tiles import check_colors, tile_corners
 from .pointtiles_io import QUANTUM, PointTiles, load, save
+from .progressive import LEVELS, nested_levels
 
 DATA = Path(__file__).resolve().parent.parent / "data"
 SQRT3 = math.sqrt(3.0)
@@ -397,12 +399,13 @@ def optimise_regions_ccvt(c, lay: Layout, ccvt_fn, seed=0, iterations=100, progr
         return p[~exclude(p)]
 
     repaired = 0
-    corners = []
+    corners, corner_ctx, edge_ctx = [], [], {}
     for col in range(c):
         rng = next(rngs)
         p = quantise(((run(rng.random((lay.n, 2)), None, None, None, rng, torus=True) + 0.5) % 1.0) - 0.5)
         m = _in_square(p, 0, 0, lay.a)
         corners.append((p[m], np.zeros(int(m.sum()), np.int64)))
+        corner_ctx.append((p, m))
     rng = next(rngs)
     filler = run(rng.random((lay.n, 2)), None, None, None, rng, torus=True)
     say(f"corners done ({time.perf_counter() - t0:.1f} s)")
@@ -434,6 +437,7 @@ def optimise_regions_ccvt(c, lay: Layout, ccvt_fn, seed=0, iterations=100, progr
             repaired += k
             m = _strip_mask(res, orient, lay)
             edges[orient, c0, c1] = (res[m], np.zeros(int(m.sum()), np.int64))
+            edge_ctx[orient, c0, c1] = (res, m)
     say(f"edges done ({time.perf_counter() - t0:.1f} s)")
 
     def ring_area(q):
@@ -478,7 +482,7 @@ def optimise_regions_ccvt(c, lay: Layout, ccvt_fn, seed=0, iterations=100, progr
             say(f"interiors {t + 1}/{c ** 4} ({time.perf_counter() - t0:.1f} s)")
     say(f"{repaired} drifted or crowded sites re-placed by FPO")
     return {"corners": corners, "edges": edges, "interiors": interiors, "levels": [1.0],
-            "repaired": repaired}
+            "repaired": repaired, "corner_context": corner_ctx, "edge_context": edge_ctx}
 
 
 REPAIR_BELOW = 0.6  # CCVT sites closer than this (x d_max) to a neighbour are re-placed by FPO
@@ -517,29 +521,70 @@ def _level_ranks(points, level, levels, fixed, fixed_rank, rng):
     return out
 
 
-def _context_ranks(ctx, mask, fixed, fixed_rank, rng):
-    """Ranks of ``ctx[mask]``: greedy order over the whole optimised context ``ctx`` (the region
-    plus the stand-in surroundings it was optimised with), then the region's points, in that
-    order, get the evenly spaced ranks ``(k + u)/m``. Without the context the farthest-point order
-    would start on the region's border, next to the neighbours' early points."""
-    r = greedy_ranks(ctx, fixed, fixed_rank, rng)
+def nested_ranks(points, fixed=None, fixed_rank=None, rng=None, torus=False, group=None):
+    """Progressive ranks of ``points`` against ranked ``fixed`` neighbours: nested level sets
+    1/8 ⊂ 1/4 ⊂ 1/2 ⊂ 1 (:func:`core.points.progressive.nested_levels`, a fixed point counts for
+    level f iff its rank is below f; ``group``: level sizes per group), then :func:`greedy_ranks`
+    inside each level's interval. ``torus``: ``points`` (no ``fixed``) are a toroidal set,
+    positions taken modulo 1 for the levels.
+    """
+    rng = rng if rng is not None else np.random.default_rng(0)
+    p = np.asarray(points, float)
+    if len(p) == 0:
+        return np.empty(0)
+    level = nested_levels(p % 1.0 if torus else p, torus=torus, seed=int(rng.integers(2 ** 31)),
+                          fixed=fixed, fixed_rank=fixed_rank, group=group)
+    return _level_ranks(p, level, LEVELS, fixed, fixed_rank, rng)
+
+
+def _context_ranks(ctx, mask, fixed, fixed_rank, rng, torus=False, ranker=None):
+    """Ranks of ``ctx[mask]``: ranks over the whole optimised context ``ctx`` (the region plus the
+    stand-in surroundings it was optimised with) by :func:`nested_ranks` (level sizes held by the
+    region alone) or ``ranker(ctx, fixed, fixed_rank, rng)``; then the region's points of each
+    level, in that order, get evenly spaced ranks ``lo + (hi - lo) (k + u)/m`` in the level's
+    interval [lo, hi) (one interval [0, 1) with a ``ranker``). Without the context the order would
+    start on the region's border, next to the neighbours' early points."""
+    if ranker is None:
+        r = nested_ranks(ctx, fixed, fixed_rank, rng, torus=torus, group=np.asarray(mask, np.intp))
+        levels = LEVELS
+    else:
+        r, levels = ranker(ctx, fixed, fixed_rank, rng), (1.0,)
     sub = r[mask]
-    m = sub.size
-    out = np.empty(m)
-    out[np.argsort(sub, kind="stable")] = (np.arange(m) + rng.random()) / m
+    out = np.empty(sub.size)
+    level = np.searchsorted(levels, sub, side="right")
+    u = rng.random()
+    lo = 0.0
+    for k, hi in enumerate(levels):
+        idx = np.flatnonzero(level == k)
+        idx = idx[np.argsort(sub[idx], kind="stable")]
+        out[idx] = lo + (hi - lo) * (np.arange(idx.size) + u) / max(idx.size, 1)
+        lo = hi
     return out
 
 
-def rank_regions(c, regions, seed=0) -> dict:
-    """Progressive ranks in the order corner -> edge -> interior, level by level (:func:`greedy_ranks`)."""
+def rank_regions(c, regions, seed=0, method: str = "nested") -> dict:
+    """Progressive ranks in the order corner -> edge -> interior, each region against its ranked
+    surroundings: :func:`nested_ranks` (``method="nested"``), or :func:`greedy_ranks` alone
+    (``"greedy"``, the previous ranking, kept for comparison); sets optimised in nested levels
+    are ranked by :func:`greedy_ranks` level by level."""
+    if method not in ("nested", "greedy"):
+        raise CornerTilesError(f"unknown rank method {method!r} (use 'nested' or 'greedy')")
     rng = np.random.default_rng(np.random.SeedSequence([int(seed) & 0xFFFFFFFF, c, 0x5A4B]))
     levels = regions.get("levels", [1.0])
     corners, edges, interiors = regions["corners"], regions["edges"], regions["interiors"]
     cctx, ectx = regions.get("corner_context"), regions.get("edge_context")
+    nested = method == "nested" and len(levels) == 1
+    ranker = None if nested else greedy_ranks
+
+    def ranks(p, lv, fixed, frank):
+        if nested:
+            return nested_ranks(p, fixed, frank, rng)
+        return _level_ranks(p, lv, levels, fixed, frank, rng)
+
     if cctx is not None:
-        corner_rank = [_context_ranks(ctx, m, None, None, rng) for ctx, m in cctx]
+        corner_rank = [_context_ranks(ctx, m, None, None, rng, torus=True, ranker=ranker) for ctx, m in cctx]
     else:
-        corner_rank = [_level_ranks(p, lv, levels, None, None, rng) for p, lv in corners]
+        corner_rank = [ranks(p, lv, None, None) for p, lv in corners]
     cpos = [p for p, _ in corners]
     epos = {k: v[0] for k, v in edges.items()}
     edge_rank = {}
@@ -549,15 +594,15 @@ def rank_regions(c, regions, seed=0) -> dict:
         frank = np.concatenate([corner_rank[c0], corner_rank[c1]])
         if ectx is not None:
             ctx, m = ectx[orient, c0, c1]
-            edge_rank[orient, c0, c1] = _context_ranks(ctx, m, fixed, frank, rng)
+            edge_rank[orient, c0, c1] = _context_ranks(ctx, m, fixed, frank, rng, ranker=ranker)
         else:
-            edge_rank[orient, c0, c1] = _level_ranks(strip, lv, levels, fixed, frank, rng)
+            edge_rank[orient, c0, c1] = ranks(strip, lv, fixed, frank)
     interior_rank = []
     for t, (p, lv) in enumerate(interiors):
         nw, sw, se, ne = (int(v) for v in tile_corners(t, c))
         ring = _ring(cpos, corner_rank, epos, edge_rank, nw, sw, se, ne)
-        interior_rank.append(_level_ranks(p, lv, levels, np.vstack([r[0] for r in ring]),
-                                          np.concatenate([r[1] for r in ring]), rng))
+        interior_rank.append(ranks(p, lv, np.vstack([r[0] for r in ring]),
+                                   np.concatenate([r[1] for r in ring])))
     return {"corners": corner_rank, "edges": edge_rank, "interiors": interior_rank}
 
 
@@ -740,7 +785,7 @@ def quality_report(pt: PointTiles, size: int = 16, seed: int = 0) -> dict:
             q[f"{mode}_16x16"] = measure_tiling(pt, tile_grid(0, 0, size, size, pt.colors, mode, seed))
     except ImportError:
         pass
-    for rho in (0.5, 0.25):
+    for rho in (0.5, 0.25, 0.125):
         q[f"random_16x16_density_{rho}"] = measure_tiling(pt, random_grid(size, size, pt.colors, seed), rho)
     return q
 
