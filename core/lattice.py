@@ -74,6 +74,34 @@ class ProbabilityMap:
         row_from_south = np.clip(np.floor((np.asarray(j) - j0) / (j1 - j0) * h), 0, h - 1).astype(np.int64)
         return self.weights[:, h - 1 - row_from_south, col]
 
+    def covers_whole_cells(self) -> bool:
+        """Is the extent whole lattice points with every pixel covering whole cells (spans a multiple
+        of the image size)? Then each lattice point reads one pixel exactly (what node lookups need)."""
+        c, h, w = self.weights.shape
+        i0, j0, i1, j1 = self.extent
+        return all(lo == int(lo) and hi == int(hi) and (hi - lo) % n == 0
+                   for lo, hi, n in ((i0, i1, w), (j0, j1, h)))
+
+    def on_lattice(self, max_points: int = 2048 * 2048) -> "ProbabilityMap":
+        """The same map with one pixel per lattice point: equal weights at every lattice point.
+
+        Lattice points outside the extent read the border pixels (clamping), so sampling the points
+        ``floor(i0) .. ceil(i1)`` (and likewise in j) and clamping to those is exact. Returns ``self``
+        when it already :meth:`covers_whole_cells`.
+        """
+        if self.covers_whole_cells():
+            return self
+        i0, j0, i1, j1 = self.extent
+        a, b = int(np.floor(i0)), int(np.ceil(i1))
+        c, d = int(np.floor(j0)), int(np.ceil(j1))
+        n, m = b - a + 1, d - c + 1
+        if n * m > max_points:
+            raise CornerTilesError(
+                f"the probability map covers {n} x {m} lattice points, more than {max_points} at one weight "
+                "per point; use whole-number extents that are a multiple of the image size, or a smaller extent")
+        jj, ii = np.mgrid[d:c - 1:-1, a:b + 1]  # row 0 = north, as images are stored
+        return ProbabilityMap(self(ii, jj).astype(np.float64), (a, c, b + 1, d + 1))
+
 
 def quantise_weights(p) -> np.ndarray:
     """Integer weights 0..255 from probabilities (C, ...): normalised so the largest is 255."""

@@ -258,3 +258,22 @@ def test_cli_packing_print_write_check(tmp_path):
     broken.write_text("{not json")
     r = _cli("packing", "--check", str(broken))
     assert r.returncode == 2 and "JSON" in r.stderr
+
+
+def test_probability_map_on_lattice_gives_every_lattice_point_the_same_weights():
+    """``ProbabilityMap.on_lattice`` (what the shader packs): one pixel per lattice point, equal
+    weights and colors everywhere, including outside the extent (clamped borders)."""
+    rng = np.random.default_rng(5)
+    i, j = np.mgrid[-60:80, -50:70]
+    for shape, extent in (((3, 7, 13), (-3.5, 1.25, 20.7, 30.0)), ((2, 5, 3), (2, -5, 3, 9.5)),
+                          ((4, 9, 9), (0, 0, 40, 17))):
+        pm = lattice.ProbabilityMap(rng.uniform(0, 1, shape), extent)
+        q = pm.on_lattice()
+        assert q is not pm and q.covers_whole_cells() and not pm.covers_whole_cells()
+        assert np.array_equal(pm(i, j), q(i, j))
+        c = shape[0]
+        assert np.array_equal(lattice.corner_colors(i, j, c, "semi", 7, pm), lattice.corner_colors(i, j, c, "semi", 7, q))
+    whole = lattice.ProbabilityMap(rng.uniform(0, 1, (2, 4, 8)), (0, 0, 16, 8))
+    assert whole.on_lattice() is whole
+    with pytest.raises(CornerTilesError, match="lattice points"):
+        lattice.ProbabilityMap(np.ones((2, 3, 3)), (0.5, 0, 1e5, 1e5)).on_lattice()
