@@ -20,7 +20,9 @@
   -- the geometry-nodes scatter (``addon.scatter``, re-exported here);
 * :func:`export_scatter_transforms` -- the evaluated instances of an object as rows
   (x, y, z, rotation, scale, id);
-* :func:`image_to_array` -- a ``bpy`` image's pixels as the stored values (uint8 or uint16).
+* :func:`image_to_array` -- a ``bpy`` image's pixels as the stored values (uint8 or uint16);
+* :func:`probability_map` -- per-color weight images (``bpy`` images, files or arrays) and an extent
+  as the ``core.lattice.ProbabilityMap`` of a semi-stochastic tiling.
 
 Errors are :class:`CornerTilesError` with a sentence naming the problem. See docs/api.md.
 """
@@ -43,7 +45,7 @@ from .materials import (add_tiling_material, tiling_group, tiling_node_settings,
                         update_tiling_node)
 
 __all__ = ["CornerTilesError", "EXPORT_DTYPE", "add_scatter", "add_tiling_material", "apply_scatter",
-           "build_tileset", "export_scatter_transforms", "image_to_array", "remove_scatter",
+           "build_tileset", "export_scatter_transforms", "image_to_array", "probability_map", "remove_scatter",
            "scatter_instance_count", "tiling_group", "tiling_node_settings", "update_tiling_node"]
 
 ProgressFn = Callable[[str, float], None]
@@ -126,6 +128,112 @@ def _source(x: Any, what: str):
         return x, what
     raise CornerTilesError(f"{what}: expected an image file path, a Blender image or a pixel array, "
                            f"not {type(x).__name__}")
+
+
+# ----------------------------------------------------------------------------- probability maps
+
+def _weight_pixels(x: Any, what: str) -> np.ndarray:
+    """A weight image as float (H, W, K) in [0, 1], row 0 at the top (north)."""
+    from ..core.texture.imageio import read_image
+
+    if _is_image(x):
+        arr = image_to_array(x)  # what Blender shows (any file type Blender reads, packed, painted)
+    else:
+        src, _name = _source(x, what)
+        arr = read_image(src) if isinstance(src, Path) else np.asarray(src)
+    if arr.ndim == 2:
+        arr = arr[:, :, None]
+    if arr.ndim != 3 or arr.shape[2] not in (1, 3, 4) or arr.shape[0] < 1 or arr.shape[1] < 1:
+        raise CornerTilesError(f"{what}: expected a gray, RGB or RGBA image, not an array of shape {arr.shape}")
+    if arr.dtype == np.uint8:
+        return arr.astype(np.float64) / 255.0
+    if arr.dtype == np.uint16:
+        return arr.astype(np.float64) / 65535.0
+    return arr.astype(np.float64)
+
+
+def check_extent(extent: Any) -> tuple[float, float, float, float]:
+    """``(x0, y0, x1, y1)`` in lattice cells as floats, or a :class:`CornerTilesError` saying what is wrong."""
+    from ..shader_nodes.lattice_nodes import COORD_LIMIT
+
+    try:
+        vals = tuple(float(v) for v in extent)
+    except (TypeError, ValueError):
+        raise CornerTilesError(f"the probability map extent must be four numbers (x0, y0, x1, y1), "
+                               f"not {extent!r}") from None
+    if len(vals) != 4:
+        raise CornerTilesError(f"the probability map extent must be four numbers (x0, y0, x1, y1), "
+                               f"not {len(vals)}")
+    x0, y0, x1, y1 = vals
+    if not all(math.isfinite(v) and abs(v) <= COORD_LIMIT for v in vals):
+        raise CornerTilesError(f"the probability map extent {vals} must be finite lattice coordinates "
+                               f"within +-{COORD_LIMIT}")
+    if not (x1 > x0 and y1 > y0):
+        raise CornerTilesError(f"the probability map extent {vals} is empty: x1 must be greater than x0 "
+                               "and y1 greater than y0")
+    return vals
+
+
+def probability_map(probability: Any, colors: int, extent: Any = None):
+    """The :class:`core.lattice.ProbabilityMap` of a semi-stochastic tiling with ``colors`` colors.
+
+    ``probability``: a ``ProbabilityMap`` (then ``extent`` must be None: it has its own); a list of
+    one grayscale image per color (Blender images, file paths or arrays; of a color image the mean
+    of R, G, B counts); or one RGB(A) image with one channel per color (C <= 4; R = color 0,
+    G = 1, B = 2, A = 3; an image without alpha counts as opaque). ``extent``: ``(x0, y0, x1, y1)``
+    in lattice cells: the rectangle of the lattice the images are stretched over (row 0 of an
+    image = the north edge y1); outside it the border pixels continue. Brighter = more likely;
+    only the ratios between the colors at a point matter, and a point where every weight is zero
+    gets equal odds. Must run in Blender's main thread when Blender images are given.
+    """
+    from ..core import lattice
+    from ..core.tiles import check_colors
+
+    c = check_colors(colors)
+    if isinstance(probability, lattice.ProbabilityMap):
+        if extent is not None:
+            raise CornerTilesError("a ProbabilityMap has its own extent; do not pass another one")
+        pm = probability
+    else:
+        if probability is None:
+            raise CornerTilesError("the semi-stochastic mode needs probability maps: one grayscale image per "
+                                   "color, or one RGB(A) image with one channel per color")
+        srcs = list(probability) if isinstance(probability, (list, tuple)) else [probability]
+        if extent is None:
+            raise CornerTilesError("give the probability map's extent (x0, y0, x1, y1) in lattice cells")
+        ext = check_extent(extent)
+        if len(srcs) == 1 and c > 4:
+            raise CornerTilesError(f"one image holds at most 4 color weights (RGBA), the tile set has {c} colors; "
+                                   "give one grayscale image per color")
+        if len(srcs) == 1:
+            px = _weight_pixels(srcs[0], "the probability image")
+            if px.shape[2] == 1:
+                raise CornerTilesError(f"the probability image is grayscale, so every color would get the same "
+                                       f"weight; give one RGB(A) image with a channel per color or {c} "
+                                       "grayscale images, one per color")
+            if px.shape[2] == 3:
+                px = np.concatenate([px, np.ones_like(px[..., :1])], axis=2)
+            planes = [px[..., k] for k in range(c)]
+        elif len(srcs) == c:
+            planes = []
+            for k, src in enumerate(srcs):
+                px = _weight_pixels(src, f"the probability image of color {k}")
+                planes.append(px[..., 0] if px.shape[2] == 1 else px[..., :3].mean(axis=2))
+            sizes = {p.shape for p in planes}
+            if len(sizes) > 1:
+                got = ", ".join(f"{p.shape[1]}x{p.shape[0]}" for p in planes)
+                raise CornerTilesError(f"the probability images must all have the same size, not {got} px")
+        else:
+            raise CornerTilesError(f"{len(srcs)} probability images given for a tile set of {c} colors; give "
+                                   f"{c} grayscale images (one per color) or one RGB(A) image with a channel "
+                                   "per color")
+        pm = lattice.ProbabilityMap(np.stack(planes), ext)
+    if pm.colors != c:
+        raise CornerTilesError(f"the probability map has {pm.colors} colors, the tile set has {c}")
+    if not np.any(pm.weights > 0):
+        raise CornerTilesError("the probability maps are zero everywhere; paint where each color may appear "
+                               "(brighter = more likely)")
+    return pm
 
 
 # ----------------------------------------------------------------------------- tile sets

@@ -19,6 +19,13 @@ computed per sample by Math nodes and the group has a ``Seed`` input that can be
 freely (1.5x stochastic, 4.7x deterministic; docs/benchmarks.md "shader"). Semi-stochastic
 tilings are not periodic and always use the node math.
 
+**Semi-stochastic.** ``mode="semi-stochastic"`` draws each lattice point's color from weights
+read from a probability map (``probability``: a ``core.lattice.ProbabilityMap``, or weight images
+and an ``extent``; :func:`addon.api.probability_map`). The map is resampled to one weight per
+lattice point when its pixels do not cover whole cells (``ProbabilityMap.on_lattice``: the same
+weights at every lattice point) and packed in the group as an RGBA image; the group remembers a
+digest of it (``corner_tiles_probability``), so another map gives another group.
+
 A group is reused when one exists for the same tile set folder, mode, index source and (for an
 index map) seed. Groups without a name of their own are called
 ``Corner Tiles <folder> <mode> seed <n>`` (index map) or ``Corner Tiles <folder> <mode> live seed``.
@@ -40,6 +47,7 @@ NODE_KEY = "corner_tiles_node"  # custom property on nodes this module made: the
 GROUP_KEY = "corner_tiles_tileset"  # set by shader_nodes.build_tiling_group on its groups
 OWNER_KEY = "corner_tiles_group"  # set by shader_nodes.build_tiling_group on its groups' images
 AUTO_KEY = "corner_tiles_auto_name"  # on groups named by this module (not by the caller)
+PROBABILITY_KEY = "corner_tiles_probability"  # on semi-stochastic groups: digest of their probability map
 
 
 def _mode_key(mode: str) -> str:
@@ -71,45 +79,75 @@ def _is_ours(ng) -> bool:
     return ng is not None and ng.bl_idname == "ShaderNodeTree" and GROUP_KEY in ng
 
 
-def _matches(ng, folder: str, mode: str, source: str, seed: int) -> bool:
+def probability_digest(probability) -> str:
+    """Short hash of a ``core.lattice.ProbabilityMap`` as the shader uses it (its weights and extent
+    at one weight per lattice point, so maps giving every lattice point the same weights match)."""
+    import hashlib
+
+    import numpy as np
+
+    probability = probability.on_lattice()
+    h = hashlib.sha256(repr((probability.weights.shape, tuple(float(v) for v in probability.extent))).encode())
+    h.update(np.ascontiguousarray(probability.weights, dtype=np.uint8).tobytes())
+    return h.hexdigest()[:16]
+
+
+def _matches(ng, folder: str, mode: str, source: str, seed: int, digest: str | None = None) -> bool:
     """Does group ``ng`` show this tile set folder (resolved path) in this mode and index source
-    (and, for an index map, this seed)?"""
+    (and, for an index map, this seed; for a semi-stochastic group, this probability map digest)?"""
     if not _is_ours(ng) or ng.get(GROUP_KEY) != folder or ng.get("corner_tiles_mode") != mode:
         return False
     have = ng.get("corner_tiles_index_source", "nodes")
     if have != source:
         return False
+    if mode == "semi-stochastic" and ng.get(PROBABILITY_KEY) != digest:
+        return False
     return source == "nodes" or str(ng.get("corner_tiles_seed", "0")) == str(int(seed))
 
 
 def find_tiling_group(tileset_dir: str | Path, mode: str = "deterministic", *, live_seed: bool = False,
-                      seed: int = 0) -> "bpy.types.ShaderNodeTree | None":
+                      seed: int = 0, probability=None) -> "bpy.types.ShaderNodeTree | None":
     """An existing tiling group built by Corner Tiles for this tile set folder, mode and index
-    source (and seed, for an index map), or None."""
+    source (and seed, for an index map; probability map, semi-stochastic), or None."""
     folder = str(Path(tileset_dir).resolve())
     mode = _mode_key(mode)
     source = index_source(mode, live_seed)
+    digest = probability_digest(probability) if probability is not None else None
     for ng in bpy.data.node_groups:
-        if _matches(ng, folder, mode, source, seed):
+        if _matches(ng, folder, mode, source, seed, digest):
             return ng
     return None
 
 
-def group_name(tileset_dir: str | Path, mode: str, *, live_seed: bool = False, seed: int = 0) -> str:
+def group_name(tileset_dir: str | Path, mode: str, *, live_seed: bool = False, seed: int = 0,
+               probability=None) -> str:
     """The name :func:`tiling_group` gives a new group (before making it unique)."""
     mode = _mode_key(mode)
     tail = "live seed" if index_source(mode, live_seed) == "nodes" else f"seed {int(seed)}"
+    if mode == "semi-stochastic" and probability is not None:
+        tail = f"map {probability_digest(probability)[:6]}"
     return f"Corner Tiles {Path(tileset_dir).resolve().name} {mode} {tail}"
 
 
+def _semi_probability(mode: str, probability):
+    """Check that ``probability`` (a ProbabilityMap or None) fits ``mode``; the map the nodes use."""
+    if mode != "semi-stochastic":
+        if probability is not None:
+            raise CornerTilesError(f"probability maps only steer the semi-stochastic mode, not {mode}")
+        return None
+    if probability is None:
+        raise CornerTilesError("the semi-stochastic mode needs probability maps (weight images and an extent)")
+    return probability.on_lattice()
+
+
 def tiling_group(tileset_dir: str | Path, mode: str = "deterministic", name: str | None = None, *,
-                 live_seed: bool = False, seed: int = 0) -> "bpy.types.ShaderNodeTree":
+                 live_seed: bool = False, seed: int = 0, probability=None) -> "bpy.types.ShaderNodeTree":
     """The tiling group of ``tileset_dir`` for ``mode``: reused if already built, else built.
 
     ``live_seed=False`` (default): the tile index comes from an index map built for ``seed``
     (fast to render; the group has no Seed input). ``live_seed=True``: Math nodes with a live
     ``Seed`` input (slower to render; ``seed`` is the input's default). Semi-stochastic: always
-    nodes.
+    nodes, and ``probability`` (a ``core.lattice.ProbabilityMap``) is required.
 
     With ``name``, the group of that name is reused when it matches (folder, mode, index source,
     seed of a map) and built, or rebuilt in place, otherwise. Without, a matching group is reused
@@ -124,24 +162,36 @@ def tiling_group(tileset_dir: str | Path, mode: str = "deterministic", name: str
     mode = _mode_key(mode)
     seed = check_seed(seed)
     source = index_source(mode, live_seed)
+    pm = _semi_probability(mode, probability)
+    digest = probability_digest(pm) if pm is not None else None
     resolved = str(folder.resolve())
+
+    def build(group_name_):
+        ng = build_tiling_group(folder, name=group_name_, mode=mode, index_source=source, seed=seed,
+                                probability=pm)
+        if digest is not None:
+            ng[PROBABILITY_KEY] = digest
+        elif PROBABILITY_KEY in ng:
+            del ng[PROBABILITY_KEY]
+        return ng
+
     if name is not None:
         ng = bpy.data.node_groups.get(name)
-        if _matches(ng, resolved, mode, source, seed):
+        if _matches(ng, resolved, mode, source, seed, digest):
             return ng
-        ng = build_tiling_group(folder, name=name, mode=mode, index_source=source, seed=seed)
+        ng = build(name)
         if AUTO_KEY in ng:
             del ng[AUTO_KEY]
         return ng
-    ng = find_tiling_group(folder, mode, live_seed=live_seed, seed=seed)
+    ng = find_tiling_group(folder, mode, live_seed=live_seed, seed=seed, probability=pm)
     if ng is not None:
         return ng
-    base = group_name(folder, mode, live_seed=live_seed, seed=seed)
+    base = group_name(folder, mode, live_seed=live_seed, seed=seed, probability=pm)
     new, k = base, 1
     while bpy.data.node_groups.get(new) is not None:
         k += 1
         new = f"{base} {k}"
-    ng = build_tiling_group(folder, name=new, mode=mode, index_source=source, seed=seed)
+    ng = build(new)
     ng[AUTO_KEY] = True
     return ng
 
@@ -226,7 +276,8 @@ def tiling_node_settings(node) -> dict:
 
 
 def update_tiling_node(node: "bpy.types.ShaderNodeGroup", *, mode: str | None = None, seed: int | None = None,
-                       live_seed: bool | None = None) -> "bpy.types.ShaderNodeTree":
+                       live_seed: bool | None = None, probability=None,
+                       extent=None) -> "bpy.types.ShaderNodeTree":
     """Change the mode, seed or index source of a tiling Group node; returns the group it shows.
 
     Arguments left at None keep the node's current value. With the live-seed node math, a new seed
@@ -234,6 +285,11 @@ def update_tiling_node(node: "bpy.types.ShaderNodeGroup", *, mode: str | None = 
     settings (reused, or built: an index map takes a few seconds, the deterministic node math
     ~6 s); links, Scale and Seed values stay, and the group the node showed before is removed with
     its images when no other node uses it. On an error nothing is changed.
+
+    ``probability`` (and ``extent``), as for :func:`add_tiling_material`: the probability map of a
+    semi-stochastic node (``extent`` default: the UV square at the node's Scale). Needed to switch
+    a node to ``mode="semi-stochastic"``; a node that is semi-stochastic already keeps its map
+    when none is given.
     """
     cur = tiling_node_settings(node)
     mode = _mode_key(cur["mode"] if mode is None else mode)
@@ -241,17 +297,44 @@ def update_tiling_node(node: "bpy.types.ShaderNodeGroup", *, mode: str | None = 
     live = cur["live_seed"] if live_seed is None else bool(live_seed)
     folder = Path(cur["tileset_dir"])
     old = node.node_tree
-    if not _matches(old, str(folder), mode, index_source(mode, live), seed):
+    pm = digest = None
+    if mode == "semi-stochastic":
+        if probability is None and extent is None and cur["mode"] == "semi-stochastic":
+            digest = old.get(PROBABILITY_KEY)  # keeps its map: only the seed can change (a live input)
+        else:
+            from .api import probability_map
+
+            if extent is None and not _is_probability_map(probability) and "Scale" in node.inputs:
+                scale = float(node.inputs["Scale"].default_value)
+                extent = (0.0, 0.0, scale, scale)  # the UV square, as add_tiling_material's default
+            pm = probability_map(probability, tileset_colors(folder, old), extent)
+            digest = probability_digest(pm)
+    elif probability is not None or extent is not None:
+        raise CornerTilesError(f"probability maps only steer the semi-stochastic mode, not {mode}")
+    if not _matches(old, str(folder), mode, index_source(mode, live), seed, digest):
         if not (folder / "tileset.json").is_file():
             raise CornerTilesError(f"{folder}: the tile set folder of {old.name!r} is gone; build the tile set "
                                    "again to change its mode or seed")
-        group = tiling_group(folder, mode, live_seed=live, seed=seed)
+        group = tiling_group(folder, mode, live_seed=live, seed=seed, probability=pm)
         _copy_metadata(old, group)
         _swap_group(node, group)
         remove_group_if_unused(old, replacement=group)
     if "Seed" in node.inputs and not node.inputs["Seed"].is_linked:
         node.inputs["Seed"].default_value = float(seed)
     return node.node_tree
+
+
+def tileset_colors(folder: Path, group=None) -> int:
+    """The number of corner colors of a tile set (its folder, else the description on its group)."""
+    import json
+
+    meta = folder / "tileset.json"
+    if meta.is_file():
+        return int(read_tileset(folder, load_images=False).colors)
+    text = group.get("corner_tiles_tileset_json") if group is not None else None
+    if text:
+        return int(json.loads(text)["colors"])
+    raise CornerTilesError(f"{folder}: not a tile set folder (no tileset.json); build a tile set first")
 
 
 def _copy_metadata(src, dst) -> None:
@@ -318,6 +401,11 @@ def principled_bsdf(nt: "bpy.types.ShaderNodeTree", create: bool = True) -> "bpy
     return bsdf
 
 
+def _is_probability_map(x) -> bool:
+    from ..core.lattice import ProbabilityMap
+    return isinstance(x, ProbabilityMap)
+
+
 def _owned(nt: "bpy.types.ShaderNodeTree", role: str, group=None) -> "bpy.types.Node | None":
     """The node this module made for ``role`` (and showing ``group``), if any."""
     for n in nt.nodes:
@@ -335,7 +423,8 @@ def _link(nt: "bpy.types.ShaderNodeTree", out_socket, in_socket) -> None:
 
 def add_tiling_material(target: "bpy.types.Material | bpy.types.Object", tileset_dir: str | Path, *,
                         mode: str = "deterministic", scale: float = 4.0, seed: int = 0,
-                        live_seed: bool = False, name: str | None = None) -> "bpy.types.ShaderNodeGroup":
+                        live_seed: bool = False, name: str | None = None, probability=None,
+                        extent=None) -> "bpy.types.ShaderNodeGroup":
     """Add the tiling of ``tileset_dir`` to a material; returns the ``ShaderNodeGroup`` node.
 
     ``target``: a ``bpy.types.Material`` or a mesh ``Object`` (its active material, created if it
@@ -345,6 +434,13 @@ def add_tiling_material(target: "bpy.types.Material | bpy.types.Object", tileset
     (fast render, seed fixed in the group: change it with this function or
     :func:`update_tiling_node`); True computes it with Math nodes and gives the group a live
     ``Seed`` input (slower render). ``name``: the node group's name (default: :func:`group_name`).
+
+    ``mode="semi-stochastic"`` (always node math, live Seed input) needs ``probability``: a
+    ``core.lattice.ProbabilityMap``, or one grayscale weight image per color, or one RGB(A) image
+    with a channel per color (C <= 4); images are Blender images, file paths or arrays
+    (:func:`addon.api.probability_map`). ``extent``: ``(x0, y0, x1, y1)``, the lattice cells the
+    images cover (default ``(0, 0, scale, scale)``: the UV square [0, 1]^2). The weights are
+    packed into the group, so the file does not need the images.
 
     Running it again on the same material reuses the Group node it made for this tile set (links
     kept) and removes the group it showed before if nothing else uses it.
@@ -363,8 +459,18 @@ def add_tiling_material(target: "bpy.types.Material | bpy.types.Object", tileset
     elif not isinstance(target, bpy.types.Material):
         raise CornerTilesError(f"add_tiling_material needs a material or a mesh object, not {type(target).__name__}")
     folder = Path(tileset_dir)
-    meta = read_tileset(folder, load_images=False).meta  # validates the folder before any change
-    group = tiling_group(folder, mode, name, live_seed=live_seed, seed=seed)
+    ts = read_tileset(folder, load_images=False)  # validates the folder before any change
+    meta = ts.meta
+    pm = None
+    if _mode_key(mode) == "semi-stochastic":
+        from .api import probability_map
+
+        if extent is None and not _is_probability_map(probability):
+            extent = (0.0, 0.0, scale, scale)
+        pm = probability_map(probability, ts.colors, extent)
+    elif probability is not None or extent is not None:
+        raise CornerTilesError(f"probability maps only steer the semi-stochastic mode, not {_mode_key(mode)}")
+    group = tiling_group(folder, mode, name, live_seed=live_seed, seed=seed, probability=pm)
     mat = object_material(obj) if obj is not None else target
     nt = _ensure_tree(mat)
     bsdf = principled_bsdf(nt)
