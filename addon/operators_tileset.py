@@ -9,9 +9,11 @@
 * ``corner_tiles.cancel_build`` -- asks the running build to stop.
 * ``corner_tiles.example_add`` / ``example_remove`` -- further example textures of the tile set.
 * ``corner_tiles.add_to_material`` -- inserts the tiling group into the active object's active
-  material with :func:`addon.api.add_tiling_material` (wired to the Principled BSDF).
+  material with :func:`addon.api.add_tiling_material` (wired to the Principled BSDF). In the
+  semi-stochastic mode the probability maps and extent come from the scene's Material panel
+  settings (:func:`scene_probability`).
 * ``corner_tiles.set_tiling_mode`` -- switches the active tiling node to the group of another
-  color mode (links, scale and seed stay).
+  color mode (links, scale and seed stay; to semi-stochastic with the panel's probability maps).
 * ``corner_tiles.set_tiling_seed`` -- another seed for the active tiling node: with an index map
   (the default) the node is switched to the group built for that seed, with the live-seed node
   math only its Seed input changes.
@@ -189,6 +191,18 @@ def finish_build(context, tileset_dir) -> "bpy.types.NodeTree":
     """Main-thread part after a build: make (or update) the tiling group with packed images and
     remember the tile set in the scene settings."""
     s = context.scene.corner_tiles
+    from .materials import tileset_colors
+
+    s.tileset_colors = tileset_colors(Path(tileset_dir))
+    if mode_key(s.material_mode) == "semi-stochastic":
+        # its group needs the probability maps: Add to Material makes it
+        from .materials import remove_group_if_unused
+
+        prev, s.node_group = s.node_group, None
+        if prev is not None:
+            remove_group_if_unused(prev)  # an earlier build's group that no node shows
+        s.tileset_dir = str(tileset_dir)
+        return None
     group = _api().tiling_group(tileset_dir, s.material_mode.lower(), live_seed=s.material_live_seed,
                                 seed=int(s.material_seed))
     store_metadata(group, tileset_dir)
@@ -216,6 +230,9 @@ def complete_build(context, job: jobs.Job):
     except CornerTilesError as err:
         return {"CANCELLED"}, "ERROR", str(err), "Failed"
     name = Path(job.result).name
+    if group is None:
+        return ({"FINISHED"}, "INFO", f"Built tile set {name}; Add to Material makes its semi-stochastic group",
+                f"Built {name}")
     return {"FINISHED"}, "INFO", f"Built tile set {name} (node group {group.name!r})", f"Built {name}"
 
 
@@ -281,7 +298,11 @@ class CORNER_TILES_OT_build_tileset(bpy.types.Operator):
         except CornerTilesError as err:
             self.report({"ERROR"}, str(err))
             return {"CANCELLED"}
-        self.report({"INFO"}, f"Built tile set {Path(path).name} (node group {group.name!r})")
+        if group is None:
+            self.report({"INFO"}, f"Built tile set {Path(path).name}; Add to Material makes its "
+                                  "semi-stochastic group")
+        else:
+            self.report({"INFO"}, f"Built tile set {Path(path).name} (node group {group.name!r})")
         return {"FINISHED"}
 
     # Interactive: the build runs in a worker thread, a timer polls it.
@@ -427,7 +448,42 @@ LIVE_SEED_DESCRIPTION = ("Compute the tile index with nodes, so the node gets a 
 TILING_MODE_ITEMS = (
     ("DETERMINISTIC", "Deterministic", "Sector field without clusters of equal tiles"),
     ("STOCHASTIC", "Stochastic", "Independent random color per lattice point"),
+    ("SEMI_STOCHASTIC", "Semi-stochastic", "Random colors drawn from probability maps you paint: you choose "
+                                           "where which corner colors (and so which tiles) appear"),
 )
+PROBABILITY_IMAGE_PROPS = tuple(f"probability_image_{k}" for k in range(4))
+
+
+def mode_key(item: str) -> str:
+    """``"SEMI_STOCHASTIC"`` -> ``"semi-stochastic"`` (the API's mode names)."""
+    return item.lower().replace("_", "-")
+
+
+def probability_extent(settings, scale: float) -> tuple:
+    """The lattice rectangle the scene's probability maps cover: the UV square (cells 0..scale)
+    with *Fit to UV Square*, else Extent Min / Max."""
+    if settings.probability_fit_uv:
+        return (0.0, 0.0, float(scale), float(scale))
+    return (*(float(v) for v in settings.probability_min), *(float(v) for v in settings.probability_max))
+
+
+def scene_probability(settings, colors: int, scale: float):
+    """``(probability, extent)`` for the API from the scene's Material panel settings, or a
+    :class:`CornerTilesError` saying which image is missing."""
+    if settings.probability_source == "CHANNELS":
+        if settings.probability_image is None:
+            raise CornerTilesError("Semi-stochastic: choose the Weights image (one channel per color) first")
+        probability = settings.probability_image
+    else:
+        if colors > len(PROBABILITY_IMAGE_PROPS):
+            raise CornerTilesError(f"Semi-stochastic: the panel takes up to 4 weight images, the tile set has "
+                                   f"{colors} colors (the scripting API takes any number)")
+        probability = [getattr(settings, p) for p in PROBABILITY_IMAGE_PROPS[:colors]]
+        missing = [k for k, img in enumerate(probability) if img is None]
+        if missing:
+            raise CornerTilesError(f"Semi-stochastic: choose a weight image for color {missing[0]} "
+                                   f"({colors} colors, one image each)")
+    return probability, probability_extent(settings, scale)
 
 
 def _active_material(context):
@@ -469,8 +525,14 @@ class CORNER_TILES_OT_add_to_material(bpy.types.Operator):
             folder = Path(bpy.path.abspath(s.tileset_dir))
             if not folder.is_dir():
                 raise CornerTilesError(f"{folder}: the tile set folder is gone; build the tile set again")
-            node = _api().add_tiling_material(context.object, folder, mode=self.mode.lower(), scale=float(self.scale),
-                                              seed=int(self.seed), live_seed=bool(self.live_seed))
+            semi = {}
+            if mode_key(self.mode) == "semi-stochastic":
+                from .materials import tileset_colors
+
+                probability, extent = scene_probability(s, tileset_colors(folder), float(self.scale))
+                semi = {"probability": probability, "extent": extent}
+            node = _api().add_tiling_material(context.object, folder, mode=mode_key(self.mode), scale=float(self.scale),
+                                              seed=int(self.seed), live_seed=bool(self.live_seed), **semi)
         except CornerTilesError as err:
             self.report({"ERROR"}, str(err))
             return {"CANCELLED"}
@@ -525,11 +587,24 @@ class CORNER_TILES_OT_set_tiling_mode(_TilingNodeOperator, bpy.types.Operator):
 
     def execute(self, context):
         node = active_tiling_node(context)
-        mode = self.mode.lower()
+        mode = mode_key(self.mode)
         if str(node.node_tree.get("corner_tiles_mode", "")) == mode:
             return {"FINISHED"}
+        semi = {}
+        if mode == "semi-stochastic":  # the probability maps of the Material panel
+            from .materials import tileset_colors
+
+            try:
+                scale = node.inputs["Scale"].default_value
+                probability, extent = scene_probability(context.scene.corner_tiles,
+                                                        tileset_colors(Path(node.node_tree[GROUP_KEY]),
+                                                                        node.node_tree), scale)
+            except CornerTilesError as err:
+                self.report({"ERROR"}, str(err))
+                return {"CANCELLED"}
+            semi = {"probability": probability, "extent": extent}
         return _update_node(self, context, node, f"{mode.capitalize()} tiling: node group {{group}}",
-                            mode=mode)
+                            mode=mode, **semi)
 
 
 def _update_node(op, context, node, message: str, **changes):

@@ -137,7 +137,11 @@ class CORNER_TILES_PT_material(_ShaderEditorTabPanel, bpy.types.Panel):
         col.prop(s, "material_mode")
         col.prop(s, "material_scale")
         col.prop(s, "material_seed")
-        col.prop(s, "material_live_seed")
+        if s.material_mode == "SEMI_STOCHASTIC":
+            col.label(text="Seed always live (node math): maps do not repeat", icon="INFO")
+            _draw_probability(layout, s)
+        else:
+            col.prop(s, "material_live_seed")
         op = layout.operator("corner_tiles.add_to_material", icon="MATERIAL")
         op.mode = s.material_mode
         op.scale = s.material_scale
@@ -152,10 +156,12 @@ class CORNER_TILES_PT_material(_ShaderEditorTabPanel, bpy.types.Panel):
             mode = str(tree.get("corner_tiles_mode", "?"))
             box.label(text=f"Mode: {mode.capitalize()}")
             row = box.row(align=True)
-            for key, text in (("DETERMINISTIC", "Deterministic"), ("STOCHASTIC", "Stochastic")):
+            for key, text, _desc in operators_tileset.TILING_MODE_ITEMS:
                 sub = row.row(align=True)
-                sub.enabled = mode != key.lower()
+                sub.enabled = mode != operators_tileset.mode_key(key)
                 sub.operator("corner_tiles.set_tiling_mode", text=text).mode = key
+            if mode == "semi-stochastic":
+                box.label(text="Colors follow its probability map (packed in the group)", icon="IMAGE_DATA")
             live = tree.get("corner_tiles_index_source", "nodes") == "nodes"
             for name in ("Scale", "Seed"):
                 sock = node.inputs.get(name)
@@ -173,6 +179,29 @@ class CORNER_TILES_PT_material(_ShaderEditorTabPanel, bpy.types.Panel):
             row.enabled = mode != "semi-stochastic"
             row.operator("corner_tiles.set_live_seed", text="Live seed (slower render)",
                          icon="CHECKBOX_HLT" if live else "CHECKBOX_DEHLT", emboss=False).live = not live
+
+
+def _draw_probability(layout, s) -> None:
+    """The semi-stochastic inputs: weight image(s) and the lattice rectangle they cover."""
+    box = layout.box()
+    box.label(text="Paint where each corner color goes: brighter = more likely", icon="INFO")
+    box.row().prop(s, "probability_source", expand=True)
+    colors = s.tileset_colors or s.colors
+    if s.probability_source == "CHANNELS":
+        box.template_ID(s, "probability_image", new="image.new", open="image.open")
+        chans = "RGBA"[: min(colors, 4)]
+        box.label(text=f"Channels {', '.join(chans)} = colors {', '.join(str(k) for k in range(len(chans)))}")
+    else:
+        for prop in operators_tileset.PROBABILITY_IMAGE_PROPS[: min(colors, 4)]:
+            box.label(text=prop.replace("probability_image_", "Color "))
+            box.template_ID(s, prop, new="image.new", open="image.open")
+    col = _property_column(box)
+    col.prop(s, "probability_fit_uv")
+    if s.probability_fit_uv:
+        col.label(text=f"Covers lattice cells 0..{s.material_scale:g} (UV 0..1)")
+    else:
+        col.prop(s, "probability_min")
+        col.prop(s, "probability_max")
 
 
 # ----------------------------------------------------------------------------- 3D Viewport

@@ -20,6 +20,7 @@ from bpy.props import (
     CollectionProperty,
     EnumProperty,
     FloatProperty,
+    FloatVectorProperty,
     IntProperty,
     PointerProperty,
     StringProperty,
@@ -96,6 +97,37 @@ class CornerTilesTileSetSettings(bpy.types.PropertyGroup):
     material_seed: IntProperty(name="Tiling Seed", default=0, min=0, max=2**24 - 1,
                                description="Which tiling of the tile set (editable later on the node)")
     material_live_seed: BoolProperty(name=LIVE_SEED_TEXT, default=False, description=LIVE_SEED_DESCRIPTION)
+
+    # Semi-stochastic mode: where which corner color appears (operators_tileset.scene_probability)
+    probability_source: EnumProperty(
+        name="Probability Maps",
+        description="How the weight of each corner color is painted",
+        items=(
+            ("CHANNELS", "RGB(A) Image", "One image, one channel per color: R = color 0, G = 1, B = 2, A = 3 "
+                                         "(up to 4 colors)"),
+            ("IMAGES", "Image per Color", "One grayscale image per corner color"),
+        ),
+        default="CHANNELS",
+    )
+    probability_image: PointerProperty(name="Weights", type=bpy.types.Image,
+                                       description="Weight of color 0 in red, 1 in green, 2 in blue, 3 in alpha; "
+                                                   "brighter = more likely")
+    probability_image_0: PointerProperty(name="Color 0", type=bpy.types.Image,
+                                         description="Grayscale weight of corner color 0 (brighter = more likely)")
+    probability_image_1: PointerProperty(name="Color 1", type=bpy.types.Image,
+                                         description="Grayscale weight of corner color 1 (brighter = more likely)")
+    probability_image_2: PointerProperty(name="Color 2", type=bpy.types.Image,
+                                         description="Grayscale weight of corner color 2 (brighter = more likely)")
+    probability_image_3: PointerProperty(name="Color 3", type=bpy.types.Image,
+                                         description="Grayscale weight of corner color 3 (brighter = more likely)")
+    probability_fit_uv: BoolProperty(name="Fit to UV Square", default=True,
+                                     description="The maps cover the UV square 0..1, i.e. lattice cells 0..Scale")
+    probability_min: FloatVectorProperty(name="Extent Min", size=2, default=(0.0, 0.0), subtype="XYZ",
+                                         description="Lattice cell (x0, y0) at the maps' bottom-left corner")
+    probability_max: FloatVectorProperty(name="Extent Max", size=2, default=(4.0, 4.0), subtype="XYZ",
+                                         description="Lattice cell (x1, y1) at the maps' top-right corner")
+    tileset_colors: IntProperty(name="Tile Set Colors", default=0, min=0,
+                                description="Corner colors of the tile set in Tile Set (0: not known)")
 
     def resolved_tile_size(self, context=None) -> int:
         """The tile size in effect: this scene's value, else the preferences' default."""
