@@ -36,18 +36,18 @@ def test_nested_ranks_are_a_permutation_in_level_blocks(fpo_set):
 def test_nested_prefixes_are_well_spaced(fpo_set):
     q = prefix_quality(fpo_set, progressive_rank(fpo_set), (0.125, 0.25, 0.5))
     g = prefix_quality(fpo_set, progressive_rank(fpo_set, method="greedy"), (0.125, 0.25, 0.5))
-    # measured on three 1024-point FPO sets: 1/4 prefix δX 0.715-0.748, δ̄X 0.834-0.849, against
-    # 0.615-0.631 / 0.79-0.80 for the farthest-point order
+    # measured on three 1024-point FPO sets: 1/4 prefix δX 0.731-0.743, δ̄X 0.837-0.842, against
+    # 0.595-0.631 / 0.80-0.81 for the farthest-point order
     assert q[0.25]["delta_min"] >= 0.69 and q[0.25]["delta_avg"] >= 0.81, q
     assert q[0.25]["delta_min"] >= g[0.25]["delta_min"] + 0.05, (q, g)
-    # 1/2: 0.657-0.659 / 0.725-0.733 (a half subset keeps original nearest-neighbour pairs)
+    # 1/2: 0.659 / 0.727-0.730 (a half subset keeps original nearest-neighbour pairs)
     assert q[0.5]["delta_min"] >= 0.64 and q[0.5]["delta_avg"] >= 0.71, q
-    # 1/8 (nested inside the well spaced 1/4): 0.653-0.656 / 0.742-0.751
+    # 1/8 (nested inside the well spaced 1/4): 0.653-0.655 / 0.737-0.756
     assert q[0.125]["delta_min"] >= 0.62 and q[0.125]["delta_avg"] >= 0.72, q
     # the swap passes raise the spacing on average (measured 1/4 δ̄X 0.79 without them)
     nr = prefix_quality(fpo_set, progressive_rank(fpo_set, refine=False), (0.25,))[0.25]
     assert q[0.25]["delta_avg"] >= nr["delta_avg"] + 0.02, (q, nr)
-    # every prefix in between (steps of n/32) stays spaced; measured minimum 0.556 (just above 1/4)
+    # every prefix in between (steps of n/32) stays spaced; measured minimum 0.555 (just above 1/4)
     r = progressive_rank(fpo_set)
     for k in range(128, 1024, 32):
         assert nearest_distances(fpo_set[r < k]).min() / d_max(k) >= 0.5, k
@@ -115,13 +115,13 @@ def _open_mindist(p, box, spacing):
     return nn.min(), nn.mean()
 
 
-@pytest.mark.parametrize("rho,floor,floor_avg", [(0.5, 0.60, 0.70), (0.25, 0.56, 0.76), (0.125, 0.55, 0.68)])
+@pytest.mark.parametrize("rho,floor,floor_avg", [(0.5, 0.59, 0.70), (0.25, 0.60, 0.76), (0.125, 0.55, 0.69)])
 def test_thinned_region_query_is_well_spaced(rho, floor, floor_avg):
     """Region query of the bundled C = 2 FPO set at a constant density (what the scatter does).
 
-    Measured (20x20 world units, spacing 0.1, seeds 2 and 3): ρ = 0.5 0.639 / 0.717, ρ = 0.25
-    0.605 / 0.783, ρ = 0.125 0.595 / 0.699; the previous (farthest-point) ranks:
-    0.542 / 0.752 at ρ = 0.25 on a 16x16 tiling.
+    Measured (20x20 world units, spacing 0.1, seeds 2, 3, 7): ρ = 0.5 0.629 / 0.717, ρ = 0.25
+    0.647 / 0.790, ρ = 0.125 0.598 / 0.720; the previous (farthest-point) ranks on the same
+    positions: 0.629 / 0.705, 0.455 / 0.752, 0.505 / 0.737 (16x16 tiling, bench/pointtiles.py).
     """
     pt = tiled.load_bundled(2, "fpo")
     box = (0.0, 0.0, 20.0, 20.0)

@@ -36,6 +36,7 @@ __all__ = ["progressive_rank", "progressive_order", "nested_order", "nested_leve
 
 LEVELS = (0.125, 0.25, 0.5, 1.0)  # cumulative rank fractions of the nested level sets
 _MIN_NESTED = 16  # fewer points: plain farthest-point order
+_TRIES = 6  # tie-breaking orders per independent set (C = 2 tiles, 4 rank seeds: ρ = 1/4 δX 0.625 -> 0.641 on average)
 
 
 def _tree(p, torus):
@@ -133,8 +134,8 @@ def _spread_pool(pts, present, pool, need, scale, torus, prio, group, clear, ste
     common spacing.
 
     Bisection on t: the candidates (pool points at least t from every ``present`` point) have an
-    independent set (:func:`_independent_set`) of the graph "closer than t" with ``need[g]`` points
-    of each group g. Returns the indices of the best such set (possibly more points) and its t.
+    independent set (:func:`_independent_set`, tie-breaking by one of the rows of ``prio``) of the
+    graph "closer than t" with ``need[g]`` points of each group g. Returns the indices of the best such set (possibly more points) and its t.
     """
     ids = np.flatnonzero(pool & ~present)
     need = np.asarray(need, np.intp)
@@ -150,10 +151,15 @@ def _spread_pool(pts, present, pool, need, scale, torus, prio, group, clear, ste
         cand = ids[dl >= t]
         if np.all(np.bincount(group[cand], minlength=len(need)) >= need):
             pr = _tree(pts[cand], torus).query_pairs(t, output_type="ndarray")
-            ch = _independent_set(len(cand), pr[:, 0], pr[:, 1], prio[cand])
-            if np.all(np.bincount(group[cand[ch]], minlength=len(need)) >= need):
-                lo, best, found = t, cand[ch], t
+            for row in prio:  # a few tie-breaking orders: the first one that is large enough
+                ch = _independent_set(len(cand), pr[:, 0], pr[:, 1], row[cand])
+                if np.all(np.bincount(group[cand[ch]], minlength=len(need)) >= need):
+                    break
+            else:
+                hi = t
                 continue
+            lo, best, found = t, cand[ch], t
+            continue
         hi = t
     return best, found
 
@@ -251,7 +257,7 @@ def nested_levels(points, torus: bool = True, seed: int = 0, fixed=None, fixed_r
     grp = np.concatenate([grp, np.full(len(pts) - n, -1)])
     sizes = np.bincount(grp[:n])
     rng = np.random.default_rng(seed)
-    prio = rng.random(len(pts))
+    prio = rng.random((_TRIES, len(pts)))
     # spacing scale at fraction f: the set's typical nearest-neighbour distance / sqrt(f)
     s0 = d_max(len(pts)) if torus else float(np.median(nearest_distances(pts, torus=False)))
 
