@@ -476,8 +476,8 @@ def scene_probability(settings, colors: int, scale: float):
         probability = settings.probability_image
     else:
         if colors > len(PROBABILITY_IMAGE_PROPS):
-            raise CornerTilesError(f"Semi-stochastic: the panel takes up to 4 weight images, the tile set has "
-                                   f"{colors} colors (the scripting API takes any number)")
+            raise CornerTilesError(f"Semi-stochastic: the shader carries at most 4 color weights, the tile set "
+                                   f"has {colors} colors")
         probability = [getattr(settings, p) for p in PROBABILITY_IMAGE_PROPS[:colors]]
         missing = [k for k, img in enumerate(probability) if img is None]
         if missing:
