@@ -42,3 +42,20 @@ def bpy_clean(bpy_module):
     bpy_module.ops.wm.read_factory_settings(use_empty=True)
     yield bpy_module
     bpy_module.ops.wm.read_factory_settings(use_empty=True)
+
+
+@pytest.fixture
+def ui(bpy_clean, tmp_path, monkeypatch):
+    """Factory settings with the add-on registered and a cache folder of the test's own:
+    yields (bpy, the corner_tiles.addon module)."""
+    bpy = bpy_clean
+    import corner_tiles
+
+    corner_tiles.register()
+    addon = sys.modules["corner_tiles.addon"]
+    monkeypatch.setattr(addon.preferences, "cache_dir",
+                        lambda context=None, create=True: str(tmp_path / "cache"))
+    try:
+        yield bpy, addon
+    finally:
+        corner_tiles.unregister()

@@ -3,7 +3,6 @@
 
 from __future__ import annotations
 
-import sys
 
 import numpy as np
 import pytest
@@ -16,20 +15,6 @@ try:
 except ImportError:  # pragma: no cover - other import modes
     from tests.test_ui_tileset import _configure, _data_state, _packed_example, _plane
     from tests.test_ui_panels import _ctx, _draw
-
-
-@pytest.fixture
-def ui(bpy_clean, tmp_path, monkeypatch):
-    bpy = bpy_clean
-    import corner_tiles
-
-    corner_tiles.register()
-    addon = sys.modules["corner_tiles.addon"]
-    monkeypatch.setattr(addon.preferences, "cache_dir", lambda context=None, create=True: str(tmp_path / "cache"))
-    try:
-        yield bpy, addon
-    finally:
-        corner_tiles.unregister()
 
 
 def _map_pixels(bpy, group):

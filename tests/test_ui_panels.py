@@ -7,7 +7,6 @@ is registered. What the panels show (labels, warnings, progress) is asserted fro
 
 from __future__ import annotations
 
-import sys
 from types import SimpleNamespace
 
 import pytest
@@ -98,18 +97,6 @@ class Layout:
 
     def ops(self):
         return [entry[1] for entry in self.log if entry[0] == "operator"]
-
-
-@pytest.fixture
-def ui(bpy_clean):
-    bpy = bpy_clean
-    import corner_tiles
-
-    corner_tiles.register()
-    try:
-        yield bpy, sys.modules["corner_tiles.addon"]
-    finally:
-        corner_tiles.unregister()
 
 
 def _ctx(bpy, **kw):

@@ -4,7 +4,6 @@ baked tiling following the painted maps, Build Tile Set in this mode, and the pa
 
 from __future__ import annotations
 
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -24,20 +23,6 @@ except ImportError:  # pragma: no cover - other import modes
     from tests.test_ui_tileset import _data_state, _packed_example
 
 CELLS = 16
-
-
-@pytest.fixture
-def ui(bpy_clean, tmp_path, monkeypatch):
-    bpy = bpy_clean
-    import corner_tiles
-
-    corner_tiles.register()
-    addon = sys.modules["corner_tiles.addon"]
-    monkeypatch.setattr(addon.preferences, "cache_dir", lambda context=None, create=True: str(tmp_path / "cache"))
-    try:
-        yield bpy, addon
-    finally:
-        corner_tiles.unregister()
 
 
 @pytest.fixture(scope="module")

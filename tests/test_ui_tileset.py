@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import json
 from types import SimpleNamespace
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -67,22 +66,6 @@ def _plane(bpy, name="plane", material=True):
         mat = bpy.data.materials.new(f"{name} material")
         me.materials.append(mat)
     return ob, mat
-
-
-@pytest.fixture
-def ui(bpy_clean, tmp_path, monkeypatch):
-    """Factory settings with the add-on registered and a cache folder of the test's own."""
-    bpy = bpy_clean
-    import corner_tiles
-
-    corner_tiles.register()
-    addon = sys.modules["corner_tiles.addon"]
-    monkeypatch.setattr(addon.preferences, "cache_dir",
-                        lambda context=None, create=True: str(tmp_path / "cache"))
-    try:
-        yield bpy, addon
-    finally:
-        corner_tiles.unregister()
 
 
 def _configure(bpy, image, tile=TILE):
