@@ -94,7 +94,7 @@ class CornerTilesTileSetSettings(bpy.types.PropertyGroup):
                                 items=TILING_MODE_ITEMS, default="DETERMINISTIC")
     material_scale: FloatProperty(name="Scale", default=4.0, min=1e-3, soft_max=100.0,
                                   description="Tiles per UV unit")
-    material_seed: IntProperty(name="Tiling Seed", default=0, min=0, max=2**24 - 1,
+    material_seed: IntProperty(name="Tiling Seed", default=0, min=0, max=SEED_MAX,
                                description="Which tiling of the tile set (editable later on the node)")
     material_live_seed: BoolProperty(name=LIVE_SEED_TEXT, default=False, description=LIVE_SEED_DESCRIPTION)
 
