@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import bpy
 
+from ..core.formula import SEED_LIMIT_NODES
 from . import jobs, operators_scatter, operators_tileset, preferences
 
 
@@ -173,7 +174,7 @@ class CORNER_TILES_PT_material(_ShaderEditorTabPanel, bpy.types.Panel):
                 row = box.row(align=True)
                 row.operator("corner_tiles.set_tiling_seed", text="", icon="TRIA_LEFT").seed = max(seed - 1, 0)
                 row.operator("corner_tiles.set_tiling_seed", text=f"Seed: {seed}")
-                row.operator("corner_tiles.set_tiling_seed", text="", icon="TRIA_RIGHT").seed = min(seed + 1, 2**24 - 1)
+                row.operator("corner_tiles.set_tiling_seed", text="", icon="TRIA_RIGHT").seed = min(seed + 1, SEED_LIMIT_NODES - 1)
                 box.label(text="Seed baked in an index map: a new seed rebuilds it", icon="INFO")
             row = box.row()
             row.enabled = mode != "semi-stochastic"

@@ -32,6 +32,7 @@ import math
 
 import numpy as np
 
+from ..core.formula import SEED_LIMIT_NODES
 from ..shader_nodes.ops import write_locations
 
 GROUP_PREFIX = "CT Scatter"
@@ -48,7 +49,7 @@ MAX_CELLS = 80_000  # clamp of the cell grid inside the tree (~10 M points), aga
 INPUTS = (
     ("Geometry", "NodeSocketGeometry", None, {}),
     ("Spacing", "NodeSocketFloat", 1.0, {"min_value": 1e-4, "subtype": "DISTANCE"}),
-    ("Seed", "NodeSocketInt", 0, {"min_value": 0, "max_value": 2 ** 24 - 1}),
+    ("Seed", "NodeSocketInt", 0, {"min_value": 0, "max_value": SEED_LIMIT_NODES - 1}),
     ("UV Mode", "NodeSocketBool", False, {}),
     ("UV Map", "NodeSocketString", "UVMap", {}),
     ("Density", "NodeSocketFloat", 1.0, {"min_value": 0.0, "max_value": 1.0, "subtype": "FACTOR"}),
