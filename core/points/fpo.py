@@ -536,14 +536,16 @@ def _reinsert(tri, removed, rem, use_global, allow, floor, info):
     point, so δX never decreases; the rest try again in the next pass. Returns how many points
     went to a new place."""
     pending, old, own, near = removed, rem["old"], rem["own"], rem["near"]
+    t0 = rem["cell"]  # the new triangles holding the old places (valid until the first insertion)
     moved = 0
     strict = True
-    for _ in range(64):
+    for npass in range(64):
         if len(pending) == 0:
             return moved
         info["passes"] += 1
         k = len(pending)
-        t0 = tri.locate(old, tri.VT[near])  # old neighbours are still vertices, near the old places
+        if npass:
+            t0 = tri.locate(old, tri.VT[near])  # old neighbours are still vertices, near the old places
         ring = _ring_triangles(tri, t0)
         rad = tri.R[ring]
         if allow is not None:
@@ -588,5 +590,5 @@ def _reinsert(tri, removed, rem, use_global, allow, floor, info):
         strict = True
         moved += int((acc & go).sum())
         keep = ~acc
-        pending, old, own, near = pending[keep], old[keep], own[keep], near[keep]
+        pending, old, own, near, t0 = pending[keep], old[keep], own[keep], near[keep], t0[keep]
     raise CornerTilesError("internal error: FPO could not re-insert all points.")

@@ -336,16 +336,21 @@ class TorusTriangulation:
         bx_, by_ = ex[np.arange(len(E)), E[:, 2]], ey[np.arange(len(E)), E[:, 2]]
         cx_, cy_ = ex[np.arange(len(E)), E[:, 3]], ey[np.arange(len(E)), E[:, 3]]
         good = _cross(bx_ - ax_, by_ - ay_, cx_ - ax_, cy_ - ay_) > _EPS * scale[E[:, 0]]
-        _, er = circumcircles(np.stack([ax_, ay_], 1), np.stack([bx_, by_], 1), np.stack([cx_, cy_], 1))
+        ec, er = circumcircles(np.stack([ax_, ay_], 1), np.stack([bx_, by_], 1), np.stack([cx_, cy_], 1))
         good &= er < 0.25  # keep the minimum-image convention valid (very sparse sets only)
+        # the new triangle holding the removed point's place (the origin of these coordinates)
+        holds = ((_cross(ax_, ay_, bx_, by_) >= 0) & (_cross(bx_, by_, cx_, cy_) >= 0)
+                 & (_cross(cx_, cy_, ax_, ay_) >= 0))
         bad_rows = np.unique(E[~good, 0])
         ok[bad_rows] = False
-        E = E[ok[E[:, 0]]]
+        keep = ok[E[:, 0]]
+        E, ec, er, holds = E[keep], ec[keep], er[keep], holds[keep]
         # commit: new triangles take the first deg-2 star slots of their hole
         rows_ok = rows[ok]
         if len(rows_ok) == 0:
-            return S[:0], {"own": np.zeros(0), "old": np.zeros((0, 2)), "near": S[:0]}
-        E = E[np.argsort(E[:, 0], kind="stable")]
+            return S[:0], {"own": np.zeros(0), "old": np.zeros((0, 2)), "near": S[:0], "cell": S[:0]}
+        order = np.argsort(E[:, 0], kind="stable")
+        E, ec, er, holds = E[order], ec[order], er[order], holds[order]
         cnt = deg[rows_ok] - 2
         first = np.concatenate([[0], np.cumsum(cnt)[:-1]])
         j = np.arange(len(E)) - np.repeat(first, cnt)
@@ -365,13 +370,17 @@ class TorusTriangulation:
         self.T[spare] = -1
         self._glue(slot, (bkey[order], btri[order], bslot[order]))
         self.N[spare] = -1
-        self._geometry(slot)
+        self.C[slot] = np.mod(self.P[S[E[:, 0]]] + ec, 1.0)  # circles computed above, around p
+        self.R[slot] = er
         self.R[spare] = -1.0
         self.VT[newT.ravel()] = np.repeat(slot, 3)
         removed = S[rows_ok]
         self.VT[removed] = -1
         self.free = np.concatenate([getattr(self, "free", np.zeros(0, dtype=np.intp)), spare])
-        info = {"own": own[rows_ok], "old": self.P[removed].copy(), "near": link[rows_ok, 0]}
+        cell = np.zeros(len(S), dtype=np.intp)
+        cell[E[holds, 0]] = slot[holds]
+        info = {"own": own[rows_ok], "old": self.P[removed].copy(), "near": link[rows_ok, 0],
+                "cell": cell[rows_ok]}
         return removed, info
 
     # ------------------------------------------------------------------------------------------
@@ -490,6 +499,7 @@ class TorusTriangulation:
         # --- commit: fan triangles (a, b, v) over the boundary edges a -> b
         sel = acc[bc]
         bc, ba, bb, bo, bt = bc[sel], ba[sel], bb[sel], bo[sel], bt[sel]
+        fra, frb = ra[sel], rb[sel]
         slot_o = self.neighbour_slot(bo, bt)
         csel = acc[cc]
         cav_c, cav_t = cc[csel], ct[csel]
@@ -503,6 +513,7 @@ class TorusTriangulation:
         slots = slots[np.argsort(owners, kind="stable")]
         order = np.argsort(bc, kind="stable")
         bc, ba, bb, bo, slot_o = bc[order], ba[order], bb[order], bo[order], slot_o[order]
+        fra, frb = fra[order], frb[order]
         v = vid[bc]
         self.T[slots] = np.stack([ba, bb, v], axis=1)
         self.P[vid[acc]] = xy[acc]
@@ -518,7 +529,11 @@ class TorusTriangulation:
         srt2 = np.argsort(key_second)
         p1 = np.searchsorted(key_second[srt2], bc.astype(np.int64) * self.n + ba)
         self.N[slots, 1] = slots[srt2[p1]]
-        self._geometry(slots)
+        # circumcircles of the fans (a, b, v), around the new point (ra, rb computed above)
+        zero = np.zeros_like(fra)
+        cen, rad = circumcircles(zero, fra, frb)
+        self.C[slots] = np.mod(xy[bc] + cen, 1.0)
+        self.R[slots] = rad
         self.VT[self.T[slots].ravel()] = np.repeat(slots, 3)
         return acc
 
