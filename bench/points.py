@@ -55,7 +55,7 @@ def row(name, n, pts, wall, cpu, mem, iters="–", torus=True, prefix=True, ref=
     pq = "–"
     if prefix:
         q = prefix_quality(pts, progressive_rank(pts), fractions=(0.25, 0.5))
-        r = prefix_quality(pts, progressive_rank(pts, refine=False), fractions=(0.25, 0.5))
+        r = prefix_quality(pts, progressive_rank(pts, method="greedy"), fractions=(0.25, 0.5))
         pq = (f"{q[0.25]['delta_min']:.3f} / {q[0.5]['delta_min']:.3f} "
               f"(greedy {r[0.25]['delta_min']:.3f} / {r[0.5]['delta_min']:.3f})")
     ratio = f"{cpu / ref:.1f}x" if ref else "–"
@@ -107,7 +107,7 @@ def main(quick=False):
         "is reached every round). Prefix: δX (relative to d_max of the prefix) of "
         "the first 1/4 and 1/2 of the progressive order (`progressive_rank`, the ranks every "
         "optimised set carries), and of the plain greedy farthest-point order "
-        "(`progressive_rank(..., refine=False)`). FPO stops at δX >= 0.925. Engines: the default "
+        "(`progressive_rank(..., method=\"greedy\")`). FPO stops at δX >= 0.925. Engines: the default "
         "keeps one toroidal Delaunay triangulation updated locally (core/points/torus_dt.py); the "
         "kNN engine (used in the plane for tile windows) finds empty circles from nearest "
         "neighbours. Iteration counts vary with the seed (the reference's 62/131 are one run each).\n\n"
