@@ -42,13 +42,14 @@ def _placeholder_opt(points, *, fixed=None, allowed=None, torus=True, target=0.9
 def test_shipped_sets_load_and_validate():
     found = [name for name, *_ in tiled.BUNDLED if (tiled.DATA / name).is_file()]
     assert "pointtiles_c2_fpo.npz" in found
-    for name, c, n, method in tiled.BUNDLED:
+    for name, c, n, method, seed in tiled.BUNDLED:
         path = tiled.DATA / name
         if not path.is_file():
             continue
         assert path.stat().st_size < 1_000_000
         pt = pio.load(path)
         assert pt.colors == c and pt.method == method and pt.points_per_tile == n
+        assert pt.parameters["seed"] == seed  # built by `--rebuild` from the table
         assert pt.offsets.shape == (c ** 4 + 1,)
         # FPO keeps the density; CCVT drops a few edge sites that drift out of their strip
         assert abs(pt.mean_points - n) / n < (0.03 if method == "fpo" else 0.05)
@@ -212,3 +213,20 @@ def test_roundtrip_and_format_errors(c2, tmp_path):
         pio.load(junk)
     with pytest.raises(FormatError, match="no such file"):
         pio.load(tmp_path / "missing.npz")
+
+
+def test_seed_search_reports_the_measured_figures(monkeypatch, capsys):
+    """`--search K` builds K seeds and prints what a seed is chosen by; here `build` hands back the
+    bundled C=2 set for every seed, so the printed figures must be that set's own."""
+    shipped = tiled.load_bundled(2, "fpo")
+    seen = []
+    monkeypatch.setattr(tiled, "build", lambda c, n, method, seed=0: seen.append((c, n, method, seed)) or shipped)
+    assert tiled.main(["--search", "2", "--only", "pointtiles_c2_fpo.npz"]) == 0
+    assert seen == [(2, 128, "fpo", 0), (2, 128, "fpo", 1)]
+    out = capsys.readouterr().out.splitlines()
+    worst = tiled.worst_case_mindist(shipped)["overall"]
+    half = tiled.measure_tiling(shipped, tiled.random_grid(16, 16, 2, seed=5), 0.5)
+    assert len(out) == 2 and f"every tiling δX {worst:.3f}" in out[0]
+    assert f"0.5: {half['delta_x']:.3f} / {half['avg_delta_x']:.3f}" in out[1]
+    assert tiled.main(["--search", "0"]) == 2
+    assert tiled.main(["--search", "1", "--only", "nope.npz"]) == 2

@@ -746,10 +746,10 @@ def worst_case_mindist(pt: PointTiles) -> dict:
 
 # ----------------------------------------------------------------------------- bundled sets
 
-BUNDLED = (  # (file, colors, n, method)
-    ("pointtiles_c2_fpo.npz", 2, 128, "fpo"),
-    ("pointtiles_c2_ccvt.npz", 2, 128, "ccvt"),
-    ("pointtiles_c3_fpo.npz", 3, 128, "fpo"),
+BUNDLED = (  # (file, colors, n, method, seed); seeds picked with --search (docs/pointtiles.md)
+    ("pointtiles_c2_fpo.npz", 2, 128, "fpo", 7),
+    ("pointtiles_c2_ccvt.npz", 2, 128, "ccvt", 0),
+    ("pointtiles_c3_fpo.npz", 3, 128, "fpo", 6),
 )
 
 
@@ -790,13 +790,32 @@ def quality_report(pt: PointTiles, size: int = 16, seed: int = 0) -> dict:
     return q
 
 
+def search_seeds(name: str, seeds, progress=print) -> list[dict]:
+    """Build bundled set ``name`` with each of ``seeds`` and measure what matters for choosing one:
+    the worst-case δX over every tiling, and δX / δ̄X of a random 16x16 tiling thinned to 50 %, 25 %
+    and 12.5 %. Returns one dict per seed (also printed); nothing is written."""
+    (c, n, method), = [(c, n, m) for nm, c, n, m, _ in BUNDLED if nm == name]
+    grid = random_grid(16, 16, c, seed=5)
+    rows = []
+    for sd in seeds:
+        pt = build(c, n, method, seed=int(sd))
+        row = {"seed": int(sd), "worst": worst_case_mindist(pt)["overall"]}
+        for rho in (0.5, 0.25, 0.125):
+            m = measure_tiling(pt, grid, rho)
+            row[rho] = (m["delta_x"], m["avg_delta_x"])
+        rows.append(row)
+        progress(f"{name} seed {sd}: every tiling δX {row['worst']:.3f}; thinned δX / δ̄X "
+                 + ", ".join(f"{rho:g}: {row[rho][0]:.3f} / {row[rho][1]:.3f}" for rho in (0.5, 0.25, 0.125)))
+    return rows
+
+
 def rebuild(out_dir: Path = DATA, which=None, progress=print) -> list[Path]:
     written = []
-    for name, c, n, method in BUNDLED:
+    for name, c, n, method, seed in BUNDLED:
         if which and name not in which:
             continue
-        progress(f"building {name} (C={c}, n={n}, {method})")
-        pt = build(c, n, method, seed=0, progress=lambda m: progress("  " + m))
+        progress(f"building {name} (C={c}, n={n}, {method}, seed {seed})")
+        pt = build(c, n, method, seed=seed, progress=lambda m: progress("  " + m))
         pt.quality = _rounded(quality_report(pt))
         written.append(save(pt, Path(out_dir) / name))
         progress(f"  wrote {written[-1]} ({written[-1].stat().st_size / 1024:.0f} KiB), "
@@ -817,8 +836,10 @@ def main(argv=None) -> int:
     ap.add_argument("--rebuild", action="store_true", help="regenerate the bundled sets in core/data/")
     ap.add_argument("--only", nargs="*", help="file names to rebuild (default: all)")
     ap.add_argument("--out-dir", default=str(DATA))
+    ap.add_argument("--search", type=int, metavar="K",
+                    help="build seeds 0..K-1 of each set (or --only) and print their figures; writes nothing")
     args = ap.parse_args(argv)
-    if not args.rebuild:
+    if not args.rebuild and not args.search:
         ap.print_help()
         return 2
     known = [name for name, *_ in BUNDLED]
@@ -826,6 +847,13 @@ def main(argv=None) -> int:
     if unknown:
         print(f"error: unknown set(s) {', '.join(unknown)}; known: {', '.join(known)}", file=sys.stderr)
         return 2
+    if args.search:
+        if args.search < 1:
+            print("error: --search needs at least 1 seed", file=sys.stderr)
+            return 2
+        for name in args.only or known:
+            search_seeds(name, range(args.search))
+        return 0
     rebuild(Path(args.out_dir), args.only)
     return 0
 
