@@ -532,9 +532,9 @@ def _reinsert(tri, removed, rem, use_global, allow, floor, info):
     global mode, the pending points with the smallest such radii are offered the largest circles of
     the whole set instead when those are larger (largest circle to the worst point). The
     triangulation's batch insertion keeps the non-conflicting candidates (larger radius first) and
-    refuses any that would come closer than ``floor`` (the global mindist before the round) to a
-    point, so δX never decreases; the rest try again in the next pass. Returns how many points
-    went to a new place."""
+    refuses any that would come closer than ``floor`` (the global mindist at the start of the
+    iteration) to a point, so δX never decreases; the rest try again in the next pass. Returns how
+    many points went to a new place."""
     pending, old, own, near = removed, rem["old"], rem["own"], rem["near"]
     t0 = rem["cell"]  # the new triangles holding the old places (valid until the first insertion)
     moved = 0
