@@ -249,6 +249,17 @@ def run(args) -> int:
     if args.tile_of:
         k, n = args.tile_of
         region = shard(region, k, n, band)
+        def count(h):
+            return math.ceil(y1 / h) - math.floor(y0 / h)
+
+        bands = count(band)
+        if bands < n:  # exact sharding cuts only at band boundaries: say why a part is empty
+            finer = band
+            while count(finer) < n and finer > 1e-6:
+                finer /= 2
+            print(f"note: --tile-of {k} {n}: the region has {bands} band(s) of height {band:g}, so "
+                  f"{n - bands} of the {n} parts are empty{' (this one is)' if region is None else ''}; "
+                  f"--band {finer:g} (same for every part) gives every part rows", file=sys.stderr)
     est = dist.expected_count(*region) if region else 0.0
     if not args.force and est > args.max_points:
         raise CornerTilesError(

@@ -136,13 +136,24 @@ def test_tile_of_shards_concatenate_to_the_whole_file(tmp_path, fmt):
         assert lines[1:] == cat
 
 
-def test_default_band_shards_and_more_parts_than_bands(tmp_path):
+def test_default_band_shards_and_more_parts_than_bands(tmp_path, capsys):
     base = ["--region", "0", "0", "12", "12", "--spacing", "1"]
     whole = np.load(run(tmp_path, *base, name="w.npy"))
+    capsys.readouterr()
     parts = [np.load(run(tmp_path, *base, "--tile-of", str(k), "3", name=f"p{k}.npy")) for k in range(3)]
     cat = np.concatenate(parts)
     assert cat.tobytes() == whole.tobytes()  # a single band: one shard holds everything
     assert sorted(len(p) for p in parts)[-1] == len(whole)
+    # each part says so on stderr (even with --quiet), and names a band that gives every part rows
+    notes = [ln for ln in capsys.readouterr().err.splitlines() if ln.startswith("note: --tile-of")]
+    assert len(notes) == 3 and sum("(this one is)" in ln for ln in notes) == 2
+    finer = notes[0].split("--band ")[1].split()[0]
+    parts = [np.load(run(tmp_path, *base, "--band", finer, "--tile-of", str(k), "3", name=f"q{k}.npy"))
+             for k in range(3)]
+    assert all(len(p) for p in parts)
+    whole_finer = np.load(run(tmp_path, *base, "--band", finer, name="wf.npy"))
+    assert np.concatenate(parts).tobytes() == whole_finer.tobytes()
+    assert not [ln for ln in capsys.readouterr().err.splitlines() if ln.startswith("note:")]
 
 
 def test_density_image_thins_all_layers_and_keeps_sharding(tmp_path):
