@@ -114,3 +114,48 @@ def test_cli_optimize_missing_folder(tmp_path, capsys):
     assert main(["points", "optimize", "--method", "fpo", "--n", "16",
                  "--out", str(tmp_path / "no" / "x.txt")]) == 2
     assert "does not exist" in capsys.readouterr().err
+
+
+# ---- degenerate input and bad callables (review 2026-12-14) --------------------------------
+@pytest.mark.parametrize("kind", ["identical", "line"])
+def test_fpo_degenerate_sets_on_torus_are_optimised(kind):
+    # 200 identical or collinear points: the dynamic engine refuses them, the kNN fallback's global
+    # circles come from a clipped set of periodic copies that is itself degenerate
+    n = 200
+    if kind == "identical":
+        pts = np.full((n, 2), 0.3)
+    else:
+        pts = np.stack([np.random.default_rng(0).random(n), np.full(n, 0.5)], axis=1)
+    out, info = fpo(pts, seed=1, max_iterations=20)
+    hist = [h[0] for h in info["history"]]
+    assert all(b >= a for a, b in zip(hist, hist[1:]))
+    assert np.all((out >= 0) & (out < 1))
+    assert info["delta_min"] > 0.5  # the duplicates were pulled apart
+
+
+@pytest.mark.parametrize("kind", ["identical", "line"])
+def test_fpo_degenerate_sets_in_the_plane_raise_a_clear_error(kind):
+    n = 40
+    pts = np.full((n, 2), 0.3) if kind == "identical" else np.stack([np.linspace(0.1, 0.9, n), np.full(n, 0.5)], 1)
+    with pytest.raises(CornerTilesError, match="one line"):
+        fpo(pts, torus=False, max_iterations=3)
+
+
+@pytest.mark.parametrize("engine", ["dynamic", "knn"])
+@pytest.mark.parametrize("mode", ["global", "local"])
+def test_fpo_allowed_returning_the_wrong_shape_is_a_clear_error(engine, mode):
+    pts = np.random.default_rng(2).random((64, 2))
+    with pytest.raises(CornerTilesError, match="one boolean per position"):
+        fpo(pts, allowed=lambda c: True, engine=engine, mode=mode, max_iterations=3)
+
+
+@pytest.mark.parametrize("seed", [-1, 1.5, "x"])
+def test_fpo_bad_seed_is_a_clear_error(seed):
+    with pytest.raises(CornerTilesError, match="seed"):
+        fpo(np.random.default_rng(0).random((32, 2)), seed=seed)
+
+
+@pytest.mark.parametrize("it", [None, "3", float("nan")])
+def test_fpo_bad_max_iterations_is_a_clear_error(it):
+    with pytest.raises(CornerTilesError, match="max_iterations"):
+        fpo(np.random.default_rng(0).random((32, 2)), max_iterations=it)

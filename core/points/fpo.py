@@ -43,7 +43,7 @@ import math
 import time
 
 import numpy as np
-from scipy.spatial import Delaunay, cKDTree
+from scipy.spatial import Delaunay, QhullError, cKDTree
 
 from ..errors import CornerTilesError
 from .measures import as_points, d_max as _d_max
@@ -66,7 +66,13 @@ def empty_circles(pts: np.ndarray, torus: bool = True):
             if margin < 1.0:
                 keep = np.all((allp > -margin) & (allp < 1.0 + margin), axis=1)
                 allp = allp[keep]
-            tri = Delaunay(allp)
+            try:
+                tri = Delaunay(allp)
+            except QhullError:  # the clipped copies are degenerate (one point or one line)
+                if margin >= 1.0:
+                    raise CornerTilesError("cannot triangulate the points (all identical?).") from None
+                margin = 1.0
+                continue
             s = tri.simplices
             cen, rad = circumcircles(allp[s[:, 0]], allp[s[:, 1]], allp[s[:, 2]])
             inside = np.all((cen >= 0.0) & (cen < 1.0), axis=1)
@@ -75,7 +81,10 @@ def empty_circles(pts: np.ndarray, torus: bool = True):
             if margin >= 1.0 or (len(rad) and rad.max() < margin):
                 return cen, rad
             margin = 1.0
-    tri = Delaunay(pts)
+    try:
+        tri = Delaunay(pts)
+    except QhullError:
+        raise CornerTilesError("cannot triangulate the points: they are all identical or on one line.") from None
     s = tri.simplices
     return circumcircles(pts[s[:, 0]], pts[s[:, 1]], pts[s[:, 2]])
 
@@ -92,6 +101,14 @@ def _wrapdist(a: np.ndarray, b: np.ndarray, torus: bool) -> np.ndarray:
     if torus:
         d = np.minimum(d, 1.0 - d)
     return np.sqrt((d * d).sum(axis=-1))
+
+
+def _allowed_mask(allow, pos: np.ndarray) -> np.ndarray:
+    """``allow(pos)`` as one boolean per position, or a :class:`CornerTilesError`."""
+    res = np.asarray(allow(pos), dtype=bool).reshape(-1)
+    if res.shape != (len(pos),):
+        raise CornerTilesError("the 'allowed' callable must return one boolean per position.")
+    return res
 
 
 def _default_allowed(torus: bool):
@@ -179,8 +196,9 @@ def fpo(points, *, fixed=None, allowed=None, torus: bool = True, target: float =
         raise CornerTilesError(f"unknown FPO mode {mode!r}; use 'hybrid', 'global' or 'local'.")
     if batch is not None and not 0.0 < batch <= 1.0:
         raise CornerTilesError(f"FPO batch must be in (0, 1], got {batch}.")
-    if max_iterations < 0:
-        raise CornerTilesError(f"max_iterations must be >= 0, got {max_iterations}.")
+    if isinstance(max_iterations, bool) or not isinstance(max_iterations, (int, float, np.integer, np.floating)) \
+            or not max_iterations >= 0:
+        raise CornerTilesError(f"max_iterations must be a number >= 0, got {max_iterations!r}.")
     n, m = len(mov), len(fix)
     total = n + m
     if total < 4:
@@ -189,7 +207,10 @@ def fpo(points, *, fixed=None, allowed=None, torus: bool = True, target: float =
     if not dm > 0:
         raise CornerTilesError(f"d_max must be positive, got {d_max}.")
     allow = allowed if allowed is not None else _default_allowed(torus)
-    rng = np.random.default_rng(seed)
+    try:
+        rng = np.random.default_rng(seed)
+    except (TypeError, ValueError):
+        raise CornerTilesError(f"the FPO seed must be a non-negative integer, got {seed!r}.") from None
 
     allp = np.vstack([mov, fix])
     tree = _tree(allp, torus)
@@ -248,7 +269,7 @@ def fpo(points, *, fixed=None, allowed=None, torus: bool = True, target: float =
         if use_global:
             hc, hr = empty_circles(allp, torus)
             if allow is not None and len(hc):
-                ok = np.asarray(allow(hc), dtype=bool).reshape(-1)
+                ok = _allowed_mask(allow, hc)
                 hc, hr = hc[ok], hr[ok]
             holes = (hc, hr, np.zeros(len(hr), dtype=bool))
         order = rng.permutation(n)
@@ -396,9 +417,7 @@ def _local_best(allp, tree, R, torus, allow, k, own_R=None, chunk=1024):
             pos = np.stack([cxs[ok] + p[row[ok], 0], cys[ok] + p[row[ok], 1]], axis=1)
             if torus:
                 pos = np.mod(pos, 1.0)
-            res = np.asarray(allow(pos), dtype=bool).reshape(-1)
-            if res.shape != (len(pos),):
-                raise CornerTilesError("the 'allowed' callable must return one boolean per position.")
+            res = _allowed_mask(allow, pos)
             sub = np.flatnonzero(ok)
             ok[sub[~res]] = False
         row, cxs, cys, f = row[ok], cxs[ok], cys[ok], f[ok]
@@ -549,7 +568,7 @@ def _reinsert(tri, removed, rem, use_global, allow, floor, info):
         ring = _ring_triangles(tri, t0)
         rad = tri.R[ring]
         if allow is not None:
-            ok = np.asarray(allow(tri.C[ring.ravel()]), dtype=bool).reshape(ring.shape)
+            ok = _allowed_mask(allow, tri.C[ring.ravel()]).reshape(ring.shape)
             rad = np.where(ok, rad, -1.0)
         j = np.argmax(rad, axis=1)
         bt = ring[np.arange(k), j]
@@ -570,7 +589,7 @@ def _reinsert(tri, removed, rem, use_global, allow, floor, info):
             top = np.argpartition(-reff, m - 1)[:m]
             top = top[reff[top] > 0]
             if allow is not None:
-                top = top[np.asarray(allow(tri.C[top]), dtype=bool).reshape(-1)]
+                top = top[_allowed_mask(allow, tri.C[top])]
             top = top[np.argsort(-tri.R[top], kind="stable")][:k]
             worst = np.argsort(radius, kind="stable")[:len(top)]
             better = tri.R[top] > radius[worst]
