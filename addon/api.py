@@ -193,6 +193,7 @@ def probability_map(probability: Any, colors: int, extent: Any = None):
     if isinstance(probability, lattice.ProbabilityMap):
         if extent is not None:
             raise CornerTilesError("a ProbabilityMap has its own extent; do not pass another one")
+        check_extent(probability.extent)  # the same limits as an extent given with images
         pm = probability
     else:
         if probability is None:

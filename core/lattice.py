@@ -61,6 +61,8 @@ class ProbabilityMap:
         if not np.all(np.isfinite(arr)) or np.any(arr < 0):
             raise CornerTilesError("probability maps must hold finite values >= 0")
         i0, j0, i1, j1 = (float(v) for v in extent)
+        if not all(np.isfinite((i0, j0, i1, j1))):
+            raise CornerTilesError(f"the probability map extent {tuple(extent)} must be finite")
         if not (i1 > i0 and j1 > j0):
             raise CornerTilesError(f"the probability map extent {tuple(extent)} is empty")
         self.colors = arr.shape[0]

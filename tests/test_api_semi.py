@@ -187,6 +187,13 @@ def test_bad_probability_inputs_raise_and_change_nothing(api, bpy_clean, tileset
         with pytest.raises(CornerTilesError, match=message):
             api.add_tiling_material(ob, tilesets[2], mode="semi-stochastic", scale=4, **kwargs)
         assert _state(bpy) == before, kwargs
+    # a ProbabilityMap made by hand gets the same extent check as images with an extent
+    from corner_tiles.core import lattice
+    for ext in ((0, 0, 4e6, 4e6), (-1e30, 0, 1e30, 4)):
+        with pytest.raises(CornerTilesError, match="within"):
+            api.add_tiling_material(ob, tilesets[2], mode="semi-stochastic", scale=4,
+                                    probability=lattice.ProbabilityMap(np.ones((2, 4, 4)), ext))
+        assert _state(bpy) == before, ext
     with pytest.raises(CornerTilesError, match="only steer the semi-stochastic mode"):
         api.add_tiling_material(ob, tilesets[2], mode="deterministic", probability=[g0, g1])
     node = next(n for n in ob.active_material.node_tree.nodes if n.bl_idname == "ShaderNodeGroup")

@@ -277,3 +277,10 @@ def test_probability_map_on_lattice_gives_every_lattice_point_the_same_weights()
     assert whole.on_lattice() is whole
     with pytest.raises(CornerTilesError, match="lattice points"):
         lattice.ProbabilityMap(np.ones((2, 3, 3)), (0.5, 0, 1e5, 1e5)).on_lattice()
+
+
+@pytest.mark.parametrize("extent", [(0, 0, float("inf"), 4), (float("-inf"), 0, 4, 4), (0, float("nan"), 4, 4)])
+def test_probability_map_refuses_an_extent_that_is_not_finite(extent):
+    # an infinite extent used to pass and then fail in covers_whole_cells with an OverflowError
+    with pytest.raises(CornerTilesError, match="finite"):
+        lattice.ProbabilityMap(np.ones((2, 4, 4)), extent)
