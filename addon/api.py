@@ -73,7 +73,7 @@ def image_to_array(image: "bpy.types.Image") -> np.ndarray:
     8-bit images give uint8; float images (16-bit and float files, float generated images) give
     uint16, so their precision is kept. Blender holds float images in scene-linear; for a
     color-managed color space (not Non-Color) the values are encoded back to sRGB, i.e. what the file
-    holds. K: 1 when R = G = B everywhere, 3, or 4 when the alpha is not all opaque. Must run in
+    holds (with straight alpha un-premultiplied first: Blender keeps such buffers premultiplied). K: 1 when R = G = B everywhere, 3, or 4 when the alpha is not all opaque. Must run in
     Blender's main thread.
     """
     if not _is_image(image):
@@ -91,6 +91,10 @@ def image_to_array(image: "bpy.types.Image") -> np.ndarray:
     else:
         rgb, alpha = px[..., :1], (px[..., 1:2] if ch == 2 else None)
     if image.is_float and image.colorspace_settings.name != "Non-Color":
+        if alpha is not None and image.alpha_mode == "STRAIGHT":
+            # Blender keeps such float buffers premultiplied: back to the straight values of the
+            # file (where alpha is 0 the color is gone; _weight_pixels reads an unchanged file then)
+            rgb = np.divide(rgb, alpha, out=np.zeros_like(rgb), where=alpha > 0)
         rgb = _linear_to_srgb(rgb)
     if rgb.shape[2] == 3 and np.array_equal(rgb[..., 0], rgb[..., 1]) and np.array_equal(rgb[..., 0], rgb[..., 2]):
         rgb = rgb[..., :1]
@@ -134,10 +138,20 @@ def _source(x: Any, what: str):
 
 def _weight_pixels(x: Any, what: str) -> np.ndarray:
     """A weight image as float (H, W, K) in [0, 1], row 0 at the top (north)."""
-    from ..core.texture.imageio import read_image
+    from ..core.texture.imageio import SUFFIXES, read_image
 
     if _is_image(x):
-        arr = image_to_array(x)  # what Blender shows (any file type Blender reads, packed, painted)
+        arr = None
+        if x.is_float and x.alpha_mode == "STRAIGHT" and x.colorspace_settings.name != "Non-Color":
+            # Blender premultiplies these (the colors under alpha 0 are gone): an unchanged file is
+            # read itself when it has an alpha channel that is not all opaque
+            disk = _image_on_disk(x)
+            if disk is not None and disk.suffix.lower() in SUFFIXES:
+                arr = read_image(disk)
+                if arr.ndim != 3 or arr.shape[2] != 4 or np.all(arr[..., 3] == np.iinfo(arr.dtype).max):
+                    arr = None
+        if arr is None:
+            arr = image_to_array(x)  # what Blender shows (any file type Blender reads, packed, painted)
     else:
         src, _name = _source(x, what)
         arr = read_image(src) if isinstance(src, Path) else np.asarray(src)

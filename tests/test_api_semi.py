@@ -235,3 +235,29 @@ def test_saved_blend_renders_the_same_without_the_addon(api, bpy_clean, tilesets
     assert "False" not in out.split("RENDERED")[1]  # every file image is packed
     assert here.std() > 0
     assert np.array_equal(here, there)
+
+
+def test_16_bit_rgba_weight_image_in_blender_reads_straight_alpha(api, bpy_clean, tmp_path):
+    """Blender hands out a float image's pixels with the color premultiplied by alpha (alpha mode
+    Straight, color-managed): the weights of colors 0-2 must not shrink where color 3 (alpha) is
+    small. A 16-bit RGBA PNG as a Blender image gives the map of the file itself; packed (no file
+    to read) the same wherever alpha > 0."""
+    from corner_tiles.core.texture.imageio import write_png
+
+    bpy = bpy_clean
+    rng = np.random.default_rng(4)
+    px = rng.integers(0, 65536, (6, 10, 4)).astype(np.uint16)
+    px[0, :, 3] = 0  # no color 3 in the top row, colors 0-2 still painted there
+    px[1, :, 3] = 3000
+    path = tmp_path / "weights16.png"
+    write_png(path, px)
+    ext = (0, 0, 10, 6)
+    want = api.probability_map(str(path), 4, ext).weights
+    img = bpy.data.images.load(str(path))
+    assert img.is_float and img.alpha_mode == "STRAIGHT"
+    assert np.array_equal(api.probability_map(img, 4, ext).weights, want)
+    img.pack()
+    got = api.probability_map(img, 4, ext).weights
+    assert np.abs(got[:, 1:] - want[:, 1:]).max() <= 1  # float32 round trip through scene-linear
+    arr = api.image_to_array(img)
+    assert np.abs(arr[1:].astype(np.int64) - px[1:]).max() <= 40  # straight values, 16-bit scale
