@@ -159,3 +159,8 @@ def test_fpo_bad_seed_is_a_clear_error(seed):
 def test_fpo_bad_max_iterations_is_a_clear_error(it):
     with pytest.raises(CornerTilesError, match="max_iterations"):
         fpo(np.random.default_rng(0).random((32, 2)), max_iterations=it)
+
+
+def test_fpo_allowed_that_is_not_callable_is_a_clear_error():
+    with pytest.raises(CornerTilesError, match="callable"):
+        fpo(np.random.default_rng(0).random((64, 2)), allowed=np.ones(64, bool), max_iterations=2)

@@ -206,6 +206,8 @@ def fpo(points, *, fixed=None, allowed=None, torus: bool = True, target: float =
     dm = float(d_max) if d_max is not None else _d_max(total)
     if not dm > 0:
         raise CornerTilesError(f"d_max must be positive, got {d_max}.")
+    if allowed is not None and not callable(allowed):
+        raise CornerTilesError(f"'allowed' must be a callable (k, 2) -> (k,) bool, not {type(allowed).__name__}.")
     allow = allowed if allowed is not None else _default_allowed(torus)
     try:
         rng = np.random.default_rng(seed)
