@@ -164,3 +164,17 @@ def test_fpo_bad_max_iterations_is_a_clear_error(it):
 def test_fpo_allowed_that_is_not_callable_is_a_clear_error():
     with pytest.raises(CornerTilesError, match="callable"):
         fpo(np.random.default_rng(0).random((64, 2)), allowed=np.ones(64, bool), max_iterations=2)
+
+
+def test_fpo_dynamic_with_fixed_points_never_lowers_mindist_even_by_rounding():
+    # a movable point held between fixed points goes back to "the same" empty circle every
+    # iteration; moving it for a gain within rounding put it 1 ulp closer (δX 0.8999335579937106
+    # -> ...104 at iteration 5)
+    r = np.random.default_rng(9088)
+    n = int(r.integers(20, 120))
+    fixed = r.random((int(r.integers(20, 100)), 2))
+    out, info = fpo(r.random((n, 2)), fixed=fixed, seed=88, max_iterations=40, target=2.0,
+                    engine="dynamic", mode="global")
+    hist = [h[0] for h in info["history"]]
+    assert len(hist) > 5
+    assert all(b >= a for a, b in zip(hist, hist[1:]))

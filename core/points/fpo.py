@@ -539,6 +539,11 @@ def _fpo_dynamic(tri, n, allow, dm, target, max_iterations, rng, mode, batch, hy
     return tri.P.copy(), watch.stopped
 
 
+# a move must gain more than rounding: a circumcentre recomputed for "the same" circle (a point held
+# between fixed points) can land an ulp closer than the point was
+_GAIN_EPS = 1e-12
+
+
 def _ring_triangles(tri, t0):
     """t0, its 3 neighbours and their neighbours: (k, 13) triangle ids around each t0."""
     n1 = tri.N[t0]
@@ -578,7 +583,7 @@ def _reinsert(tri, removed, rem, use_global, allow, floor, info):
         # the old place's current empty radius (points inserted this round may have come close)
         d = wrap(tri.P[tri.T[ring].reshape(k, -1)] - old[:, None, :])
         stay = np.minimum(own, np.sqrt((d * d).sum(-1)).min(axis=1))
-        go = gain > stay
+        go = gain > stay * (1.0 + _GAIN_EPS)
         seed = np.where(go, bt, t0)
         xy = np.where(go[:, None], tri.C[bt], old)
         radius = np.where(go, gain, stay)
@@ -594,7 +599,7 @@ def _reinsert(tri, removed, rem, use_global, allow, floor, info):
                 top = top[_allowed_mask(allow, tri.C[top])]
             top = top[np.argsort(-tri.R[top], kind="stable")][:k]
             worst = np.argsort(radius, kind="stable")[:len(top)]
-            better = tri.R[top] > radius[worst]
+            better = tri.R[top] > radius[worst] * (1.0 + _GAIN_EPS)
             w, g = worst[better], top[better]
             seed[w], xy[w], radius[w] = g, tri.C[g], tri.R[g]
             go[w] = True
