@@ -108,6 +108,11 @@ def test_too_sparse_or_degenerate_sets_are_refused():
     # FPO falls back to the kNN engine for such sets, and says so
     _, info = fpo(np.random.default_rng(1).random((12, 2)), max_iterations=2)
     assert info["engine"] == "knn"
+    # an exact grid (four points on every circle): the message names the cause, auto falls back
+    g = (np.stack(np.meshgrid(np.arange(12), np.arange(12)), -1).reshape(-1, 2) + 0.5) / 12
+    with pytest.raises(CornerTilesError, match="one circle"):
+        fpo(g, engine="dynamic", max_iterations=2)
+    assert fpo(g, max_iterations=2)[1]["engine"] == "knn"
     with pytest.raises(CornerTilesError, match="torus only"):
         fpo(np.random.default_rng(1).random((100, 2)), torus=False, engine="dynamic")
 

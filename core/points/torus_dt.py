@@ -111,8 +111,9 @@ class TorusTriangulation:
                                    "toroidal triangulation.")
         T = owner[s]
         if len(T) != 2 * n:
-            raise CornerTilesError(f"the torus triangulation of {n} points has {len(T)} triangles, not {2 * n} "
-                                   "(duplicate or degenerate points).")
+            raise CornerTilesError(f"the torus triangulation of {n} points has {len(T)} triangles, not {2 * n}: "
+                                   "duplicate points, or four or more on one circle (an exact grid); "
+                                   "engine='auto' falls back to the kNN engine for such sets.")
         self.n = n
         self.P = P
         self.T = T.astype(np.intp)
@@ -123,7 +124,9 @@ class TorusTriangulation:
         ids = np.arange(len(T))
         self._glue(ids)
         if (self.N < 0).any():
-            raise CornerTilesError("the torus triangulation is not closed (the point set is too sparse).")
+            raise CornerTilesError("the torus triangulation is not closed: duplicate points, four or more on "
+                                   "one circle (an exact grid), or a set too sparse for it; engine='auto' "
+                                   "falls back to the kNN engine for such sets.")
         self._geometry(ids)
         self.VT[self.T.ravel()] = np.repeat(ids, 3)
 
