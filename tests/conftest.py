@@ -59,3 +59,19 @@ def ui(bpy_clean, tmp_path, monkeypatch):
         yield bpy, addon
     finally:
         corner_tiles.unregister()
+
+
+@pytest.fixture
+def cli_error(capsys):
+    """Run ``python -m core`` with argv; assert it fails with status 2 and one ``error:`` line on
+    stderr; return that line."""
+    from core.cli import main
+
+    def run(argv):
+        rc = main(argv)
+        err = capsys.readouterr().err.strip()
+        assert rc == 2
+        assert err.startswith("error: ") and "\n" not in err
+        return err
+
+    return run

@@ -8,25 +8,17 @@ import pytest
 from core.cli import main
 
 
-def _err(capsys, argv):
-    rc = main(argv)
-    err = capsys.readouterr().err.strip()
-    assert rc == 2
-    assert err.startswith("error: ") and "\n" not in err
-    return err
-
-
-def test_measure_empty_and_non_numeric_files(tmp_path, capsys):
+def test_measure_empty_and_non_numeric_files(tmp_path, cli_error):
     empty = tmp_path / "empty.txt"
     empty.write_bytes(b"")
-    assert "got 0" in _err(capsys, ["points", "measure", str(empty)])
-    assert "got 0" in _err(capsys, ["points", "measure", "--open", str(empty)])
+    assert "got 0" in cli_error(["points", "measure", str(empty)])
+    assert "got 0" in cli_error(["points", "measure", "--open", str(empty)])
     bad = tmp_path / "bad.txt"
     bad.write_text("x y\nabc def\nghi jkl\n")
-    assert "bad.txt" in _err(capsys, ["points", "measure", str(bad)])
+    assert "bad.txt" in cli_error(["points", "measure", str(bad)])
     strs = tmp_path / "s.npy"
     np.save(strs, np.array([["a", "b"], ["c", "d"]]))
-    assert "s.npy" in _err(capsys, ["points", "measure", str(strs)])
+    assert "s.npy" in cli_error(["points", "measure", str(strs)])
 
 
 def test_measure_reads_region_csv_and_wide_npy(tmp_path, capsys):
@@ -59,16 +51,16 @@ def test_optimize_writes_real_npy_and_text(tmp_path, capsys):
 
 
 @pytest.mark.parametrize("content", [b"", b"this is not an image"])
-def test_bad_density_image_is_one_line(tmp_path, capsys, content):
+def test_bad_density_image_is_one_line(tmp_path, cli_error, content):
     bad = tmp_path / "bad.png"
     bad.write_bytes(content)
     out = tmp_path / "r.npy"
-    err = _err(capsys, ["points", "region", "--spacing", "0.2", "--region", "0", "0", "1", "1",
+    err = cli_error(["points", "region", "--spacing", "0.2", "--region", "0", "0", "1", "1",
                         "--density", str(bad), "--out", str(out)])
     assert err == f"error: {bad}: not a readable image"
     assert not out.exists()
     out = tmp_path / "s.npy"
-    err = _err(capsys, ["scatter", "--region", "0", "0", "1", "1", "--spacing", "0.2",
+    err = cli_error(["scatter", "--region", "0", "0", "1", "1", "--spacing", "0.2",
                         "--density", str(bad), "--out", str(out)])
     assert err == f"error: {bad}: not a readable image"
     assert list(tmp_path.iterdir()) == [bad]

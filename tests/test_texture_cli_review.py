@@ -16,18 +16,10 @@ def tset(tmp_path_factory):
     return out
 
 
-def _err(capsys, argv):
-    rc = main(argv)
-    err = capsys.readouterr().err.strip()
-    assert rc == 2
-    assert err.startswith("error: ") and "\n" not in err
-    return err
-
-
 @pytest.mark.parametrize("name", ["x.jpg", "x.xyz", "x"])
-def test_preview_refuses_non_png_names(tset, tmp_path, capsys, name):
+def test_preview_refuses_non_png_names(tset, tmp_path, cli_error, name):
     out = tmp_path / name
-    err = _err(capsys, ["texture", "preview", str(tset), "--cells", "2", "2", "--scale", "8", "--out", str(out)])
+    err = cli_error(["texture", "preview", str(tset), "--cells", "2", "2", "--scale", "8", "--out", str(out)])
     assert name in err and ".png" in err
     assert list(tmp_path.iterdir()) == []
 
