@@ -149,6 +149,13 @@ def default_margin(tile: int) -> int:
     return max(2, tile // 64)
 
 
+def default_cut_band(tile: int) -> int:
+    return max(4, tile // 8)
+
+
+BALANCE_HARMONICS = 2   # lattice harmonics (cycles per tile) the low-frequency balance evens out
+
+
 def _available_memory() -> int:
     try:
         with open("/proc/meminfo") as fh:
@@ -174,7 +181,8 @@ def estimate_memory(colors: int, tile: int, gutter: int, examples: list[Example]
 def build_tileset(examples, colors: int, tile_size: int, gutter: int = 0, seed: int = 0,
                   out=None, progress=None, assign: str = "balanced", overlap: int | None = None,
                   margin: int | None = None, tolerance: float = 0.1,
-                  coverage_bias: float = 1.5, structure_weight: float = 0.0) -> TileSet:
+                  coverage_bias: float = 1.5, structure_weight: float = 0.0, cut_band: int | None = None,
+                  candidates: int = 24, balance: float = 1.0, cover_weight: float = 2.0) -> TileSet:
     """Build a texture tile set; write it to ``out`` (atomically) if given. Returns the :class:`TileSet`.
 
     ``examples``: list of :class:`Example`, paths or arrays. ``progress(stage, fraction)`` is called
@@ -205,6 +213,12 @@ def build_tileset(examples, colors: int, tile_size: int, gutter: int = 0, seed: 
     if m < 1 or w < 2:
         raise CornerTilesError(f"the margin {m} px leaves no room for the centre patch cut in a {T} px tile")
     S = T + ov                      # corner patch size
+    cut_band = default_cut_band(T) if cut_band is None else int(cut_band)
+    if cut_band < 2:
+        raise CornerTilesError(f"the cut band must be at least 2 px, not {cut_band}")
+    n_cand = int(candidates)
+    if n_cand < 1:
+        raise CornerTilesError(f"candidates must be at least 1, not {candidates}")
     L = T - 2 * m                   # centre patch size
 
     if out is not None:
@@ -327,9 +341,32 @@ def build_tileset(examples, colors: int, tile_size: int, gutter: int = 0, seed: 
     north_half = np.arange(T) < T // 2
     region = slice(m, T - m)
     li = np.arange(L)
+    wb = min(w, cut_band)           # the centre patch's cuts run in a band this wide
     ring = np.ones((L, L), bool)
-    ring[w : L - w, w : L - w] = False
+    ring[wb : L - wb, wb : L - wb] = False
+    ring_depth = np.minimum(np.minimum(li[:, None], L - 1 - li[:, None]),
+                            np.minimum(li[None, :], L - 1 - li[None, :])).astype(np.float64)
     corr = [quilt.Correlator(wk, ring) for wk in work]
+    # distinct centres: every centre keeps this (Chebyshev) distance from the centres used before
+    # and from the corner patches, chosen so that all tiles' centres fit into the example
+    per_example = n_tiles / E if assign == "balanced" else n_tiles
+    excl = []
+    for wk in work:
+        room = (wk.shape[0] - L + 1) * (wk.shape[1] - L + 1)
+        excl.append(int(max(1, min(L // 2, 0.35 * math.sqrt(room / (per_example + c))))))
+    corner_places = {k: [tuple(corner_src[col, 1:] + (S - L) // 2) for col in range(c) if corner_src[col, 0] == k]
+                     for k in range(E)}
+    # what a cut is measured against: the example's own neighbour differences
+    neighbour_err = float(np.mean([0.5 * (((wk[1:] - wk[:-1]) ** 2).sum(axis=2).mean()
+                                          + ((wk[:, 1:] - wk[:, :-1]) ** 2).sum(axis=2).mean()) for wk in work])) + 1e-12
+    mean_color = np.mean([wk[..., :k_color].reshape(-1, k_color).mean(axis=0) for wk in work], axis=0)
+    fr = np.arange(-BALANCE_HARMONICS, BALANCE_HARMONICS + 1)
+    harm_y = np.exp(-2j * np.pi * fr[:, None] * (np.arange(T)[None, :] + 0.5) / T) / T
+    harm_x = harm_y
+    fy, fx = np.meshgrid(fr, fr, indexing="ij")
+    harm_keep = np.tile(((fy > 0) | ((fy == 0) & (fx > 0))).ravel(), k_color)   # one of each conjugate pair
+    balance_sum = np.zeros(int(harm_keep.sum()), complex)
+    tile_energy = []
     if assign == "balanced":
         quota = np.full(E, math.ceil(n_tiles / E))
     else:
@@ -359,7 +396,13 @@ def build_tileset(examples, colors: int, tile_size: int, gutter: int = 0, seed: 
             sel = m_e == e
             if sel.any():
                 base[sel] = work[e][m_y[sel], m_x[sel]]
-        # centre patch: best masked SSD over all allowed examples
+        # centre patch -------------------------------------------------------------------------
+        # Candidates: the best masked SSD fits on the cut band (where the cut will run), among
+        # positions that keep a distance from every centre already used (so each in-tile position
+        # shows different content in different tiles) and from the corner patches. Each candidate is
+        # cut in, and the tile's choice weighs what the result looks like: the cut error across
+        # the cut (in units of the example's own neighbour differences), the share of the tile the
+        # shared corner/edge content still covers, and the low-frequency balance of the mean tile.
         tmpl = base[region, region]
         allowed = [e for e in range(E) if counts[e] < quota[e]]
         if assign == "by-color":
@@ -368,48 +411,73 @@ def build_tileset(examples, colors: int, tile_size: int, gutter: int = 0, seed: 
         for e in allowed:
             d = corr[e].ssd(tmpl)
             full_d = d.copy()
-            for py, px in centre_used[e] + [tuple(corner_src[k, 1:] + (S - L) // 2) for k in range(c) if corner_src[k, 0] == e]:
-                d[max(0, py - L // 2) : py + L // 2, max(0, px - L // 2) : px + L // 2] = np.inf
-            if not np.isfinite(d).any():  # example too small to avoid re-use: allow it
+            r = excl[e]
+            for py, px in centre_used[e] + corner_places[e]:
+                d[max(0, py - r) : py + r + 1, max(0, px - r) : px + r + 1] = np.inf
+            if not np.isfinite(d).any():  # example too small to keep the distance: allow it
                 d = full_d
-            cands.append(d)
-        best = min(float(d.min()) for d in cands)
-        thresh = best * (1 + tolerance) + 1e-9
-        pool = [(i, np.argwhere(d <= thresh)) for i, d in enumerate(cands)]
-        total = sum(len(p) for _, p in pool)
-        pick = int(rng.integers(total))
-        for i, p in pool:
-            if pick < len(p):
-                e = allowed[i]
-                py, px = (int(v) for v in p[pick])
-                break
-            pick -= len(p)
+            flat = d.ravel()
+            k = min(n_cand, flat.size)
+            top = np.argpartition(flat, k - 1)[:k]
+            top = top[np.isfinite(flat[top])]
+            for f in top:
+                cands.append((float(flat[f]), e, *divmod(int(f), d.shape[1])))
+        cands.sort()
+        best_ssd = cands[0][0]
+        cands = cands[:n_cand]
+        nk = len(cands)
+        cand = np.stack([work[e][py : py + L, px : px + L] for _, e, py, px in cands])     # (nk, L, L, K)
+        d2 = ((tmpl[None] - cand) ** 2).sum(axis=3)                                      # (nk, L, L)
+        d2 = d2 / (d2[:, ring].mean(axis=1)[:, None, None] + 1e-12) + coverage_bias * ring_depth / wb
+        inside = np.ones((nk, L, L), bool)
+        p_n = quilt.min_cut_paths(d2[:, :wb, :].transpose(0, 2, 1))                      # row per column
+        inside &= li[None, :, None] > p_n[:, None, :]
+        p_s = quilt.min_cut_paths(d2[:, ::-1][:, :wb, :].transpose(0, 2, 1))
+        inside &= (L - 1 - li)[None, :, None] > p_s[:, None, :]
+        p_w = quilt.min_cut_paths(d2[:, :, :wb])                                         # column per row
+        inside &= li[None, None, :] > p_w[:, :, None]
+        p_e = quilt.min_cut_paths(d2[:, :, ::-1][:, :, :wb])
+        inside &= (L - 1 - li)[None, None, :] > p_e[:, :, None]
+        comp = np.repeat(base[None], nk, axis=0)                                          # (nk, T, T, K)
+        sub = comp[:, region, region]
+        sub[inside] = cand[inside]
+        own = np.zeros((nk, T, T), bool)
+        own[:, region, region] = inside
+        # cut error: squared differences of the pixel pairs across the new cuts
+        cut_err = np.zeros(nk)
+        for ax in (1, 2):
+            a = [slice(None)] * 3
+            b = [slice(None)] * 3
+            a[ax], b[ax] = slice(None, -1), slice(1, None)
+            cross = own[tuple(a)] != own[tuple(b)]
+            dd = ((comp[tuple(a)] - comp[tuple(b)]) ** 2).sum(axis=3)
+            cut_err += (dd * cross).sum(axis=(1, 2))
+            n_cross = cross.sum(axis=(1, 2)) if ax == 1 else n_cross + cross.sum(axis=(1, 2))
+        cut_err = cut_err / np.maximum(n_cross, 1) / neighbour_err
+        cover = own.mean(axis=(1, 2))
+        # low-frequency balance: Fourier coefficients of the tile at the lowest lattice harmonics;
+        # the mean tile of a tiling is the periodic part of the texture, and its low harmonics are
+        # the lattice seen from afar. Greedy vector balancing keeps their running sum small.
+        dev = comp[..., :k_color] - mean_color                                          # (nk, T, T, kc)
+        F = np.einsum("fy,nyxk,gx->nkfg", harm_y, dev, harm_x).reshape(nk, -1)[:, harm_keep]
+        grow = (np.abs(balance_sum[None] + F) ** 2).sum(axis=1) - float((np.abs(balance_sum) ** 2).sum())
+        energy = float(np.median((np.abs(F) ** 2).sum(axis=1))) + 1e-12
+        tile_energy.append(energy)
+        score = cut_err + cover_weight * (1 - cover) + balance * grow / np.median(tile_energy)
+        score = score + 1e-9 * rng.random(nk)
+        k = int(np.argmin(score))
+        _, e, py, px = cands[k]
+        balance_sum += F[k]
         counts[e] += 1
         centre_used[e].append((py, px))
         centre_src[t] = (e, py, px)
-        cand = work[e][py : py + L, px : px + L]
-        d2 = ((tmpl - cand) ** 2).sum(axis=2)                            # (L, L)
-        # bias the ring cuts outwards, so the tile's own patch covers as much as the errors allow
-        # (less of the shared corner content shows, which is what repeats); cost in units of the
-        # mean error, + coverage_bias per ring width of depth
-        ring_depth = np.minimum(np.minimum(li[:, None], L - 1 - li[:, None]),
-                                np.minimum(li[None, :], L - 1 - li[None, :])).astype(np.float64)
-        d2 = d2 / (d2[ring].mean() + 1e-12) + coverage_bias * ring_depth / w
-        inside = np.ones((L, L), bool)
-        p_n = quilt.min_cut_path(d2[:w, :].T)                           # row per column
-        inside &= li[:, None] > p_n[None, :]
-        p_s = quilt.min_cut_path(d2[::-1][:w, :].T)
-        inside &= (L - 1 - li)[:, None] > p_s[None, :]
-        p_w = quilt.min_cut_path(d2[:, :w])                             # column per row
-        inside &= li[None, :] > p_w[:, None]
-        p_e = quilt.min_cut_path(d2[:, ::-1][:, :w])
-        inside &= (L - 1 - li)[None, :] > p_e[:, None]
         tm = np.stack([m_e, m_y, m_x], axis=-1).astype(np.int32)
         sub = tm[region, region]
-        sub[inside, 0] = e
+        ins = inside[k]
+        sub[ins, 0] = e
         yy, xx = np.broadcast_arrays(py + li[:, None], px + li[None, :])
-        sub[inside, 1] = yy[inside]
-        sub[inside, 2] = xx[inside]
+        sub[ins, 1] = yy[ins]
+        sub[ins, 2] = xx[ins]
         tile_maps[t] = tm
         report("tiles", (done + 1) / n_tiles)
 

@@ -108,3 +108,29 @@ class Correlator:
         cross = self._valid(sfft.irfft2(acc, self.shape))
         const = float((template ** 2 * m[:, :, None]).sum())
         return np.maximum(self.energy - 2.0 * cross + const, 0.0)
+
+
+def min_cut_paths(err: np.ndarray) -> np.ndarray:
+    """:func:`min_cut_path` for a batch: ``err`` (k, n rows, w columns) -> (k, n) columns.
+
+    Same paths as calling :func:`min_cut_path` on each ``err[i]`` (same tie-breaking)."""
+    e = np.asarray(err, np.float64)
+    k, n, w = e.shape
+    back = np.zeros((k, n, w), np.int8)
+    cost = e[:, 0].copy()
+    left = np.full((k, w), np.inf)
+    right = np.full((k, w), np.inf)
+    for i in range(1, n):
+        left[:, 1:] = cost[:, :-1]
+        right[:, :-1] = cost[:, 1:]
+        take_l = (left <= cost) & (left <= right)
+        take_m = ~take_l & (cost <= right)
+        best = np.where(take_l, left, np.where(take_m, cost, right))
+        back[:, i] = np.where(take_l, -1, np.where(take_m, 0, 1))
+        cost = e[:, i] + best
+    path = np.empty((k, n), np.int64)
+    path[:, -1] = np.argmin(cost, axis=1)
+    rows = np.arange(k)
+    for i in range(n - 1, 0, -1):
+        path[:, i - 1] = path[:, i] + back[rows, i, path[:, i]]
+    return path
