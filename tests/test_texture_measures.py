@@ -150,13 +150,15 @@ def test_near_duplicates_periodic_noise_and_copied_patch():
     # copy one block to an arbitrary (not step-aligned) place: the queries inside both copies match
     img = white.copy()
     img[501:501 + 160, 301:301 + 160] = white[64:224, 640:800] + 0.01 * rng.standard_normal((160, 160))
-    dup, d, pos = M.near_duplicates(img)
+    dup, d, pos = M.near_duplicates(img, stride=32)
     inside = ((pos[:, 0] >= 501) & (pos[:, 0] + 32 <= 661) & (pos[:, 1] >= 301) & (pos[:, 1] + 32 <= 461)) | \
              ((pos[:, 0] >= 64) & (pos[:, 0] + 32 <= 224) & (pos[:, 1] >= 640) & (pos[:, 1] + 32 <= 800))
     assert inside.sum() >= 8
     assert dup[inside].all()
     assert d[inside].max() < 0.01
-    assert not dup[~inside].any()
+    apart = ((pos[:, 0] + 32 <= 501) | (pos[:, 0] >= 661) | (pos[:, 1] + 32 <= 301) | (pos[:, 1] >= 461)) & \
+            ((pos[:, 0] + 32 <= 64) | (pos[:, 0] >= 224) | (pos[:, 1] + 32 <= 640) | (pos[:, 1] >= 800))
+    assert apart.sum() > 800 and not dup[apart].any()
 
 
 def test_autocorr_peaks():

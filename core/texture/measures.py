@@ -228,16 +228,16 @@ ND_THRESHOLD = 0.1
 
 
 def query_grid(size: int, patch: int, stride: int, step: int) -> np.ndarray:
-    """Top-left coordinates of the query patches along one axis: every ``stride`` px, shifted by a
-    quarter stride more each time (mod stride), so that queries see every in-tile phase of tiles of
-    ``stride`` and 2 x ``stride`` px, rounded down to the ``step`` grid."""
+    """Top-left coordinates of the query patches along one axis: every ``stride`` px plus a jitter
+    (23 i mod 32 px for the i-th), so that the queries fall at spread-out phases of any tile lattice
+    (for stride 96: 20 different phases mod 64 and mod 128), rounded down to the ``step`` grid."""
     i = np.arange(0, max(size - patch, 0) // stride + 1)
-    y = i * stride + (i % 4) * (stride // 4)
+    y = i * stride + (i * 23) % 32
     y = y[y <= size - patch]
     return y // step * step
 
 
-def near_duplicates(img, patch: int = 32, stride: int = 64, threshold: float = ND_THRESHOLD,
+def near_duplicates(img, patch: int = 32, stride: int = 96, threshold: float = ND_THRESHOLD,
                     step: int = 4, candidates: int = 4, chunk: int = 64):
     """Near-duplicate search behind :func:`near_duplicate_share`. Returns (is_duplicate, d_min,
     positions): per query patch whether it has a near duplicate, the smallest normalised SSD found
@@ -306,7 +306,7 @@ def near_duplicates(img, patch: int = 32, stride: int = 64, threshold: float = N
     return d_min < threshold, d_min, np.stack([qy, qx], axis=1)
 
 
-def near_duplicate_share(img, patch: int = 32, stride: int = 64, threshold: float = ND_THRESHOLD,
+def near_duplicate_share(img, patch: int = 32, stride: int = 96, threshold: float = ND_THRESHOLD,
                          **kw) -> float:
     """Share of the ``patch`` px patches on a grid (every ``stride`` px, phases staggered, see
     :func:`query_grid`) that have a near duplicate elsewhere in the image at an offset >= patch (not
@@ -314,8 +314,9 @@ def near_duplicate_share(img, patch: int = 32, stride: int = 64, threshold: floa
     texture score d ~ 1 and a patch of which a share f is copied d ~ 1 - f, so d < 0.1 means "about 90 %
     of the patch is a copy"; the best chance match among the ~250k positions of a 2048^2 image stays
     above 0.1 for white noise and for Gaussian-smoothed noise up to sigma ~ 3 px (tested), while
-    a laxer 0.25 already matches a fifth of the patches of sigma = 4 px noise by chance. See
-    :func:`near_duplicates`."""
+    a laxer 0.25 already matches a fifth of the patches of sigma = 4 px noise by chance. The default
+    stride gives 441 queries on 2048^2 px (standard error of the share <= 0.024) at spread-out in-tile
+    phases (:func:`query_grid`). See :func:`near_duplicates`."""
     dup, _, _ = near_duplicates(img, patch, stride, threshold, **kw)
     return float(dup.mean())
 
@@ -372,15 +373,20 @@ def radial_spectrum(img, edges: np.ndarray) -> np.ndarray:
     wt = np.where(fx == 0, 1.0, 2.0) * np.ones_like(r)        # rfft: columns 1.. stand for two bins
     s = np.bincount(b[ok], (p * wt).ravel()[ok], len(edges) - 1)
     n = np.bincount(b[ok], wt.ravel()[ok], len(edges) - 1)
-    return s / np.maximum(n, 1)
+    return np.where(n > 0, s / np.maximum(n, 1), np.nan)            # NaN: no frequency in the bin
 
 
 def spectrum_distance(img, example, bins: int = 32) -> float:
     """RMS difference (dB) of the radially averaged log power spectra of output and example, over
     ``bins`` log-spaced radial bins from 2 / (example's smaller side) to 0.5 cycles per pixel (the same
-    frequency units for both, whatever their sizes)."""
-    n = min(luminance(example).shape)
+    frequency units for both, whatever their sizes). Both spectra are floored at -60 dB of the
+    example's variance, so a strictly periodic output (no power between its harmonics) scores large
+    but finite."""
+    ge = luminance(example)
+    n = min(ge.shape)
     edges = np.geomspace(2.0 / n, 0.5, bins + 1)
-    a, b = radial_spectrum(img, edges), radial_spectrum(example, edges)
-    ok = (a > 0) & (b > 0)
+    floor = 1e-6 * max(ge.var(), 1e-300)
+    a = np.maximum(radial_spectrum(img, edges), floor)          # NaN stays NaN
+    b = np.maximum(radial_spectrum(example, edges), floor)
+    ok = np.isfinite(a) & np.isfinite(b)
     return float(np.sqrt(np.mean((10 * np.log10(a[ok] / b[ok])) ** 2)))
