@@ -65,11 +65,18 @@ def test_border_strips_depend_only_on_the_border_colors(which, request):
 @pytest.mark.parametrize("which", ["set2", "set3"])
 def test_every_matching_neighbour_pair_is_continuous_in_the_source(which, request):
     """Across every border of every matching pair, the pixels on both sides are neighbours in the
-    example (same example, source offset exactly one pixel), except at the one column/row where the
-    edge's seam crosses the border."""
+    example (same example, source offset exactly one pixel), except where a cut crosses the border:
+    with edge patches the two cuts at the edge patch's ends (one pixel each, inside the end overlaps),
+    without them the one column/row where the edge's seam crosses."""
     ts = request.getfixturevalue(which)
     c = ts.colors
     maps = ts.tile_maps
+    ep = ts.meta["method"]["edge_patches"]
+    assert ep is not None
+    T = ts.tile_size
+    pos = np.arange(T)
+    in_ends = ((pos >= ep["corner"]) & (pos < ep["corner"] + ep["overlap"])) | \
+        ((pos >= T - ep["corner"] - ep["overlap"]) & (pos < T - ep["corner"]))
     nw, sw, se, ne = (np.asarray(v) for v in tile_corners(np.arange(c ** 4), c))
     checked = 0
     for x in range(c ** 4):
@@ -77,12 +84,12 @@ def test_every_matching_neighbour_pair_is_continuous_in_the_source(which, reques
         for y in np.flatnonzero((nw == sw[x]) & (ne == se[x])):
             a, b = maps[x][-1], maps[y][0]
             ok = (a[:, 0] == b[:, 0]) & (b[:, 1] - a[:, 1] == 1) & (b[:, 2] == a[:, 2])
-            assert (~ok).sum() <= 1, (x, y)
+            assert (~ok).sum() <= 2 and in_ends[~ok].all(), (x, y)
             checked += 1
         for z in np.flatnonzero((nw == ne[x]) & (sw == se[x])):
             a, b = maps[x][:, -1], maps[z][:, 0]
             ok = (a[:, 0] == b[:, 0]) & (b[:, 2] - a[:, 2] == 1) & (b[:, 1] == a[:, 1])
-            assert (~ok).sum() <= 1, (x, z)
+            assert (~ok).sum() <= 2 and in_ends[~ok].all(), (x, z)
             checked += 1
     assert checked == 2 * c ** 4 * c ** 2
 

@@ -121,3 +121,14 @@ def test_reader_rejects_broken_tile_sets(tmp_path):
     (out / "tileset.json").write_text("{not json")
     with pytest.raises(FormatError, match="tileset.json"):
         read_tileset(out)
+
+
+def test_batched_min_cut_paths_equal_single_paths():
+    rng = np.random.default_rng(5)
+    err = rng.random((7, 40, 9))
+    err[3] = 1.0                                   # all ties: the left-most rule must agree too
+    err[4, :, 2] = 0.0                             # one obvious channel
+    paths = quilt.min_cut_paths(err)
+    for k in range(len(err)):
+        assert np.array_equal(paths[k], quilt.min_cut_path(err[k]))
+    assert (paths[4] == 2).all()

@@ -182,7 +182,8 @@ def build_tileset(examples, colors: int, tile_size: int, gutter: int = 0, seed: 
                   out=None, progress=None, assign: str = "balanced", overlap: int | None = None,
                   margin: int | None = None, tolerance: float = 0.1,
                   coverage_bias: float = 1.5, structure_weight: float = 0.0, cut_band: int | None = None,
-                  candidates: int = 24, balance: float = 1.0, cover_weight: float = 2.0) -> TileSet:
+                  candidates: int = 24, balance: float = 1.0, cover_weight: float = 0.5,
+                  edge_patches: bool = True) -> TileSet:
     """Build a texture tile set; write it to ``out`` (atomically) if given. Returns the :class:`TileSet`.
 
     ``examples``: list of :class:`Example`, paths or arrays. ``progress(stage, fraction)`` is called
@@ -331,7 +332,103 @@ def build_tileset(examples, colors: int, tile_size: int, gutter: int = 0, seed: 
             err = ((pa[T : T + ov, rows] - pb[0:ov, rows]) ** 2).sum(axis=2).T      # (T, ov)
             seam_v[a, b] = quilt.min_cut_path(err)
             done += 2
-            report("edges", done / n_pairs)
+            report("edges", 0.5 * done / n_pairs)
+
+    example_of_color = np.arange(c) % E
+    # 2b. edge patches -------------------------------------------------------------------------
+    # Along each edge the border strip (the margin and the centre patch's cut band, on both sides
+    # of the edge) would otherwise show the two corner patches, one of only C contents at every
+    # in-tile position. An edge patch per edge color pair and direction (2 C^2 of them) covers the
+    # strip between the corners instead, cut into the two corner patches at its ends with two
+    # short minimum-error cuts. It depends only on the edge's two colors, so both tiles that share
+    # the edge show the same strip: borders stay continuous, and the strip content now varies
+    # with the pair of colors (C^2 contents) instead of with one color.
+    h_e = m + min(w, cut_band)      # strip half-width: margin + cut band, so the centre covers the rest
+    q_e = h_e                       # corner squares left to the corner patches
+    oe = max(2, ov // 2)            # overlap of an edge patch with a corner patch at each end
+    Lx = T - 2 * q_e                # edge patch length
+    use_edges = bool(edge_patches) and q_e + oe <= b0 and Lx >= 2 * oe + 4
+    Hh = 2 * h_e
+    edge_src = np.zeros((2, c, c, 3), np.int64)        # example, y0, x0 (x0/y0 swapped for d = 1)
+    edge_cut = np.zeros((2, c, c, 2, Hh), np.int64)     # last column from the corner patch, each end
+    if use_edges:
+        emask = np.zeros((Hh, Lx), bool)
+        emask[:, :oe] = True
+        emask[:, Lx - oe :] = True
+        ecorr = {}
+        kk = np.arange(-h_e, h_e)[:, None]
+        ends = np.concatenate([np.arange(q_e, q_e + oe), np.arange(T - q_e - oe, T - q_e)])[None, :]
+
+        def corner_content(col, dy, dx):
+            e, y, x = corner_src[col]
+            return work[e][y + S // 2 + dy, x + S // 2 + dx]
+
+        n_edges = 2 * c * c
+        edge_excl = [int(max(1, min(Lx // 2, 0.35 * math.sqrt((wk.shape[0] - Hh + 1) * (wk.shape[1] - Lx + 1)
+                                                                 / (n_edges + c))))) for wk in work]
+        edge_used = {(k, d): [] for k in range(E) for d in (0, 1)}
+        done_e = 0
+        for d in (0, 1):
+            for a in range(c):
+                for b in range(c):
+                    tmpl = np.zeros((Hh, Lx, K))
+                    ka, ta = np.broadcast_arrays(kk, ends[:, :oe])
+                    kb, tb = np.broadcast_arrays(kk, ends[:, oe:] - T)
+                    if d == 0:   # a west, b east of a horizontal edge; rows k across, columns along
+                        va, vb = corner_content(a, ka, ta), corner_content(b, kb, tb)
+                    else:        # a north, b south of a vertical edge; k across (columns), along rows
+                        va, vb = corner_content(a, ta, ka), corner_content(b, tb, kb)
+                    tmpl[:, :oe] = va
+                    tmpl[:, Lx - oe :] = vb
+                    allowed_e = range(E) if assign == "balanced" else sorted({int(example_of_color[a]), int(example_of_color[b])})
+                    best = None
+                    for e in allowed_e:
+                        if (e, d) not in ecorr:
+                            ecorr[(e, d)] = quilt.Correlator(work[e] if d == 0 else work[e].transpose(1, 0, 2), emask)
+                        dmap = ecorr[(e, d)].ssd(tmpl)
+                        r = edge_excl[e]
+                        free = dmap.copy()
+                        for py, px in edge_used[(e, d)]:
+                            free[max(0, py - r) : py + r + 1, max(0, px - r) : px + r + 1] = np.inf
+                        if np.isfinite(free).any():
+                            dmap = free
+                        f = int(np.argmin(dmap))
+                        if best is None or dmap.flat[f] < best[0]:
+                            best = (float(dmap.flat[f]), e, *divmod(f, dmap.shape[1]))
+                    _, e, py, px = best
+                    edge_used[(e, d)].append((py, px))
+                    edge_src[d, a, b] = (e, py, px)
+                    src_img = work[e] if d == 0 else work[e].transpose(1, 0, 2)
+                    win = src_img[py : py + Hh, px : px + Lx]
+                    err_l = ((win[:, :oe] - tmpl[:, :oe]) ** 2).sum(axis=2)
+                    err_r = ((win[:, ::-1][:, :oe] - tmpl[:, ::-1][:, :oe]) ** 2).sum(axis=2)
+                    edge_cut[d, a, b, 0] = quilt.min_cut_path(err_l)
+                    edge_cut[d, a, b, 1] = quilt.min_cut_path(err_r)
+                    done_e += 1
+                    report("edges", 0.5 + 0.5 * done_e / n_edges)
+    t_along = np.arange(Lx)
+
+    def overlay_edges(m_e, m_y, m_x, nw, sw, se, ne):
+        """Put the four edge patches of a tile over its corner-patch source map (in place)."""
+        for d, a, b, k_idx, lo in ((0, nw, ne, np.arange(0, h_e) + h_e, 0),
+                                   (0, sw, se, np.arange(T - h_e, T) - T + h_e, T - h_e),
+                                   (1, nw, sw, np.arange(0, h_e) + h_e, 0),
+                                   (1, ne, se, np.arange(T - h_e, T) - T + h_e, T - h_e)):
+            e, py, px = edge_src[d, a, b]
+            pl = edge_cut[d, a, b, 0][k_idx][:, None]
+            pr = edge_cut[d, a, b, 1][k_idx][:, None]
+            take = (t_along[None, :] > pl) & ((Lx - 1 - t_along)[None, :] > pr)   # (h_e, Lx): k, along
+            ys = py + k_idx[:, None] + 0 * t_along[None, :]
+            xs = px + t_along[None, :] + 0 * k_idx[:, None]
+            if d == 0:
+                sl = (slice(lo, lo + h_e), slice(q_e, q_e + Lx))
+                tk, yy, xx = take, ys, xs
+            else:            # transposed source: example row = along, column = across
+                sl = (slice(q_e, q_e + Lx), slice(lo, lo + h_e))
+                tk, yy, xx = take.T, xs.T, ys.T
+            m_e[sl][tk] = e
+            m_y[sl][tk] = yy[tk]
+            m_x[sl][tk] = xx[tk]
 
     # 3. tiles -----------------------------------------------------------------------------------
     n_tiles = c ** 4
@@ -371,7 +468,6 @@ def build_tileset(examples, colors: int, tile_size: int, gutter: int = 0, seed: 
         quota = np.full(E, math.ceil(n_tiles / E))
     else:
         quota = np.full(E, n_tiles)
-    example_of_color = np.arange(c) % E
     counts = np.zeros(E, np.int64)
     centre_used = {k: [] for k in range(E)}
     tile_maps = np.zeros((n_tiles, T, T, 3), np.int32)
@@ -391,6 +487,9 @@ def build_tileset(examples, colors: int, tile_size: int, gutter: int = 0, seed: 
         m_e = src[..., 0]
         m_y = src[..., 1] + rr - r0 + S // 2
         m_x = src[..., 2] + qq - q0 + S // 2
+        m_e = m_e.copy()
+        if use_edges:
+            overlay_edges(m_e, m_y, m_x, nw, sw, se, ne)
         base = np.empty((T, T, K))
         for e in range(E):
             sel = m_e == e
@@ -459,7 +558,7 @@ def build_tileset(examples, colors: int, tile_size: int, gutter: int = 0, seed: 
         # the mean tile of a tiling is the periodic part of the texture, and its low harmonics are
         # the lattice seen from afar. Greedy vector balancing keeps their running sum small.
         dev = comp[..., :k_color] - mean_color                                          # (nk, T, T, kc)
-        F = np.einsum("fy,nyxk,gx->nkfg", harm_y, dev, harm_x).reshape(nk, -1)[:, harm_keep]
+        F = (harm_y @ dev.transpose(0, 3, 1, 2) @ harm_x.T).reshape(nk, -1)[:, harm_keep]     # (nk, k*f*g)
         grow = (np.abs(balance_sum[None] + F) ** 2).sum(axis=1) - float((np.abs(balance_sum) ** 2).sum())
         energy = float(np.median((np.abs(F) ** 2).sum(axis=1))) + 1e-12
         tile_energy.append(energy)
@@ -520,13 +619,17 @@ def build_tileset(examples, colors: int, tile_size: int, gutter: int = 0, seed: 
             "corner_patches": [{"color": k, "example": int(corner_src[k, 0]), "x": int(corner_src[k, 2]),
                                 "y": int(corner_src[k, 1])} for k in range(c)],
             "centre_patches_per_example": counts.tolist(),
+            "cut_band": int(min(w, cut_band)), "candidates": n_cand, "balance": balance,
+            "cover_weight": cover_weight,
+            "edge_patches": ({"strip": h_e, "corner": q_e, "overlap": oe} if use_edges else None),
             "build_seconds": round(time.perf_counter() - t0, 3),
         },
         "created_by": f"corner-tiles {_version()}",
     }
     ts = TileSet(meta=meta, images=images, source_map=amap)
     ts.tile_maps = tile_maps            # (C^4, T, T, 3) source map per tile (for tests / analysis)
-    ts.seams = {"h": seam_h, "v": seam_v, "corner_src": corner_src, "centre_src": centre_src}
+    ts.seams = {"h": seam_h, "v": seam_v, "corner_src": corner_src, "centre_src": centre_src,
+                "edge_src": edge_src if use_edges else None, "edge_cut": edge_cut if use_edges else None}
     if out is not None:
         report("write", 0.0)
         write_tileset(ts, out)
