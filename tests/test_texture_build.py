@@ -298,3 +298,28 @@ def test_gray_and_rgb_examples_mix_into_an_rgb_atlas():
     assert np.array_equal(px[:, 0], px[:, 1]) and np.array_equal(px[:, 0], px[:, 2])
     ys, xs = smap[..., 1][~from_gray], smap[..., 2][~from_gray]
     assert np.array_equal(atlas[~from_gray], rgb.color[ys, xs])
+
+
+def test_defaults_pick_four_colors_and_a_tile_size_from_the_example():
+    """Without colors and tile size the build takes C = 4 and the largest tile (multiple of 16,
+    at most 128 px) whose corner patch fits three times into the smallest example side."""
+    from core.texture.build import DEFAULT_COLORS, default_overlap, default_tile_size
+
+    g = skimage.data.gravel()
+    for side in (96, 128, 200, 512, 1024):
+        t = default_tile_size([g[:side, : side + 40]])
+        assert t % 16 == 0 and 16 <= t <= 128
+        assert 3 * (t + default_overlap(t)) <= side
+        assert t == 128 or 3 * (t + 16 + default_overlap(t + 16)) > side
+    ts = build_tileset([load_example(g[:96, :96], name="small")], seed=1)
+    assert (ts.colors, ts.tile_size) == (DEFAULT_COLORS, default_tile_size([g[:96, :96]])) == (4, 16)
+
+
+def test_cli_build_without_colors_and_tile_size(tmp_path):
+    path = tmp_path / "small.png"
+    write_png(path, skimage.data.gravel()[:96, :96, None])
+    from core.cli import main
+
+    assert main(["texture", "build", "--example", str(path), "--out", str(tmp_path / "set"), "--quiet"]) == 0
+    meta = read_tileset(tmp_path / "set").meta
+    assert (meta["colors"], meta["tile_size"]) == (4, 16)

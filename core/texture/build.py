@@ -149,6 +149,26 @@ def default_margin(tile: int) -> int:
     return max(2, tile // 64)
 
 
+DEFAULT_COLORS = 4       # C^4 = 256 tiles: the periodic share of a tiling falls with the number of
+                         # distinct tiles (C = 2 cannot go below about 1/16 of the variance); docs/texture.md
+AUTO_TILE_MAX = 128      # automatic tile sizes stay at or below this (build time, texture memory)
+
+
+def default_tile_size(examples) -> int:
+    """The tile size a build picks when none is given: the largest multiple of 16 px up to
+    ``AUTO_TILE_MAX`` whose corner patch (tile + overlap) fits three times into the smallest example
+    side, so that the example has room for distinct centre patches (measured in docs/texture.md)."""
+    sides = []
+    for e in examples:
+        a = e.color if isinstance(e, Example) else np.asarray(e)
+        sides.append(min(a.shape[:2]))
+    side = min(sides) if sides else 0
+    for t in range(AUTO_TILE_MAX, MIN_TILE - 1, -16):
+        if 3 * (t + default_overlap(t)) <= side:
+            return t
+    return MIN_TILE
+
+
 def default_cut_band(tile: int) -> int:
     return max(4, tile // 8)
 
@@ -178,7 +198,7 @@ def estimate_memory(colors: int, tile: int, gutter: int, examples: list[Example]
     return int(packed * 12 * 2 + side * side * (12 + 8 * n_channels) + work * 5)
 
 
-def build_tileset(examples, colors: int, tile_size: int, gutter: int = 0, seed: int = 0,
+def build_tileset(examples, colors: int | None = None, tile_size: int | None = None, gutter: int = 0, seed: int = 0,
                   out=None, progress=None, assign: str = "balanced", overlap: int | None = None,
                   margin: int | None = None, tolerance: float = 0.1,
                   coverage_bias: float = 1.5, structure_weight: float = 0.0, cut_band: int | None = None,
@@ -186,12 +206,19 @@ def build_tileset(examples, colors: int, tile_size: int, gutter: int = 0, seed: 
                   edge_patches: bool = True) -> TileSet:
     """Build a texture tile set; write it to ``out`` (atomically) if given. Returns the :class:`TileSet`.
 
+    ``colors`` None: ``DEFAULT_COLORS``; ``tile_size`` None: :func:`default_tile_size` of the examples.
+
     ``examples``: list of :class:`Example`, paths or arrays. ``progress(stage, fraction)`` is called
     with stages "read", "corners", "edges", "tiles", "atlas", "write" and fractions in [0, 1].
     """
     t0 = time.perf_counter()
     report = progress or (lambda stage, fraction: None)
-    c = check_colors(colors, 2, MAX_COLORS)
+    c = check_colors(DEFAULT_COLORS if colors is None else colors, 2, MAX_COLORS)
+    if tile_size is None:
+        if not examples:
+            raise CornerTilesError("at least one example image is needed")
+        examples = [e if isinstance(e, Example) else load_example(e) for e in examples]
+        tile_size = default_tile_size(examples)
     try:
         T = int(tile_size)
     except (TypeError, ValueError):

@@ -29,8 +29,10 @@ def add_parser(subparsers) -> None:
                         "(bundled with scikit-image); repeatable")
     b.add_argument("--channel", dest="inputs", action=_Ordered, const="channel", metavar="NAME=IMAGE",
                    help="extra channel of the preceding example (normal=N.png, roughness=R.png, ...)")
-    b.add_argument("--colors", type=int, required=True, help="corner colors C (2..4)")
-    b.add_argument("--tile-size", type=int, required=True, help="tile size in pixels (even)")
+    b.add_argument("--colors", type=int, default=None,
+                   help="corner colors C (2..4; default 4: 256 tiles, the least lattice at a distance)")
+    b.add_argument("--tile-size", type=int, default=None,
+                   help="tile size in pixels (even; default: up to 128 px, from the example size)")
     b.add_argument("--gutter", type=int, default=0, help="gutter in pixels around each tile in the atlas")
     b.add_argument("--seed", type=int, default=0)
     b.add_argument("--assign", choices=("balanced", "by-color"), default="balanced",
