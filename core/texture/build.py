@@ -13,21 +13,26 @@ in bench/texture.py):
    edge to the centre of the next. The cut depends only on (a, b) and on the edge direction, so
    both tiles that share an edge use the same cut: every tile border and every corner is continuous
    by construction, whatever the neighbours are.
-3. **Centre patch.** The four half-cuts meet inconsistently near the tile centre. An extra patch per
-   tile covers the square [m, T-m)^2 (m = margin kept untouched at the border); it is chosen among
-   all positions of all examples by the smallest masked SSD with the tile on the ring where it
-   overlaps (FFT), with a little randomness (any candidate within ``tolerance`` of the best), not
-   within half a patch of a place already used while the example has room, and is cut in with four more minimum-error cuts (one per side of the
-   ring). The ring is as wide as possible: the patch always covers the centre where the half-cuts
-   meet, and never touches the margin.
-4. **Balance.** With several examples each gets an equal quota of centre patches (``assign =
+3. **Edge patches.** One patch per edge color pair and direction covers the border strip between
+   the corners (margin + cut band on both sides of the edge), cut into the two corner patches with
+   two short minimum-error cuts; it depends only on the edge's colors, so borders stay continuous,
+   and the strip varies with C^2 color pairs instead of C colors.
+4. **Centre patch.** One patch per tile covers [m, T-m)^2 and is cut in with four minimum-error cuts
+   inside a band along its border. Candidates are the best masked-SSD fits on that band (FFT, all
+   positions of all examples) that keep a distance from every centre already used (set from the
+   example's room, so every tile gets its own content at every in-tile position). Each candidate
+   is cut in and scored: cut error (in units of the example's neighbour differences), the share
+   shared content still covers, and the growth of the low-frequency imbalance of the mean tile
+   (the part of a tiling periodic with the lattice, whose lowest harmonics are the lattice seen
+   from afar; greedy vector balancing keeps their running sum small).
+5. **Balance.** With several examples each gets an equal quota of centre patches (``assign =
    "balanced"``); with ``assign = "by-color"`` color c stands for example c mod E and a tile's centre
    patch comes from one of its corners' examples: uniform tiles show one example, mixed tiles are
    transition tiles (for semi-stochastic tilings of a globally varying texture).
-5. **All channels alike.** The build computes a *source map* (example, y, x) for every atlas pixel;
+6. **All channels alike.** The build computes a *source map* (example, y, x) for every atlas pixel;
    every channel (color, normal, roughness, ...) is read through the same map, so all channels share
    the same cuts and offsets exactly (no blending anywhere, so seams are pixel copies).
-6. **Atlas.** Tiles are laid out in the packing (core.packing); the gutter copies the real
+7. **Atlas.** Tiles are laid out in the packing (core.packing); the gutter copies the real
    neighbouring content of the toroidal packing.
 """
 
@@ -200,7 +205,7 @@ def estimate_memory(colors: int, tile: int, gutter: int, examples: list[Example]
 
 def build_tileset(examples, colors: int | None = None, tile_size: int | None = None, gutter: int = 0, seed: int = 0,
                   out=None, progress=None, assign: str = "balanced", overlap: int | None = None,
-                  margin: int | None = None, tolerance: float = 0.1,
+                  margin: int | None = None,
                   coverage_bias: float = 1.5, structure_weight: float = 0.0, cut_band: int | None = None,
                   candidates: int = 24, balance: float = 1.0, cover_weight: float = 0.5,
                   edge_patches: bool = True) -> TileSet:
@@ -641,7 +646,7 @@ def build_tileset(examples, colors: int | None = None, tile_size: int | None = N
         "method": {
             "name": "corner-patch quilting (Efros-Freeman min-error cuts)",
             "overlap": ov, "margin": m, "corner_patch_size": S, "centre_patch_size": L,
-            "tolerance": tolerance, "coverage_bias": coverage_bias,
+            "coverage_bias": coverage_bias,
             "structure_weight": structure_weight, "assign": assign,
             "corner_patches": [{"color": k, "example": int(corner_src[k, 0]), "x": int(corner_src[k, 2]),
                                 "y": int(corner_src[k, 1])} for k in range(c)],
