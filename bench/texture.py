@@ -18,7 +18,8 @@ Run from the repository root::
 
     .venv/bin/python bench/texture.py                 # full run, writes docs (< 25 min on 2 cores)
     .venv/bin/python bench/texture.py --quick         # gravel + brick, 1 seed, prints only
-    .venv/bin/python bench/texture.py --quick --colors 2 3 --tile-size 96   # a new build, quickly
+    .venv/bin/python bench/texture.py --quick --colors 2 3 --tile-size 128   # a new build, quickly
+    .venv/bin/python bench/texture.py --core /tmp/snap   # the core package in /tmp/snap (a snapshot)
 """
 
 from __future__ import annotations
@@ -38,6 +39,23 @@ from scipy import ndimage  # noqa: E402
 from scipy.special import ndtr, ndtri  # noqa: E402
 
 from bench._report import write_section  # noqa: E402
+
+
+def _core_override(argv) -> str | None:
+    """``--core DIR``: benchmark the ``core`` package in DIR (e.g. a committed snapshot made with
+    ``git archive HEAD core | tar -x -C DIR`` while the working tree is being edited) instead of the
+    working tree's; docs are still written into this repository."""
+    for i, a in enumerate(argv):
+        if a == "--core" and i + 1 < len(argv):
+            return argv[i + 1]
+        if a.startswith("--core="):
+            return a.split("=", 1)[1]
+    return None
+
+
+CORE_DIR = _core_override(sys.argv[1:]) if __name__ == "__main__" else None
+if CORE_DIR:
+    sys.path.insert(0, str(Path(CORE_DIR).resolve()))
 from core.texture import build_tileset, load_example, render  # noqa: E402
 from core.texture import measures as M  # noqa: E402
 from core.texture.imageio import from_float, write_png  # noqa: E402
@@ -426,6 +444,7 @@ def run(args) -> str:
 
 def report(args, exs, seeds, results, builds, color_stats, sheets, total) -> str:
     L = []
+    L.append(f"Measured: {provenance()}.\n")
     L.append(f"Examples: {', '.join(exs)} (512 px; skimage's gravel, grass, brick, moon = the lunar surface, "
              "hubble = a 512 px colour crop of hubble_deep_field, planks = a synthetic planks floor made in the "
              "bench). Every method renders 2048 x 2048 px at one pixel per texel (nearest). Corner tiles: "
@@ -497,6 +516,26 @@ def report(args, exs, seeds, results, builds, color_stats, sheets, total) -> str
     return "\n".join(L)
 
 
+def provenance() -> str:
+    """Which core was measured: the working tree (commit, whether core/ has uncommitted changes) or the
+    --core directory."""
+    import subprocess
+
+    import core
+
+    where = Path(core.__file__).resolve().parent.parent
+    try:
+        sha = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True,
+                             text=True, check=True).stdout.strip()
+        dirty = subprocess.run(["git", "status", "--porcelain", "core"], cwd=ROOT, capture_output=True,
+                               text=True, check=True).stdout.strip()
+    except (OSError, subprocess.CalledProcessError):
+        sha, dirty = "unknown", ""
+    if where != ROOT:
+        return f"core from `{where}` (repository at {sha})"
+    return f"core of the working tree at {sha}" + (" with uncommitted changes in core/" if dirty else "")
+
+
 def legacy_previews() -> str:
     """The preview images docs/texture.md refers to (gravel C = 2 modes, atlas, semi, grass)."""
     ex = {n: getattr(skimage.data, n)() for n in ("gravel", "grass")}
@@ -540,10 +579,11 @@ def main(argv=None) -> None:
     ap.add_argument("--examples", nargs="+", default=None,
                     help="gravel grass brick moon hubble planks (default all; --quick: gravel brick)")
     ap.add_argument("--colors", nargs="+", type=int, default=[2, 4])
-    ap.add_argument("--tile-size", nargs="+", type=int, default=[64])
+    ap.add_argument("--tile-size", nargs="+", type=int, default=[64, 128])
     ap.add_argument("--seeds", type=int, default=None, help="render seeds 1..N (default 2; --quick: 1)")
     ap.add_argument("--write", action="store_true", help="write docs/benchmarks.md and pictures even with --quick")
     ap.add_argument("--no-write", action="store_true", help="print only")
+    ap.add_argument("--core", default=None, help="directory holding the core package to benchmark")
     args = ap.parse_args(argv)
     if args.examples is None:
         args.examples = ["gravel", "brick"] if args.quick else ["gravel", "grass", "brick", "moon", "hubble", "planks"]
@@ -560,7 +600,7 @@ def main(argv=None) -> None:
         if not args.quick:
             body += "\n" + legacy_previews()
         cmd = ".venv/bin/python bench/texture.py" + ("" if not args.quick else " --quick")
-        if args.colors != [2, 4] or args.tile_size != [64]:
+        if args.colors != [2, 4] or args.tile_size != [64, 128]:
             cmd += " --colors " + " ".join(map(str, args.colors)) + " --tile-size " + " ".join(map(str, args.tile_size))
         write_section("texture", "Texture tile sets vs periodic, rot, hex", cmd, body)
         print("wrote docs/benchmarks.md section texture")
