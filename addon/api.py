@@ -4,7 +4,7 @@
 
     from corner_tiles.addon import api          # installed: from bl_ext.user_default.corner_tiles.addon import api
 
-    folder = api.build_tileset(["gravel.png"], colors=2, tile_size=128, gutter=4, seed=1,
+    folder = api.build_tileset(["gravel.png"], gutter=4, seed=1,   # C = 4, tile size from the example
                                channels={"normal": "gravel_n.png"})
     node = api.add_tiling_material(bpy.data.objects["ground"], folder, mode="deterministic", scale=8)
     mod = api.add_scatter(bpy.data.objects["ground"], bpy.data.objects["rock"], spacing=0.5, seed=3)
@@ -264,8 +264,8 @@ def default_tileset_dir(name: str, colors: int, tile_size: int, gutter: int, see
     return root / f"{_slug(name)}_c{colors}_t{tile_size}_g{gutter}_s{seed}_{digest[:8]}"
 
 
-def build_tileset(examples: Any, out_dir: str | os.PathLike | None = None, *, colors: int = 2,
-                  tile_size: int = 256, gutter: int = 4, seed: int = 0,
+def build_tileset(examples: Any, out_dir: str | os.PathLike | None = None, *, colors: int | None = None,
+                  tile_size: int | None = None, gutter: int = 4, seed: int = 0,
                   channels: dict[str, Any] | None = None, progress: ProgressFn | None = None,
                   cancel: CancelFn | None = None) -> Path:
     """Build a texture tile set and write it to a folder; returns the folder.
@@ -274,7 +274,11 @@ def build_tileset(examples: Any, out_dir: str | os.PathLike | None = None, *, co
     ``skimage:gravel|grass|brick``, ``bpy.types.Image`` (packed, generated or edited images are
     read from their pixels, 16-bit/float kept as 16 bit) or uint8/uint16 arrays (row 0 = top).
     ``channels``: extra maps cut with the same seams, ``{"normal": src, "roughness": src, ...}``;
-    a source, or a list with one source per example. ``out_dir``: default a new folder under the
+    a source, or a list with one source per example. ``colors``: corner colors C (2..4; the set has
+    C^4 tiles), None = ``core.texture.build.DEFAULT_COLORS`` (4). ``tile_size``: px, even, >= 16;
+    None = automatic from the example size (``core.texture.build.default_tile_size``: the largest
+    multiple of 16 up to 128 px whose tile + overlap fits three times into the smallest example side,
+    e.g. 128 px for a 512 px example, 32 px for a 128 px one). ``out_dir``: default a new folder under the
     add-on preferences' cache folder (``tilesets/<example>_c<C>_t<T>_g<G>_s<seed>_<hash>``).
     ``progress(stage, fraction)``: stages read, corners, edges, tiles, atlas, write.
     ``cancel()``: polled at every progress step; when it returns True the build stops with
@@ -320,8 +324,8 @@ def build_tileset(examples: Any, out_dir: str | os.PathLike | None = None, *, co
     step("write", 0.0)
     if out_dir is None:
         digest = hashlib.sha256("".join(s["sha256"] for s in ts.meta["sources"]).encode()).hexdigest()
-        out = default_tileset_dir(loaded[0].name.rsplit(".", 1)[0], int(colors), int(tile_size),
-                                  int(gutter), int(seed), digest)
+        out = default_tileset_dir(loaded[0].name.rsplit(".", 1)[0], int(ts.meta["colors"]),
+                                  int(ts.meta["tile_size"]), int(gutter), int(seed), digest)
     else:
         out = Path(bpy.path.abspath(str(out_dir))) if str(out_dir).startswith("//") else Path(out_dir)
     write_tileset(ts, out)

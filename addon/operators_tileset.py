@@ -84,11 +84,84 @@ def _digest(sources) -> str:
     return h.hexdigest()[:10]
 
 
-def output_dir(context, settings, digest: str) -> Path:
-    """``<cache>/tilesets/<example>_c<C>_t<T>_g<G>_s<seed>_<digest>``."""
+_FILE_SIZES: dict = {}  # (path, mtime_ns, bytes) -> (width, height) of image files, for draw()
+
+
+def file_image_size(path) -> tuple[int, int] | None:
+    """(width, height) of an image file from its header (Pillow reads only the header), cached by
+    path, modification time and length, so panels may ask while drawing; None if unreadable."""
+    try:
+        st = os.stat(path)
+    except OSError:
+        return None
+    key = (str(path), st.st_mtime_ns, st.st_size)
+    if key not in _FILE_SIZES:
+        size = None
+        try:
+            from PIL import Image
+
+            with Image.open(path) as im:
+                size = tuple(int(v) for v in im.size)
+        except Exception:  # not an image Pillow knows (the build will say what is wrong)
+            size = None
+        if len(_FILE_SIZES) > 64:
+            _FILE_SIZES.clear()
+        _FILE_SIZES[key] = size
+    return _FILE_SIZES[key]
+
+
+def _source_size(src) -> tuple[int, int] | None:
+    """(width, height) of a build input: a Blender image, a file path or a (H, W, ...) array."""
+    if isinstance(src, bpy.types.Image):
+        w, h = (int(v) for v in src.size)
+        return (w, h) if w > 0 and h > 0 else None
+    if isinstance(src, (str, Path)):
+        return file_image_size(src)
+    shape = getattr(src, "shape", None)
+    return (int(shape[1]), int(shape[0])) if shape is not None and len(shape) >= 2 else None
+
+
+# core.texture.build's automatic tile size, restated here so that a panel can show it without
+# importing the builder (numpy + scipy, seconds on first use); tests/test_ui_tileset.py checks that
+# both agree for every example side up to 4096 px.
+AUTO_TILE_MAX, AUTO_TILE_MIN, AUTO_TILE_STEP = 128, 16, 16
+
+
+def auto_tile_size_for_side(side: int) -> int:
+    """``core.texture.build.default_tile_size`` for examples whose smallest side is ``side`` px: the
+    largest multiple of 16 up to 128 whose corner patch (tile + overlap, overlap ~ T/4) fits three
+    times into ``side``; 16 if none does (the build then says the example is too small)."""
+    for t in range(AUTO_TILE_MAX, AUTO_TILE_MIN - 1, -AUTO_TILE_STEP):
+        if 3 * (t + max(4, 2 * round(t / 8))) <= side:
+            return t
+    return AUTO_TILE_MIN
+
+
+def auto_tile_size(sources) -> int | None:
+    """The tile size the build picks when none is given, for these examples (Blender images, paths
+    or arrays), from their sizes only: no pixels are read. None when a size is not known (no
+    example, a missing or unreadable file, an image without data)."""
+    sizes = [_source_size(src) for src in sources]
+    if not sizes or any(sz is None for sz in sizes):
+        return None
+    return auto_tile_size_for_side(min(min(sz) for sz in sizes))
+
+
+def settings_examples(settings) -> list:
+    """The chosen examples of the scene settings as Blender images or file paths (nothing read)."""
+    if settings.source == "IMAGE":
+        first = [settings.image] if settings.image is not None else []
+    else:
+        first = [Path(bpy.path.abspath(settings.filepath))] if settings.filepath else []
+    return first + [item.image for item in settings.extra_examples if item.image is not None] if first else []
+
+
+def output_dir(context, settings, digest: str, tile_size: int | None = None) -> Path:
+    """``<cache>/tilesets/<example>_c<C>_t<T>_g<G>_s<seed>_<digest>`` (T: ``tile_size``, else the
+    settings' tile size, else the automatic one of the chosen examples; "auto" if not known)."""
     root = Path(preferences.cache_dir(context, create=True)) / "tilesets"
-    name = (f"{_slug(example_name(settings))}_c{settings.colors}_t{settings.resolved_tile_size(context)}"
-            f"_g{settings.gutter}_s{settings.seed}_{digest}")
+    t = tile_size or settings.resolved_tile_size(context) or auto_tile_size(settings_examples(settings)) or "auto"
+    name = f"{_slug(example_name(settings))}_c{settings.colors}_t{t}_g{settings.gutter}_s{settings.seed}_{digest}"
     return root / name
 
 
@@ -148,11 +221,12 @@ def gather(context) -> dict:
         srcs = channels[name] if isinstance(channels[name], list) else [channels[name]]
         parts += [(name, src) for src in srcs]
     digest = _digest(parts)
+    tile_size = s.resolved_tile_size(context)  # None = Auto: the API picks it from the example size
     return {
         "examples": examples,
-        "out_dir": output_dir(context, s, digest),
+        "out_dir": output_dir(context, s, digest, tile_size or auto_tile_size(examples)),
         "colors": int(s.colors),
-        "tile_size": int(s.resolved_tile_size(context)),
+        "tile_size": tile_size,
         "gutter": int(s.gutter),
         "seed": int(s.seed),
         "channels": channels or None,

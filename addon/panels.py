@@ -50,6 +50,16 @@ class _TileSetSubPanel(_ShaderEditorTab):
     bl_options = {"DEFAULT_CLOSED"}
 
 
+def tile_size_note(context, settings) -> str:
+    """The line under a Tile Size of 0: the preferences' size, or what Auto picks for the chosen
+    examples (from their sizes: Blender image sizes, file headers cached; nothing heavy)."""
+    pref = preferences.default_tile_size(context)
+    if pref > 0:
+        return f"Default: {pref} px (preferences)"
+    auto = operators_tileset.auto_tile_size(operators_tileset.settings_examples(settings))
+    return f"Auto: {auto} px (from the example size)" if auto else "Auto: from the example size"
+
+
 class CORNER_TILES_PT_tileset(_ShaderEditorTabPanel, bpy.types.Panel):
     bl_label = "Tile Set"
 
@@ -67,7 +77,7 @@ class CORNER_TILES_PT_tileset(_ShaderEditorTabPanel, bpy.types.Panel):
         sub = col.column(align=True)
         sub.prop(s, "tile_size", text="Tile Size")
         if s.tile_size == 0:
-            sub.label(text=f"Default: {preferences.default_tile_size(context)} px", icon="PREFERENCES")
+            sub.label(text=tile_size_note(context, s), icon="PREFERENCES")
         col.prop(s, "gutter")
         col.prop(s, "seed")
 

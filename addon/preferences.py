@@ -1,4 +1,4 @@
-"""Add-on preferences: cache folder and default tile size.
+"""Add-on preferences: cache folder and default tile size (0 = Auto, from the example size).
 
 The preferences belong to the extension's *root* package (``bl_ext.<repo>.corner_tiles`` when
 installed, ``corner_tiles`` when the source tree is imported in tests), not to this ``addon``
@@ -16,8 +16,9 @@ from bpy.props import IntProperty, StringProperty
 ROOT_PACKAGE = __package__.rpartition(".")[0]
 EXTENSION_ID = ROOT_PACKAGE.rpartition(".")[2]
 
-DEFAULT_TILE_SIZE = 256
-TILE_SIZE_MIN = 16
+AUTO_TILE_SIZE = 0       # a tile size of 0 means: automatic, from the example size
+DEFAULT_TILE_SIZE = AUTO_TILE_SIZE
+TILE_SIZE_MIN = 16       # smallest explicit tile size (the texture builder's minimum)
 TILE_SIZE_MAX = 4096
 
 
@@ -47,9 +48,11 @@ class CornerTilesPreferences(bpy.types.AddonPreferences):
     )
     default_tile_size: IntProperty(
         name="Default Tile Size",
-        description="Tile size in pixels for new tile sets (a scene can override it)",
+        description=("Tile size in pixels for new tile sets (a scene can override it). 0 = Auto: from the "
+                     "example size, the largest multiple of 16 up to 128 px whose tile fits three times "
+                     "into the example (128 px for a 512 px example)"),
         default=DEFAULT_TILE_SIZE,
-        min=TILE_SIZE_MIN,
+        min=AUTO_TILE_SIZE,
         max=TILE_SIZE_MAX,
         subtype="PIXEL",
     )
@@ -63,6 +66,10 @@ class CornerTilesPreferences(bpy.types.AddonPreferences):
             row.enabled = False
             row.label(text=f"Default: {default_cache_dir(create=False)}", icon="FILE_FOLDER")
         layout.prop(self, "default_tile_size")
+        if self.default_tile_size == AUTO_TILE_SIZE:
+            row = layout.row()
+            row.enabled = False
+            row.label(text="Auto: from the example size", icon="INFO")
 
 
 CLASSES = (CornerTilesPreferences,)
@@ -88,5 +95,6 @@ def cache_dir(context=None, create: bool = True) -> str:
 
 
 def default_tile_size(context=None) -> int:
+    """The preferences' default tile size in px; 0 (``AUTO_TILE_SIZE``, the default) = automatic."""
     prefs = get_preferences(context)
     return int(prefs.default_tile_size) if prefs is not None else DEFAULT_TILE_SIZE

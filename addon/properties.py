@@ -30,6 +30,7 @@ from ..core.formula import SEED_LIMIT_NODES
 from . import preferences
 from .operators_tileset import LIVE_SEED_DESCRIPTION, LIVE_SEED_TEXT, TILING_MODE_ITEMS
 
+DEFAULT_COLORS = 4  # core.texture.build.DEFAULT_COLORS (not imported here: core loads lazily); tested equal
 SEED_MAX = SEED_LIMIT_NODES - 1  # node sockets carry seeds exactly up to here (the API checks the same)
 COLORS_MIN, COLORS_MAX = 2, 8
 
@@ -74,11 +75,13 @@ class CornerTilesTileSetSettings(bpy.types.PropertyGroup):
     extra_examples: CollectionProperty(type=CornerTilesExampleItem, name="More Examples",
                                        description="Further example textures, besides the first one")
     active_extra_index: IntProperty(name="Active Example", default=0, min=0)
-    colors: IntProperty(name="Colors", default=2, min=COLORS_MIN, max=COLORS_MAX,
-                        description="Number of corner colors C; the set has C^4 tiles")
+    colors: IntProperty(name="Colors", default=DEFAULT_COLORS, min=COLORS_MIN, max=COLORS_MAX,
+                        description="Number of corner colors C; the set has C^4 tiles (the texture builder "
+                                    "takes 2-4; 4, the default, shows the least lattice at a distance)")
     tile_size: IntProperty(
         name="Tile Size", default=0, min=0, max=preferences.TILE_SIZE_MAX, subtype="PIXEL",
-        description="Tile size in pixels; 0 uses the default tile size from the add-on preferences",
+        description=("Tile size in pixels; 0 = the add-on preferences' default tile size, which is Auto "
+                     "(from the example size: 128 px for a 512 px example) unless set there"),
     )
     gutter: IntProperty(name="Gutter", default=4, min=0, max=64, subtype="PIXEL",
                         description="Padding around each tile in the atlas, against mip-map seams")
@@ -129,9 +132,11 @@ class CornerTilesTileSetSettings(bpy.types.PropertyGroup):
     tileset_colors: IntProperty(name="Tile Set Colors", default=0, min=0,
                                 description="Corner colors of the tile set in Tile Set (0: not known)")
 
-    def resolved_tile_size(self, context=None) -> int:
-        """The tile size in effect: this scene's value, else the preferences' default."""
-        return int(self.tile_size) if self.tile_size > 0 else preferences.default_tile_size(context)
+    def resolved_tile_size(self, context=None) -> int | None:
+        """The tile size in effect: this scene's value, else the preferences' default; None = Auto
+        (both 0: the build picks it from the example size, ``operators_tileset.auto_tile_size``)."""
+        size = int(self.tile_size) if self.tile_size > 0 else preferences.default_tile_size(context)
+        return size if size > 0 else None
 
 
 # ----------------------------------------------------------------------------- scatter

@@ -76,7 +76,7 @@ def test_property_groups_hold_values(bpy_clean):
         props = sys.modules["corner_tiles.addon"].properties
         scene = bpy.context.scene
         s = scene.corner_tiles
-        assert (s.colors, s.gutter, s.seed, s.source) == (2, 4, 0, "IMAGE")
+        assert (s.colors, s.tile_size, s.gutter, s.seed, s.source) == (4, 0, 4, 0, "IMAGE")
         s.seed = props.SEED_MAX
         s.colors = 3
         img = bpy.data.images.new("example", 8, 8)
@@ -123,9 +123,9 @@ def test_preferences_without_enabled_addon(bpy_clean):
         assert prefs_mod.CornerTilesPreferences.bl_idname == "corner_tiles"
         assert prefs_mod.ROOT_PACKAGE == corner_tiles.__name__
         assert prefs_mod.get_preferences() is None  # registered by script, not enabled as an add-on
-        assert prefs_mod.default_tile_size() == prefs_mod.DEFAULT_TILE_SIZE
+        assert prefs_mod.default_tile_size() == prefs_mod.DEFAULT_TILE_SIZE == prefs_mod.AUTO_TILE_SIZE == 0
         s = bpy.context.scene.corner_tiles
-        assert s.resolved_tile_size() == prefs_mod.DEFAULT_TILE_SIZE
+        assert s.resolved_tile_size() is None  # Auto: the build picks it from the example size
         s.tile_size = 128
         assert s.resolved_tile_size() == 128
 

@@ -206,23 +206,41 @@ def test_cancel_and_failing_progress_leave_nothing(api, bpy_clean, tmp_path):
             raise Stop
 
     with pytest.raises(Stop):
-        api.build_tileset([img], tmp_path / "c", tile_size=TILE, gutter=2, progress=boom)
+        api.build_tileset([img], tmp_path / "c", colors=2, tile_size=TILE, gutter=2, progress=boom)
     assert list(tmp_path.iterdir()) == []
 
 
-def test_default_folder_is_under_the_cache(api, bpy_clean, tmp_path):
+def test_defaults_four_colors_automatic_tile_size_and_folder_under_the_cache(api, bpy_clean, tmp_path):
+    """colors=None -> core's DEFAULT_COLORS (4); tile_size=None -> core's automatic size from the
+    example (128 px example: 32 px; 512 px: 128 px); the default folder is named after what was built."""
+    import inspect
+
     from corner_tiles.addon import preferences
-    img = _packed_image(bpy_clean, "gravel", _gravel())
-    folder = api.build_tileset(img, tile_size=TILE, gutter=2, seed=4)
+    from corner_tiles.core.texture import build
+
+    sig = inspect.signature(api.build_tileset).parameters
+    assert sig["colors"].default is None and sig["tile_size"].default is None
+    assert build.default_tile_size([np.zeros((512, 512), np.uint8)]) == 128
+    img = _packed_image(bpy_clean, "gravel", _gravel(128))
+    folder = api.build_tileset(img, gutter=2, seed=4)
     cache = Path(preferences.cache_dir(create=False)).resolve()
     assert cache in folder.parents and (folder / "tileset.json").is_file()
-    assert "c2_t32_g2_s4" in folder.name
+    meta = json.loads((folder / "tileset.json").read_text())
+    assert (meta["colors"], meta["tile_size"], meta["gutter"], meta["seed"]) == (build.DEFAULT_COLORS, 32, 2, 4)
+    assert meta["atlas_size"] == [16 * (32 + 4)] * 2  # C^2 cells of T + 2G per side
+    assert "c4_t32_g2_s4" in folder.name
+    # explicit values are kept (one of them given, the other automatic)
+    folder = api.build_tileset(img, tmp_path / "c3", colors=3, gutter=0, seed=4)
+    meta = json.loads((folder / "tileset.json").read_text())
+    assert (meta["colors"], meta["tile_size"]) == (3, 32)
+    folder = api.build_tileset(img, tmp_path / "t16", colors=2, tile_size=16, gutter=0)
+    assert json.loads((folder / "tileset.json").read_text())["tile_size"] == 16
 
 
 def test_bad_inputs_give_clear_errors_and_change_nothing(api, bpy_clean, tmp_path):
     from corner_tiles.core.errors import CornerTilesError
     bpy = bpy_clean
-    folder = api.build_tileset(_gravel(), tmp_path / "set", tile_size=TILE, gutter=2)
+    folder = api.build_tileset(_gravel(), tmp_path / "set", colors=2, tile_size=TILE, gutter=2)
     ob = _plane(bpy, "nouv", uv=False)
     before = (len(bpy.data.materials), len(bpy.data.node_groups), len(bpy.data.images))
     with pytest.raises(CornerTilesError, match="no UV map"):

@@ -256,12 +256,12 @@ def test_build_install_enable_remove(tmp_path):
                                                   / "__init__.py").resolve()
     # preferences belong to the extension's root package, with defaults
     assert out["prefs"] == {"type": "CornerTilesPreferences", "bl_idname": "bl_ext.user_default.corner_tiles",
-                            "tile_size": 256, "cache_pref": ""}
+                            "tile_size": 0, "cache_pref": ""}
     # default cache folder: the extension's user folder (outside the add-on's own folder)
     assert out["cache_dir"] == out["extension_path_user"]
     assert Path(out["cache_dir"]).is_relative_to(user_dir) and out["cache_dir_created"]
     assert not Path(out["cache_dir"]).is_relative_to(user_dir / "extensions" / "user_default")
-    assert (out["seed"], out["tile_size"]) == (12345, 256)
+    assert (out["seed"], out["tile_size"]) == (12345, None)  # Auto (0 in the scene and the preferences)
 
     # wheels were unpacked for the extension, numpy was not
     assert out["site_listing"] is not None

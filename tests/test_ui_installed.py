@@ -56,7 +56,7 @@ bpy.context.scene.collection.objects.link(rock)
 bpy.context.view_layer.objects.active = ground
 
 s = bpy.context.scene.corner_tiles
-s.image, s.tile_size, s.gutter, s.material_mode = img, 32, 2, "STOCHASTIC"
+s.image, s.colors, s.tile_size, s.gutter, s.material_mode = img, 2, 32, 2, "STOCHASTIC"
 bpy.ops.ed.undo_push(message="ready")
 out["build"] = sorted(bpy.ops.corner_tiles.build_tileset("EXEC_DEFAULT", True))
 out["tileset_dir"] = s.tileset_dir

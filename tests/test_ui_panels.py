@@ -122,12 +122,17 @@ def test_tileset_panels_draw(ui):
                                                                                    tree_type="GeometryNodeTree")))
     lay = _draw(bpy, P.CORNER_TILES_PT_tileset, ctx)
     assert ("template_ID", "image") in lay.log and "corner_tiles.build_tileset" in lay.ops()
-    assert any(t.startswith("Default: 256 px") for t in lay.texts())  # tile size 0 -> preferences
-
+    # tile size 0 -> the preferences' default, Auto: without an example it cannot say the size yet
+    assert "Auto: from the example size" in lay.texts()
     s = bpy.context.scene.corner_tiles
+    s.image = bpy.data.images.new("ex", 512, 384)
+    assert "Auto: 96 px (from the example size)" in _draw(bpy, P.CORNER_TILES_PT_tileset, ctx).texts()
+    s.image.scale(128, 128)
+    assert "Auto: 32 px (from the example size)" in _draw(bpy, P.CORNER_TILES_PT_tileset, ctx).texts()
+
     s.source, s.tile_size = "FILE", 128
     lay = _draw(bpy, P.CORNER_TILES_PT_tileset, ctx)
-    assert ("prop", "filepath") in lay.log and not any(t.startswith("Default:") for t in lay.texts())
+    assert ("prop", "filepath") in lay.log and not any(t.startswith(("Default:", "Auto:")) for t in lay.texts())
 
     lay = _draw(bpy, P.CORNER_TILES_PT_tileset_channels, ctx)
     assert [e[1] for e in lay.log if e[0] == "prop"] == ["normal_image", "roughness_image", "height_image"]

@@ -159,6 +159,10 @@ def test_material_panel_shows_the_probability_inputs(ui, tileset):
     lay = _draw(bpy, P.CORNER_TILES_PT_material, _ctx(bpy))
     assert ("prop", "material_live_seed") not in lay.log
     assert ("template_ID", "probability_image") in lay.log and ("prop", "probability_source") in lay.log
+    # no tile set built yet: the Colors setting (default 4) says which channels count
+    assert "Channels R, G, B, A = colors 0, 1, 2, 3" in lay.texts()
+    s.colors = 2
+    lay = _draw(bpy, P.CORNER_TILES_PT_material, _ctx(bpy))
     assert "Channels R, G = colors 0, 1" in lay.texts() and "Covers lattice cells 0..6 (UV 0..1)" in lay.texts()
     assert "Paint where each corner color goes: brighter = more likely" in lay.texts()
 
@@ -175,7 +179,7 @@ def test_build_in_semi_mode_leaves_the_group_to_add_to_material(ui):
     ob = _plane(bpy)
     ob.data.materials.append(bpy.data.materials.new("ground"))
     s = bpy.context.scene.corner_tiles
-    s.source, s.image, s.tile_size, s.gutter = "IMAGE", img, 32, 2
+    s.source, s.image, s.colors, s.tile_size, s.gutter = "IMAGE", img, 2, 32, 2
     s.material_mode, s.material_scale = "SEMI_STOCHASTIC", CELLS
     assert bpy.ops.corner_tiles.build_tileset("EXEC_DEFAULT", True) == {"FINISHED"}
     assert s.node_group is None and s.tileset_colors == 2 and Path(s.tileset_dir, "tileset.json").is_file()

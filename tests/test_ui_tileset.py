@@ -68,10 +68,11 @@ def _plane(bpy, name="plane", material=True):
     return ob, mat
 
 
-def _configure(bpy, image, tile=TILE):
+def _configure(bpy, image, tile=TILE, colors=2):
     s = bpy.context.scene.corner_tiles
     s.source = "IMAGE"
     s.image = image
+    s.colors = colors  # explicit C = 2: 16 tiles build in well under a second (the default 4: seconds)
     s.tile_size = tile
     s.gutter = 2
     s.seed = 7
@@ -186,10 +187,67 @@ def test_build_from_file_on_disk(ui, tmp_path):
     path = tmp_path / "brick.png"
     write_png(path, skimage.data.brick()[:96, :96])
     s = bpy.context.scene.corner_tiles
-    s.source, s.filepath, s.tile_size, s.material_mode = "FILE", str(path), TILE, "STOCHASTIC"
+    s.source, s.filepath, s.colors, s.tile_size, s.material_mode = "FILE", str(path), 2, TILE, "STOCHASTIC"
     assert bpy.ops.corner_tiles.build_tileset() == {"FINISHED"}
     assert Path(s.tileset_dir).name.startswith("brick_c2_t32")
     assert s.node_group is not None
+    # Auto from the file's header (96 px: 16 px tiles), the folder named after what was built
+    s.tile_size = 0
+    assert addon.operators_tileset.auto_tile_size(addon.operators_tileset.settings_examples(s)) == 16
+    assert bpy.ops.corner_tiles.build_tileset() == {"FINISHED"}
+    meta = json.loads((Path(s.tileset_dir) / "tileset.json").read_text())
+    assert (meta["colors"], meta["tile_size"]) == (2, 16) and Path(s.tileset_dir).name.startswith("brick_c2_t16")
+
+
+def test_defaults_are_four_colors_and_the_automatic_tile_size(ui, monkeypatch):
+    """Untouched settings build C = 4 with the tile size picked from the example size (a 128 px
+    example gives 32 px tiles; 512 px would give 128): the operator passes tile_size=None to the API."""
+    bpy, addon = ui
+    ops = addon.operators_tileset
+    s = bpy.context.scene.corner_tiles
+    assert (s.colors, s.tile_size, addon.preferences.default_tile_size()) == (4, 0, 0)
+    s.image = _packed_example(bpy, size=128)
+    s.gutter, s.material_mode = 2, "STOCHASTIC"
+    req = ops.gather(bpy.context)
+    assert (req["colors"], req["tile_size"]) == (4, None) and req["out_dir"].name.startswith("gravel_c4_t32_g2_s0_")
+    calls = []
+    real = addon.api.build_tileset
+    monkeypatch.setattr(addon.api, "build_tileset", lambda *a, **kw: calls.append(kw) or real(*a, **kw))
+    bpy.ops.ed.undo_push(message="scene ready")
+    before = _data_state(bpy)
+    assert bpy.ops.corner_tiles.build_tileset("EXEC_DEFAULT", True) == {"FINISHED"}
+    assert (calls[0]["colors"], calls[0]["tile_size"]) == (4, None)
+    meta = json.loads((Path(s.tileset_dir) / "tileset.json").read_text())
+    assert (meta["colors"], meta["tile_size"], meta["gutter"]) == (4, 32, 2)
+    assert Path(s.tileset_dir) == req["out_dir"] and s.tileset_colors == 4 and s.node_group is not None
+    bpy.ops.ed.undo()
+    assert _data_state(bpy) == before
+    s = bpy.context.scene.corner_tiles  # undo reloaded the scene
+    # a preference overrides Auto; a scene value overrides both
+    monkeypatch.setattr(addon.preferences, "default_tile_size", lambda context=None: 48)
+    assert s.resolved_tile_size() == 48 and ops.gather(bpy.context)["tile_size"] == 48
+    try:
+        from test_ui_panels import Layout
+    except ImportError:
+        from tests.test_ui_panels import Layout
+    lay = Layout(bpy)
+    addon.panels.CORNER_TILES_PT_tileset.draw(SimpleNamespace(layout=lay), bpy.context)
+    assert "Default: 48 px (preferences)" in lay.texts()
+    s.tile_size = 64
+    assert s.resolved_tile_size() == 64 and ops.gather(bpy.context)["tile_size"] == 64
+
+
+def test_auto_tile_size_matches_the_builder(ui):
+    """The add-on restates core's automatic tile size (so panels need not import the builder)."""
+    _bpy, addon = ui
+    ops, props = addon.operators_tileset, addon.properties
+    from corner_tiles.core.texture import build
+
+    assert props.DEFAULT_COLORS == build.DEFAULT_COLORS == 4
+    for side in range(0, 4097):
+        stand_in = np.broadcast_to(np.uint8(0), (side, side + 7))
+        assert ops.auto_tile_size_for_side(side) == build.default_tile_size([stand_in]), side
+    assert ops.auto_tile_size_for_side(512) == 128 and ops.auto_tile_size_for_side(128) == 32
 
 
 def test_worker_thread_build_and_cancel(ui):
