@@ -2,13 +2,22 @@
 
 Run from the repository root::
 
-    .venv/bin/python -m examples.demo [--out out] [--quick] [--no-render]
+    .venv/bin/python -m examples.demo [--out out] [--quick] [--no-render] [--docs docs/demo]
 
 Writes to ``--out`` (default ``out/``):
 
-* ``tileset/``                                   corner-tile texture set (C=2) built from scikit-image's
-                                                 bundled ``gravel`` texture (tinted to a warm RGB)
+* ``tileset/``                                   corner-tile texture set built with the builder's
+                                                 defaults (C = 4, tile size from the example size:
+                                                 128 px) from scikit-image's bundled 512 px
+                                                 ``gravel`` texture (tinted to a warm RGB)
 * ``compare_periodic_stochastic_deterministic.png``  CPU previews side by side (thesis figs. 3.4/3.5)
+* ``far_view.png``                               the far view where a lattice would show: a CPU
+                                                 reference render of 16 x 16 cells at one texel per
+                                                 pixel (2048 px), box-downsampled 4x, periodic |
+                                                 stochastic | deterministic; below, the same
+                                                 low-passed (Gaussian, sigma = T/8 texels, luminance,
+                                                 contrast stretched alike); lattice share and peak of
+                                                 each (``core.texture.measures``) are printed
 * ``render_tiled.png``                           Cycles CPU render of a ground plane at a grazing angle
                                                  whose material uses the tiling node group
 * ``demo.blend``                                 that scene, images packed (opens without the add-on)
@@ -17,6 +26,9 @@ Writes to ``--out`` (default ``out/``):
 
 * ``render_scatter.png``                         the same view with a geometry-nodes scatter of stones
                                                  (tiled blue-noise points, world mode, 0.7 m spacing)
+
+``--docs DIR`` also copies the pictures the README shows into DIR (``docs/demo``). ``--quick`` (the
+tests) builds from a 128 px crop of the example (C = 4, automatic 32 px tiles) and renders small.
 """
 
 from __future__ import annotations
@@ -37,11 +49,19 @@ from examples.script_common import alias_repo_package  # noqa: E402
 
 TINT = np.array([1.0, 0.9, 0.76])  # warm sand: the bundled textures are gray
 PANEL_GAP = 8  # px of white between side-by-side panels
-# sizes of the full demo and of --quick (tests read these)
+# sizes of the full demo and of --quick (tests read these). colors / tile_size None: the builder's
+# defaults (core.texture.build.DEFAULT_COLORS = 4 and default_tile_size: 128 px for the 512 px
+# example, 32 px for the quick 128 px crop). far_cells x far_cells cells at one texel per pixel,
+# box-downsampled far_down times.
 SIZES = {
-    "full": dict(tile_size=128, cells=10, px_per_cell=48, render=(640, 360), samples=8, points=4096, points_px=512),
-    "quick": dict(tile_size=64, cells=6, px_per_cell=16, render=(192, 108), samples=4, points=1000, points_px=256),
+    "full": dict(example=512, colors=None, tile_size=None, cells=10, px_per_cell=48, far_cells=16, far_down=4,
+                 render=(640, 360), samples=8, points=4096, points_px=512),
+    "quick": dict(example=128, colors=None, tile_size=None, cells=6, px_per_cell=16, far_cells=16, far_down=4,
+                  render=(192, 108), samples=4, points=1000, points_px=256),
 }
+FAR_MODES = ("periodic", "stochastic", "deterministic")
+README_PICTURES = ("compare_periodic_stochastic_deterministic.png", "far_view.png", "render_tiled.png",
+                   "render_scatter.png", "points.png")
 
 
 def _to_u8(img: np.ndarray) -> np.ndarray:
@@ -70,15 +90,22 @@ def _side_by_side(panels, gap=PANEL_GAP) -> np.ndarray:
 
 
 # ---------------------------------------------------------------------------------------- 1. tile set
-def build_texture(out: Path, tile_size: int, seed: int):
+def example_image(size: int = 512) -> np.ndarray:
+    """scikit-image's gravel (512 x 512, bundled: no download) cropped to ``size``, tinted, uint8 RGB."""
     import skimage.data
 
+    gray = skimage.data.gravel()[:size, :size].astype(np.float64)
+    return np.round(np.clip(gray[..., None] * TINT, 0, 255)).astype(np.uint8)
+
+
+def build_texture(out: Path, seed: int, example: int = 512, colors: int | None = None,
+                  tile_size: int | None = None):
+    """The tile set from the (tinted) gravel example cropped to ``example`` px; ``colors`` and
+    ``tile_size`` None: the builder's defaults."""
     from core.texture import build_tileset, load_example
 
-    gray = skimage.data.gravel().astype(np.float64)  # 512x512 uint8, bundled (no download)
-    rgb = np.round(np.clip(gray[..., None] * TINT, 0, 255)).astype(np.uint8)
-    ex = load_example(rgb, name="skimage-gravel")
-    return build_tileset([ex], colors=2, tile_size=tile_size, gutter=4, seed=seed, out=out / "tileset")
+    ex = load_example(example_image(example), name="skimage-gravel")
+    return build_tileset([ex], colors=colors, tile_size=tile_size, gutter=4, seed=seed, out=out / "tileset")
 
 
 # ---------------------------------------------------------------------------------------- 2. previews
@@ -90,6 +117,41 @@ def previews(out: Path, tileset, cells: int, px: int, seed: int) -> Path:
     path = out / "compare_periodic_stochastic_deterministic.png"
     _save_png(path, _side_by_side(panels))
     return path
+
+
+def far_view(out: Path, tileset, example: np.ndarray, cells: int, down: int, seed: int):
+    """``far_view.png``: ``cells`` x ``cells`` cells rendered at one texel per pixel (nearest: the
+    atlas texels themselves), box-downsampled ``down`` times, one column per mode; second row the
+    luminance low-passed with a Gaussian of sigma = T/8 px (the lattice's own frequencies pass, the
+    gravel's grain goes), downsampled alike and contrast-stretched with one range for all three:
+    mean +- 3 sd of the example's own low pass (a far view as irregular as the example's shows
+    mid-gray clouds; a lattice shows as a grid of blobs or bands).
+    Returns (path, {mode: (lattice share, lattice peak)}) measured on the full-size renders."""
+    from core.texture import imageio, measures, render
+
+    T = int(tileset.meta["tile_size"])
+    sigma = T / 8.0
+    tops, lows, scores = [], [], {}
+    for mode in FAR_MODES:
+        img = render(tileset, cells=(cells, cells), px_per_cell=T, mode=mode, seed=seed, filter="nearest")
+        scores[mode] = (measures.lattice_share(img, T), measures.lattice_peak(img, T))
+        tops.append(measures.far_view(img[..., :3], down))
+        lows.append(measures.far_view(measures.lowpass(img, sigma), down))
+        del img
+    ref = measures.lowpass(imageio.to_float(example), sigma)
+    lo, hi = ref.mean() - 3 * ref.std(), ref.mean() + 3 * ref.std()
+    if not hi > lo:  # a flat example: any range
+        lo, hi = lo - 0.5, hi + 0.5
+    lows = [np.repeat(((lp - lo) / (hi - lo))[..., None], 3, axis=2) for lp in lows]
+    size, gap = tops[0].shape[0], PANEL_GAP
+    sheet = np.ones((2 * size + gap, 3 * size + 2 * gap, 3))
+    for k, (top, low) in enumerate(zip(tops, lows)):
+        x = k * (size + gap)
+        sheet[:size, x:x + size] = top
+        sheet[size + gap:, x:x + size] = low
+    path = out / "far_view.png"
+    imageio.write_png(path, imageio.from_float(sheet, 8))
+    return path, scores
 
 
 # ---------------------------------------------------------------------------------------- 3. Cycles
@@ -269,6 +331,7 @@ def main(argv=None) -> int:
     ap.add_argument("--no-render", action="store_true", help="skip the bpy scene")
     ap.add_argument("--samples", type=int, help="Cycles samples (default 8, quick 4)")
     ap.add_argument("--resolution", type=int, nargs=2, metavar=("W", "H"), help="render size")
+    ap.add_argument("--docs", metavar="DIR", help="also copy the pictures the README shows into DIR (docs/demo)")
     args = ap.parse_args(argv)
     out = Path(args.out).resolve()
     out.mkdir(parents=True, exist_ok=True)
@@ -280,14 +343,26 @@ def main(argv=None) -> int:
     times, files, notes = {}, [], []
 
     t = time.perf_counter()
-    ts = build_texture(out, tile_size=z["tile_size"], seed=args.seed)
+    ts = build_texture(out, seed=args.seed, example=z["example"], colors=z["colors"], tile_size=z["tile_size"])
     times["tile set build"] = time.perf_counter() - t
-    files.append(("tile set (C=2)", out / "tileset"))
+    C, T = ts.meta["colors"], ts.meta["tile_size"]
+    files.append((f"tile set (C={C}, {T} px tiles, {z['example']} px example)", out / "tileset"))
 
     t = time.perf_counter()
     files.append(("previews periodic | stochastic | deterministic",
                   previews(out, ts, cells=z["cells"], px=z["px_per_cell"], seed=args.seed)))
     times["CPU previews"] = time.perf_counter() - t
+
+    t = time.perf_counter()
+    fp, scores = far_view(out, ts, example_image(z["example"]), cells=z["far_cells"], down=z["far_down"],
+                          seed=args.seed)
+    n = z["far_cells"] * T
+    files.append((f"far view {n} px / {z['far_down']}, low pass below", fp))
+    for mode, (share, peak) in scores.items():
+        shown = f"{peak:7.1f}" if peak < 1e5 else "  huge" if np.isfinite(peak) else "   inf"
+        notes.append(f"{mode:13s} lattice share {share:6.3f}, first-order lattice peak {shown} "
+                     f"({n} px render, 1 px per texel)")
+    times["far view + measures"] = time.perf_counter() - t
 
     if not args.no_render:
         t = time.perf_counter()
@@ -303,6 +378,16 @@ def main(argv=None) -> int:
     pp, n, m = points_figure(out, n_target=z["points"], px=z["points_px"], seed=args.seed)
     times["point region + spectrum"] = time.perf_counter() - t
     files.append(("points | power spectrum", pp))
+
+    if args.docs:
+        import shutil
+
+        docs = Path(args.docs)
+        docs.mkdir(parents=True, exist_ok=True)
+        for name in README_PICTURES:
+            if (out / name).is_file():
+                shutil.copyfile(out / name, docs / name)
+        files.append(("README pictures copied to", docs.resolve()))
 
     print("Corner Tiles demo")
     for what, p in files:

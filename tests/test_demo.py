@@ -28,9 +28,42 @@ def _read(path: Path) -> np.ndarray:
 def test_every_file_is_written(demo_out):
     out, _, _ = demo_out
     for name in ("tileset/tileset.json", "tileset/color.png", "compare_periodic_stochastic_deterministic.png",
-                 "render_tiled.png", "render_scatter.png", "demo.blend", "points.png"):
+                 "far_view.png", "render_tiled.png", "render_scatter.png", "demo.blend", "points.png"):
         assert (out / name).is_file(), name
         assert (out / name).stat().st_size > 0, name
+
+
+def test_tile_set_has_the_builder_defaults(demo_out):
+    """The demo passes no C and no tile size: C = 4 and the automatic size (quick: 128 px crop -> 32 px)."""
+    import json
+
+    out, z, _ = demo_out
+    meta = json.loads((out / "tileset" / "tileset.json").read_text())
+    assert (z["colors"], z["tile_size"]) == (None, None)
+    assert (meta["colors"], meta["tile_size"]) == (4, 32)
+
+
+def test_far_view_shows_the_lattice_only_when_periodic(demo_out):
+    """far_view.png: 3 columns (periodic | stochastic | deterministic) of a far_cells^2-cell render at
+    one texel per pixel, downsampled far_down times; row 2 the low pass. Periodic repeats every
+    T / far_down px; the corner-tile panels do not."""
+    out, z, gap = demo_out
+    img = _read(out / "far_view.png").astype(np.float64) / 255
+    T = 32
+    size = z["far_cells"] * T // z["far_down"]
+    assert img.shape == (2 * size + gap, 3 * size + 2 * gap, 3)
+    k = T // z["far_down"]
+    for row in range(2):
+        panels = [img[row * (size + gap):row * (size + gap) + size, c * (size + gap):c * (size + gap) + size]
+                  for c in range(3)]
+        for p in panels:
+            assert p.std() > 0.02  # not flat
+        per = np.abs(panels[0][:, k:] - panels[0][:, :-k]).mean()
+        assert per < 1.5 / 255, row
+        for p in panels[1:]:
+            assert np.abs(p[:, k:] - p[:, :-k]).mean() > 10 * max(per, 1 / 255), row
+    low = img[size + gap:, :, 0]
+    assert np.allclose(low, img[size + gap:, :, 1]) and np.allclose(low, img[size + gap:, :, 2])  # gray
 
 
 def test_previews_are_three_different_panels(demo_out):
