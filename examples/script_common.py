@@ -70,8 +70,9 @@ def add_tileset_arguments(p) -> None:
     """The tile-set and material options of ``script_material.py`` and ``render_tiled.py``
     (read by :func:`build_tileset` and the scripts' ``api.add_tiling_material`` call)."""
     p.add_argument("--tileset", type=Path, help="tile set folder (default: under the cache folder)")
-    p.add_argument("--colors", type=int, default=2)
-    p.add_argument("--tile-size", type=int, default=128)
+    p.add_argument("--colors", type=int, default=None, help="corner colors C, 2..4 (default: the builder's, 4)")
+    p.add_argument("--tile-size", type=int, default=None,
+                   help="tile size in px (default: automatic from the example size, 128 px for 512 px)")
     p.add_argument("--gutter", type=int, default=4)
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--mode", default="deterministic", choices=("deterministic", "stochastic"))

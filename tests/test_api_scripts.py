@@ -44,7 +44,7 @@ def _ground(bpy, name="Ground", size=10.0):
 def test_script_material(bpy_clean, tmp_path, monkeypatch, capsys):
     bpy = bpy_clean
     tex = _texture(tmp_path)
-    _run_script(monkeypatch, "script_material.py", "--texture", tex, "--tile-size", 32, "--gutter", 2,
+    _run_script(monkeypatch, "script_material.py", "--texture", tex, "--colors", 2, "--tile-size", 32, "--gutter", 2,
                 "--tileset", tmp_path / "set", "--scale", 5, "--save", tmp_path / "m.blend")
     out = capsys.readouterr().out
     assert "uses node group" in out and (tmp_path / "set" / "tileset.json").is_file()
@@ -84,7 +84,7 @@ def test_render_tiled_under_bpy_with_blend(bpy_clean, tmp_path):
     out = tmp_path / "out.png"
     env = dict(os.environ, BLENDER_USER_RESOURCES=str(tmp_path / "user"))
     r = subprocess.run([sys.executable, str(EXAMPLES / "render_tiled.py"), "--blend", str(blend),
-                        "--texture", str(tex), "--out", str(out), "--tile-size", "32", "--gutter", "2",
+                        "--texture", str(tex), "--out", str(out), "--colors", "2", "--tile-size", "32", "--gutter", "2",
                         "--tileset", str(tmp_path / "set"), "--resolution", "160", "96", "--samples", "4",
                         "--save", str(tmp_path / "textured.blend")],
                        capture_output=True, text=True, cwd=tmp_path, env=env, timeout=300)
