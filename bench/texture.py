@@ -16,7 +16,8 @@ Measures: ``core.texture.measures`` (definitions in docs/texture.md, "Measures")
 
 Run from the repository root::
 
-    .venv/bin/python bench/texture.py                 # full run, writes docs (< 25 min on 2 cores)
+    .venv/bin/python bench/texture.py                 # full run (T = 128, C = 2 and 4, 2 seeds), writes docs
+    .venv/bin/python bench/texture.py --tile-size 64 128   # both tile sizes (twice as long)
     .venv/bin/python bench/texture.py --quick         # gravel + brick, 1 seed, prints only
     .venv/bin/python bench/texture.py --quick --colors 2 3 --tile-size 128   # a new build, quickly
     .venv/bin/python bench/texture.py --core /tmp/snap   # the core package in /tmp/snap (a snapshot)
@@ -270,6 +271,7 @@ HEAD = {"share": "lattice share", "peak": "lattice peak", "cut": "cut ratio", "b
 
 
 def measure(img, sm, ex_f, lattice: int, tile: int) -> dict:
+    img, ex_f = M.luminance(img), M.luminance(ex_f)      # once; every measure works on luminance
     r = {"share": M.lattice_share(img, lattice)}
     try:
         r["peak"] = M.lattice_peak(img, lattice)
@@ -579,7 +581,7 @@ def main(argv=None) -> None:
     ap.add_argument("--examples", nargs="+", default=None,
                     help="gravel grass brick moon hubble planks (default all; --quick: gravel brick)")
     ap.add_argument("--colors", nargs="+", type=int, default=[2, 4])
-    ap.add_argument("--tile-size", nargs="+", type=int, default=[64, 128])
+    ap.add_argument("--tile-size", nargs="+", type=int, default=[128])
     ap.add_argument("--seeds", type=int, default=None, help="render seeds 1..N (default 2; --quick: 1)")
     ap.add_argument("--write", action="store_true", help="write docs/benchmarks.md and pictures even with --quick")
     ap.add_argument("--no-write", action="store_true", help="print only")
@@ -600,7 +602,7 @@ def main(argv=None) -> None:
         if not args.quick:
             body += "\n" + legacy_previews()
         cmd = ".venv/bin/python bench/texture.py" + ("" if not args.quick else " --quick")
-        if args.colors != [2, 4] or args.tile_size != [64, 128]:
+        if args.colors != [2, 4] or args.tile_size != [128]:
             cmd += " --colors " + " ".join(map(str, args.colors)) + " --tile-size " + " ".join(map(str, args.tile_size))
         write_section("texture", "Texture tile sets vs periodic, rot, hex", cmd, body)
         print("wrote docs/benchmarks.md section texture")

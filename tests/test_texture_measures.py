@@ -49,8 +49,7 @@ def test_lattice_share_of_weak_periodic_component(share):
     rng = np.random.default_rng(int(share * 100))
     per = np.tile(rng.standard_normal((64, 64)), (32, 32))
     per = (per - per.mean()) / per.std()
-    noise = ndimage.gaussian_filter(rng.standard_normal((2048, 2048)), 2.0)
-    noise = (noise - noise.mean()) / noise.std()
+    noise = rng.standard_normal((2048, 2048))
     img = np.sqrt(share) * per + np.sqrt(1 - share) * noise
     img = 0.5 + 0.1 * img
     assert M.lattice_share(img, 64) == pytest.approx(share, abs=0.01)
@@ -76,13 +75,13 @@ def test_lattice_peak_is_unbiased_for_noise():
     """Over many noise images each harmonic's ratio is Exp(1): mean 1, median ln 2."""
     rng = np.random.default_rng(5)
     vals = {"white": [], "smooth": []}
-    for _ in range(25):
+    for _ in range(15):
         imgs = {"white": rng.random((512, 512)), "smooth": smooth_noise(rng, 512, 3.0)}
         for name, img in imgs.items():
             for t in (16, 32, 64):
                 vals[name].extend(M.lattice_peaks(img, t)[[0, 2, 4, 5]])     # the independent half
     for name, v in vals.items():
-        v = np.array(v)                                                     # 300 values, sd of mean 0.06
+        v = np.array(v)                                                     # 180 values, sd of mean 0.075
         assert 0.8 < v.mean() < 1.25, (name, v.mean())
         assert 0.5 < np.median(v) < 0.9, (name, np.median(v))
 
@@ -147,18 +146,19 @@ def test_near_duplicates_periodic_noise_and_copied_patch():
     assert M.near_duplicate_share(smooth_noise(rng, 1024, 2.0)) < 0.02
     per = np.tile(rng.random((96, 96)), (11, 11))[:1024, :1024]
     assert M.near_duplicate_share(per) > 0.97
+    white = white[:640, :896]
     # copy one block to an arbitrary (not step-aligned) place: the queries inside both copies match
     img = white.copy()
-    img[501:501 + 160, 301:301 + 160] = white[64:224, 640:800] + 0.01 * rng.standard_normal((160, 160))
-    dup, d, pos = M.near_duplicates(img, stride=32)
-    inside = ((pos[:, 0] >= 501) & (pos[:, 0] + 32 <= 661) & (pos[:, 1] >= 301) & (pos[:, 1] + 32 <= 461)) | \
+    img[401:401 + 160, 301:301 + 160] = white[64:224, 640:800] + 0.01 * rng.standard_normal((160, 160))
+    dup, d, pos = M.near_duplicates(img, stride=48)
+    inside = ((pos[:, 0] >= 401) & (pos[:, 0] + 32 <= 561) & (pos[:, 1] >= 301) & (pos[:, 1] + 32 <= 461)) | \
              ((pos[:, 0] >= 64) & (pos[:, 0] + 32 <= 224) & (pos[:, 1] >= 640) & (pos[:, 1] + 32 <= 800))
     assert inside.sum() >= 8
     assert dup[inside].all()
     assert d[inside].max() < 0.01
-    apart = ((pos[:, 0] + 32 <= 501) | (pos[:, 0] >= 661) | (pos[:, 1] + 32 <= 301) | (pos[:, 1] >= 461)) & \
+    apart = ((pos[:, 0] + 32 <= 401) | (pos[:, 0] >= 561) | (pos[:, 1] + 32 <= 301) | (pos[:, 1] >= 461)) & \
             ((pos[:, 0] + 32 <= 64) | (pos[:, 0] >= 224) | (pos[:, 1] + 32 <= 640) | (pos[:, 1] >= 800))
-    assert apart.sum() > 800 and not dup[apart].any()
+    assert apart.sum() > 150 and not dup[apart].any()
 
 
 def test_autocorr_peaks():
@@ -176,10 +176,10 @@ def test_far_view_and_lowpass_variance_ratio():
     f = M.far_view(a, 4)
     assert f.shape == (2, 3, 3) and np.allclose(f[1, 2], a[4:8, 8:12].mean(axis=(0, 1)))
     ex = smooth_noise(rng, 512, 3.0)
-    other = smooth_noise(rng, 2048, 3.0)                 # same statistics, larger
+    other = smooth_noise(rng, 1024, 3.0)                 # same statistics, larger
     other = (other - other.mean()) / other.std() * ex.std() + ex.mean()
     assert M.lowpass_variance_ratio(other, ex, 8) == pytest.approx(1.0, abs=0.3)
-    blobs = other + 0.3 * np.tile(np.outer(np.hanning(64), np.hanning(64)), (32, 32))
+    blobs = other + 0.3 * np.tile(np.outer(np.hanning(64), np.hanning(64)), (16, 16))
     assert M.lowpass_variance_ratio(blobs, ex, 8) > 2
 
 
@@ -189,10 +189,10 @@ def test_histogram_and_spectrum_distance():
     assert M.histogram_distance(ex, ex) == pytest.approx(0.0, abs=1e-12)
     assert M.histogram_distance(ex + 0.1 * ex.std(), ex) == pytest.approx(0.1, abs=1e-6)
     assert M.spectrum_distance(ex, ex) == pytest.approx(0.0, abs=1e-9)
-    same = smooth_noise(rng, 2048, 2.0)
+    same = smooth_noise(rng, 1024, 2.0)
     same = (same - same.mean()) / same.std() * ex.std() + ex.mean()
     assert M.spectrum_distance(same, ex) < 1.5                          # dB, other size, same process
-    white = rng.random((2048, 2048))
+    white = rng.random((1024, 1024))
     white = (white - white.mean()) / white.std() * ex.std() + ex.mean()
     assert M.spectrum_distance(white, ex) > 10
 

@@ -87,16 +87,22 @@ def lattice_peaks(img, tile: int, ring: int = 6) -> np.ndarray:
     r = int(min(ring, min(nx, ny) // 2 - 1))     # ring stays more than half a spacing from other harmonics
     wy = 0.5 - 0.5 * np.cos(2 * np.pi * np.arange(h) / h)   # periodic Hann: a harmonic leaks only
     wx = 0.5 - 0.5 * np.cos(2 * np.pi * np.arange(w) / w)   # into its 8 immediate neighbours
-    f = sfft.fft2((g - g.mean()) * wy[:, None] * wx[None, :], workers=1)
-    p = f.real ** 2 + f.imag ** 2
+    f = sfft.rfft2((g - g.mean()) * wy[:, None] * wx[None, :], workers=1)
+    p = f.real ** 2 + f.imag ** 2                # columns 0..w/2; the rest by P(k) = P(-k)
+
+    def at(ky, kx):
+        ky, kx = np.asarray(ky) % h, np.asarray(kx) % w
+        neg = kx > w // 2
+        return p[np.where(neg, (-ky) % h, ky), np.where(neg, w - kx, kx)]
+
     dy, dx = np.mgrid[-r : r + 1, -r : r + 1]
     keep = np.maximum(np.abs(dy), np.abs(dx)) >= 2          # exclude the bin and its neighbours
     dy, dx = dy[keep], dx[keep]
     out = np.empty(len(HARMONICS))
     for n, (a, b) in enumerate(HARMONICS):
         ky, kx = b * ny, a * nx
-        bg = np.median(p[(ky + dy) % h, (kx + dx) % w]) / math.log(2)
-        out[n] = p[ky % h, kx % w] / bg if bg > 0 else np.inf
+        bg = np.median(at(ky + dy, kx + dx)) / math.log(2)
+        out[n] = at(ky, kx) / bg if bg > 0 else np.inf
     return out
 
 
