@@ -132,3 +132,21 @@ def test_batched_min_cut_paths_equal_single_paths():
     for k in range(len(err)):
         assert np.array_equal(paths[k], quilt.min_cut_path(err[k]))
     assert (paths[4] == 2).all()
+
+
+def test_relative_ssd_is_the_brute_force_variance_normalised_ssd():
+    rng = np.random.default_rng(2)
+    src = rng.random((40, 50, 2))
+    src[:, :25] *= 0.1                              # a flat, dark half
+    tmpl = rng.random((9, 11, 2))
+    mask = np.zeros((9, 11), bool)
+    mask[:2] = True
+    mask[:, -3:] = True
+    got = quilt.Correlator(src, mask).relative_ssd(tmpl)
+    n = mask.sum()
+    tvar = ((tmpl[mask] - tmpl[mask].mean(axis=0)) ** 2).sum() / n
+    for y, x in ((0, 0), (5, 30), (31, 39), (17, 3)):
+        win = src[y : y + 9, x : x + 11][mask]
+        wvar = ((win - win.mean(axis=0)) ** 2).sum() / n
+        want = ((win - tmpl[mask]) ** 2).sum() / n / (wvar + tvar)
+        assert got[y, x] == pytest.approx(want, rel=1e-6)

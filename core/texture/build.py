@@ -417,7 +417,7 @@ def build_tileset(examples, colors: int | None = None, tile_size: int | None = N
                     for e in allowed_e:
                         if (e, d) not in ecorr:
                             ecorr[(e, d)] = quilt.Correlator(work[e] if d == 0 else work[e].transpose(1, 0, 2), emask)
-                        dmap = ecorr[(e, d)].ssd(tmpl)
+                        dmap = ecorr[(e, d)].relative_ssd(tmpl)
                         r = edge_excl[e]
                         free = dmap.copy()
                         for py, px in edge_used[(e, d)]:
@@ -483,6 +483,7 @@ def build_tileset(examples, colors: int | None = None, tile_size: int | None = N
     for wk in work:
         room = (wk.shape[0] - L + 1) * (wk.shape[1] - L + 1)
         excl.append(int(max(1, min(L // 2, 0.35 * math.sqrt(room / (per_example + c))))))
+    spread = max(2, L // 16)        # distance between the candidates of one tile
     corner_places = {k: [tuple(corner_src[col, 1:] + (S - L) // 2) for col in range(c) if corner_src[col, 0] == k]
                      for k in range(E)}
     # what a cut is measured against: the example's own neighbour differences
@@ -540,19 +541,24 @@ def build_tileset(examples, colors: int | None = None, tile_size: int | None = N
             allowed = sorted({int(example_of_color[k]) for k in (nw, sw, se, ne)})
         cands = []
         for e in allowed:
-            d = corr[e].ssd(tmpl)
+            d = corr[e].relative_ssd(tmpl)
             full_d = d.copy()
             r = excl[e]
             for py, px in centre_used[e] + corner_places[e]:
                 d[max(0, py - r) : py + r + 1, max(0, px - r) : px + r + 1] = np.inf
             if not np.isfinite(d).any():  # example too small to keep the distance: allow it
                 d = full_d
-            flat = d.ravel()
-            k = min(n_cand, flat.size)
-            top = np.argpartition(flat, k - 1)[:k]
-            top = top[np.isfinite(flat[top])]
-            for f in top:
-                cands.append((float(flat[f]), e, *divmod(int(f), d.shape[1])))
+            # the best fits, each a local minimum at least `spread` px from the others (the best
+            # positions of a smooth texture come in clusters of near-identical patches)
+            d = d.copy()
+            for _ in range(n_cand):
+                f = int(np.argmin(d))
+                v = float(d.flat[f])
+                if not np.isfinite(v):
+                    break
+                py, px = divmod(f, d.shape[1])
+                cands.append((v, e, py, px))
+                d[max(0, py - spread) : py + spread + 1, max(0, px - spread) : px + spread + 1] = np.inf
         cands.sort()
         best_ssd = cands[0][0]
         cands = cands[:n_cand]

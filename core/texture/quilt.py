@@ -94,6 +94,30 @@ class Correlator:
         mf = sfft.rfft2(self.mask[::-1, ::-1], self.shape)
         sq = sum(sfft.rfft2(source[:, :, k].astype(np.float64) ** 2, self.shape) for k in range(K))
         self.energy = self._valid(sfft.irfft2(sq * mf, self.shape))
+        self._mf = mf
+        self._sums = None
+
+    def window_variance(self) -> np.ndarray:
+        """Variance of the source under the mask at every valid placement (summed over components,
+        per masked pixel): what :meth:`relative_ssd` measures SSDs against."""
+        if self._sums is None:
+            sfft = self._fft
+            n = float(self.mask.sum())
+            sums = [self._valid(sfft.irfft2(fs * self._mf, self.shape)) for fs in self.src]
+            self._sums = np.maximum(self.energy / n - sum(x * x for x in sums) / (n * n), 0.0)
+        return self._sums
+
+    def relative_ssd(self, template: np.ndarray) -> np.ndarray:
+        """Masked SSD per masked pixel in units of the template's and the window's variance.
+
+        A plain SSD favours flat, dark, detail-poor places (they match everything a little); this
+        measure does not, so patches chosen by it keep the example's contrast and brightness."""
+        m = self.mask
+        n = float(m.sum())
+        t = template * m[:, :, None]
+        mu = t.sum(axis=(0, 1)) / n
+        tvar = float(((template - mu) ** 2 * m[:, :, None]).sum() / n)
+        return self.ssd(template) / n / (self.window_variance() + tvar + 1e-12)
 
     def _valid(self, full):
         h, w = self.hw
