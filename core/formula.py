@@ -143,27 +143,45 @@ def stochastic_color(ops, i, j, colors: int, seed):
 
 # Deterministic color distribution (ours; the thesis' exact Halton formula is not available, and the
 # Halton/CRT reconstruction of the digest repeats tiles 4x more often than chance, see
-# docs/tiling.md). Idea: a *high-pass filtered* random vector field. Two integer fields a, b per
-# lattice point (from one hash), each filtered with the kernel 5*centre - (sum of 4 neighbours); the
-# filtered vectors of 4-neighbours are anti-correlated (correlation -10/29 = -0.34), so they tend to point in
-# opposite directions. The color is the angular sector of the vector (C equal-probability sectors),
-# so 4-neighbours rarely share a color: same-color clusters stay small, while the field has no period
-# below P and no long-range structure, so tiles do not repeat at any offset more than chance allows.
-CENTRE_WEIGHT = 5
+# docs/tiling.md). Idea: the angular sector of a *high-pass filtered* random vector field. Two integer
+# fields a, b per lattice point (from one hash), each filtered with an isotropic zero-sum 5x5 kernel:
+# centre 48, the 8 neighbours (axis *and* diagonal) -4 each, the 16 points at distance 2 -1 each.
+# The filtered values of the 8 neighbours are anti-correlated alike (-0.118 axis, -0.127 diagonal),
+# and of all 16 points at distance 2 slightly (-0.011 to -0.025); the compensating positive
+# correlation (the kernel sums to zero) sits at distance 3-4 and is small (+0.011 at most). So
+# neighbours rarely share a sector (small same-color clusters), the diagonal is not preferred (no
+# diagonal runs or checkerboard domains, which the earlier 4-neighbour kernel made with its +0.07
+# diagonal correlation), and nothing is positively correlated at distance 1-2, where periodic
+# arrangements would show. No period below P, no structure beyond 4 cells: tiles do not repeat at
+# any offset more than chance allows. Measured in docs/tiling.md (bench/tiling.py).
+#
+DET_KERNEL = {(0, 0): 48, (0, 1): -4, (1, 1): -4, (0, 2): -1, (1, 2): -1, (2, 2): -1}
+DET_RADIUS = max(c[1] for c in DET_KERNEL)
+
+
+def _offset_class(dx: int, dy: int) -> tuple[int, int]:
+    return tuple(sorted((abs(dx), abs(dy))))
+
+
+# the stencil: every offset with a non-zero weight, by class (axis, then diagonal, ...), then angle
+DET_NEIGHBOURS = tuple(sorted(
+    ((dx, dy) for dy in range(-DET_RADIUS, DET_RADIUS + 1) for dx in range(-DET_RADIUS, DET_RADIUS + 1)
+     if (dx, dy) != (0, 0) and DET_KERNEL.get(_offset_class(dx, dy), 0) != 0),
+    key=lambda d: (_offset_class(*d)[::-1], -d[0], -d[1])))
 SPLIT = 45  # one hash in [0, P) -> two values in [-22, 22] (45*45 = 2025 <= P)
 # Sector boundaries in "pseudo-angle" A = quadrant + u, u = y'/(x'+y') in the quadrant's own frame;
 # boundary k of C sits in quadrant q_k at u = t_k/256, t_k chosen so all C colors are equally likely
-# (found by sampling the field's exact construction, tools/sector_thresholds.py; tests check the
-# frequencies). C = 2, 4, 8 need no tuning: the field is exactly symmetric under the 8 symmetries of
-# the square, so quadrants and half-quadrants are equally likely by construction.
+# (computed from the exact distribution of the filtered field by tools/sector_thresholds.py; tests
+# check the frequencies). C = 2, 4, 8 need no tuning: the field is exactly symmetric under the 8
+# symmetries of the square, so quadrants and half-quadrants are equally likely by construction.
 SECTOR_DEN = 256
 SECTOR_BOUNDS = {
     2: [(2, 0)],
-    3: [(1, 100), (2, 156)],
+    3: [(1, 101), (2, 155)],
     4: [(1, 0), (2, 0), (3, 0)],
-    5: [(0, 186), (1, 145), (2, 112), (3, 70)],
-    6: [(0, 156), (1, 100), (2, 0), (2, 156), (3, 100)],
-    7: [(0, 140), (1, 55), (1, 166), (2, 90), (2, 201), (3, 116)],
+    5: [(0, 184), (1, 143), (2, 113), (3, 72)],
+    6: [(0, 155), (1, 101), (2, 0), (2, 155), (3, 101)],
+    7: [(0, 139), (1, 56), (1, 164), (2, 92), (2, 200), (3, 117)],
     8: [(0, 128), (1, 0), (1, 128), (2, 0), (2, 128), (3, 0), (3, 128)],
 }
 
@@ -185,9 +203,20 @@ def _field_pair(ops, i, j, offsets):
 
 
 def _filtered(ops, centre, neighbours, tie):
-    """2*(5*c - sum(n)) + tie, tie = +-1: odd, so never zero; |value| <= 2*9*22 + 1."""
-    s = ops.add(ops.add(neighbours[0], neighbours[1]), ops.add(neighbours[2], neighbours[3]))
-    return ops.add(ops.mul(ops.sub(ops.mul(centre, CENTRE_WEIGHT), s), 2), tie)
+    """2*(kernel * field) + tie, tie = +-1: odd, so never zero.
+
+    ``neighbours`` are the field values at ``DET_NEIGHBOURS``; values of one weight class are summed
+    first, then weighted (one product per class). |value| <= 2*22*sum|weights| + 1.
+    """
+    total = ops.mul(centre, DET_KERNEL[(0, 0)])
+    sums: dict = {}
+    for d, v in zip(DET_NEIGHBOURS, neighbours):
+        k = _offset_class(*d)
+        sums[k] = v if k not in sums else ops.add(sums[k], v)
+    for k, v in sums.items():
+        w = DET_KERNEL[k]
+        total = ops.sub(total, v) if w == -1 else ops.add(total, ops.mul(v, w))
+    return ops.add(ops.mul(total, 2), tie)
 
 
 def sector_color(ops, x, y, colors: int):
@@ -217,16 +246,13 @@ def sector_color(ops, x, y, colors: int):
     return color
 
 
-DET_NEIGHBOURS = ((1, 0), (-1, 0), (0, 1), (0, -1))
-
-
 def deterministic_field(ops, i, j, offsets):
     """The random vector field (a, b) the deterministic colors filter; offsets from the seed."""
     return _field_pair(ops, i, j, offsets)
 
 
 def deterministic_from_field(ops, i, j, colors: int, centre, neighbours):
-    """Deterministic color at (i, j) from the field at (i, j) and at its 4 neighbours.
+    """Deterministic color at (i, j) from the field at (i, j) and at its neighbours.
 
     ``neighbours`` are the field values at ``DET_NEIGHBOURS`` offsets, in that order. Split out so
     a grid evaluation can hash every lattice point once and reuse it for its neighbours.
@@ -241,7 +267,7 @@ def deterministic_from_field(ops, i, j, colors: int, centre, neighbours):
 
 
 def deterministic_color(ops, i, j, colors: int, seed):
-    """Our deterministic color distribution: sector of a high-pass filtered random vector field."""
+    """Our deterministic color distribution: sector of an isotropically high-pass filtered random vector field."""
     offsets = hash_offsets(ops, seed, STREAM_DETERMINISTIC)
 
     def field(di, dj):

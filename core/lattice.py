@@ -169,19 +169,21 @@ def _deterministic_grid(i0, j0, nx, ny, colors, seed):
     """Deterministic colors of an nx x ny block of lattice points, hashing every point once.
 
     Same formula functions as :func:`corner_colors` (tests hold them equal), composed so that the
-    field of a padded block is computed once and sliced for the neighbours: 5x fewer hashes.
+    field of a padded block is computed once and sliced for the neighbours (one hash per point instead
+    of one per stencil point).
     """
     c = check_colors(colors)
     ops = formula.NP
     offsets = formula.hash_offsets(ops, np.int64(check_seed(seed)), formula.STREAM_DETERMINISTIC)
-    jp, ip = np.mgrid[j0 - 1 : j0 + ny + 1, i0 - 1 : i0 + nx + 1].astype(np.int64)
+    r = formula.DET_RADIUS
+    jp, ip = np.mgrid[j0 - r : j0 + ny + r, i0 - r : i0 + nx + r].astype(np.int64)
     a, b = formula.deterministic_field(ops, ip, jp, offsets)
 
     def at(dx, dy):
-        sl = (slice(1 + dy, 1 + dy + ny), slice(1 + dx, 1 + dx + nx))
+        sl = (slice(r + dy, r + dy + ny), slice(r + dx, r + dx + nx))
         return a[sl], b[sl]
 
-    i, j = ip[1:-1, 1:-1], jp[1:-1, 1:-1]
+    i, j = ip[r:-r, r:-r], jp[r:-r, r:-r]
     out = formula.deterministic_from_field(ops, i, j, c, at(0, 0), [at(dx, dy) for dx, dy in formula.DET_NEIGHBOURS])
     return np.asarray(out, dtype=np.int64)
 

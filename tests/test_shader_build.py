@@ -106,8 +106,9 @@ def test_shared_groups_equal_numpy_on_varying_inputs(bpy_clean):
     # the color group, C = 3: independent random fields anywhere in the range the field group gives
     out_group = ops.groups[0].node_tree
     field_range = tuple(json.loads(out_group[SUBGROUP_INFO])["ranges"][0])
-    fields = rng.integers(field_range[0], field_range[1] + 1, (10, n))
-    ob2 = _points(bpy, {"i": i, "j": j, **{f"f{k}": fields[k] for k in range(10)}})
+    nf = 2 * (1 + len(formula.DET_NEIGHBOURS))  # (a, b) at the centre and at every stencil point
+    fields = rng.integers(field_range[0], field_range[1] + 1, (nf, n))
+    ob2 = _points(bpy, {"i": i, "j": j, **{f"f{k}": fields[k] for k in range(nf)}})
 
     def color(ops, s):
         vi, vj = (ops.mod(ops.input(x, -lim - 1, lim + 2), P) for x in s[:2])
@@ -119,9 +120,9 @@ def test_shared_groups_equal_numpy_on_varying_inputs(bpy_clean):
         return ops.group(lattice_nodes.COLOR_GROUP.format(3), partial(lattice_nodes._color_from_field, 3), ins,
                          ["color"])
 
-    (c,), _ = _evaluate(bpy, ob2, ["i", "j"] + [f"f{k}" for k in range(10)], color, 1)
+    (c,), _ = _evaluate(bpy, ob2, ["i", "j"] + [f"f{k}" for k in range(nf)], color, 1)
     want = formula.deterministic_from_field(formula.NP, i, j, 3, (fields[0], fields[1]),
-                                            [(fields[2 * k], fields[2 * k + 1]) for k in range(1, 5)])
+                                            [(fields[2 * k], fields[2 * k + 1]) for k in range(1, nf // 2)])
     assert int(np.sum(c != want)) == 0 and set(np.unique(want)) == {0, 1, 2}
 
 

@@ -137,11 +137,38 @@ def test_deterministic_beats_stochastic_on_clusters_without_repetition():
     for c in (2, 3):
         det = tiling_report(lattice.corner_grid(0, 0, 512, 512, c, "deterministic", 1), c, radius=8)
         sto = tiling_report(lattice.corner_grid(0, 0, 512, 512, c, "stochastic", 1), c, radius=8)
-        assert det["cluster_mean"] < 0.75 * sto["cluster_mean"]
-        assert det["cluster_max"] <= 0.6 * sto["cluster_max"]
-        assert det["worst_vs_chance"] <= 2.0
+        assert det["cluster_mean"] < 0.95 * sto["cluster_mean"]
+        assert det["cluster_max"] <= 0.65 * sto["cluster_max"]
+        assert det["worst_vs_chance"] <= 1.5
         assert sto["worst_vs_chance"] <= 1.3
-        assert det["equal_neighbour_fraction"] < 0.85 / c  # chance is 1/c
+        assert det["equal_neighbour_fraction"] < 0.95 / c  # chance is 1/c
+
+
+@pytest.mark.parametrize("c", [2, 3, 4])
+def test_deterministic_is_isotropic_and_not_locally_periodic(c):
+    """Issue #12: axis and diagonal neighbours equally rarely of one color (no diagonal runs), no
+    offset within 2 cells equal more often than chance (the filtered field is anti-correlated out to
+    distance 2), checkerboard blocks no more frequent than 1.2x chance (the old 4-neighbour kernel:
+    1.9x at C = 2), and checkerboard domains and locally periodic regions not larger than with
+    i.i.d. colors beyond noise (means of two seeds; these maxima are noisy, and they cannot be much
+    smaller: docs/tiling.md)."""
+    from core.tiling_measures import equal_fraction, iid_reference, local_report
+
+    reps = [local_report(lattice.corner_grid(0, 0, 384, 384, c, "deterministic", s), c) for s in (1, 2)]
+    ref = iid_reference((385, 385), c, seeds=(1, 2, 3))
+    for r in reps:
+        assert abs(r["axis_diagonal"] - 1) < 0.03 and r["symmetry_spread"] < 0.01
+        assert r["axis_equal"] < 0.96 / c and r["diagonal_equal"] < 0.96 / c
+        assert r["checker_fraction"] < 1.2 * (c - 1) / c ** 3
+    g = lattice.corner_grid(0, 0, 384, 384, c, "deterministic", 3)
+    for dx in range(0, 3):
+        for dy in range(-2, 3):
+            if (dx, dy) > (0, 0) or (dx == 0 and dy > 0):
+                assert equal_fraction(g, (dx, dy)) < 1 / c + 0.005, (dx, dy)
+    mean = lambda k: np.mean([r[k] for r in reps])  # noqa: E731
+    assert mean("cluster_max") < 0.75 * ref["cluster_max"]
+    assert mean("checker_max") <= 1.35 * ref["checker_max"] + 3  # domains of a few blocks at C >= 3
+    assert mean("periodic_max") <= 1.35 * ref["periodic_max"]
 
 
 def test_semi_stochastic_follows_probabilities_and_prunes():
