@@ -155,7 +155,7 @@ def corner_grid(i0: int, j0: int, width: int, height: int, colors: int, mode: st
                            for r in range(0, ny, band)])
 
 
-BAND_POINTS = 1 << 17  # lattice points per band of corner_grid (measured: 2039² deterministic 0.5 s, not 2.4 s)
+BAND_POINTS = 1 << 17  # lattice points per band of corner_grid (arrays that stay in the CPU cache: measured faster than whole-window arrays)
 
 
 def _corner_rows(i0, j0, nx, ny, colors, mode, seed, probability):

@@ -123,14 +123,14 @@ def deterministic_color_nodes(ops: NodeOps, colors: int, seed):
     """``color_fn(i, j)``: ``formula.deterministic_color`` as two shared node groups.
 
     Composed as ``core.lattice``'s grid evaluation composes it: the seed offsets once, the field of
-    each lattice point once (Group node ``CT Lattice Field``: 12 points for the 4 corners of a
-    cell and their neighbours, shared by CSE), the color of each corner from its field stencil
+    each lattice point once (Group node ``CT Lattice Field``: the 36 points of the 4 corners' 5x5
+    stencils ``formula.DET_NEIGHBOURS``, shared by CSE), the color of each corner from its field stencil
     (``CT Deterministic Color C<C>``). Both read the lattice point only through ``i mod P`` and
     ``j mod P`` (the period of the tiling, see :func:`index_map`), so the groups take ``i mod P``
     and ``j mod P``, reduced once here for the 4 columns and 4 rows instead of once per group
     (inside, ``mod`` of a reduced value builds no node). Same formula functions, same values; the
-    tree that builds the cell holds ~50 nodes instead of ~670, and the two groups are built once
-    per file.
+    tree that builds the cell holds a few dozen nodes and Group nodes instead of ~1,400 Math nodes,
+    and the two groups are built once per file.
     """
     from functools import partial
 

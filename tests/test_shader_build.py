@@ -146,14 +146,16 @@ def test_grouped_build_is_smaller_than_inline_and_reused(bpy_clean):
     assert sorted(g.name for g in shared) == ["CT Deterministic Color C2 (geometry)", "CT Lattice Field (geometry)"]
     assert all(SUBGROUP_KEY in g for g in shared)
     assert counts["grouped"][1] == 2 and counts["again"][1] == 0  # the second build reuses both groups
-    # 12 lattice points hashed (4 corners and their neighbours, (i+1)-1 folded to i), 4 corner colors
-    assert len(gops.groups) == 16
+    # every lattice point of the 4 corners' stencils hashed once ((i+1)-1 folded to i), 4 corner colors
+    stencil = {(cx + dx, cy + dy) for cx in (0, 1) for cy in (0, 1) for dx, dy in [(0, 0), *formula.DET_NEIGHBOURS]}
+    columns = {x for x, _ in stencil}
+    assert len(gops.groups) == len(stencil) + 4
     top = counts["grouped"][0]
     assert top < n_inline / 6, (top, n_inline)
-    # Math nodes run per point: within 10 % of the inline build (which also shares the first hash
-    # round between lattice points of one column: 8 x 6 nodes, the only sharing groups cannot see)
+    # Math nodes run per point: within 3 % of the inline build plus what the inline build shares and
+    # groups cannot see: the first hash round (6 nodes) of lattice points in one column
     per_point = len(gops.nodes) + sum(len(n.node_tree.nodes) - 2 for n in gops.groups)
-    assert per_point < 1.1 * n_inline, (per_point, n_inline)
+    assert per_point < 1.03 * (n_inline + 6 * (len(stencil) - len(columns))), (per_point, n_inline)
 
 
 def test_constant_offsets_fold(bpy_clean):
