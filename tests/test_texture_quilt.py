@@ -150,3 +150,24 @@ def test_relative_ssd_is_the_brute_force_variance_normalised_ssd():
         wvar = ((win - win.mean(axis=0)) ** 2).sum() / n
         want = ((win - tmpl[mask]) ** 2).sum() / n / (wvar + tvar)
         assert got[y, x] == pytest.approx(want, rel=1e-6)
+
+
+def test_seam_cost_counts_the_pair_the_cut_shows():
+    """Cutting after column p shows (a[p], b[p+1]); the cost is both pixels' errors plus that pair's
+    squared difference, so a cut lands where the shown pair matches, not just where a == b."""
+    rng = np.random.default_rng(4)
+    a = rng.random((6, 5, 1))
+    b = rng.random((6, 5, 1))
+    cost = quilt.seam_cost(a, b)
+    e = ((a - b) ** 2)[..., 0]
+    for p in range(4):
+        want = e[:, p] + e[:, p + 1] + ((a[:, p] - b[:, p + 1]) ** 2)[:, 0]
+        assert np.allclose(cost[:, p], want)
+    assert np.allclose(cost[:, 4], 3 * e[:, 4])
+    # a column where the shown pair matches exactly but a != b: the seam cost prefers it
+    a2 = rng.random((8, 4, 1))
+    b2 = rng.random((8, 4, 1)) + 1.0
+    b2[:, 2] = a2[:, 1]
+    b2[:, 1] = a2[:, 1] + 0.01
+    a2[:, 2] = b2[:, 2] + 0.01
+    assert (quilt.min_cut_path(quilt.seam_cost(a2, b2)) == 1).all()

@@ -359,10 +359,9 @@ def build_tileset(examples, colors: int | None = None, tile_size: int | None = N
     for a in range(c):
         for b in range(c):
             pa, pb = patch(a), patch(b)
-            err = ((pa[rows, T : T + ov] - pb[rows, 0:ov]) ** 2).sum(axis=2)        # (T, ov)
-            seam_h[a, b] = quilt.min_cut_path(err)
-            err = ((pa[T : T + ov, rows] - pb[0:ov, rows]) ** 2).sum(axis=2).T      # (T, ov)
-            seam_v[a, b] = quilt.min_cut_path(err)
+            seam_h[a, b] = quilt.min_cut_path(quilt.seam_cost(pa[rows, T : T + ov], pb[rows, 0:ov]))   # (T, ov)
+            seam_v[a, b] = quilt.min_cut_path(quilt.seam_cost(pa[T : T + ov, rows].transpose(1, 0, 2),
+                                                              pb[0:ov, rows].transpose(1, 0, 2)))
             done += 2
             report("edges", 0.5 * done / n_pairs)
 
@@ -432,10 +431,9 @@ def build_tileset(examples, colors: int | None = None, tile_size: int | None = N
                     edge_src[d, a, b] = (e, py, px)
                     src_img = work[e] if d == 0 else work[e].transpose(1, 0, 2)
                     win = src_img[py : py + Hh, px : px + Lx]
-                    err_l = ((win[:, :oe] - tmpl[:, :oe]) ** 2).sum(axis=2)
-                    err_r = ((win[:, ::-1][:, :oe] - tmpl[:, ::-1][:, :oe]) ** 2).sum(axis=2)
-                    edge_cut[d, a, b, 0] = quilt.min_cut_path(err_l)
-                    edge_cut[d, a, b, 1] = quilt.min_cut_path(err_r)
+                    # corner patch kept before the cut, edge patch after it (at each end)
+                    edge_cut[d, a, b, 0] = quilt.min_cut_path(quilt.seam_cost(tmpl[:, :oe], win[:, :oe]))
+                    edge_cut[d, a, b, 1] = quilt.min_cut_path(quilt.seam_cost(tmpl[:, ::-1][:, :oe], win[:, ::-1][:, :oe]))
                     done_e += 1
                     report("edges", 0.5 + 0.5 * done_e / n_edges)
     t_along = np.arange(Lx)
@@ -565,15 +563,27 @@ def build_tileset(examples, colors: int | None = None, tile_size: int | None = N
         nk = len(cands)
         cand = np.stack([work[e][py : py + L, px : px + L] for _, e, py, px in cands])     # (nk, L, L, K)
         d2 = ((tmpl[None] - cand) ** 2).sum(axis=3)                                      # (nk, L, L)
-        d2 = d2 / (d2[:, ring].mean(axis=1)[:, None, None] + 1e-12) + coverage_bias * ring_depth / wb
+        norm = d2[:, ring].mean(axis=1)[:, None, None] + 1e-12
+        d2 = d2 / norm
+
+        def side_cost(e, o, i):
+            # e (nk, along, depth): per-pixel error; o, i (nk, along, depth + 1, K): the outside
+            # (base) and inside (candidate) content. A cut after depth p shows the pixel pair
+            # (o[p], i[p + 1]): its own squared difference counts, plus both pixels' errors
+            # (Kwatra et al. 2003's seam cost), plus the bias outwards.
+            shown = ((o[:, :, :-1] - i[:, :, 1:]) ** 2).sum(axis=3) / norm
+            return quilt.pair_cost(e) + shown + coverage_bias * np.arange(e.shape[-1]) / wb
+
+        tb = np.broadcast_to(tmpl[None], cand.shape)
         inside = np.ones((nk, L, L), bool)
-        p_n = quilt.min_cut_paths(d2[:, :wb, :].transpose(0, 2, 1))                      # row per column
+        tr = (0, 2, 1, 3)
+        p_n = quilt.min_cut_paths(side_cost(d2[:, :wb, :].transpose(0, 2, 1), tb[:, :wb + 1].transpose(tr), cand[:, :wb + 1].transpose(tr)))
         inside &= li[None, :, None] > p_n[:, None, :]
-        p_s = quilt.min_cut_paths(d2[:, ::-1][:, :wb, :].transpose(0, 2, 1))
+        p_s = quilt.min_cut_paths(side_cost(d2[:, ::-1][:, :wb, :].transpose(0, 2, 1), tb[:, ::-1][:, :wb + 1].transpose(tr), cand[:, ::-1][:, :wb + 1].transpose(tr)))
         inside &= (L - 1 - li)[None, :, None] > p_s[:, None, :]
-        p_w = quilt.min_cut_paths(d2[:, :, :wb])                                         # column per row
+        p_w = quilt.min_cut_paths(side_cost(d2[:, :, :wb], tb[:, :, :wb + 1], cand[:, :, :wb + 1]))
         inside &= li[None, None, :] > p_w[:, :, None]
-        p_e = quilt.min_cut_paths(d2[:, :, ::-1][:, :, :wb])
+        p_e = quilt.min_cut_paths(side_cost(d2[:, :, ::-1][:, :, :wb], tb[:, :, ::-1][:, :, :wb + 1], cand[:, :, ::-1][:, :, :wb + 1]))
         inside &= (L - 1 - li)[None, None, :] > p_e[:, :, None]
         comp = np.repeat(base[None], nk, axis=0)                                          # (nk, T, T, K)
         sub = comp[:, region, region]

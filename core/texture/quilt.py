@@ -43,6 +43,25 @@ def min_cut_path(err: np.ndarray) -> np.ndarray:
     return path
 
 
+def pair_cost(err: np.ndarray) -> np.ndarray:
+    """Per-pixel error -> the cost of cutting after each column (last axis): a cut after column p
+    separates the pixel pair (p, p+1), and both pixels' errors show in that pair (Kwatra et al.
+    2003's seam cost); the last column counts its own error twice."""
+    e = np.asarray(err, np.float64)
+    return e + np.concatenate([e[..., 1:], e[..., -1:]], axis=-1)
+
+
+def seam_cost(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Cost of cutting after each column of an overlap where ``a`` (n, w, K) is kept on the left
+    and ``b`` on the right: :func:`pair_cost` of the per-pixel error plus the squared difference
+    of the pair the cut shows, (a[:, p], b[:, p + 1]) (for the last column: its error again)."""
+    a = np.asarray(a, np.float64)
+    b = np.asarray(b, np.float64)
+    e = ((a - b) ** 2).sum(axis=2)
+    shown = ((a[:, :-1] - b[:, 1:]) ** 2).sum(axis=2)
+    return pair_cost(e) + np.concatenate([shown, e[:, -1:]], axis=1)
+
+
 def path_cost(err: np.ndarray, path: np.ndarray) -> float:
     return float(np.asarray(err)[np.arange(len(path)), path].sum())
 
