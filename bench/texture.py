@@ -389,6 +389,7 @@ def run(args) -> str:
     color_stats = {}      # (C, mode) -> list of cluster tuples
     sheets = []
     t_all = time.perf_counter()
+    args.provenance = provenance()       # at the start: a snapshot is taken before the run
     for name, ex in exs.items():
         ex_f = as_float(ex)
         for T in args.tile_size:
@@ -409,7 +410,7 @@ def run(args) -> str:
                 results.setdefault((name, T, method), []).append(r)
                 print(f"{name} T={T} {method} seed {seed}: " + " ".join(f"{k}={fmt(v)}" for k, v in r.items())
                       + f"  ({time.perf_counter() - t0:.1f} s)", flush=True)
-                if seed == seeds[0] and T == args.tile_size[0]:
+                if seed == seeds[0] and T == args.tile_size[0] and method != "repeat":
                     panels[method] = img
 
             if T == args.tile_size[0]:
@@ -446,7 +447,7 @@ def run(args) -> str:
 
 def report(args, exs, seeds, results, builds, color_stats, sheets, total) -> str:
     L = []
-    L.append(f"Measured: {provenance()}.\n")
+    L.append(f"Measured: {args.provenance}.\n")
     L.append(f"Examples: {', '.join(exs)} (512 px; skimage's gravel, grass, brick, moon = the lunar surface, "
              "hubble = a 512 px colour crop of hubble_deep_field, planks = a synthetic planks floor made in the "
              "bench). Every method renders 2048 x 2048 px at one pixel per texel (nearest). Corner tiles: "
@@ -534,7 +535,7 @@ def provenance() -> str:
     except (OSError, subprocess.CalledProcessError):
         sha, dirty = "unknown", ""
     if where != ROOT:
-        return f"core from `{where}` (repository at {sha})"
+        return f"core from `{where}` (this repository was at {sha} when the run started)"
     return f"core of the working tree at {sha}" + (" with uncommitted changes in core/" if dirty else "")
 
 
