@@ -13,7 +13,9 @@ from ..core.errors import CornerTilesError
 from ..core.tiles import check_colors
 from .ops import NodeOps, NodeValue
 
-COORD_LIMIT = 2 ** 21 - 2  # |i|, |j| for which even i+1 stays in the GPU-safe range of ops.mod
+# |i|, |j| of a cell for which every lattice point its math reads (the NE corner i + 1 and its
+# deterministic stencil, + formula.DET_RADIUS) stays below 2**21, the GPU-safe range of ops.mod
+COORD_LIMIT = 2 ** 21 - 2 - formula.DET_RADIUS
 SEED_MAX = formula.SEED_LIMIT_NODES - 1
 
 MODES = ("deterministic", "stochastic", "semi-stochastic")
