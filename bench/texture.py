@@ -264,8 +264,8 @@ class HexTiler:
 # ----------------------------------------------------------------------------------------- measures
 
 
-COLS = ("share", "peak", "cut", "border", "nd", "ac", "lac", "lpvar", "hist", "spec")
-HEAD = {"share": "lattice share", "peak": "lattice peak", "cut": "cut ratio", "border": "border ratio",
+COLS = ("share", "peak", "peak4", "cut", "border", "nd", "ac", "lac", "lpvar", "hist", "spec")
+HEAD = {"share": "lattice share", "peak": "lattice peak", "peak4": "peak orders <= 4", "cut": "cut ratio", "border": "border ratio",
         "nd": "near-dup 32 px", "ac": "AC peak", "lac": "local AC peak", "lpvar": "low-pass var ratio",
         "hist": "hist W1 / sd", "spec": "spectrum dB"}
 
@@ -275,8 +275,9 @@ def measure(img, sm, ex_f, lattice: int, tile: int) -> dict:
     r = {"share": M.lattice_share(img, lattice)}
     try:
         r["peak"] = M.lattice_peak(img, lattice)
+        r["peak4"] = M.lattice_peak_orders(img, lattice, 4)
     except ValueError:                         # too few cells (the 512 px repeat)
-        r["peak"] = float("nan")
+        r["peak"] = r["peak4"] = float("nan")
     r["cut"] = M.cut_ratio(img, sm) if sm is not None else float("nan")
     r["border"] = M.border_ratio(img, tile)
     r["nd"] = M.near_duplicate_share(img)
@@ -484,7 +485,7 @@ def report(args, exs, seeds, results, builds, color_stats, sheets, total) -> str
         avg[(T, m)] = {c: float(np.nanmean([r[c] for r in rows])) if any(np.isfinite(r[c]) for r in rows)
                        else float("nan") for c in COLS}
         L.append(f"| {T} | {m} | " + " | ".join(fmt(avg[(T, m)][c]) for c in COLS) + " |")
-    rc = ("peak", "nd", "ac", "lac", "hist", "spec")
+    rc = ("peak", "peak4", "nd", "ac", "lac", "hist", "spec")
     L.append("\n### Ratios vs hex-tiling (means over the examples; < 1 = better than hex for these "
              "lower-is-better figures)\n")
     L.append("| T | method | " + " | ".join(HEAD[c] for c in rc) + " |")

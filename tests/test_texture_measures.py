@@ -211,3 +211,22 @@ def test_render_source_map_names_the_rendered_texels():
         assert np.array_equal(ex[sm[..., 1], sm[..., 2]] / 255.0, img[..., 0])
     cx, cy = M.cut_pairs(sm)
     assert 0 < cx.mean() < 0.5                           # some cuts, most pairs neighbours
+
+
+def test_lattice_peak_orders_sees_a_lattice_without_first_harmonics():
+    rng = np.random.default_rng(13)
+    tile = rng.standard_normal((64, 64))
+    f = np.fft.fft2(tile)
+    for a, b in M.HARMONICS:                      # no first-order harmonic at all
+        f[b % 64, a % 64] = 0
+    tile = np.fft.ifft2(f).real
+    per = np.tile(tile / tile.std(), (16, 16))
+    noise = rng.standard_normal((1024, 1024))
+    img = 0.5 + 0.05 * (0.3 * per + noise)        # 8 % of the variance periodic
+    assert M.lattice_share(img, 64) == pytest.approx(0.083, abs=0.01)
+    assert M.lattice_peak(img, 64) < 3            # the first-order peak does not see it
+    assert M.lattice_peak_orders(img, 64, 4) > 5
+    assert 0.6 < M.lattice_peak_orders(noise, 64, 4) < 1.4
+    assert len(M.harmonics(4)) == 80 and M.harmonics(1) == list(M.HARMONICS)
+    with pytest.raises(ValueError):
+        M.lattice_peak_orders(noise, 6, 4)         # 4 cycles per 6 px is beyond the Nyquist frequency

@@ -75,9 +75,17 @@ def lattice_share(img, tile: int) -> float:
 HARMONICS = ((1, 0), (-1, 0), (0, 1), (0, -1), (1, 1), (1, -1), (-1, 1), (-1, -1))
 
 
-def lattice_peaks(img, tile: int, ring: int = 6) -> np.ndarray:
-    """The 8 per-harmonic ratios behind :func:`lattice_peak`, in the order of ``HARMONICS``
-    ((x, y) cycles per tile)."""
+def harmonics(order: int) -> list[tuple[int, int]]:
+    """Lattice harmonics (a, b) cycles per tile with 1 <= max(|a|, |b|) <= order; order 1 = HARMONICS."""
+    if order == 1:
+        return list(HARMONICS)
+    return [(a, b) for b in range(-order, order + 1) for a in range(-order, order + 1)
+            if (a, b) != (0, 0)]
+
+
+def lattice_peaks(img, tile: int, ring: int = 6, order: int = 1) -> np.ndarray:
+    """The per-harmonic ratios behind :func:`lattice_peak`, in the order of :func:`harmonics`
+    ((x, y) cycles per tile; order 1: ``HARMONICS``)."""
     g = _whole_cells(luminance(img), tile)
     t = int(tile)
     h, w = g.shape
@@ -98,8 +106,11 @@ def lattice_peaks(img, tile: int, ring: int = 6) -> np.ndarray:
     dy, dx = np.mgrid[-r : r + 1, -r : r + 1]
     keep = np.maximum(np.abs(dy), np.abs(dx)) >= 2          # exclude the bin and its neighbours
     dy, dx = dy[keep], dx[keep]
-    out = np.empty(len(HARMONICS))
-    for n, (a, b) in enumerate(HARMONICS):
+    hs = harmonics(order)
+    if order * ny > h // 2 or order * nx > w // 2:
+        raise ValueError(f"harmonics of order {order} of a {t} px lattice are beyond the Nyquist frequency")
+    out = np.empty(len(hs))
+    for n, (a, b) in enumerate(hs):
         ky, kx = b * ny, a * nx
         bg = np.median(at(ky + dy, kx + dx)) / math.log(2)
         out[n] = at(ky, kx) / bg if bg > 0 else np.inf
@@ -115,6 +126,14 @@ def lattice_peak(img, tile: int, ring: int = 6) -> float:
     (each harmonic ~ Exp(1); a real image has 4 independent ones, so a single image scatters by about
     +-0.5)."""
     return float(np.mean(lattice_peaks(img, tile, ring)))
+
+
+def lattice_peak_orders(img, tile: int, order: int = 4, ring: int = 6) -> float:
+    """Like :func:`lattice_peak` but averaged over all harmonics up to ``order`` cycles per tile in x and
+    y (80 for order 4): a lattice whose first harmonics are evened out but whose shared content is finer
+    (corner and edge patches at fixed in-tile positions) still shows here. 1 for a random texture
+    (40 independent values for order 4, so one image scatters by about +-0.16)."""
+    return float(np.mean(lattice_peaks(img, tile, ring, order)))
 
 
 # ------------------------------------------------------------------------------------ seams and cuts
