@@ -122,7 +122,8 @@ def _local_rows():
                     f"| {c} | {n} | {name} | {m('cluster_max'):.0f} | {m('cluster_mean'):.2f} "
                     f"| {m('checker_fraction'):.3f} | {m('checker_max'):.1f} | {m('periodic_max'):.0f} "
                     f"(worst {worst['periodic_worst_offset']}) | {m('tile_periodic_max'):.1f} | {m('run_max'):.1f} "
-                    f"| {m('axis_equal'):.3f} | {m('diagonal_equal'):.3f} | {m('axis_diagonal'):.3f} |")
+                    f"| {m('axis_equal'):.3f} | {m('diagonal_equal'):.3f} | {m('axis_diagonal'):.3f} "
+                    f"| {m('tile_freq_min'):.2f} - {m('tile_freq_max'):.2f} |")
                 print(rows[-1], flush=True)
     return rows
 
@@ -180,9 +181,10 @@ def main() -> None:
         "period d), the worst offset's region (worst offset of the worst seed); tiles: the same on tile "
         "indices. Runs: longest line of one color along a row, column or diagonal. Axis/diagonal: "
         "P(c(p) = c(p+d)) for the 4 axis and the 4 diagonal neighbours, and their ratio (1 = isotropic). "
+        "Tile frequencies: the rarest and the most frequent of the C^4 tiles relative to 1/C^4. "
         "Functions: `core/tiling_measures.py` (`local_report`).\n\n"
-        "| C | window | method | max cluster | mean cluster | checkerboard blocks | max checkerboard domain | max periodic region | max periodic region, tiles | longest run | equal axis | equal diagonal | diagonal / axis |\n"
-        "|---|---|---|---|---|---|---|---|---|---|---|---|---|\n" + "\n".join(local) + "\n"
+        "| C | window | method | max cluster | mean cluster | checkerboard blocks | max checkerboard domain | max periodic region | max periodic region, tiles | longest run | equal axis | equal diagonal | diagonal / axis | tile frequencies x uniform |\n"
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n" + "\n".join(local) + "\n"
     )
     print(write_section("tiling", "Corner tilings: clusters, repetition, local structure, throughput",
                         "python bench/tiling.py", body))

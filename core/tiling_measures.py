@@ -206,6 +206,14 @@ def runs(corners: np.ndarray) -> dict:
     return out
 
 
+def tile_frequency_range(corners: np.ndarray, colors: int) -> tuple[float, float]:
+    """Smallest and largest tile frequency relative to uniform (1/C**4) over all C**4 tiles (0 if a
+    tile never occurs). Anti-correlated colors make tiles with equal corners rarer."""
+    t = tiles_from_corners(np.asarray(corners), colors)
+    f = np.bincount(t.ravel(), minlength=colors ** 4) / t.size * colors ** 4
+    return float(f.min()), float(f.max())
+
+
 def local_report(corners: np.ndarray, colors: int, offsets=None) -> dict:
     """Everything local of a corner grid: clusters, checkerboard domains, locally periodic regions of
     corners and of tiles, runs and direction statistics (issue #12)."""
@@ -217,6 +225,7 @@ def local_report(corners: np.ndarray, colors: int, offsets=None) -> dict:
                periodic_offsets=pr["offsets"])
     pt = periodic_regions(tiles_from_corners(k, colors), offsets)
     out.update(tile_periodic_max=pt["periodic_max"], tile_periodic_worst_offset=pt["periodic_worst_offset"])
+    out["tile_freq_min"], out["tile_freq_max"] = tile_frequency_range(k, colors)
     out["runs"] = runs(k)
     out["run_max"] = max(v[1] for v in out["runs"].values())
     out.update(direction_stats(k))

@@ -4,7 +4,8 @@ import numpy as np
 import pytest
 
 from core.tiling_measures import (checkerboard_domains, checkerboard_mask, direction_stats, equal_fraction,
-                                  iid_reference, local_report, periodic_regions, runs, small_offsets)
+                                  iid_reference, local_report, periodic_regions, runs, small_offsets,
+                                  tile_frequency_range)
 
 
 def _checkerboard(n):
@@ -113,3 +114,10 @@ def test_local_report_and_iid_reference():
     assert rep["checker_max"] == 128 * 128 and rep["cluster_max"] == 1
     assert rep["tile_periodic_max"] >= 127 * 126
     assert equal_fraction(_checkerboard(9), (2, 0)) == 1.0
+
+
+def test_tile_frequency_range():
+    lo, hi = tile_frequency_range(np.random.default_rng(0).integers(0, 2, (300, 300)), 2)
+    assert 0.9 < lo <= 1 <= hi < 1.1
+    lo, hi = tile_frequency_range(_checkerboard(20), 2)  # only the two checkerboard tiles
+    assert lo == 0 and abs(hi - 8) < 0.05  # each of the two tiles on half the cells: 8x uniform
