@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import skimage.data
+from scipy import ndimage
 
 from core.errors import CornerTilesError
 from core.packing import get_packing
@@ -323,3 +324,51 @@ def test_cli_build_without_colors_and_tile_size(tmp_path):
     assert main(["texture", "build", "--example", str(path), "--out", str(tmp_path / "set"), "--quiet"]) == 0
     meta = read_tileset(tmp_path / "set").meta
     assert (meta["colors"], meta["tile_size"]) == (4, 16)
+
+
+def _courses(size=256, period=32, seed=0):
+    """A synthetic floor of 32 px courses: dark 2 px gaps, one random grey level and grain per
+    course section, joints at random places."""
+    rng = np.random.default_rng(seed)
+    img = np.zeros((size, size))
+    for y0 in range(0, size, period):
+        x = -int(rng.integers(0, 60))
+        while x < size:
+            length = int(rng.integers(40, 90))
+            img[y0 : y0 + period, max(0, x) : x + length] = rng.uniform(0.35, 0.8)
+            img[y0 : y0 + period, max(0, x) : max(0, x) + 1] = 0.15
+            x += length
+        img[y0 : y0 + 2] = 0.1
+    img += 0.05 * ndimage.gaussian_filter(rng.standard_normal((size, size)), (0.6, 4))
+    return np.round(np.clip(img, 0, 1) * 255).astype(np.uint8)
+
+
+def test_structure_period_found_in_courses_and_not_in_random_textures():
+    from core.texture.build import structure_periods
+
+    assert structure_periods(_courses(period=32)) == (32, 0)
+    assert structure_periods(_courses(period=48).T) == (0, 48)
+    assert structure_periods(skimage.data.gravel()) == (0, 0)
+    assert structure_periods(skimage.data.grass()) == (0, 0)
+    assert structure_periods(np.zeros((64, 64), np.uint8)) == (0, 0)
+
+
+def test_structured_example_keeps_its_courses_across_every_tile():
+    """With a tile size that is a multiple of the course period every patch is taken at one phase:
+    every tile pixel at in-tile row r comes from an example row congruent to phase + r, so gaps run
+    straight across cuts and tile borders. Without the alignment they do not."""
+    from core.texture.build import default_tile_size
+
+    ex = _courses(period=32)
+    assert default_tile_size([ex]) % 32 == 0
+    ts = build_tileset([load_example(ex, name="courses")], 2, 64, seed=3)
+    assert ts.meta["method"]["structure_period"] == [32, 0] and ts.meta["method"]["structure_aligned"]
+    rows = ts.tile_maps[..., 1].astype(np.int64) - np.arange(64)[None, :, None]
+    assert np.unique(rows % 32).size == 1
+    off = build_tileset([load_example(ex, name="courses")], 2, 64, seed=3, structure=False)
+    assert not off.meta["method"]["structure_aligned"]
+    rows = off.tile_maps[..., 1].astype(np.int64) - np.arange(64)[None, :, None]
+    assert np.unique(rows % 32).size > 1
+    # a tile size that is no multiple of the period cannot keep the courses: no alignment
+    odd = build_tileset([load_example(ex, name="courses")], 2, 48, seed=3)
+    assert odd.meta["method"]["structure_period"] == [32, 0] and not odd.meta["method"]["structure_aligned"]

@@ -162,12 +162,23 @@ AUTO_TILE_MAX = 128      # automatic tile sizes stay at or below this (build tim
 def default_tile_size(examples) -> int:
     """The tile size a build picks when none is given: the largest multiple of 16 px up to
     ``AUTO_TILE_MAX`` whose corner patch (tile + overlap) fits three times into the smallest example
-    side, so that the example has room for distinct centre patches (measured in docs/texture.md)."""
+    side, so that the example has room for distinct centre patches (measured in docs/texture.md).
+    A single example with a structure period (:func:`structure_periods`) gets the largest multiple
+    of it (and of 2) that fits instead."""
     sides = []
     for e in examples:
         a = e.color if isinstance(e, Example) else np.asarray(e)
         sides.append(min(a.shape[:2]))
     side = min(sides) if sides else 0
+    if len(examples) == 1:
+        # a structured example (courses of bricks, planks, tiles): a multiple of its period, so
+        # the courses run on across tile borders
+        py, px = structure_periods(examples[0])
+        step = math.lcm(*(p for p in (py, px, 2) if p))
+        if step > 2:
+            for t in range(AUTO_TILE_MAX // step * step, 0, -step):
+                if t >= MIN_TILE and 3 * (t + default_overlap(t)) <= side:
+                    return t
     for t in range(AUTO_TILE_MAX, MIN_TILE - 1, -16):
         if 3 * (t + default_overlap(t)) <= side:
             return t
@@ -176,6 +187,60 @@ def default_tile_size(examples) -> int:
 
 def default_cut_band(tile: int) -> int:
     return max(4, tile // 8)
+
+
+PERIOD_MIN = 8            # shortest structure period looked for (px)
+PERIOD_STRENGTH = 0.5     # autocorrelation of the edge map at the period
+PERIOD_PROMINENCE = 0.3   # ... above its lowest value between half the period and the period
+
+
+def _edge_autocorrelation(g: np.ndarray, axis: int) -> np.ndarray:
+    """Normalised autocorrelation along ``axis`` of the gradient magnitude across it (lines such as
+    mortar or plank gaps), averaged over the other axis; lags 0 .. n-1, unbiased."""
+    d = np.abs(np.diff(g, axis=axis))
+    d = d - d.mean(axis=axis, keepdims=True)
+    n = d.shape[axis]
+    f = np.fft.rfft(d, 2 * n, axis=axis)
+    a = np.fft.irfft(np.abs(f) ** 2, axis=axis).take(np.arange(n), axis=axis).mean(axis=1 - axis)
+    a = a / np.arange(n, 0, -1)
+    return a / (a[0] + 1e-30)
+
+
+def structure_periods(example) -> tuple[int, int]:
+    """The example's structure period (rows, columns) in px, 0 where it has none: the shortest lag
+    whose edge-map autocorrelation is a local maximum of at least ``PERIOD_STRENGTH`` and stands
+    ``PERIOD_PROMINENCE`` above the lowest value since half that lag (courses of bricks, planks or
+    floor tiles; random textures and perspective photos have none)."""
+    a = example.color if isinstance(example, Example) else np.asarray(example)
+    g = a.astype(np.float64)
+    if g.ndim == 3:
+        g = g[..., : min(3, g.shape[2])].mean(axis=2)
+    out = []
+    for axis in (0, 1):
+        n = g.shape[axis]
+        ac = _edge_autocorrelation(g, axis) if n > 3 * PERIOD_MIN else np.zeros(1)
+        found = 0
+        for lag in range(PERIOD_MIN, n // 3):
+            v = ac[lag]
+            if v >= PERIOD_STRENGTH and v >= ac[lag - 1] and v >= ac[lag + 1] \
+                    and v - ac[lag // 2 : lag].min() >= PERIOD_PROMINENCE:
+                # thin lines (a 2 px gap) give side peaks next to the period: take the strongest
+                # lag close after the first one found
+                found = lag + int(np.argmax(ac[lag : lag + lag // 4 + 1]))
+                break
+        out.append(found)
+    return out[0], out[1]
+
+
+def _on_phase(n_rows: int, n_cols: int, period: tuple[int, int], target: tuple[int, int]) -> np.ndarray:
+    """Positions (row, column) of a placement map whose row and column are congruent to ``target``
+    modulo the structure period (no constraint on an axis whose period is 0)."""
+    ok = np.ones((n_rows, n_cols), bool)
+    if period[0]:
+        ok &= ((np.arange(n_rows) - target[0]) % period[0] == 0)[:, None]
+    if period[1]:
+        ok &= ((np.arange(n_cols) - target[1]) % period[1] == 0)[None, :]
+    return ok
 
 
 BALANCE_HARMONICS = 2   # lattice harmonics (cycles per tile) the low-frequency balance evens out
@@ -208,7 +273,7 @@ def build_tileset(examples, colors: int | None = None, tile_size: int | None = N
                   margin: int | None = None,
                   coverage_bias: float = 1.5, structure_weight: float = 0.0, cut_band: int | None = None,
                   candidates: int = 24, balance: float = 1.0, cover_weight: float = 0.5,
-                  edge_patches: bool = True) -> TileSet:
+                  edge_patches: bool = True, structure: bool = True) -> TileSet:
     """Build a texture tile set; write it to ``out`` (atomically) if given. Returns the :class:`TileSet`.
 
     ``colors`` None: ``DEFAULT_COLORS``; ``tile_size`` None: :func:`default_tile_size` of the examples.
@@ -293,6 +358,13 @@ def build_tileset(examples, colors: int | None = None, tile_size: int | None = N
     K = work[0].shape[2]
     report("read", 1.0)
 
+    # structure: with one example whose courses repeat every p px, and a tile size that is a
+    # multiple of p, every patch is taken at the same phase, so the courses continue across cuts
+    # and tile borders (the first corner patch sets the phase)
+    periods = structure_periods(exs[0]) if (E == 1 and structure) else (0, 0)
+    period = tuple(p if p and T % p == 0 else 0 for p in periods)
+    phase = None
+
     # 1. corner patches -------------------------------------------------------------------------
     corner_src = np.zeros((c, 3), np.int64)  # example, y0, x0 (top-left of the S x S patch)
     # Content around a corner repeats wherever that color occurs, so a corner patch should be
@@ -327,6 +399,15 @@ def build_tileset(examples, colors: int | None = None, tile_size: int | None = N
         cands = []
         for _ in range(64):
             y, x = int(rng.integers(0, h - S + 1)), int(rng.integers(0, wd - S + 1))
+            if phase is not None:   # the lattice point (patch centre) on the structure's phase
+                for k, (v, lim) in enumerate(((y, h - S), (x, wd - S))):
+                    if period[k]:
+                        v -= (v + S // 2 - phase[k]) % period[k]
+                        v = v + period[k] if v < 0 else v
+                        if k == 0:
+                            y = min(v, lim)
+                        else:
+                            x = min(v, lim)
             d = min((max(abs(y - py), abs(x - px)) for py, px in used[e]), default=1e9)
             pc = work[e][y : y + S, x : x + S]
             seam = fit(pc, pc) + sum(fit(pc, work[k_e][k_y : k_y + S, k_x : k_x + S])
@@ -339,6 +420,8 @@ def build_tileset(examples, colors: int | None = None, tile_size: int | None = N
         _, _, _, y, x = min(far, key=lambda cd: cd[1] / mp + cd[2] / ms)
         used[e].append((y, x))
         corner_src[col] = (e, y, x)
+        if phase is None:
+            phase = ((y + S // 2) % period[0] if period[0] else 0, (x + S // 2) % period[1] if period[1] else 0)
         report("corners", (col + 1) / c)
 
     def patch(col):
@@ -417,6 +500,12 @@ def build_tileset(examples, colors: int | None = None, tile_size: int | None = N
                         if (e, d) not in ecorr:
                             ecorr[(e, d)] = quilt.Correlator(work[e] if d == 0 else work[e].transpose(1, 0, 2), emask)
                         dmap = ecorr[(e, d)].relative_ssd(tmpl)
+                        if any(period):
+                            # example row/column of strip position (k, t): d = 0 (ey + k + h, ex + t),
+                            # tile (k, q_e + t); d = 1 transposed: (px + t, py + k + h), tile (q_e + t, k)
+                            want = ((phase[0] - h_e, phase[1] + q_e) if d == 0 else (phase[1] - h_e, phase[0] + q_e))
+                            per = period if d == 0 else period[::-1]
+                            dmap = np.where(_on_phase(*dmap.shape, per, want), dmap, np.inf)
                         r = edge_excl[e]
                         free = dmap.copy()
                         for py, px in edge_used[(e, d)]:
@@ -540,6 +629,8 @@ def build_tileset(examples, colors: int | None = None, tile_size: int | None = N
         cands = []
         for e in allowed:
             d = corr[e].relative_ssd(tmpl)
+            if any(period):     # tile row m <-> centre row 0: py - m on the phase
+                d = np.where(_on_phase(*d.shape, period, (phase[0] + m, phase[1] + m)), d, np.inf)
             full_d = d.copy()
             r = excl[e]
             for py, px in centre_used[e] + corner_places[e]:
@@ -670,6 +761,7 @@ def build_tileset(examples, colors: int | None = None, tile_size: int | None = N
             "cut_band": int(min(w, cut_band)), "candidates": n_cand, "balance": balance,
             "cover_weight": cover_weight,
             "edge_patches": ({"strip": h_e, "corner": q_e, "overlap": oe} if use_edges else None),
+            "structure_period": [int(p) for p in periods], "structure_aligned": bool(any(period)),
             "build_seconds": round(time.perf_counter() - t0, 3),
         },
         "created_by": f"corner-tiles {_version()}",
