@@ -372,3 +372,17 @@ def test_structured_example_keeps_its_courses_across_every_tile():
     # a tile size that is no multiple of the period cannot keep the courses: no alignment
     odd = build_tileset([load_example(ex, name="courses")], 2, 48, seed=3)
     assert odd.meta["method"]["structure_period"] == [32, 0] and not odd.meta["method"]["structure_aligned"]
+
+
+def test_cli_notes_a_tile_size_that_breaks_the_courses(tmp_path, capsys):
+    from core.cli import main
+
+    path = tmp_path / "courses.png"
+    write_png(path, _courses(period=32)[:, :, None])
+    assert main(["texture", "build", "--example", str(path), "--colors", "2", "--tile-size", "48",
+                 "--out", str(tmp_path / "a"), "--quiet"]) == 0
+    out = capsys.readouterr().out
+    assert "repeat every 32 px" in out and "--tile-size 32" in out
+    assert main(["texture", "build", "--example", str(path), "--colors", "2", "--tile-size", "64",
+                 "--out", str(tmp_path / "b"), "--quiet"]) == 0
+    assert "note:" not in capsys.readouterr().out

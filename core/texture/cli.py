@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import argparse
 import sys
 from pathlib import Path
@@ -124,6 +126,13 @@ def _build(args) -> int:
     print(f"wrote {ts.path} ({ts.colors ** 4} tiles of {ts.tile_size} px, atlas "
           f"{ts.meta['atlas_size'][0]}x{ts.meta['atlas_size'][1]}, channels {', '.join(ts.channel_names)}, "
           f"{ts.meta['method']['build_seconds']} s)")
+    method = ts.meta["method"]
+    per = [p for p in method.get("structure_period", []) if p]
+    if per and not method.get("structure_aligned"):
+        step = math.lcm(*per, 2)
+        print(f"note: the example's courses repeat every {' x '.join(str(p) for p in per)} px; a tile size "
+              f"that is a multiple of {step} px keeps them continuous across tiles (e.g. --tile-size "
+              f"{max(step, ts.tile_size // step * step)})")
     return 0
 
 
