@@ -3,9 +3,10 @@
 Run: .venv/bin/python bench/tiling_texture.py   (writes the "tiling-texture" section of docs/benchmarks.md)
 
 Does the deterministic color function show less local repetition *in the texture* than the
-stochastic one? For each example (scikit-image gravel, grass), C = 2 and 3 and 64 px tiles, one tile
-set (core.texture.build_tileset, seed 1) is rendered at one pixel per texel (2048 x 2048 px: 32 x 32
-cells, core.texture.render_tiles) with the tile layouts of the stochastic function, our deterministic
+stochastic one? For each example (scikit-image gravel, grass), C = 2 and 3 with 64 px tiles and C = 4
+with 128 px tiles (the builder's defaults for these examples), one tile
+set (core.texture.build_tileset, seed 1) is rendered at one pixel per texel (2048 x 2048 px,
+core.texture.render_tiles) with the tile layouts of the stochastic function, our deterministic
 function and the previous deterministic function (kept in bench/tiling.py for comparison), for
 several tiling seeds, and measured with core.texture.measures: the local autocorrelation peak (mean
 over 512 px windows of the strongest autocorrelation at a shift beyond 32 px: local repetition), the
@@ -31,20 +32,19 @@ from core.texture.preview import render_tiles  # noqa: E402
 from core.tiles import tiles_from_corners  # noqa: E402
 
 EXAMPLES = ("gravel", "grass")
-COLORS = (2, 3)
-TILE = 64
-CELLS = 32  # 32 x 32 cells of 64 px = 2048 x 2048 px
+CONFIGS = ((2, 64), (3, 64), (4, 128))  # (C, tile size in px)
+SIZE = 2048  # px of the square render
 SEEDS = (0, 1, 2)
 ORIGIN = (100, -40)
 
 
-def layouts(c: int, seed: int) -> dict:
+def layouts(c: int, seed: int, cells: int) -> dict:
     """Tile grids (row 0 = south, as core.texture.preview.tile_grid_for gives them)."""
     i0, j0 = ORIGIN
-    j, i = np.mgrid[j0 : j0 + CELLS + 1, i0 : i0 + CELLS + 1]
+    j, i = np.mgrid[j0 : j0 + cells + 1, i0 : i0 + cells + 1]
     return {
-        "stochastic": lattice.tile_grid(i0, j0, CELLS, CELLS, c, "stochastic", seed),
-        "deterministic (ours)": lattice.tile_grid(i0, j0, CELLS, CELLS, c, "deterministic", seed),
+        "stochastic": lattice.tile_grid(i0, j0, cells, cells, c, "stochastic", seed),
+        "deterministic (ours)": lattice.tile_grid(i0, j0, cells, cells, c, "deterministic", seed),
         "deterministic, old (rejected)": tiles_from_corners(old_deterministic(i, j, c, seed), c),
     }
 
@@ -52,34 +52,34 @@ def layouts(c: int, seed: int) -> dict:
 def main() -> None:
     rows = []
     for ex in EXAMPLES:
-        for c in COLORS:
+        for c, tile in CONFIGS:
             t0 = time.perf_counter()
-            ts = build_tileset([f"skimage:{ex}"], colors=c, tile_size=TILE, seed=1)
+            ts = build_tileset([f"skimage:{ex}"], colors=c, tile_size=tile, seed=1)
             build = time.perf_counter() - t0
             res: dict = {}
             for seed in SEEDS:
-                for name, tiles in layouts(c, seed).items():
-                    img = render_tiles(ts, tiles, TILE)
+                for name, tiles in layouts(c, seed, SIZE // tile).items():
+                    img = render_tiles(ts, tiles, tile)
                     g = measures.luminance(img)
                     r = res.setdefault(name, {"local": [], "global": [], "nd": []})
                     r["local"].append(measures.local_autocorr_peak(g, 512, 32))
                     r["global"].append(measures.autocorr_peak(g, 32)[0])
                     r["nd"].append(measures.near_duplicate_share(g))
             for name, r in res.items():
-                rows.append(f"| {ex} | {c} | {name} | {np.mean(r['local']):.3f} ({min(r['local']):.3f}-{max(r['local']):.3f}) "
+                rows.append(f"| {ex} | {c} | {tile} | {name} | {np.mean(r['local']):.3f} ({min(r['local']):.3f}-{max(r['local']):.3f}) "
                             f"| {np.mean(r['global']):.3f} | {np.mean(r['nd']):.3f} ({min(r['nd']):.3f}-{max(r['nd']):.3f}) |")
                 print(rows[-1], f"(build {build:.0f} s)", flush=True)
     body = (
-        f"Examples scikit-image {', '.join(EXAMPLES)}; C = {', '.join(map(str, COLORS))}, {TILE} px tiles, no gutter, "
-        f"tile-set seed 1 (`core.texture.build_tileset` defaults otherwise); renders of {CELLS} x {CELLS} cells "
-        f"at one pixel per texel ({CELLS * TILE} px square, nearest) from lattice point {ORIGIN}; means "
+        f"Examples scikit-image {', '.join(EXAMPLES)}; (C, tile px) = {', '.join(map(str, CONFIGS))}, no gutter, "
+        f"tile-set seed 1 (`core.texture.build_tileset` defaults otherwise); renders of {SIZE} px square at one "
+        f"pixel per texel (nearest) from lattice point {ORIGIN}; means "
         f"(and ranges) over tiling seeds {SEEDS}. Local AC peak: mean over 512 px windows of the strongest "
         "normalised autocorrelation at a shift beyond 32 px (`measures.local_autocorr_peak`); global AC "
         "peak: the same over the whole image (`measures.autocorr_peak`); near duplicates: share of 32 px "
         "patches with a near copy elsewhere (`measures.near_duplicate_share`, d < 0.1). Lower is less "
         "repetition.\n\n"
-        "| example | C | tiling | local AC peak | global AC peak | near-duplicate patches |\n"
-        "|---|---|---|---|---|---|\n" + "\n".join(rows) + "\n"
+        "| example | C | tile px | tiling | local AC peak | global AC peak | near-duplicate patches |\n"
+        "|---|---|---|---|---|---|---|\n" + "\n".join(rows) + "\n"
     )
     print(write_section("tiling-texture", "Corner tilings on rendered textures: local repetition per color function",
                         "python bench/tiling_texture.py", body))
