@@ -171,3 +171,35 @@ def test_seam_cost_counts_the_pair_the_cut_shows():
     b2[:, 1] = a2[:, 1] + 0.01
     a2[:, 2] = b2[:, 2] + 0.01
     assert (quilt.min_cut_path(quilt.seam_cost(a2, b2)) == 1).all()
+
+
+def _staircase_cost(b, side, top, out_side, out_top, out_in_side, out_in_top):
+    """Total squared difference of every pixel pair a staircase shows (brute-force reference)."""
+    n = len(b)
+    img = np.where((np.arange(n)[None, :] < np.asarray(b)[:, None])[..., None], side, top)
+    big = np.zeros((n + 2, n + 2, side.shape[2]))
+    kind = np.zeros((n + 2, n + 2), int)                # 1 side strip, 2 top strip, 0 unused
+    big[1:-1, 1:-1] = img
+    kind[1:-1, 1:-1] = np.where(np.arange(n)[None, :] < np.asarray(b)[:, None], 1, 2)
+    big[1:-1, 0], kind[1:-1, 0] = out_side, 1
+    big[0, 1:-1], kind[0, 1:-1] = out_top, 2
+    big[-1, 1:-1], kind[-1, 1:-1] = out_in_side, 1
+    big[1:-1, -1], kind[1:-1, -1] = out_in_top, 2
+    total = 0.0
+    for (y0, x0), (y1, x1) in (((slice(None), slice(None, -1)), (slice(None), slice(1, None))),
+                               ((slice(None, -1), slice(None)), (slice(1, None), slice(None)))):
+        ka, kb = kind[y0, x0], kind[y1, x1]
+        shown = (ka > 0) & (kb > 0) & (ka != kb)
+        total += (((big[y0, x0] - big[y1, x1]) ** 2).sum(axis=-1) * shown).sum()
+    return total
+
+
+def test_staircase_cut_is_the_cheapest_monotone_staircase():
+    rng = np.random.default_rng(11)
+    n = 4
+    for _ in range(6):
+        args = [rng.random((n, n, 2)), rng.random((n, n, 2))] + [rng.random((n, 2)) for _ in range(4)]
+        b = quilt.staircase_cut(*args)
+        assert all(0 <= b[i] <= n for i in range(n)) and all(b[i] <= b[i + 1] for i in range(n - 1))
+        best = min(_staircase_cost(bb, *args) for bb in itertools.combinations_with_replacement(range(n + 1), n))
+        assert _staircase_cost(b, *args) == pytest.approx(best)

@@ -273,7 +273,7 @@ def build_tileset(examples, colors: int | None = None, tile_size: int | None = N
                   margin: int | None = None,
                   coverage_bias: float = 1.5, structure_weight: float = 0.0, cut_band: int | None = None,
                   candidates: int = 24, balance: float = 1.0, cover_weight: float = 0.5,
-                  edge_patches: bool = True, structure: bool = True) -> TileSet:
+                  edge_patches: bool = True, structure: bool = True, corner_square: int | None = 4) -> TileSet:
     """Build a texture tile set; write it to ``out`` (atomically) if given. Returns the :class:`TileSet`.
 
     ``colors`` None: ``DEFAULT_COLORS``; ``tile_size`` None: :func:`default_tile_size` of the examples.
@@ -458,7 +458,7 @@ def build_tileset(examples, colors: int | None = None, tile_size: int | None = N
     # the edge show the same strip: borders stay continuous, and the strip content now varies
     # with the pair of colors (C^2 contents) instead of with one color.
     h_e = m + min(w, cut_band)      # strip half-width: margin + cut band, so the centre covers the rest
-    q_e = h_e                       # corner squares left to the corner patches
+    q_e = min(h_e, max(m + 2, corner_square)) if corner_square else h_e   # corner squares left to the corner patches
     oe = max(2, ov // 2)            # overlap of an edge patch with a corner patch at each end
     Lx = T - 2 * q_e                # edge patch length
     use_edges = bool(edge_patches) and q_e + oe <= b0 and Lx >= 2 * oe + 4
@@ -526,28 +526,69 @@ def build_tileset(examples, colors: int | None = None, tile_size: int | None = N
                     done_e += 1
                     report("edges", 0.5 + 0.5 * done_e / n_edges)
     t_along = np.arange(Lx)
+    n_q = h_e - q_e                 # side of the squares where a horizontal and a vertical strip overlap
+
+    def strip_take(d, a, b, k_idx, lo):
+        """Where one edge patch covers the tile, and its source there: (slices, take, e, ys, xs)."""
+        e, py, px = edge_src[d, a, b]
+        pl = edge_cut[d, a, b, 0][k_idx][:, None]
+        pr = edge_cut[d, a, b, 1][k_idx][:, None]
+        take = (t_along[None, :] > pl) & ((Lx - 1 - t_along)[None, :] > pr)   # (h_e, Lx): k, along
+        ys = py + k_idx[:, None] + 0 * t_along[None, :]
+        xs = px + t_along[None, :] + 0 * k_idx[:, None]
+        if d == 0:
+            return (slice(lo, lo + h_e), slice(q_e, q_e + Lx)), take, e, ys, xs
+        # transposed source: example row = along, column = across
+        return (slice(q_e, q_e + Lx), slice(lo, lo + h_e)), take.T, e, xs.T, ys.T
+
+    def apply(layer, st):
+        sl, tk, e, yy, xx = st
+        for arr, v in zip(layer, (e, yy, xx)):
+            sub = arr[sl]
+            sub[tk] = v if np.isscalar(v) or np.ndim(v) == 0 else v[tk]
+
+    # the four corners in the frame of the NW one: (top strip index, side strip index, flip rows, flip cols)
+    corner_frames = ((0, 2, False, False), (0, 3, False, True), (1, 2, True, False), (1, 3, True, True))
 
     def overlay_edges(m_e, m_y, m_x, nw, sw, se, ne):
-        """Put the four edge patches of a tile over its corner-patch source map (in place)."""
-        for d, a, b, k_idx, lo in ((0, nw, ne, np.arange(0, h_e) + h_e, 0),
-                                   (0, sw, se, np.arange(T - h_e, T) - T + h_e, T - h_e),
-                                   (1, nw, sw, np.arange(0, h_e) + h_e, 0),
-                                   (1, ne, se, np.arange(T - h_e, T) - T + h_e, T - h_e)):
-            e, py, px = edge_src[d, a, b]
-            pl = edge_cut[d, a, b, 0][k_idx][:, None]
-            pr = edge_cut[d, a, b, 1][k_idx][:, None]
-            take = (t_along[None, :] > pl) & ((Lx - 1 - t_along)[None, :] > pr)   # (h_e, Lx): k, along
-            ys = py + k_idx[:, None] + 0 * t_along[None, :]
-            xs = px + t_along[None, :] + 0 * k_idx[:, None]
-            if d == 0:
-                sl = (slice(lo, lo + h_e), slice(q_e, q_e + Lx))
-                tk, yy, xx = take, ys, xs
-            else:            # transposed source: example row = along, column = across
-                sl = (slice(q_e, q_e + Lx), slice(lo, lo + h_e))
-                tk, yy, xx = take.T, xs.T, ys.T
-            m_e[sl][tk] = e
-            m_y[sl][tk] = yy[tk]
-            m_x[sl][tk] = xx[tk]
+        """Put the four edge patches of a tile over its corner-patch source map (in place). Where
+        a horizontal and a vertical strip overlap (near the corners) a staircase cut between
+        them decides, so each edge's pixels stay its own strip's."""
+        takes = [strip_take(0, nw, ne, np.arange(0, h_e) + h_e, 0),
+                 strip_take(0, sw, se, np.arange(T - h_e, T) - T + h_e, T - h_e),
+                 strip_take(1, nw, sw, np.arange(0, h_e) + h_e, 0),
+                 strip_take(1, ne, se, np.arange(T - h_e, T) - T + h_e, T - h_e)]
+        if n_q <= 0:
+            for st in takes:
+                apply((m_e, m_y, m_x), st)
+            return
+        layers = []
+        for st in takes:
+            lay = (m_e.copy(), m_y.copy(), m_x.copy())
+            apply(lay, st)
+            layers.append(lay)
+        for st in takes:
+            apply((m_e, m_y, m_x), st)          # horizontal first, vertical over them
+        ax = np.arange(q_e - 1, h_e + 1)          # the square and one pixel around it, NW frame
+        for top_i, side_i, fr, fc in corner_frames:
+            rows = T - 1 - ax if fr else ax
+            cols = T - 1 - ax if fc else ax
+            vals = []
+            for lay in (layers[side_i], layers[top_i]):
+                le, ly, lx = (arr[np.ix_(rows, cols)] for arr in lay)
+                v = np.empty(le.shape + (K,))
+                for ee in np.unique(le):
+                    sel = le == ee
+                    v[sel] = work[ee][ly[sel], lx[sel]]
+                vals.append(v)
+            sv, tv = vals
+            b = quilt.staircase_cut(sv[1:-1, 1:-1], tv[1:-1, 1:-1], sv[1:-1, 0], tv[0, 1:-1], sv[-1, 1:-1], tv[1:-1, -1])
+            pick_side = np.arange(n_q)[None, :] < b[:, None]                  # (n_q, n_q), NW frame
+            rr_q, cc_q = rows[1:-1], cols[1:-1]
+            for arr, s_arr, t_arr in zip((m_e, m_y, m_x), layers[side_i], layers[top_i]):
+                blk_s = s_arr[np.ix_(rr_q, cc_q)]
+                blk_t = t_arr[np.ix_(rr_q, cc_q)]
+                arr[np.ix_(rr_q, cc_q)] = np.where(pick_side, blk_s, blk_t)
 
     # 3. tiles -----------------------------------------------------------------------------------
     n_tiles = c ** 4

@@ -177,3 +177,49 @@ def min_cut_paths(err: np.ndarray) -> np.ndarray:
     for i in range(n - 1, 0, -1):
         path[:, i - 1] = path[:, i] + back[rows, i, path[:, i]]
     return path
+
+
+def staircase_cut(side, top, out_side, out_top, out_in_side, out_in_top):
+    """Monotone cut through an n x n overlap square between a side strip (left/below, ``side``)
+    and a top strip (right/above, ``top``), both (n, n, K); row i keeps its first b(i)
+    pixels from the side strip, b non-decreasing. ``out_side`` (n, K): the side strip just left
+    of the square; ``out_top`` (n, K): the top strip just above it; ``out_in_side`` (n, K): the
+    side strip just below it; ``out_in_top`` (n, K): the top strip just right of it. Every
+    pixel pair the cut shows costs its squared difference."""
+    side = np.asarray(side, np.float64)
+    top = np.asarray(top, np.float64)
+    n = side.shape[0]
+
+    def sq(a, b):
+        return ((a - b) ** 2).sum(axis=-1)
+
+    # horizontal pair in row i at boundary b (0..n)
+    hcost = np.empty((n, n + 1))
+    hcost[:, 0] = sq(out_side, top[:, 0])
+    hcost[:, 1:n] = sq(side[:, :-1], top[:, 1:])
+    hcost[:, n] = sq(side[:, -1], out_in_top)
+    # vertical pairs between row i-1 (top strip) and row i (side strip) in columns [b', b)
+    above = np.concatenate([out_top[None], top[:-1]], axis=0)                  # (n, n, K)
+    vpair = sq(above, side)                                                     # (n, n)
+    pref = np.concatenate([np.zeros((n, 1)), np.cumsum(vpair, axis=1)], axis=1)  # (n, n + 1)
+    last = sq(top[-1], out_in_side)                                             # row n-1 over the strip below
+    last_suffix = np.concatenate([np.cumsum(last[::-1])[::-1], [0.0]])          # sum_{j >= b}
+    cost = np.full(n + 1, np.inf)
+    cost[0] = 0.0                      # the boundary before the first row is b = 0 (all top)
+    back = np.zeros((n, n + 1), np.int64)
+    for i in range(n):
+        g = cost - pref[i]
+        run = np.minimum.accumulate(g)
+        arg = np.zeros(n + 1, np.int64)
+        for_b = np.arange(n + 1)
+        # index of the running minimum (first occurrence)
+        is_new = np.concatenate([[True], g[1:] < run[:-1]])
+        arg = np.maximum.accumulate(np.where(is_new, for_b, 0))
+        back[i] = arg
+        cost = hcost[i] + pref[i] + run
+    cost = cost + last_suffix
+    b = np.empty(n, np.int64)
+    b[-1] = int(np.argmin(cost))
+    for i in range(n - 1, 0, -1):
+        b[i - 1] = back[i, b[i]]
+    return b
