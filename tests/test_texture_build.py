@@ -202,6 +202,12 @@ def test_bad_colors_and_tile_sizes(gravel):
     for t in (15, 33, 8):
         with pytest.raises(CornerTilesError, match="tile size"):
             build_tileset([ex], 2, t)
+    for kw, word in (({"candidates": 0}, "candidates"), ({"candidates": 2.5}, "candidates"),
+                     ({"corner_square": -1}, "corner square"), ({"corner_square": 3.5}, "corner square"),
+                     ({"balance": -1}, "balance"), ({"cover_weight": float("nan")}, "cover_weight"),
+                     ({"coverage_bias": "x"}, "coverage_bias"), ({"cut_band": 1}, "cut band")):
+        with pytest.raises(CornerTilesError, match=word):
+            build_tileset([ex], 2, T, **kw)
 
 
 def test_example_too_small_names_the_file(tmp_path):

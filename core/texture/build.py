@@ -315,8 +315,14 @@ def build_tileset(examples, colors: int | None = None, tile_size: int | None = N
     if cut_band < 2:
         raise CornerTilesError(f"the cut band must be at least 2 px, not {cut_band}")
     n_cand = int(candidates)
-    if n_cand < 1:
-        raise CornerTilesError(f"candidates must be at least 1, not {candidates}")
+    if n_cand != candidates or n_cand < 1:
+        raise CornerTilesError(f"candidates must be a whole number of at least 1, not {candidates}")
+    if corner_square is not None and (int(corner_square) != corner_square or corner_square < 0):
+        raise CornerTilesError(f"the corner square must be a whole number of pixels >= 0, not {corner_square}")
+    for name, v in (("balance", balance), ("cover_weight", cover_weight), ("coverage_bias", coverage_bias),
+                    ("structure_weight", structure_weight)):
+        if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
+            raise CornerTilesError(f"{name} must be a number >= 0, not {v!r}")
     L = T - 2 * m                   # centre patch size
 
     if out is not None:
@@ -458,7 +464,7 @@ def build_tileset(examples, colors: int | None = None, tile_size: int | None = N
     # the edge show the same strip: borders stay continuous, and the strip content now varies
     # with the pair of colors (C^2 contents) instead of with one color.
     h_e = m + min(w, cut_band)      # strip half-width: margin + cut band, so the centre covers the rest
-    q_e = min(h_e, max(m + 2, corner_square)) if corner_square else h_e   # corner squares left to the corner patches
+    q_e = min(h_e, max(m + 2, int(corner_square))) if corner_square else h_e   # corner squares left to the corner patches
     oe = max(2, ov // 2)            # overlap of an edge patch with a corner patch at each end
     Lx = T - 2 * q_e                # edge patch length
     use_edges = bool(edge_patches) and q_e + oe <= b0 and Lx >= 2 * oe + 4
