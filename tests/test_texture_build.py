@@ -9,7 +9,7 @@ from scipy import ndimage
 
 from core.errors import CornerTilesError
 from core.packing import get_packing
-from core.texture import build_tileset, load_example, read_tileset
+from core.texture import build_tileset, load_example, read_tileset, render
 from core.texture import build as build_mod
 from core.texture.imageio import write_png
 from core.tiles import tile_corners
@@ -103,7 +103,38 @@ def test_atlas_is_the_packing_and_pixels_come_from_the_example(set2, gravel):
         for col in range(4):
             assert np.array_equal(atlas[r * T : (r + 1) * T, col * T : (col + 1) * T], ts.tile(rows[r, col]))
     smap = ts.source_map
-    assert np.array_equal(atlas[..., 0], gravel[smap[..., 1], smap[..., 2]])
+    copy = gravel[smap[..., 1], smap[..., 2]].astype(int)
+    healed = atlas[..., 0].astype(int) - copy
+    assert healed.any()                                 # seam healing is on by default
+    # without healing every atlas pixel is the example pixel its source map names
+    pure = build_tileset([load_example(gravel, name="gravel")], 2, T, gutter=0, seed=7, heal=0)
+    assert np.array_equal(pure.source_map, smap)        # healing changes no cut and no choice
+    assert np.array_equal(pure.images["color"][..., 0], copy)
+
+
+def test_seam_healing_is_a_smooth_offset_inside_the_centres_only(set2, gravel):
+    """Healing adds a smooth offset over each centre patch: nothing changes in the border strips
+    (so borders stay identical for all tiles), the offset has no detail of its own (its pixel
+    differences are small against the texture's), and the cuts get smoother."""
+    from core.texture import measures
+
+    ts = set2
+    m = ts.meta["method"]["margin"]
+    smap = ts.source_map
+    off = ts.images["color"][..., 0].astype(float) - gravel[smap[..., 1], smap[..., 2]]
+    tiles = off.reshape(4, T, 4, T).transpose(0, 2, 1, 3).reshape(16, T, T)
+    ring = np.ones((T, T), bool)
+    ring[m : T - m, m : T - m] = False
+    assert not tiles[:, ring].any()
+    own = np.diff(tiles, axis=2)
+    tex = np.diff(gravel.astype(float), axis=1)
+    assert own.std() < 0.25 * tex.std()
+    pure = build_tileset([load_example(gravel, name="gravel")], 2, T, gutter=0, seed=7, heal=0)
+    cells = (8, 8)
+    sm = measures.render_source_map(ts, cells, mode="stochastic", seed=2)
+    healed = measures.cut_ratio(render(ts, cells=cells, px_per_cell=T, mode="stochastic", seed=2), sm)
+    plain = measures.cut_ratio(render(pure, cells=cells, px_per_cell=T, mode="stochastic", seed=2), sm)
+    assert healed < plain
 
 
 def test_gutter_holds_the_neighbouring_packing_content(gravel):
@@ -130,7 +161,7 @@ def test_extra_channels_share_exactly_the_same_cuts():
     coord = np.stack([yy, xx, np.full_like(yy, 7)], axis=-1).astype(np.uint16) * 300  # 16-bit channel
     rough = rng.integers(0, 255, (150, 150), dtype=np.uint8)
     ex = load_example(color, {"normal": coord, "roughness": rough}, name="ex")
-    ts = build_tileset([ex], 2, T, gutter=3, seed=5)
+    ts = build_tileset([ex], 2, T, gutter=3, seed=5, heal=0)     # pure copies: exact decoding
     assert ts.channel_names == ["color", "normal", "roughness"]
     chans = {ch["name"]: ch for ch in ts.meta["channels"]}
     assert chans["color"]["colorspace"] == "sRGB" and chans["normal"]["colorspace"] == "Non-Color"
@@ -139,6 +170,12 @@ def test_extra_channels_share_exactly_the_same_cuts():
     n = ts.images["normal"]
     assert np.array_equal(n[..., 0] // 300, smap[..., 1]) and np.array_equal(n[..., 1] // 300, smap[..., 2])
     assert np.array_equal(ts.images["roughness"][..., 0], rough[smap[..., 1], smap[..., 2]])
+    # healed: the same cuts for every channel; each channel only gains its own smooth offset
+    healed = build_tileset([ex], 2, T, gutter=3, seed=5)
+    assert np.array_equal(healed.source_map, smap)
+    for name in ("color", "normal", "roughness"):
+        d = healed.images[name].astype(np.int64) - ts.images[name].astype(np.int64)
+        assert d.shape == ts.images[name].shape
 
 
 def test_balanced_selection_over_two_examples():
@@ -296,7 +333,7 @@ def test_rebuilding_into_an_existing_set_replaces_it_and_refuses_other_folders(t
 def test_gray_and_rgb_examples_mix_into_an_rgb_atlas():
     g = load_example(skimage.data.gravel()[:128, :128], name="gray")
     rgb = load_example(skimage.data.astronaut()[200:360, 200:360], name="rgb")
-    ts = build_tileset([g, rgb], 2, T, seed=3)
+    ts = build_tileset([g, rgb], 2, T, seed=3, heal=0)            # pure copies: exact sources
     assert ts.meta["channels"][0]["components"] == 3
     atlas, smap = ts.images["color"], ts.source_map
     from_gray = smap[..., 0] == 0

@@ -202,7 +202,7 @@ def test_render_source_map_names_the_rendered_texels():
 
     rng = np.random.default_rng(11)
     ex = (smooth_noise(rng, 160, 1.5) * 255).astype(np.uint8)
-    ts = build_tileset([load_example(ex, name="noise")], 2, 32, gutter=2, seed=3)
+    ts = build_tileset([load_example(ex, name="noise")], 2, 32, gutter=2, seed=3, heal=0)  # pure copies
     for mode in ("stochastic", "periodic"):
         img = render(ts, cells=(6, 5), origin=(-2, 3), px_per_cell=32, mode=mode, seed=4)
         sm = M.render_source_map(ts, (6, 5), (-2, 3), mode, 4)

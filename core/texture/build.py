@@ -243,6 +243,7 @@ def _on_phase(n_rows: int, n_cols: int, period: tuple[int, int], target: tuple[i
     return ok
 
 
+HEAL_SIGMA = 3.0          # px: seam healing's Gaussian (0: pure pixel copies)
 BALANCE_HARMONICS = 2   # lattice harmonics (cycles per tile) the low-frequency balance evens out
 
 
@@ -273,7 +274,8 @@ def build_tileset(examples, colors: int | None = None, tile_size: int | None = N
                   margin: int | None = None,
                   coverage_bias: float = 1.5, structure_weight: float = 0.0, cut_band: int | None = None,
                   candidates: int = 24, balance: float = 1.0, cover_weight: float = 0.5,
-                  edge_patches: bool = True, structure: bool = True, corner_square: int | None = 4) -> TileSet:
+                  edge_patches: bool = True, structure: bool = True, corner_square: int | None = 4,
+                  heal: float = HEAL_SIGMA) -> TileSet:
     """Build a texture tile set; write it to ``out`` (atomically) if given. Returns the :class:`TileSet`.
 
     ``colors`` None: ``DEFAULT_COLORS``; ``tile_size`` None: :func:`default_tile_size` of the examples.
@@ -320,7 +322,7 @@ def build_tileset(examples, colors: int | None = None, tile_size: int | None = N
     if corner_square is not None and (int(corner_square) != corner_square or corner_square < 0):
         raise CornerTilesError(f"the corner square must be a whole number of pixels >= 0, not {corner_square}")
     for name, v in (("balance", balance), ("cover_weight", cover_weight), ("coverage_bias", coverage_bias),
-                    ("structure_weight", structure_weight)):
+                    ("structure_weight", structure_weight), ("heal", heal)):
         if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
             raise CornerTilesError(f"{name} must be a number >= 0, not {v!r}")
     L = T - 2 * m                   # centre patch size
@@ -640,6 +642,8 @@ def build_tileset(examples, colors: int | None = None, tile_size: int | None = N
     tile_maps = np.zeros((n_tiles, T, T, 3), np.int32)
     centre_src = np.zeros((n_tiles, 3), np.int64)
     order = rng.permutation(n_tiles)
+    base_region = np.zeros((n_tiles, L, L, 3), np.int32)     # source map under each centre patch
+    centre_inside = np.zeros((n_tiles, L, L), bool)           # where the centre patch shows
     for done, t in enumerate(order):
         nw, sw, se, ne = (int(v) for v in tile_corners(t, c))
         # base: which corner patch each pixel shows
@@ -757,6 +761,8 @@ def build_tileset(examples, colors: int | None = None, tile_size: int | None = N
         centre_used[e].append((py, px))
         centre_src[t] = (e, py, px)
         tm = np.stack([m_e, m_y, m_x], axis=-1).astype(np.int32)
+        base_region[t] = tm[region, region]
+        centre_inside[t] = inside[k]
         sub = tm[region, region]
         ins = inside[k]
         sub[ins, 0] = e
@@ -783,10 +789,15 @@ def build_tileset(examples, colors: int | None = None, tile_size: int | None = N
             comps = 4
         dt = np.uint16 if depth == 16 else np.uint8
         img = np.zeros(amap.shape[:2] + (comps,), dt)
+        srcs = [_promote_int(s, comps, depth) for s in srcs]
         for e, s in enumerate(srcs):
-            s = _promote_int(s, comps, depth)
             sel = amap[..., 0] == e
             img[sel] = s[amap[..., 1][sel], amap[..., 2][sel]]
+        if heal > 0:
+            offs = _heal_offsets(srcs, tile_maps, base_region, centre_inside, m, heal)   # (tiles, T, T, comps)
+            off_full = offs[packing].transpose(0, 2, 1, 3, 4).reshape(M * T, M * T, comps)[np.ix_(idx, idx)]
+            top = 65535 if depth == 16 else 255
+            img = np.clip(np.rint(img + off_full), 0, top).astype(dt)
         images[name] = img
         chans.append({"name": name, "file": f"{name}.png", "colorspace": colorspace_for(name),
                       "bit_depth": depth, "components": int(comps)})
@@ -808,6 +819,7 @@ def build_tileset(examples, colors: int | None = None, tile_size: int | None = N
             "cut_band": int(min(w, cut_band)), "candidates": n_cand, "balance": balance,
             "cover_weight": cover_weight,
             "edge_patches": ({"strip": h_e, "corner": q_e, "overlap": oe} if use_edges else None),
+            "heal": float(heal),
             "structure_period": [int(p) for p in periods], "structure_aligned": bool(any(period)),
             "build_seconds": round(time.perf_counter() - t0, 3),
         },
@@ -822,6 +834,45 @@ def build_tileset(examples, colors: int | None = None, tile_size: int | None = N
         write_tileset(ts, out)
         report("write", 1.0)
     return ts
+
+
+def _heal_offsets(srcs, tile_maps, base_region, centre_inside, m: int, sigma: float) -> np.ndarray:
+    """Seam healing: a smooth additive offset over each tile's centre patch that takes up the
+    mismatch along its cut, so no brightness or color step shows there (after Perez et al. 2003's
+    seamless cloning, with a normalised Gaussian instead of a Poisson solve).
+
+    At the centre's own pixels next to its cut the mismatch is (base content - centre content),
+    both known there. It is spread by a Gaussian of ``sigma`` px normalised by the cut's weight
+    (``G*(delta * cut) / G*cut``) and faded out with the distance from the cut, exp(-(d/2 sigma)^2),
+    so only the patch's low-frequency mismatch is corrected and its detail stays as it was. The
+    border strips (margin) are never touched: borders stay identical for all tiles.
+    Returns float offsets (tiles, T, T, components) in the channel's integer units."""
+    n, T = tile_maps.shape[:2]
+    L = T - 2 * m
+    comps = srcs[0].shape[2]
+    out = np.zeros((n, T, T, comps), np.float32)
+
+    def values(maps):
+        v = np.empty(maps.shape[:-1] + (comps,), np.float64)
+        for e, s in enumerate(srcs):
+            sel = maps[..., 0] == e
+            if sel.any():
+                v[sel] = s[maps[..., 1][sel], maps[..., 2][sel]]
+        return v
+
+    for t in range(n):
+        inside = centre_inside[t]
+        if not inside.any():
+            continue
+        cand = values(tile_maps[t, m : T - m, m : T - m])
+        base = values(base_region[t])
+        cut = inside & ~ndimage.binary_erosion(inside)
+        w = ndimage.gaussian_filter(cut.astype(np.float64), sigma)
+        fade = np.exp(-(ndimage.distance_transform_edt(inside) / (2 * sigma)) ** 2)
+        for k in range(comps):
+            o = ndimage.gaussian_filter((base[..., k] - cand[..., k]) * cut, sigma) / np.maximum(w, 1e-9)
+            out[t, m : T - m, m : T - m, k] = np.where(inside, o * fade, 0.0)
+    return out
 
 
 def _promote(wk: np.ndarray, comps: int) -> np.ndarray:
