@@ -31,7 +31,8 @@ in bench/texture.py):
    transition tiles (for semi-stochastic tilings of a globally varying texture).
 6. **All channels alike.** The build computes a *source map* (example, y, x) for every atlas pixel;
    every channel (color, normal, roughness, ...) is read through the same map, so all channels share
-   the same cuts and offsets exactly (no blending anywhere, so seams are pixel copies).
+   the same cuts and offsets exactly (no blending anywhere: pixel copies, plus a smooth per-channel
+   healing offset over each centre patch that takes up the mismatch along its cut; ``heal=0``: none).
 7. **Atlas.** Tiles are laid out in the packing (core.packing); the gutter copies the real
    neighbouring content of the toroidal packing.
 """
@@ -244,7 +245,7 @@ def _on_phase(n_rows: int, n_cols: int, period: tuple[int, int], target: tuple[i
 
 
 HEAL_SIGMA = 3.0          # px: seam healing's Gaussian (0: pure pixel copies)
-BALANCE_HARMONICS = 2   # lattice harmonics (cycles per tile) the low-frequency balance evens out
+BALANCE_HARMONICS = 4    # lattice harmonics (cycles per tile) the balance evens out, weighted 1/order
 
 
 def _available_memory() -> int:
@@ -631,6 +632,8 @@ def build_tileset(examples, colors: int | None = None, tile_size: int | None = N
     harm_x = harm_y
     fy, fx = np.meshgrid(fr, fr, indexing="ij")
     harm_keep = np.tile(((fy > 0) | ((fy == 0) & (fx > 0))).ravel(), k_color)   # one of each conjugate pair
+    # lower harmonics weigh more (1 / order): they are what shows from farther away
+    harm_weight = np.tile((1.0 / np.maximum(np.maximum(abs(fy), abs(fx)), 1)).ravel(), k_color)[harm_keep]
     balance_sum = np.zeros(int(harm_keep.sum()), complex)
     tile_energy = []
     if assign == "balanced":
@@ -748,7 +751,7 @@ def build_tileset(examples, colors: int | None = None, tile_size: int | None = N
         # the mean tile of a tiling is the periodic part of the texture, and its low harmonics are
         # the lattice seen from afar. Greedy vector balancing keeps their running sum small.
         dev = comp[..., :k_color] - mean_color                                          # (nk, T, T, kc)
-        F = (harm_y @ dev.transpose(0, 3, 1, 2) @ harm_x.T).reshape(nk, -1)[:, harm_keep]     # (nk, k*f*g)
+        F = (harm_y @ dev.transpose(0, 3, 1, 2) @ harm_x.T).reshape(nk, -1)[:, harm_keep] * harm_weight  # (nk, k*f*g)
         grow = (np.abs(balance_sum[None] + F) ** 2).sum(axis=1) - float((np.abs(balance_sum) ** 2).sum())
         energy = float(np.median((np.abs(F) ** 2).sum(axis=1))) + 1e-12
         tile_energy.append(energy)
