@@ -13,10 +13,10 @@ left alone; running it again reuses the Group node and Normal Map node it made b
 
 **Index map or live seed.** By default (``live_seed=False``) the group reads the tile index from
 a packed 2039 x 2039 index map holding one full period of the tiling for the chosen seed: about
-1.1x the render time of a plain Image Texture in Cycles, but the seed is baked into the group, so
+1.08-1.13x the render time of a plain Image Texture in Cycles, but the seed is baked into the group, so
 changing it rebuilds the group (:func:`update_tiling_node`). With ``live_seed=True`` the index is
 computed per sample by Math nodes and the group has a ``Seed`` input that can be edited or driven
-freely (1.5x stochastic, 4.7x deterministic; docs/benchmarks.md "shader"). Semi-stochastic
+freely (1.69x stochastic, 10.83x deterministic; docs/benchmarks.md "shader"). Semi-stochastic
 tilings are not periodic and always use the node math.
 
 **Semi-stochastic.** ``mode="semi-stochastic"`` draws each lattice point's color from weights

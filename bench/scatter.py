@@ -199,7 +199,7 @@ def main(argv=None):
         "thins at random, ours keeps rank < 0.5. Spacing ratios: `core.points.measures.open_measures` "
         "(non-toroidal, points within 2 d_max of the border left out), relative to the hexagonal d_max of "
         "the measured density; largest hole = radius of the largest empty circle inside, in d_max.\n\n"
-        f"Building our node group (once per file and tiling mode: the lattice math is ~670 Math nodes) "
+        f"Building our node group (once per file and tiling mode; its node counts: section shader-build) "
         f"took {min(builds):.1f} s here; every later edit only re-evaluates.\n\n"
         "| target points | density | method | points | eval time | δX | δ̄X | largest hole |\n"
         "|---|---|---|---|---|---|---|---|\n" + "\n".join(rows) + "\n"

@@ -153,10 +153,11 @@ def build_times() -> str:
         "",
         "Where the time goes (profiled): every `nodes.new`, `links.new` and property write makes Blender "
         "update the whole tree, so a tree of n nodes costs ~n^2 to build (a new Math node: 0.1-0.3 ms in a "
-        "200-node tree, 4 ms at 1000 nodes). The deterministic lattice math (12 lattice-point fields, 4 "
-        "corner colors) is therefore built as Group nodes of two small shared groups, `CT Lattice Field` "
-        "and `CT Deterministic Color C<C>`, made once per file (same core.formula functions, same values: "
-        "tests/test_shader_build.py, the zero-mismatch bakes of tests/test_shader_group.py). The index-map "
+        "200-node tree, 4 ms at 1000 nodes). The deterministic lattice math (36 lattice-point fields: the "
+        "4 corners' 5x5 stencils; 4 corner colors) is therefore built as Group nodes of two small shared "
+        "groups, `CT Lattice Field` and `CT Deterministic Color C<C>`, made once per file (same core.formula "
+        "functions, same values: tests/test_shader_build.py, the zero-mismatch bakes of "
+        "tests/test_shader_group.py). The index-map "
         "groups have 41 nodes; their time is the numpy tiling of one 2039x2039 period (core.lattice, "
         "computed in 64-row bands) and its PNG encoding.",
         "",

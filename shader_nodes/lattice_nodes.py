@@ -131,7 +131,7 @@ def deterministic_color_nodes(ops: NodeOps, colors: int, seed):
     ``j mod P`` (the period of the tiling, see :func:`index_map`), so the groups take ``i mod P``
     and ``j mod P``, reduced once here for the 4 columns and 4 rows instead of once per group
     (inside, ``mod`` of a reduced value builds no node). Same formula functions, same values; the
-    tree that builds the cell holds a few dozen nodes and Group nodes instead of ~1,400 Math nodes,
+    tree that builds the cell holds ~120 nodes (65 Math, 40 Group) instead of ~1,400 Math nodes,
     and the two groups are built once per file.
     """
     from functools import partial
