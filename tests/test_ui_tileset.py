@@ -245,8 +245,10 @@ def test_auto_tile_size_matches_the_builder(ui):
 
     assert props.DEFAULT_COLORS == build.DEFAULT_COLORS == 4
     for side in range(0, 4097):
+        assert ops.auto_tile_size_for_side(side) == build.tile_size_for_side(side), side
+    for side in (0, 50, 96, 200, 512, 1500):     # examples without courses: the size rule alone
         stand_in = np.broadcast_to(np.uint8(0), (side, side + 7))
-        assert ops.auto_tile_size_for_side(side) == build.default_tile_size([stand_in]), side
+        assert build.default_tile_size([stand_in]) == build.tile_size_for_side(side), side
     assert ops.auto_tile_size_for_side(512) == 128 and ops.auto_tile_size_for_side(128) == 32
 
 

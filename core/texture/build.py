@@ -171,7 +171,7 @@ def default_tile_size(examples) -> int:
         a = e.color if isinstance(e, Example) else np.asarray(e)
         sides.append(min(a.shape[:2]))
     side = min(sides) if sides else 0
-    if len(examples) == 1:
+    if len(examples) == 1 and side > 3 * PERIOD_MIN:
         # a structured example (courses of bricks, planks, tiles): a multiple of its period, so
         # the courses run on across tile borders
         py, px = structure_periods(examples[0])
@@ -180,6 +180,12 @@ def default_tile_size(examples) -> int:
             for t in range(AUTO_TILE_MAX // step * step, 0, -step):
                 if t >= MIN_TILE and 3 * (t + default_overlap(t)) <= side:
                     return t
+    return tile_size_for_side(side)
+
+
+def tile_size_for_side(side: int) -> int:
+    """The size rule of :func:`default_tile_size` alone: the largest multiple of 16 px up to
+    ``AUTO_TILE_MAX`` whose corner patch fits three times into ``side`` px (else ``MIN_TILE``)."""
     for t in range(AUTO_TILE_MAX, MIN_TILE - 1, -16):
         if 3 * (t + default_overlap(t)) <= side:
             return t
@@ -191,6 +197,7 @@ def default_cut_band(tile: int) -> int:
 
 
 PERIOD_MIN = 8            # shortest structure period looked for (px)
+PERIOD_WINDOW = 768       # structure is looked for in a central crop this large
 PERIOD_STRENGTH = 0.5     # autocorrelation of the edge map at the period
 PERIOD_PROMINENCE = 0.3   # ... above its lowest value between half the period and the period
 
@@ -213,7 +220,10 @@ def structure_periods(example) -> tuple[int, int]:
     ``PERIOD_PROMINENCE`` above the lowest value since half that lag (courses of bricks, planks or
     floor tiles; random textures and perspective photos have none)."""
     a = example.color if isinstance(example, Example) else np.asarray(example)
-    g = a.astype(np.float64)
+    # a central crop of at most PERIOD_WINDOW px a side holds every period looked for (< 1/3 of it)
+    y0 = max(0, (a.shape[0] - PERIOD_WINDOW) // 2)
+    x0 = max(0, (a.shape[1] - PERIOD_WINDOW) // 2)
+    g = a[y0 : y0 + PERIOD_WINDOW, x0 : x0 + PERIOD_WINDOW].astype(np.float64)
     if g.ndim == 3:
         g = g[..., : min(3, g.shape[2])].mean(axis=2)
     out = []
