@@ -620,8 +620,6 @@ def build_tileset(examples, colors: int | None = None, tile_size: int | None = N
     wb = min(w, cut_band)           # the centre patch's cuts run in a band this wide
     ring = np.ones((L, L), bool)
     ring[wb : L - wb, wb : L - wb] = False
-    ring_depth = np.minimum(np.minimum(li[:, None], L - 1 - li[:, None]),
-                            np.minimum(li[None, :], L - 1 - li[None, :])).astype(np.float64)
     corr = [quilt.Correlator(wk, ring) for wk in work]
     # distinct centres: every centre keeps this (Chebyshev) distance from the centres used before
     # and from the corner patches, chosen so that all tiles' centres fit into the example
@@ -713,7 +711,6 @@ def build_tileset(examples, colors: int | None = None, tile_size: int | None = N
                 cands.append((v, e, py, px))
                 d[max(0, py - spread) : py + spread + 1, max(0, px - spread) : px + spread + 1] = np.inf
         cands.sort()
-        best_ssd = cands[0][0]
         cands = cands[:n_cand]
         nk = len(cands)
         cand = np.stack([work[e][py : py + L, px : px + L] for _, e, py, px in cands])     # (nk, L, L, K)
@@ -747,6 +744,7 @@ def build_tileset(examples, colors: int | None = None, tile_size: int | None = N
         own[:, region, region] = inside
         # cut error: squared differences of the pixel pairs across the new cuts
         cut_err = np.zeros(nk)
+        n_cross = np.zeros(nk)
         for ax in (1, 2):
             a = [slice(None)] * 3
             b = [slice(None)] * 3
@@ -754,7 +752,7 @@ def build_tileset(examples, colors: int | None = None, tile_size: int | None = N
             cross = own[tuple(a)] != own[tuple(b)]
             dd = ((comp[tuple(a)] - comp[tuple(b)]) ** 2).sum(axis=3)
             cut_err += (dd * cross).sum(axis=(1, 2))
-            n_cross = cross.sum(axis=(1, 2)) if ax == 1 else n_cross + cross.sum(axis=(1, 2))
+            n_cross += cross.sum(axis=(1, 2))
         cut_err = cut_err / np.maximum(n_cross, 1) / neighbour_err
         cover = own.mean(axis=(1, 2))
         # low-frequency balance: Fourier coefficients of the tile at the lowest lattice harmonics;
@@ -861,7 +859,6 @@ def _heal_offsets(srcs, tile_maps, base_region, centre_inside, m: int, sigma: fl
     border strips (margin) are never touched: borders stay identical for all tiles.
     Returns float offsets (tiles, T, T, components) in the channel's integer units."""
     n, T = tile_maps.shape[:2]
-    L = T - 2 * m
     comps = srcs[0].shape[2]
     out = np.zeros((n, T, T, comps), np.float32)
 
