@@ -729,13 +729,18 @@ def build_tileset(examples, colors: int | None = None, tile_size: int | None = N
         tb = np.broadcast_to(tmpl[None], cand.shape)
         inside = np.ones((nk, L, L), bool)
         tr = (0, 2, 1, 3)
-        p_n = quilt.min_cut_paths(side_cost(d2[:, :wb, :].transpose(0, 2, 1), tb[:, :wb + 1].transpose(tr), cand[:, :wb + 1].transpose(tr)))
+        # the four sides' cuts in one batched DP: north and south (a row per column), west and east
+        # (a column per row), each side's depth counted from the centre patch's border
+        paths = quilt.min_cut_paths(np.concatenate([
+            side_cost(d2[:, :wb, :].transpose(0, 2, 1), tb[:, :wb + 1].transpose(tr), cand[:, :wb + 1].transpose(tr)),
+            side_cost(d2[:, ::-1][:, :wb, :].transpose(0, 2, 1), tb[:, ::-1][:, :wb + 1].transpose(tr),
+                      cand[:, ::-1][:, :wb + 1].transpose(tr)),
+            side_cost(d2[:, :, :wb], tb[:, :, :wb + 1], cand[:, :, :wb + 1]),
+            side_cost(d2[:, :, ::-1][:, :, :wb], tb[:, :, ::-1][:, :, :wb + 1], cand[:, :, ::-1][:, :, :wb + 1])]))
+        p_n, p_s, p_w, p_e = paths.reshape(4, nk, L)
         inside &= li[None, :, None] > p_n[:, None, :]
-        p_s = quilt.min_cut_paths(side_cost(d2[:, ::-1][:, :wb, :].transpose(0, 2, 1), tb[:, ::-1][:, :wb + 1].transpose(tr), cand[:, ::-1][:, :wb + 1].transpose(tr)))
         inside &= (L - 1 - li)[None, :, None] > p_s[:, None, :]
-        p_w = quilt.min_cut_paths(side_cost(d2[:, :, :wb], tb[:, :, :wb + 1], cand[:, :, :wb + 1]))
         inside &= li[None, None, :] > p_w[:, :, None]
-        p_e = quilt.min_cut_paths(side_cost(d2[:, :, ::-1][:, :, :wb], tb[:, :, ::-1][:, :, :wb + 1], cand[:, :, ::-1][:, :, :wb + 1]))
         inside &= (L - 1 - li)[None, None, :] > p_e[:, :, None]
         comp = np.repeat(base[None], nk, axis=0)                                          # (nk, T, T, K)
         sub = comp[:, region, region]
