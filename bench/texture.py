@@ -59,6 +59,7 @@ if CORE_DIR:
     sys.path.insert(0, str(Path(CORE_DIR).resolve()))
 from core.texture import build_tileset, load_example, render  # noqa: E402
 from core.texture import measures as M  # noqa: E402
+from core.tiling_measures import cluster_stats  # noqa: E402
 from core.texture.imageio import from_float, write_png  # noqa: E402
 
 PREVIEWS = ROOT / "docs" / "previews"
@@ -305,31 +306,6 @@ def fmt(v: float) -> str:
 # ------------------------------------------------------------------------------ corner-color stats
 
 
-def clusters(colors_grid: np.ndarray) -> tuple[float, int, float]:
-    """Corner-color clusters: mean and largest 4-connected same-color cluster, same-color pair share."""
-    sizes = []
-    for c in np.unique(colors_grid):
-        lab, _ = ndimage.label(colors_grid == c)
-        sizes.extend(np.bincount(lab.ravel())[1:].tolist())
-    same = np.concatenate([(colors_grid[:, 1:] == colors_grid[:, :-1]).ravel(),
-                           (colors_grid[1:] == colors_grid[:-1]).ravel()])
-    return float(np.mean(sizes)), int(np.max(sizes)), float(same.mean())
-
-
-def corner_colors_of(tiles: np.ndarray, c: int) -> np.ndarray:
-    """(H+1, W+1) lattice colors (row 0 = south) decoded from an (H, W) tile grid."""
-    from core.tiles import tile_corners
-
-    nw, sw, se, ne = tile_corners(np.asarray(tiles), c)
-    h, w = tiles.shape
-    out = np.empty((h + 1, w + 1), np.int64)
-    out[:h, :w] = sw
-    out[h, :w] = nw[-1]
-    out[:h, w] = se[:, -1]
-    out[h, w] = ne[-1, -1]
-    return out
-
-
 def own_share(ts) -> float:
     """Mean share of a tile's pixels from its own centre patch (NaN if the build records none)."""
     try:
@@ -434,8 +410,9 @@ def run(args) -> str:
                         sm = M.render_source_map(ts, (n, n), (0, 0), mode, seed)
                         add(f"ct-{tag}{C}", img, sm, T, seed)
                         if name == args.examples[0] and T == args.tile_size[0]:
-                            grid = lattice.tile_grid(0, 0, n, n, C, mode, seed)
-                            color_stats.setdefault((C, mode), []).append(clusters(corner_colors_of(grid, C)))
+                            st = cluster_stats(lattice.corner_grid(0, 0, n, n, C, mode, seed), C)
+                            color_stats.setdefault((C, mode), []).append(
+                                (st["cluster_mean"], st["cluster_max"], st["equal_neighbour_fraction"]))
             if panels and args.previews:
                 PREVIEWS.mkdir(parents=True, exist_ok=True)
                 path = PREVIEWS / f"texture_compare_{name}_t{T}.png"
