@@ -592,15 +592,7 @@ def build_tileset(examples, colors: int | None = None, tile_size: int | None = N
         for top_i, side_i, fr, fc in corner_frames:
             rows = T - 1 - ax if fr else ax
             cols = T - 1 - ax if fc else ax
-            vals = []
-            for lay in (layers[side_i], layers[top_i]):
-                le, ly, lx = (arr[np.ix_(rows, cols)] for arr in lay)
-                v = np.empty(le.shape + (K,))
-                for ee in np.unique(le):
-                    sel = le == ee
-                    v[sel] = work[ee][ly[sel], lx[sel]]
-                vals.append(v)
-            sv, tv = vals
+            sv, tv = (_gather(work, *(arr[np.ix_(rows, cols)] for arr in lay)) for lay in (layers[side_i], layers[top_i]))
             b = quilt.staircase_cut(sv[1:-1, 1:-1], tv[1:-1, 1:-1], sv[1:-1, 0], tv[0, 1:-1], sv[-1, 1:-1], tv[1:-1, -1])
             pick_side = np.arange(n_q)[None, :] < b[:, None]                  # (n_q, n_q), NW frame
             rr_q, cc_q = rows[1:-1], cols[1:-1]
@@ -672,11 +664,7 @@ def build_tileset(examples, colors: int | None = None, tile_size: int | None = N
         m_e = m_e.copy()
         if use_edges:
             overlay_edges(m_e, m_y, m_x, nw, sw, se, ne)
-        base = np.empty((T, T, K))
-        for e in range(E):
-            sel = m_e == e
-            if sel.any():
-                base[sel] = work[e][m_y[sel], m_x[sel]]
+        base = _gather(work, m_e, m_y, m_x)
         # centre patch -------------------------------------------------------------------------
         # Candidates: the best masked SSD fits on the cut band (where the cut will run), among
         # positions that keep a distance from every centre already used (so each in-tile position
@@ -797,6 +785,7 @@ def build_tileset(examples, colors: int | None = None, tile_size: int | None = N
     amap = full[np.ix_(idx, idx)]
     report("atlas", 0.3)
     images, chans = {}, []
+    heal_geo = _heal_geometry(centre_inside, heal) if heal > 0 else None
     for k, name in enumerate(["color"] + names):
         srcs = [e.color if name == "color" else e.channels[name] for e in exs]
         depth = 16 if any(s.dtype == np.uint16 for s in srcs) else 8
@@ -804,13 +793,10 @@ def build_tileset(examples, colors: int | None = None, tile_size: int | None = N
         if comps == 2:
             comps = 4
         dt = np.uint16 if depth == 16 else np.uint8
-        img = np.zeros(amap.shape[:2] + (comps,), dt)
         srcs = [_promote_int(s, comps, depth) for s in srcs]
-        for e, s in enumerate(srcs):
-            sel = amap[..., 0] == e
-            img[sel] = s[amap[..., 1][sel], amap[..., 2][sel]]
+        img = _gather(srcs, amap[..., 0], amap[..., 1], amap[..., 2], dt)
         if heal > 0:
-            offs = _heal_offsets(srcs, tile_maps, base_region, centre_inside, m, heal)   # (tiles, T, T, comps)
+            offs = _heal_offsets(srcs, tile_maps, base_region, heal_geo, m, heal)   # (tiles, T, T, comps)
             off_full = offs[packing].transpose(0, 2, 1, 3, 4).reshape(M * T, M * T, comps)[np.ix_(idx, idx)]
             top = 65535 if depth == 16 else 255
             img = np.clip(np.rint(img + off_full), 0, top).astype(dt)
@@ -852,7 +838,32 @@ def build_tileset(examples, colors: int | None = None, tile_size: int | None = N
     return ts
 
 
-def _heal_offsets(srcs, tile_maps, base_region, centre_inside, m: int, sigma: float) -> np.ndarray:
+def _gather(sources, e, y, x, dtype=np.float64) -> np.ndarray:
+    """Pixels named by a source map: ``sources[e][y, x]`` per element of the (same-shaped) index
+    arrays, for several examples at once; result shape ``e.shape + (components,)``."""
+    out = np.empty(np.shape(e) + (sources[0].shape[2],), dtype)
+    for k in np.unique(e):
+        sel = e == k
+        out[sel] = sources[k][y[sel], x[sel]]
+    return out
+
+
+def _heal_geometry(centre_inside, sigma: float) -> list:
+    """Per tile, what seam healing needs of the centre patch's shape alone (shared by every
+    channel): its cut pixels, their Gaussian weight and the fade with the distance from the cut."""
+    geo = []
+    for inside in centre_inside:
+        if not inside.any():
+            geo.append(None)
+            continue
+        cut = inside & ~ndimage.binary_erosion(inside)
+        w = np.maximum(ndimage.gaussian_filter(cut.astype(np.float64), sigma), 1e-9)
+        fade = np.where(inside, np.exp(-(ndimage.distance_transform_edt(inside) / (2 * sigma)) ** 2), 0.0)
+        geo.append((cut, w, fade))
+    return geo
+
+
+def _heal_offsets(srcs, tile_maps, base_region, geometry, m: int, sigma: float) -> np.ndarray:
     """Seam healing: a smooth additive offset over each tile's centre patch that takes up the
     mismatch along its cut, so no brightness or color step shows there (after Perez et al. 2003's
     seamless cloning, with a normalised Gaussian instead of a Poisson solve).
@@ -862,31 +873,20 @@ def _heal_offsets(srcs, tile_maps, base_region, centre_inside, m: int, sigma: fl
     (``G*(delta * cut) / G*cut``) and faded out with the distance from the cut, exp(-(d/2 sigma)^2),
     so only the patch's low-frequency mismatch is corrected and its detail stays as it was. The
     border strips (margin) are never touched: borders stay identical for all tiles.
+    ``geometry``: :func:`_heal_geometry` of the centre patches.
     Returns float offsets (tiles, T, T, components) in the channel's integer units."""
     n, T = tile_maps.shape[:2]
     comps = srcs[0].shape[2]
     out = np.zeros((n, T, T, comps), np.float32)
-
-    def values(maps):
-        v = np.empty(maps.shape[:-1] + (comps,), np.float64)
-        for e, s in enumerate(srcs):
-            sel = maps[..., 0] == e
-            if sel.any():
-                v[sel] = s[maps[..., 1][sel], maps[..., 2][sel]]
-        return v
-
-    for t in range(n):
-        inside = centre_inside[t]
-        if not inside.any():
+    for t, geo in enumerate(geometry):
+        if geo is None:
             continue
-        cand = values(tile_maps[t, m : T - m, m : T - m])
-        base = values(base_region[t])
-        cut = inside & ~ndimage.binary_erosion(inside)
-        w = ndimage.gaussian_filter(cut.astype(np.float64), sigma)
-        fade = np.exp(-(ndimage.distance_transform_edt(inside) / (2 * sigma)) ** 2)
+        cut, w, fade = geo
+        cand = _gather(srcs, *np.moveaxis(tile_maps[t, m : T - m, m : T - m], -1, 0))
+        base = _gather(srcs, *np.moveaxis(base_region[t], -1, 0))
         for k in range(comps):
-            o = ndimage.gaussian_filter((base[..., k] - cand[..., k]) * cut, sigma) / np.maximum(w, 1e-9)
-            out[t, m : T - m, m : T - m, k] = np.where(inside, o * fade, 0.0)
+            o = ndimage.gaussian_filter((base[..., k] - cand[..., k]) * cut, sigma) / w
+            out[t, m : T - m, m : T - m, k] = o * fade
     return out
 
 
