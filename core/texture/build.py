@@ -243,6 +243,15 @@ def structure_periods(example) -> tuple[int, int]:
     return out[0], out[1]
 
 
+def _snap_to_phase(v: int, centre: int, phase: int, period: int, last: int) -> int:
+    """The patch start at or before ``v`` (else the first one after 0) whose centre ``v + centre``
+    is congruent to ``phase`` modulo ``period``, at most ``last``; ``v`` itself when period is 0."""
+    if not period:
+        return v
+    v -= (v + centre - phase) % period
+    return min(v + period if v < 0 else v, last)
+
+
 def _on_phase(n_rows: int, n_cols: int, period: tuple[int, int], target: tuple[int, int]) -> np.ndarray:
     """Positions (row, column) of a placement map whose row and column are congruent to ``target``
     modulo the structure period (no constraint on an axis whose period is 0)."""
@@ -419,14 +428,8 @@ def build_tileset(examples, colors: int | None = None, tile_size: int | None = N
         for _ in range(64):
             y, x = int(rng.integers(0, h - S + 1)), int(rng.integers(0, wd - S + 1))
             if phase is not None:   # the lattice point (patch centre) on the structure's phase
-                for k, (v, lim) in enumerate(((y, h - S), (x, wd - S))):
-                    if period[k]:
-                        v -= (v + S // 2 - phase[k]) % period[k]
-                        v = v + period[k] if v < 0 else v
-                        if k == 0:
-                            y = min(v, lim)
-                        else:
-                            x = min(v, lim)
+                y = _snap_to_phase(y, S // 2, phase[0], period[0], h - S)
+                x = _snap_to_phase(x, S // 2, phase[1], period[1], wd - S)
             d = min((max(abs(y - py), abs(x - px)) for py, px in used[e]), default=1e9)
             pc = work[e][y : y + S, x : x + S]
             seam = fit(pc, pc) + sum(fit(pc, work[k_e][k_y : k_y + S, k_x : k_x + S])
