@@ -295,7 +295,7 @@ def test_tool_reports_unreachable_index(tmp_path, monkeypatch):
         monkeypatch.delenv(key)
     monkeypatch.setenv("PIP_CONFIG_FILE", os.devnull)
     monkeypatch.setenv("PIP_NO_INDEX", "1")
-    with pytest.raises(tool.BuildError, match=r"could not download the windows-x64 wheels \(scipy==1\.17\.1"):
+    with pytest.raises(tool.BuildError, match=r"could not download the windows-x64 wheels \(scipy==1\.15\.3"):
         tool.download_wheels(tmp_path / "wheels", ["windows-x64"])
     assert list((tmp_path / "wheels").iterdir()) == []  # nothing half-downloaded left
 
@@ -311,7 +311,7 @@ def test_tool_errors_name_the_problem(tmp_path):
         tool.find_cli()
     except tool.BuildError as exc:
         pytest.skip(str(exc))
-    with pytest.raises(tool.BuildError, match=r"no linux-x64 wheel in .* for scipy==1\.17\.1"):
+    with pytest.raises(tool.BuildError, match=r"no linux-x64 wheel in .* for scipy==1\.15\.3"):
         tool.build(tmp_path, tmp_path / "dist", ["linux-x64"], download=False)
     with pytest.raises(tool.BuildError, match="unknown platform 'amiga-m68k'"):
         tool.build(tmp_path, tmp_path / "dist", ["amiga-m68k"], download=False)

@@ -34,20 +34,21 @@ ROOT = Path(__file__).resolve().parent.parent
 MANIFEST = "blender_manifest.toml"
 PYTHON_VERSION = "3.11"  # Blender 4.2 .. 5.0 embed Python 3.11
 
-# Blender platform -> the pip --platform tag used to pick wheels. pip also accepts older
-# compatible tags (manylinux_2_17, macosx_10_x...). Blender 4.2+ needs glibc 2.28 on Linux;
-# scipy 1.17 has no macOS arm64 wheel older than macOS 12.
+# Blender platform -> the pip --platform tags used to pick wheels. pip expands a macOS tag to the
+# older macOS versions, but not a manylinux tag to older glibc ones, so Linux lists them: Blender
+# 4.2+ needs glibc 2.28, and scipy 1.15.3 is tagged manylinux_2_17 (manylinux2014).
 PLATFORMS = {
-    "linux-x64": "manylinux_2_28_x86_64",
-    "windows-x64": "win_amd64",
-    "macos-arm64": "macosx_12_0_arm64",
-    "macos-x64": "macosx_11_0_x86_64",
+    "linux-x64": ("manylinux_2_28_x86_64", "manylinux_2_27_x86_64", "manylinux_2_24_x86_64",
+                  "manylinux_2_17_x86_64", "manylinux2014_x86_64"),
+    "windows-x64": ("win_amd64",),
+    "macos-arm64": ("macosx_12_0_arm64",),
+    "macos-x64": ("macosx_11_0_x86_64",),
 }
 
 # Pinned to the versions in requirements.txt / the project .venv (tests check they agree).
 # numpy is deliberately absent: Blender ships it and extensions must not replace it.
 WHEEL_PINS = {
-    "scipy": "1.17.1",
+    "scipy": "1.15.3",  # the newest scipy that imports with numpy 1.24 (Blender 4.2 ships 1.24.3)
     "scikit-image": "0.26.0",
     # scikit-image 0.26 run-time dependencies besides numpy/scipy:
     "imageio": "2.38.2",
@@ -142,7 +143,8 @@ def download_wheels(wheel_dir: Path, platforms: list[str]) -> None:
                 sys.executable, "-m", "pip", "download", "--disable-pip-version-check",
                 "--only-binary=:all:", "--no-deps",
                 "--python-version", PYTHON_VERSION, "--implementation", "cp",
-                "--platform", PLATFORMS[platform], "--dest", tmp, *missing,
+                *(arg for tag in PLATFORMS[platform] for arg in ("--platform", tag)),
+                "--dest", tmp, *missing,
             ]
             res = subprocess.run(cmd, capture_output=True, text=True)
             if res.returncode != 0:
