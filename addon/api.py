@@ -118,10 +118,20 @@ def _image_on_disk(image: "bpy.types.Image") -> Path | None:
     return p if p.is_file() else None
 
 
+def image_file_for_core(image: "bpy.types.Image") -> Path | None:
+    """The image's file when core can read it instead of Blender's pixels: unchanged on disk
+    (:func:`_image_on_disk`) and of a type core reads (PNG, JPEG, TIFF). Other types Blender
+    loads (EXR, HDR, WebP, ...) are read from their pixels: None."""
+    from ..core.texture.imageio import SUFFIXES
+
+    p = _image_on_disk(image)
+    return p if p is not None and p.suffix.lower() in SUFFIXES else None
+
+
 def _source(x: Any, what: str):
     """An example or channel source for core: paths stay paths, images become files or arrays."""
     if _is_image(x):
-        return _image_on_disk(x) or image_to_array(x), x.name
+        return image_file_for_core(x) or image_to_array(x), x.name
     if isinstance(x, (str, os.PathLike)):
         s = str(x)
         if s.startswith("skimage:"):
@@ -288,7 +298,17 @@ def build_tileset(examples: Any, out_dir: str | os.PathLike | None = None, *, co
     """
     from ..core.texture import build as tbuild
     from ..core.texture.tileset_io import write_tileset
+    from .limits import check_colors, check_gutter, check_seed, check_tile_size
+    from .messages import os_error
 
+    # the numbers first, with the ranges of the panel's fields (addon.limits): nothing is read yet
+    colors, tile_size = check_colors(colors), check_tile_size(tile_size)
+    gutter, seed = check_gutter(gutter), check_seed(seed, "the tile set seed")
+    if out_dir is not None and not isinstance(out_dir, (str, os.PathLike)):
+        raise CornerTilesError(f"out_dir must be a folder path, not {type(out_dir).__name__}")
+    for fn_name, fn in (("progress", progress), ("cancel", cancel)):
+        if fn is not None and not callable(fn):
+            raise CornerTilesError(f"{fn_name} must be a function, not {type(fn).__name__}")
     if isinstance(examples, (str, os.PathLike, np.ndarray)) or _is_image(examples):
         examples = [examples]
     exs = list(examples)
@@ -311,8 +331,13 @@ def build_tileset(examples: Any, out_dir: str | os.PathLike | None = None, *, co
     for k, (ex, chans) in enumerate(zip(exs, per_example)):
         src, nm = _source(ex, f"example {k + 1}")
         ch = {n: _source(s, f"{nm} {n}")[0] for n, s in chans.items()}
-        loaded.append(tbuild.load_example(src, ch, name=nm) if not isinstance(src, Path)
-                      else tbuild.load_example(src, ch))
+        try:
+            loaded.append(tbuild.load_example(src, ch, name=nm) if not isinstance(src, Path)
+                          else tbuild.load_example(src, ch))
+        except CornerTilesError:
+            raise
+        except OSError as exc:
+            raise os_error(exc, "read", exc.filename or src) from None
 
     def step(stage: str, fraction: float) -> None:
         if cancel is not None and cancel():
@@ -324,11 +349,21 @@ def build_tileset(examples: Any, out_dir: str | os.PathLike | None = None, *, co
     step("write", 0.0)
     if out_dir is None:
         digest = hashlib.sha256("".join(s["sha256"] for s in ts.meta["sources"]).encode()).hexdigest()
-        out = default_tileset_dir(loaded[0].name.rsplit(".", 1)[0], int(ts.meta["colors"]),
-                                  int(ts.meta["tile_size"]), int(gutter), int(seed), digest)
+        try:
+            out = default_tileset_dir(loaded[0].name.rsplit(".", 1)[0], int(ts.meta["colors"]),
+                                      int(ts.meta["tile_size"]), int(gutter), int(seed), digest)
+        except CornerTilesError:
+            raise
+        except OSError as exc:  # the cache folder cannot be made
+            raise os_error(exc, "make the cache folder", exc.filename or "for tile sets") from None
     else:
         out = Path(bpy.path.abspath(str(out_dir))) if str(out_dir).startswith("//") else Path(out_dir)
-    write_tileset(ts, out)
+    try:
+        write_tileset(ts, out)  # atomic: on failure nothing is left under out (or an old set stays)
+    except CornerTilesError:  # core's own message (core.errors.OutputError is also an OSError)
+        raise
+    except OSError as exc:  # read-only or missing folder, disk full, a path through a file...
+        raise os_error(exc, "write the tile set to", out) from None
     if progress is not None:
         progress("write", 1.0)
     return out.resolve()
@@ -424,31 +459,75 @@ def _instances_from_depsgraph(dg, obj) -> np.ndarray:
     return _rows_from_matrices(np.stack(mats), np.asarray(ids, np.int64))
 
 
-def write_rows(rows: np.ndarray, path: str | os.PathLike, format: str | None = None) -> Path:
-    """Write structured rows as csv (header line), npy (the structured array) or json
-    (``{"fields": [...], "count": n, "instances": [[...], ...]}``); format from the suffix if None."""
-    path = Path(path)
+def _export_target(path: str | os.PathLike, format: str | None) -> tuple[Path, str]:
+    """The file to write (a symlink is written through) and its format, or a CornerTilesError."""
+    if not isinstance(path, (str, os.PathLike)):
+        raise CornerTilesError(f"the export path must be a file path, not {type(path).__name__}")
+    text = os.fspath(path)
+    if not text or text.endswith(("/", os.sep)):
+        raise CornerTilesError(f"{text!r}: give a file name to export to, not a folder")
+    path = Path(bpy.path.abspath(text)) if text.startswith("//") else Path(text)
+    if format is not None and not isinstance(format, str):
+        raise CornerTilesError(f"format must be 'csv', 'npy' or 'json', not {format!r}")
     fmt = (format or path.suffix.lstrip(".") or "csv").lower()
     if fmt not in ("csv", "npy", "json"):
         raise CornerTilesError(f"{path}: unknown export format {fmt!r}; use csv, npy or json")
-    if not path.parent.is_dir():
-        raise CornerTilesError(f"cannot write {path}: the folder {path.parent} does not exist")
+    real = Path(os.path.realpath(path))  # through symlinks: the link stays, its target is replaced
+    if real.exists() and not real.is_file():
+        what = "a folder" if real.is_dir() else "not a regular file (a device, pipe or socket)"
+        raise CornerTilesError(f"cannot export to {path}: it is {what}")
+    if not real.parent.is_dir():
+        why = "is a file, not a folder" if real.parent.exists() else "does not exist"
+        raise CornerTilesError(f"cannot write {path}: the folder {path.parent} {why}")
+    return real, fmt
+
+
+def write_rows(rows: np.ndarray, path: str | os.PathLike, format: str | None = None) -> Path:
+    """Write structured rows as csv (header line), npy (the structured array) or json
+    (``{"fields": [...], "count": n, "instances": [[...], ...]}``); format from the suffix if None.
+
+    Atomic: the rows go to a hidden temporary file in the same folder, which then replaces ``path``
+    (written through a symlink); on any failure (read-only folder, disk full...) the temporary file
+    is removed, an earlier file at ``path`` stays as it was, and a CornerTilesError says why."""
+    from .messages import os_error
+
+    real, fmt = _export_target(path, format)
     names = rows.dtype.names
-    if fmt == "npy":
-        with open(path, "wb") as fh:
-            np.save(fh, rows, allow_pickle=False)
-    elif fmt == "csv":
-        cols = [rows[n].tolist() for n in names]
-        with open(path, "w") as fh:
-            fh.write(",".join(names) + "\n")
-            for r in zip(*cols):
-                fh.write(",".join(repr(v) for v in r) + "\n")
-    else:
-        cols = [rows[n].tolist() for n in names]
-        with open(path, "w") as fh:
-            json.dump({"format": "corner-tiles-instances", "version": 1, "fields": list(names),
-                       "count": int(len(rows)), "instances": [list(r) for r in zip(*cols)]}, fh)
-    return path
+    tmp = real.parent / f".{real.name[:32]}.part-{os.getpid()}"
+    try:
+        if fmt == "npy":
+            with open(tmp, "wb") as fh:
+                np.save(fh, rows, allow_pickle=False)
+        elif fmt == "csv":
+            cols = [rows[n].tolist() for n in names]
+            with open(tmp, "w") as fh:
+                fh.write(",".join(names) + "\n")
+                for r in zip(*cols):
+                    fh.write(",".join(repr(v) for v in r) + "\n")
+        else:
+            cols = [rows[n].tolist() for n in names]
+            with open(tmp, "w") as fh:
+                json.dump({"format": "corner-tiles-instances", "version": 1, "fields": list(names),
+                           "count": int(len(rows)), "instances": [list(r) for r in zip(*cols)]}, fh)
+        if real.exists():
+            os.chmod(tmp, real.stat().st_mode & 0o7777)
+        else:
+            os.chmod(tmp, 0o666 & ~_umask())
+        os.replace(tmp, real)
+    except OSError as exc:
+        raise os_error(exc, "write", path) from None
+    finally:
+        try:
+            tmp.unlink()
+        except FileNotFoundError:  # replaced: nothing left over
+            pass
+    return Path(path)
+
+
+def _umask() -> int:
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
 
 
 def export_scatter_transforms(obj: "bpy.types.Object", path: str | os.PathLike | None = None, *,
@@ -464,6 +543,8 @@ def export_scatter_transforms(obj: "bpy.types.Object", path: str | os.PathLike |
     """
     if not isinstance(obj, bpy.types.Object):
         raise CornerTilesError(f"export_scatter_transforms needs an object, not {type(obj).__name__}")
+    if path is not None:
+        _export_target(path, format)  # a bad path or format is refused before anything is evaluated
     hidden = []
     if modifier is not None:
         mod = obj.modifiers.get(modifier) if isinstance(modifier, str) else modifier

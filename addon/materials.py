@@ -43,11 +43,9 @@ from ..core.errors import CornerTilesError
 from ..core.texture.tileset_io import read_tileset
 from ..shader_nodes.ops import nested_groups, remove_unused_groups
 
-NODE_KEY = "corner_tiles_node"  # custom property on nodes this module made: their role
-GROUP_KEY = "corner_tiles_tileset"  # set by shader_nodes.build_tiling_group on its groups
-OWNER_KEY = "corner_tiles_group"  # set by shader_nodes.build_tiling_group on its groups' images
-AUTO_KEY = "corner_tiles_auto_name"  # on groups named by this module (not by the caller)
-PROBABILITY_KEY = "corner_tiles_probability"  # on semi-stochastic groups: digest of their probability map
+from ..shader_nodes.schema import (AUTO_KEY, GROUP_KEY, META_KEY, MODE_KEY, NODE_KEY,  # noqa: F401  (the .blend
+                                   OWNER_KEY, PROBABILITY_KEY, index_source_of, is_tiling_group,  # schema)
+                                   SCENE_SETTINGS, mode_of, seed_of)
 
 
 def _mode_key(mode: str) -> str:
@@ -63,20 +61,14 @@ def index_source(mode: str, live_seed: bool = False) -> str:
 
 
 def check_seed(seed) -> int:
-    """The seed as an int, or a :class:`CornerTilesError` naming the allowed range."""
-    from ..shader_nodes.lattice_nodes import SEED_MAX
+    """The seed as an int, or a :class:`CornerTilesError` naming the allowed range (``addon.limits``)."""
+    from .limits import check_seed as _check
 
-    try:
-        ok = not isinstance(seed, bool) and int(seed) == seed and 0 <= int(seed) <= SEED_MAX
-    except (TypeError, ValueError):
-        ok = False
-    if not ok:
-        raise CornerTilesError(f"the seed must be a whole number 0..{SEED_MAX}, not {seed!r}")
-    return int(seed)
+    return _check(seed)
 
 
 def _is_ours(ng) -> bool:
-    return ng is not None and ng.bl_idname == "ShaderNodeTree" and GROUP_KEY in ng
+    return is_tiling_group(ng)
 
 
 def probability_digest(probability) -> str:
@@ -95,14 +87,13 @@ def probability_digest(probability) -> str:
 def _matches(ng, folder: str, mode: str, source: str, seed: int, digest: str | None = None) -> bool:
     """Does group ``ng`` show this tile set folder (resolved path) in this mode and index source
     (and, for an index map, this seed; for a semi-stochastic group, this probability map digest)?"""
-    if not _is_ours(ng) or ng.get(GROUP_KEY) != folder or ng.get("corner_tiles_mode") != mode:
+    if not _is_ours(ng) or ng.get(GROUP_KEY) != folder or mode_of(ng) != mode:
         return False
-    have = ng.get("corner_tiles_index_source", "nodes")
-    if have != source:
+    if index_source_of(ng) != source:
         return False
     if mode == "semi-stochastic" and ng.get(PROBABILITY_KEY) != digest:
         return False
-    return source == "nodes" or str(ng.get("corner_tiles_seed", "0")) == str(int(seed))
+    return source == "nodes" or seed_of(ng) == int(seed)
 
 
 def find_tiling_group(tileset_dir: str | Path, mode: str = "deterministic", *, live_seed: bool = False,
@@ -217,7 +208,7 @@ def remove_group_if_unused(group, replacement=None) -> bool:
     if not _is_ours(group) or group_nodes_using(group):
         return False
     for scene in bpy.data.scenes:
-        settings = getattr(scene, "corner_tiles", None)
+        settings = getattr(scene, SCENE_SETTINGS, None)
         if settings is not None and settings.node_group == group:
             settings.node_group = replacement
     name = group.name
@@ -266,12 +257,12 @@ def tiling_node_settings(node) -> dict:
     tree = getattr(node, "node_tree", None)
     if not _is_ours(tree):
         raise CornerTilesError(f"node {getattr(node, 'name', node)!r} does not show a Corner Tiles tiling group")
-    live = tree.get("corner_tiles_index_source", "nodes") == "nodes"
-    seed = int(str(tree.get("corner_tiles_seed", "0")))
+    live = index_source_of(tree) == "nodes"
+    seed = seed_of(tree)
     sock = node.inputs.get("Seed") if live else None
     if sock is not None:
         seed = int(round(sock.default_value))
-    return {"tileset_dir": str(tree[GROUP_KEY]), "mode": str(tree.get("corner_tiles_mode", "deterministic")),
+    return {"tileset_dir": str(tree[GROUP_KEY]), "mode": mode_of(tree, "deterministic"),
             "live_seed": live, "seed": seed}
 
 
@@ -331,16 +322,15 @@ def tileset_colors(folder: Path, group=None) -> int:
     meta = folder / "tileset.json"
     if meta.is_file():
         return int(read_tileset(folder, load_images=False).colors)
-    text = group.get("corner_tiles_tileset_json") if group is not None else None
+    text = group.get(META_KEY) if group is not None else None
     if text:
         return int(json.loads(text)["colors"])
     raise CornerTilesError(f"{folder}: not a tile set folder (no tileset.json); build a tile set first")
 
 
 def _copy_metadata(src, dst) -> None:
-    key = "corner_tiles_tileset_json"  # the tile set description the UI keeps on its groups
-    if src is not None and key in src and key not in dst:
-        dst[key] = src[key]
+    if src is not None and META_KEY in src and META_KEY not in dst:  # the tile set description
+        dst[META_KEY] = src[META_KEY]
 
 
 # ----------------------------------------------------------------------------- materials
@@ -363,9 +353,7 @@ def object_material(obj: "bpy.types.Object", create: bool = True) -> "bpy.types.
 
 
 def _ensure_tree(mat: "bpy.types.Material") -> "bpy.types.ShaderNodeTree":
-    if mat.node_tree is None:
-        mat.use_nodes = True  # Blender 4.x; 5.0 materials always have a tree
-    if mat.node_tree is None:
+    if ensure_material_nodes(mat) is None:
         raise CornerTilesError(f"material {mat.name} has no node tree")
     return mat.node_tree
 
@@ -445,16 +433,19 @@ def add_tiling_material(target: "bpy.types.Material | bpy.types.Object", tileset
     Running it again on the same material reuses the Group node it made for this tile set (links
     kept) and removes the group it showed before if nothing else uses it.
     """
-    try:
-        scale = float(scale)
-    except (TypeError, ValueError):
-        raise CornerTilesError(f"the scale must be a number, not {scale!r}") from None
-    if not scale > 0:
-        raise CornerTilesError(f"the scale (tiles per UV unit) must be positive, not {scale}")
+    from .limits import check_scale
+
+    scale = check_scale(scale)  # the Scale field's range: finite, 0.001..1e5 tiles per UV unit
     seed = check_seed(seed)
     obj = None
     if isinstance(target, bpy.types.Object):
         obj = target
+    if not isinstance(live_seed, (bool, int)):
+        raise CornerTilesError(f"live_seed must be True or False, not {live_seed!r}")
+    if name is not None and (not isinstance(name, str) or not name.strip()):
+        raise CornerTilesError(f"the node group name must be a non-empty text, not {name!r}")
+    if not isinstance(tileset_dir, (str, Path)) and not hasattr(tileset_dir, "__fspath__"):
+        raise CornerTilesError(f"tileset_dir must be a folder path, not {type(tileset_dir).__name__}")
         object_material(obj, create=False)  # checks mesh + UVs before anything is created
     elif not isinstance(target, bpy.types.Material):
         raise CornerTilesError(f"add_tiling_material needs a material or a mesh object, not {type(target).__name__}")

@@ -53,13 +53,9 @@ def _check_target(target):
 
 
 def _check_spacing(spacing) -> float:
-    try:
-        s = float(spacing)
-    except (TypeError, ValueError):
-        raise CornerTilesError(f"the spacing must be a number, not {spacing!r}") from None
-    if not math.isfinite(s) or s <= 0:
-        raise CornerTilesError(f"the spacing must be a positive distance, not {spacing!r}")
-    return s
+    from .limits import check_spacing  # the same range as the panel's Spacing field
+
+    return check_spacing(spacing)
 
 
 def _number(what, value, lo, hi) -> float:
@@ -434,7 +430,7 @@ def scatter_instance_count(obj, mod) -> int:
 
 
 def _realize_group():
-    name = "CT Realize Instances"
+    name = sn.schema.REALIZE_GROUP
     ng = bpy.data.node_groups.get(name)
     if ng is not None:
         return ng
@@ -474,7 +470,7 @@ def apply_scatter(obj, mod):
         me = bpy.data.meshes.new_from_object(tmp.evaluated_get(dg), preserve_all_data_layers=True, depsgraph=dg)
     finally:
         bpy.data.objects.remove(tmp)
-        rg = bpy.data.node_groups.get("CT Realize Instances")
+        rg = bpy.data.node_groups.get(sn.schema.REALIZE_GROUP)
         if rg is not None and rg.users == 0:
             bpy.data.node_groups.remove(rg)
     me.name = f"{obj.name} {mod.name}"

@@ -33,15 +33,16 @@ import math
 import numpy as np
 
 from ..core.formula import SEED_LIMIT_NODES
+from ..shader_nodes import schema
 from ..shader_nodes.ops import write_locations
 
-GROUP_PREFIX = "CT Scatter"
-TILES_PREFIX = "CT Point Tiles"
-ATTR_RANK = "ct_rank"
-ATTR_TILE = "ct_tile"
-ATTR_OFFSET = "ct_tile_offset"
-ATTR_COUNT = "ct_tile_count"
-ATTR_ID = "id"
+GROUP_PREFIX = schema.SCATTER_GROUP_PREFIX
+TILES_PREFIX = schema.POINT_TILES_PREFIX
+ATTR_RANK = schema.ATTR_RANK
+ATTR_TILE = schema.ATTR_TILE
+ATTR_OFFSET = schema.ATTR_OFFSET
+ATTR_COUNT = schema.ATTR_COUNT
+ATTR_ID = schema.ATTR_ID
 BUILDER_VERSION = 5
 MAX_CELLS = 80_000  # clamp of the cell grid inside the tree (~10 M points), against runaway live edits
 
@@ -241,8 +242,8 @@ def ensure_pointtiles_object(pt):
         ob = bpy.data.objects.new(name, me)
     ob.hide_viewport = True
     ob.hide_render = True
-    ob["corner_tiles_pointtiles"] = pointtiles_key(pt)
-    ob["corner_tiles_tile_side_factor"] = math.sqrt(math.sqrt(3.0) * pt.mean_points / 2.0)
+    ob[schema.POINTTILES_KEY] = pointtiles_key(pt)
+    ob[schema.TILE_SIDE_KEY] = math.sqrt(math.sqrt(3.0) * pt.mean_points / 2.0)
     return ob
 
 
@@ -258,7 +259,7 @@ def ensure_scatter_group(pt, tiling: str = "deterministic", rebuild: bool = Fals
 
     name = group_name(pt, tiling)
     ng = bpy.data.node_groups.get(name)
-    if ng is not None and not rebuild and ng.get("corner_tiles_builder") == BUILDER_VERSION:
+    if ng is not None and not rebuild and ng.get(schema.BUILDER_KEY) == BUILDER_VERSION:
         return ng
     tiles_ob = ensure_pointtiles_object(pt)
     if ng is None:
@@ -271,9 +272,10 @@ def ensure_scatter_group(pt, tiling: str = "deterministic", rebuild: bool = Fals
     except Exception:
         bpy.data.node_groups.remove(ng)
         raise
-    ng["corner_tiles_builder"] = BUILDER_VERSION
-    ng["corner_tiles_pointtiles"] = pointtiles_key(pt)
-    ng["corner_tiles_tiling"] = tiling
+    ng[schema.BUILDER_KEY] = BUILDER_VERSION
+    ng[schema.POINTTILES_KEY] = pointtiles_key(pt)
+    ng[schema.TILING_KEY] = tiling
+    schema.stamp(ng)
     return ng
 
 
@@ -289,7 +291,7 @@ def _interface(ng):
 
 
 def tile_index_group_name(colors: int, tiling: str) -> str:
-    return f"CT Tile Index C{colors} {tiling}"
+    return schema.TILE_INDEX_GROUP.format(colors=colors, tiling=tiling)
 
 
 def ensure_tile_index_group(colors: int, tiling: str):
@@ -305,7 +307,7 @@ def ensure_tile_index_group(colors: int, tiling: str):
 
     name = tile_index_group_name(colors, tiling)
     ng = bpy.data.node_groups.get(name)
-    if ng is not None and ng.get("corner_tiles_builder") == BUILDER_VERSION:
+    if ng is not None and ng.get(schema.BUILDER_KEY) == BUILDER_VERSION:
         return ng
     shared = []
     if ng is None:
@@ -329,7 +331,7 @@ def ensure_tile_index_group(colors: int, tiling: str):
     gout.location = (ops.width + 200.0, 0.0)
     ng.links.new(tsock, gout.inputs["Tile"])
     remove_unused_groups(shared)  # shared sub-formula groups of the old build, if unused now
-    ng["corner_tiles_builder"] = BUILDER_VERSION
+    ng[schema.BUILDER_KEY] = BUILDER_VERSION
     return ng
 
 
@@ -511,7 +513,7 @@ def _build(ng, pt, tiling, tiles_ob):
     b.link(pid, rnd_pick.inputs["ID"])
     b.link(b.math("ADD", I["Seed"], 2.0), rnd_pick.inputs["Seed"])
 
-    align = b.node("FunctionNodeAlignRotationToVector", None, I["Align to Normal"], b.named("ct_normal", "FLOAT_VECTOR"),
+    align = b.node("FunctionNodeAlignRotationToVector", None, I["Align to Normal"], b.named(schema.ATTR_NORMAL, "FLOAT_VECTOR"),
                    axis="Z", pivot_axis="AUTO")
     spin = b.node("FunctionNodeAxisAngleToRotation", (0.0, 0.0, 1.0), _value_out(rnd_angle, "FLOAT"))
     about_n = b.node("FunctionNodeRotateRotation", align.outputs[0], spin.outputs[0], rotation_space="LOCAL")
@@ -555,7 +557,7 @@ def _place(b, pts, valid, position, normal, density):
     g = b.node("GeometryNodeDeleteGeometry", cap.outputs["Geometry"], b.boolean("NOT", outs[0]),
                domain="POINT").outputs[0]
     g = b.store(g, "ct_density", outs[3], "FLOAT")
-    g = b.store(g, "ct_normal", outs[2], "FLOAT_VECTOR")
+    g = b.store(g, schema.ATTR_NORMAL, outs[2], "FLOAT_VECTOR")
     return b.node("GeometryNodeSetPosition", g, True, outs[1]).outputs[0]
 
 

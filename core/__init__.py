@@ -3,6 +3,6 @@
 This package never imports ``bpy``; the CLI is ``python -m core``.
 """
 
-from .errors import CornerTilesError, FormatError
+from .errors import CornerTilesError, FormatError, OutputError
 
-__all__ = ["CornerTilesError", "FormatError"]
+__all__ = ["CornerTilesError", "FormatError", "OutputError"]

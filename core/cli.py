@@ -2,13 +2,23 @@
 
 Each feature module contributes a sub-command through ``add_parser(subparsers)``; the parser it adds
 sets ``func(args) -> int``. User errors (:class:`core.errors.CornerTilesError`, bad files) print one
-line ``error: ...`` and exit 2; argparse usage errors exit 2 as well.
+line ``error: ...`` and exit 2; argparse usage errors exit 2 as well, and so does any other fault
+(an OSError, running out of memory, a bug: one line, no traceback; ``CORNER_TILES_DEBUG=1`` shows
+the traceback). SIGTERM and SIGHUP are turned into an exception so that the commands' cleanup runs
+(no partial output stays), then the command exits with 128 + the signal number and one line.
+
+Numbers after options may be negative in any notation (``--region -5e4 -5e4 5e4 5e4``,
+``--origin -10 -10``, ``-inf`` reaches the validators and is refused there): no option of the CLI
+looks like a negative number.
 """
 
 from __future__ import annotations
 
 import argparse
+import errno
 import importlib
+import os
+import re
 import signal
 import sys
 
@@ -23,7 +33,16 @@ SUBCOMMAND_MODULES = (
 )
 
 
+# "-5e4", "-.5", "-1_000", "-inf", "-nan": negative numbers, not options (argparse's own pattern
+# only knows "-5" and "-0.5")
+_NEGATIVE_NUMBER = re.compile(r"^-(\d[\d_]*\.?\d*|\.\d+)([eE][-+]?\d+)?$|^-(inf|infinity|nan)$", re.I)
+
+
 class _Parser(argparse.ArgumentParser):
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        self._negative_number_matcher = _NEGATIVE_NUMBER
+
     def error(self, message):  # one clear line, no usage dump
         self.exit(2, f"error: {message}\n")
 
@@ -43,42 +62,78 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 class _Terminated(KeyboardInterrupt):
-    """SIGTERM, raised as a KeyboardInterrupt so the commands' cleanup (partial files) runs."""
+    """SIGTERM or SIGHUP, raised as a KeyboardInterrupt so the commands' cleanup (partial files) runs."""
+
+    def __init__(self, signum: int) -> None:
+        super().__init__(signum)
+        self.signum = signum
 
 
-def _on_sigterm(signum, frame):
-    raise _Terminated()
+def _on_signal(signum, frame):
+    raise _Terminated(signum)
+
+
+#: Signals that end a command like Ctrl-C does (cleanup first), by name.
+HANDLED_SIGNALS = tuple(s for s in (getattr(signal, n, None) for n in ("SIGTERM", "SIGHUP")) if s is not None)
 
 
 def main(argv=None) -> int:
     parser = build_parser()
-    args = parser.parse_args(argv)
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as exc:  # argparse: usage errors (exit 2, one line) and --help (exit 0)
+        return exc.code if isinstance(exc.code, int) else 2
     if not getattr(args, "func", None):
         parser.print_help()
         return 2
+    previous = {}
     try:
-        previous = signal.signal(signal.SIGTERM, _on_sigterm)
+        for s in HANDLED_SIGNALS:
+            previous[s] = signal.signal(s, _on_signal)
     except ValueError:  # not the main thread: leave signals alone
-        previous = None
+        pass
     try:
         return _run(args)
     finally:
-        if previous is not None:
-            signal.signal(signal.SIGTERM, previous)
+        for s, handler in previous.items():
+            signal.signal(s, handler)
+
+
+def _one_line(text) -> str:
+    return " ".join(str(text).split())
 
 
 def _run(args) -> int:
     try:
         return int(args.func(args) or 0)
     except CornerTilesError as exc:
-        print(f"error: {exc}", file=sys.stderr)
+        print(f"error: {_one_line(exc)}", file=sys.stderr)
         return 2
-    except (FileNotFoundError, IsADirectoryError, PermissionError) as exc:
-        print(f"error: {exc.strerror or exc}: {exc.filename}", file=sys.stderr)
-        return 2
-    except _Terminated:
-        print("error: terminated (SIGTERM)", file=sys.stderr)
-        return 128 + signal.SIGTERM
+    except _Terminated as exc:
+        print(f"error: terminated ({signal.Signals(exc.signum).name})", file=sys.stderr)
+        return 128 + exc.signum
     except KeyboardInterrupt:
         print("error: interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:  # the reader of stdout went away (| head): stop quietly
+        try:
+            sys.stdout = open(os.devnull, "w")
+        except OSError:
+            pass
+        print("error: the output pipe was closed", file=sys.stderr)
+        return 2
+    except OSError as exc:
+        where = f": {exc.filename}" if exc.filename else ""
+        what = errno.errorcode.get(exc.errno, "") if exc.errno else ""
+        print(f"error: {_one_line(exc.strerror or exc)}{where}" + (f" ({what})" if what else ""),
+              file=sys.stderr)
+        return 2
+    except MemoryError:
+        print("error: out of memory; use a smaller region, window or image", file=sys.stderr)
+        return 2
+    except Exception as exc:  # a bug: still one line, and no partial output (writers clean up)
+        if os.environ.get("CORNER_TILES_DEBUG"):
+            raise
+        print(f"error: internal error ({type(exc).__name__}: {_one_line(exc)}); please report it "
+              "(CORNER_TILES_DEBUG=1 shows the traceback)", file=sys.stderr)
+        return 2

@@ -38,6 +38,7 @@ from typing import Callable, Iterator, Sequence
 
 import numpy as np
 
+from . import validate
 from .errors import CornerTilesError
 from .points.region import (_check_query, density_image_array, expected_count, points_in_region,
                             resolve_pointtiles, sample_image)
@@ -97,6 +98,7 @@ def parse_layer(text: str) -> Layer:
 def check_layer(layer: Layer) -> Layer:
     if not (math.isfinite(layer.spacing) and layer.spacing > 0):
         raise CornerTilesError(f"layer {layer.name!r}: the spacing must be a positive number, not {layer.spacing!r}")
+    validate.spacing(layer.spacing, f"layer {layer.name!r}: the spacing")
     if not 0 <= int(layer.seed) < 2 ** 32:
         raise CornerTilesError(f"layer {layer.name!r}: the seed must be a 32-bit unsigned integer, not {layer.seed}")
     if layer.radius is not None and not (math.isfinite(layer.radius) and layer.radius >= 0):

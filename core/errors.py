@@ -11,3 +11,17 @@ class CornerTilesError(ValueError):
 
 class FormatError(CornerTilesError):
     """A file on disk is not in the format we expect (wrong version, missing field, broken image)."""
+
+
+class OutputError(CornerTilesError, OSError):
+    """An output could not be written (read-only folder, disk full, name too long, not a regular
+    file, ...). ``str(err)`` names the user's path and the problem; it is also an :class:`OSError`
+    (``errno`` set when the system gave one), so code that catches ``OSError`` keeps working."""
+
+    def __init__(self, message: str, errno: int | None = None, filename=None) -> None:
+        super().__init__(message)
+        self.errno = errno
+        self.filename = filename
+
+    def __str__(self) -> str:
+        return str(self.args[0]) if self.args else ""

@@ -182,9 +182,12 @@ def read_packing_file(path) -> tuple[int, np.ndarray, dict]:
 
 
 def write_packing_file(path, rows: np.ndarray, colors: int, **meta) -> None:
+    """Write a packing as JSON (atomically, :mod:`core.atomic`; ``path`` may be a checked target)."""
+    from .atomic import write_text
+
     doc = {"format": FORMAT, "version": VERSION, "colors": int(colors), **meta,
            "rows": np.asarray(rows).astype(int).tolist()}
-    Path(path).write_text(json.dumps(doc, indent=None) + "\n")
+    write_text(path, json.dumps(doc, indent=None) + "\n", option=None)
 
 
 @lru_cache(maxsize=None)

@@ -5,26 +5,27 @@
     python -m core scatter --region X0 Y0 X1 Y1 (--spacing D [--seed S] | --layer NAME:SPACING[:SEED[:RADIUS]] ...)
         [--density IMG [--density-extent X0 Y0 X1 Y1]] [--tile-of K N] [--band H]
         [--mode deterministic|stochastic] [--scale-range MIN MAX] [--tiles SET.npz] [--method fpo|ccvt]
-        [--format csv|npy|json] --out FILE [--max-points N | --force] [--quiet]
+        [--format csv|npy|json] --out FILE|- [--no-clobber] [--max-points N | --force] [--quiet]
 
 Rows: x, y, rotation (radians about Z), scale, layer, id (see :mod:`core.distribution`). csv and
 json give the layer's name, npy (a structured array with fields x, y, rotation, scale, layer, id)
 its 0-based index in the order of the ``--layer`` options. The output is written band by band
-(bounded memory) to a temporary file next to FILE, renamed when complete; a progress bar goes to
-stderr.
+(bounded memory) to a temporary file next to FILE, renamed when complete (:mod:`core.atomic`);
+``--out -`` streams csv (default) or json to stdout (npy only when stdout is a seekable file); a
+progress bar goes to stderr.
 """
 
 from __future__ import annotations
 
 import json
 import math
-import os
 import sys
 import time
 from pathlib import Path
 
 import numpy as np
 
+from . import validate
 from .errors import CornerTilesError
 
 FORMATS = ("csv", "npy", "json")
@@ -36,16 +37,22 @@ JSON_VERSION = 1
 # ----------------------------------------------------------------------------- writers
 
 class _Writer:
-    """Streams :data:`core.distribution.DTYPE` chunks to one file (temporary until :meth:`commit`)."""
+    """Streams :data:`core.distribution.DTYPE` chunks to one output (temporary until :meth:`commit`;
+    :class:`core.atomic.AtomicFile`)."""
 
-    def __init__(self, path: Path, layer_names: list[str], meta: dict) -> None:
-        self.path = path
-        self.tmp = path.with_name(f".{path.name}.part-{os.getpid()}")
+    def __init__(self, target, layer_names: list[str], meta: dict) -> None:
+        from .atomic import AtomicFile
+        self.file = AtomicFile(target)
+        self.path = self.file.path
         self.names = layer_names
         self.meta = meta
         self.count = 0
-        self.fh = open(self.tmp, "wb")
-        self.start()
+        self.fh = self.file.fh
+        try:
+            self.start()
+        except BaseException:
+            self.file.abort()
+            raise
 
     def start(self) -> None:
         pass
@@ -58,15 +65,10 @@ class _Writer:
 
     def commit(self) -> None:
         self.finish()
-        self.fh.close()
-        os.replace(self.tmp, self.path)
+        self.file.commit()
 
     def abort(self) -> None:
-        try:
-            self.fh.close()
-        finally:
-            if self.tmp.exists():
-                self.tmp.unlink()
+        self.file.abort()
 
 
 class CsvWriter(_Writer):
@@ -189,7 +191,9 @@ def add_parser(subparsers) -> None:
     p.add_argument("--tiles", metavar="NPZ", help="point tile set (default: bundled FPO set)")
     p.add_argument("--method", default="fpo", choices=("fpo", "ccvt"), help="bundled point set to use")
     p.add_argument("--format", choices=FORMATS, help="output format (default: from the file name)")
-    p.add_argument("--out", required=True, metavar="FILE")
+    p.add_argument("--out", required=True, metavar="FILE",
+                   help="output file; - for stdout (csv by default, or json; npy only into a file)")
+    p.add_argument("--no-clobber", action="store_true", help="refuse to replace an existing output")
     p.add_argument("--max-points", type=int, default=DEFAULT_MAX_POINTS,
                    help=f"refuse regions expected to hold more instances (default {DEFAULT_MAX_POINTS:,})")
     p.add_argument("--force", action="store_true", help="ignore --max-points")
@@ -207,34 +211,34 @@ def _layers(args):
         return [parse_layer(t) for t in args.layer]
     if args.spacing is None:
         raise CornerTilesError("give --spacing D (one layer) or at least one --layer NAME:SPACING[:SEED]")
-    return [check_layer(Layer("default", float(args.spacing), int(args.seed or 0)))]
+    return [check_layer(Layer("default", validate.spacing(args.spacing, "--spacing"), int(args.seed or 0)))]
 
 
 def run(args) -> int:
     from .distribution import Distribution, shard
     from .points.region import _check_query, read_density_image
 
-    out = Path(args.out)
-    fmt = args.format or out.suffix.lower().lstrip(".")
+    from .atomic import STDOUT, check_output
+
+    target = check_output(args.out, no_clobber=args.no_clobber, allow_stdout=True)
+    if args.out == STDOUT:
+        fmt = args.format or "csv"
+    else:
+        fmt = args.format or Path(args.out).suffix.lower().lstrip(".")
     if fmt not in FORMATS:
-        raise CornerTilesError(f"--out {out}: cannot tell the format from the file name; "
+        raise CornerTilesError(f"--out {args.out}: cannot tell the format from the file name; "
                                "use --format csv|npy|json")
-    if out.is_dir():
-        raise CornerTilesError(f"--out {out} is a folder; give a file name")
-    if not out.parent.is_dir():
-        raise CornerTilesError(f"output folder {out.parent} does not exist")
-    x0, y0, x1, y1 = args.region
-    for v, what in ((x0, "X0"), (y0, "Y0"), (x1, "X1"), (y1, "Y1")):
-        if not math.isfinite(v):
-            raise CornerTilesError(f"--region {what} must be finite, not {v}")
-    if not (x1 > x0 and y1 > y0):
-        raise CornerTilesError(f"--region {x0:g} {y0:g} {x1:g} {y1:g} is empty: need X1 > X0 and Y1 > Y0")
+    if target.stdout and fmt == "npy" and not _seekable_stdout():
+        raise CornerTilesError("--out - --format npy: an npy header holds the final count, so npy needs a "
+                               "file (or stdout redirected to a file); use --format csv or json for a pipe")
+    x0, y0, x1, y1 = validate.region(*args.region)
     layers = _layers(args)
     density = None
     extent = None
     if args.density:
         density = read_density_image(args.density)
-        extent = tuple(args.density_extent) if args.density_extent else (x0, y0, x1, y1)
+        extent = (validate.region(*args.density_extent, name="--density-extent") if args.density_extent
+                  else (x0, y0, x1, y1))
     elif args.density_extent:
         raise CornerTilesError("--density-extent needs --density IMG")
     dist = Distribution(layers, mode=args.mode, pointtiles=args.tiles if args.tiles else None,
@@ -242,12 +246,16 @@ def run(args) -> int:
     if not args.tiles and args.method != "fpo":
         from .points.region import resolve_pointtiles
         dist.pointtiles = resolve_pointtiles(None, None, args.method)
-    band = float(args.band) if args.band is not None else dist.band_height(x0, x1)
-    if not (math.isfinite(band) and band > 0):
-        raise CornerTilesError(f"--band must be a positive number, not {args.band}")
+    if not args.tile_of:  # before the band height, which a huge count makes tiny
+        _check_count(args, dist.expected_count(x0, y0, x1, y1))
+    if args.band is not None:
+        band = validate.bands(args.band, y0, y1)
+    else:
+        band = validate.bands(dist.band_height(x0, x1), y0, y1, name="the automatic band height")
     region = (x0, y0, x1, y1)
     if args.tile_of:
         k, n = args.tile_of
+        n = validate.whole(n, "--tile-of N", 1, validate.MAX_PARTS)
         region = shard(region, k, n, band)
         def count(h):
             return math.ceil(y1 / h) - math.floor(y0 / h)
@@ -261,15 +269,12 @@ def run(args) -> int:
                   f"{n - bands} of the {n} parts are empty{' (this one is)' if region is None else ''}; "
                   f"--band {finer:g} (same for every part) gives every part rows", file=sys.stderr)
     est = dist.expected_count(*region) if region else 0.0
-    if not args.force and est > args.max_points:
-        raise CornerTilesError(
-            f"the region would hold about {est:,.0f} instances, more than --max-points {args.max_points:,}; "
-            "use a smaller region, larger spacings, --tile-of K N, or --force")
+    _check_count(args, est)
     meta = {"region": list(region) if region else None, "band": band,
             "layers": [{"name": la.name, "spacing": la.spacing, "seed": la.seed, "radius": la.r}
                        for la in layers],
             "mode": args.mode, "scale_range": list(dist.scale_range)}
-    writer = WRITERS[fmt](out, [la.name for la in layers], meta)
+    writer = WRITERS[fmt](target, [la.name for la in layers], meta)
     progress = _Progress(int(est), enabled=not args.quiet)
     try:
         if region is not None:
@@ -287,5 +292,22 @@ def run(args) -> int:
         raise
     progress.update(int(est), writer.count, final=True)
     if not args.quiet:
-        print(f"wrote {writer.count:,} instances ({fmt}) to {out}", file=sys.stderr)
+        print(f"wrote {writer.count:,} instances ({fmt}) to {'stdout' if target.stdout else args.out}",
+              file=sys.stderr)
     return 0
+
+
+def _check_count(args, est: float) -> None:
+    """--max-points (unless --force), then the hard ceiling of any run (:data:`validate.MAX_INSTANCES`)."""
+    if not args.force and not est <= args.max_points:
+        raise CornerTilesError(
+            f"the region would hold about {validate.count_text(est)} instances, more than --max-points "
+            f"{args.max_points:,}; use a smaller region, larger spacings, --tile-of K N, or --force")
+    validate.instances(est, name="the region", hint="use a smaller region, larger spacings or --tile-of K N")
+
+
+def _seekable_stdout() -> bool:
+    try:
+        return bool(sys.stdout.buffer.seekable())
+    except (AttributeError, ValueError, OSError):
+        return False

@@ -21,12 +21,14 @@ def add_parser(sub) -> None:
     p.add_argument("--what", choices=["corners", "tiles"], default="tiles")
     p.add_argument("--probability", nargs="+", metavar="IMG",
                    help="semi mode: one grayscale image per color, stretched over the window")
-    p.add_argument("--out", required=True, help="output .npy (row = j, column = i, from the origin)")
+    p.add_argument("--out", required=True, help="output .npy (row = j, column = i, from the origin); - for stdout")
+    p.add_argument("--no-clobber", action="store_true", help="refuse to replace an existing output")
     p.set_defaults(func=run_tiling)
 
     q = sub.add_parser("packing", help="print, write or check a tile packing")
     q.add_argument("--colors", type=int, help="number of colors C (2..8)")
-    q.add_argument("--out", help="write the packing as JSON")
+    q.add_argument("--out", help="write the packing as JSON (- for stdout: the JSON alone)")
+    q.add_argument("--no-clobber", action="store_true", help="refuse to replace an existing output")
     q.add_argument("--check", metavar="FILE.json", help="validate a packing file")
     q.add_argument("--generate", action="store_true", help="construct instead of reading the shipped one")
     q.set_defaults(func=run_packing)
@@ -58,8 +60,12 @@ def load_probability_images(paths, shape_hint=None) -> np.ndarray:
 
 
 def run_tiling(args) -> int:
+    from .atomic import check_output, info_stream
     from .lattice import ProbabilityMap, check_mode, check_seed, corner_grid, tile_grid
 
+    if args.out != "-" and Path(args.out).suffix.lower() != ".npy":
+        raise CornerTilesError(f"--out must be a .npy file, not {args.out}")
+    target = check_output(args.out, no_clobber=args.no_clobber, allow_stdout=True)
     c = check_colors(args.colors)
     check_mode(args.mode)
     check_seed(args.seed)
@@ -76,23 +82,19 @@ def run_tiling(args) -> int:
         prob = ProbabilityMap(load_probability_images(args.probability), (i0, j0, i0 + w + 1, j0 + h + 1))
     elif args.probability:
         raise CornerTilesError("--probability only applies to --mode semi")
-    if Path(args.out).suffix.lower() != ".npy":
-        raise CornerTilesError(f"--out must be a .npy file, not {args.out}")
     fn = corner_grid if args.what == "corners" else tile_grid
     arr = fn(i0, j0, w, h, c, args.mode, args.seed, prob)
-    _save_npy(args.out, arr.astype(np.int32))
-    print(f"wrote {args.out}: {args.what} {arr.shape[1]}x{arr.shape[0]} ({args.mode}, C={c}, seed {args.seed})")
+    _save_npy(target, arr.astype(np.int32))
+    print(f"wrote {'stdout' if target.stdout else args.out}: {args.what} {arr.shape[1]}x{arr.shape[0]} "
+          f"({args.mode}, C={c}, seed {args.seed})", file=info_stream(target))
     return 0
 
 
-def _save_npy(path, arr) -> None:
-    out = Path(path)
-    if out.parent and not out.parent.exists():
-        raise CornerTilesError(f"output folder {out.parent} does not exist")
-    tmp = out.with_name(out.name + ".part")
-    with open(tmp, "wb") as fh:
+def _save_npy(target, arr) -> None:
+    from .atomic import atomic_write
+
+    with atomic_write(target) as fh:
         np.save(fh, arr)
-    tmp.replace(out)
 
 
 def run_packing(args) -> int:
@@ -114,16 +116,21 @@ def run_packing(args) -> int:
     if args.colors is None:
         raise CornerTilesError("packing needs --colors C (or --check FILE)")
     c = check_colors(args.colors)
-    if args.out and not Path(args.out).resolve().parent.is_dir():
-        raise CornerTilesError(f"output folder {Path(args.out).parent} does not exist")
+    target = None
+    if args.out is not None:
+        from .atomic import check_output
+        target = check_output(args.out, no_clobber=args.no_clobber, allow_stdout=True)
+    elif args.no_clobber:
+        raise CornerTilesError("--no-clobber needs --out FILE")
     if args.generate:
         rows, method = generate_packing(c)
     else:
         rows, method = get_packing(c), "shipped"
     width = len(str(c ** 4 - 1))
-    for r in rows:
-        print(" ".join(f"{int(t):>{width}d}" for t in r))
-    if args.out:
-        write_packing_file(args.out, rows, c, method=method)
-        print(f"wrote {args.out}", file=sys.stderr)
+    if target is None or not target.stdout:  # with --out - stdout holds the JSON alone
+        for r in rows:
+            print(" ".join(f"{int(t):>{width}d}" for t in r))
+    if target is not None:
+        write_packing_file(target, rows, c, method=method)
+        print(f"wrote {'stdout' if target.stdout else args.out}", file=sys.stderr)
     return 0

@@ -23,9 +23,7 @@ from .lattice_nodes import (COORD_LIMIT, SEED_MAX, build_tile_index_map_nodes, b
                             check_probability_map, color_function, make_index_map_image, make_weights_image,
                             normalize_mode, weights_from_image)
 from .ops import NodeOps, nested_groups, remove_unused_groups
-
-OWNER_KEY = "corner_tiles_group"  # custom property on our images: the group that owns them
-GROUP_KEY = "corner_tiles_tileset"  # custom property on our groups: the tile set folder
+from .schema import GROUP_KEY, INDEX_SOURCE_KEY, MODE_KEY, NOTES_KEY, OWNER_KEY, SEED_KEY, stamp
 PENDING = " (building)"  # name suffix of images while a build is in progress
 
 
@@ -197,9 +195,10 @@ def build_tiling_group(tileset_dir, name: str | None = None, mode: str = "determ
                  (weights_img, weights[1]) if weights is not None else None)
     remove_unused_groups(shared)  # the shared sub-formula groups the old nodes used, if unused now
     ng[GROUP_KEY] = str(folder.resolve())
-    ng["corner_tiles_mode"] = mode
-    ng["corner_tiles_index_source"] = index_source
-    ng["corner_tiles_seed"] = str(int(seed))
+    ng[MODE_KEY] = mode
+    ng[INDEX_SOURCE_KEY] = index_source
+    ng[SEED_KEY] = str(int(seed))
+    stamp(ng)
     return ng
 
 
@@ -251,4 +250,4 @@ def _build_nodes(ng, meta, colors, mode, images, lut_img, interpolation, map_img
     link(ng, t, gout.inputs["Tile Index"])
     link(ng, tile_uv, gout.inputs["Tile UV"])
     link(ng, atlas_uv, gout.inputs["Atlas UV"])
-    ng["corner_tiles_notes"] = "; ".join(notes)
+    ng[NOTES_KEY] = "; ".join(notes)

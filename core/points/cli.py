@@ -62,17 +62,19 @@ def _is_number(text: str) -> bool:
     return True
 
 
-def save_points(path: str, pts: np.ndarray) -> None:
-    """Write the points: an (n, 2) ``.npy`` array for a ``.npy`` name, else one "x y" text line per
-    point (round-trip exact)."""
-    folder = os.path.dirname(os.path.abspath(path))
-    if not os.path.isdir(folder):
-        raise CornerTilesError(f"output folder {folder} does not exist (cannot write {path})")
-    if path.lower().endswith(".npy"):
-        with open(path, "wb") as fh:  # np.save(path) would append ".npy" to other names
-            np.save(fh, np.asarray(pts, dtype=np.float64))
-    else:
-        np.savetxt(path, pts, fmt="%.17g")
+def save_points(path, pts: np.ndarray) -> None:
+    """Write the points atomically (:mod:`core.atomic`): an (n, 2) ``.npy`` array for a ``.npy``
+    name, else one "x y" text line per point (round-trip exact). ``path`` may be a checked
+    :class:`core.atomic.Target` (``-``: text to stdout)."""
+    from ..atomic import AtomicFile, Target
+
+    name = path.given if isinstance(path, Target) else os.fspath(path)
+    npy = name.lower().endswith(".npy")
+    with AtomicFile(path, option=None, binary=npy) as f:
+        if npy:  # np.save(path) would append ".npy" to other names
+            np.save(f.fh, np.asarray(pts, dtype=np.float64))
+        else:
+            np.savetxt(f.fh, pts, fmt="%.17g")
 
 
 def _cmd_measure(args) -> int:
@@ -137,20 +139,20 @@ def optimize(method: str, n: int, seed: int, iterations: int | None = None,
 
 
 def _cmd_optimize(args) -> int:
+    from ..atomic import check_output, info_stream
     from .measures import measure
 
-    folder = os.path.dirname(os.path.abspath(args.out))
-    if not os.path.isdir(folder):  # before the optimisation, not after it
-        raise CornerTilesError(f"output folder {folder} does not exist (cannot write {args.out})")
+    target = check_output(args.out, no_clobber=args.no_clobber, allow_stdout=True)  # before the optimisation
     t0 = time.perf_counter()
     pts, info = optimize(args.method, args.n, args.seed, args.iterations, args.points_per_site)
-    save_points(args.out, pts)
+    save_points(target, pts)
     m = measure(pts)
+    log = info_stream(target)
     print(f"{args.method}: {len(pts)} points, {info['iterations']} iterations "
-          f"({info['stopped']}), {time.perf_counter() - t0:.2f} s")
+          f"({info['stopped']}), {time.perf_counter() - t0:.2f} s", file=log)
     print(f"delta_X {m['delta_min']:.4f}  mean delta_X {m['delta_avg']:.4f}  "
-          f"psi6 (thesis) {m['psi6_bond']:.4f}  psi6 (PSA) {m['psi6_psa']:.4f}")
-    print(f"wrote {args.out} (rank order)")
+          f"psi6 (thesis) {m['psi6_bond']:.4f}  psi6 (PSA) {m['psi6_psa']:.4f}", file=log)
+    print(f"wrote {'stdout' if target.stdout else args.out} (rank order)", file=log)
     return 0
 
 
@@ -173,7 +175,9 @@ def add_parser(subparsers):
     po.add_argument("--method", required=True, help="fpo or ccvt")
     po.add_argument("--n", type=int, required=True, help="number of points")
     po.add_argument("--seed", type=int, default=0, help="32-bit seed (default 0)")
-    po.add_argument("--out", required=True, help='output: FILE.npy (an (n, 2) array) or a text file, one "x y" line per point')
+    po.add_argument("--out", required=True, help='output: FILE.npy (an (n, 2) array) or a text file, one "x y" line '
+                    'per point; - for stdout (text)')
+    po.add_argument("--no-clobber", action="store_true", help="refuse to replace an existing output")
     po.add_argument("--iterations", type=int, help="maximum iterations")
     po.add_argument("--points-per-site", type=int, help="CCVT samples per site (default 512)")
     po.set_defaults(func=_cmd_optimize)

@@ -130,12 +130,14 @@ def validate_arrays(colors, offsets, x, y, rank, region, source="<memory>") -> N
 
 
 def save(pt: PointTiles, path) -> Path:
-    """Write ``pt`` (validated first) to ``path`` (.npz)."""
+    """Write ``pt`` (validated first) to ``path`` (.npz), atomically (:mod:`core.atomic`)."""
+    from ..atomic import atomic_write
+
     pt.validate()
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     header = json.dumps(pt.header(), indent=1, sort_keys=True)
-    with open(path, "wb") as fh:
+    with atomic_write(path, option=None) as fh:
         np.savez_compressed(
             fh,
             header=np.array(header),

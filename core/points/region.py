@@ -26,11 +26,11 @@ not fit float32; node trees that need an integer id should build it from (cell, 
 from __future__ import annotations
 
 import math
-import os
 from pathlib import Path
 
 import numpy as np
 
+from .. import validate
 from ..errors import CornerTilesError, FormatError
 from .pointtiles_io import PointTiles, load
 
@@ -66,16 +66,10 @@ def resolve_pointtiles(pointtiles=None, colors=None, method: str = "fpo") -> Poi
 
 
 def _check_query(x0, y0, x1, y1, spacing):
-    vals = {"x0": x0, "y0": y0, "x1": x1, "y1": y1, "spacing": spacing}
+    vals = {"x0": x0, "y0": y0, "x1": x1, "y1": y1}
     for k, v in vals.items():
-        try:
-            vals[k] = float(v)
-        except (TypeError, ValueError):
-            raise CornerTilesError(f"{k} must be a number, not {v!r}") from None
-        if not math.isfinite(vals[k]):
-            raise CornerTilesError(f"{k} must be finite, not {v!r}")
-    if not vals["spacing"] > 0:
-        raise CornerTilesError(f"spacing must be positive, not {spacing!r}")
+        vals[k] = validate.coordinate(v, k)
+    vals["spacing"] = validate.spacing(spacing, "spacing")
     if not (vals["x1"] > vals["x0"] and vals["y1"] > vals["y0"]):
         raise CornerTilesError(
             f"the region ({x0}, {y0}) - ({x1}, {y1}) is empty: need x1 > x0 and y1 > y0")
@@ -161,10 +155,11 @@ def points_in_region(pointtiles, x0, y0, x1, y1, spacing, seed=0, mode="determin
     x0, y0, x1, y1, spacing = _check_query(x0, y0, x1, y1, spacing)
     pt = resolve_pointtiles(pointtiles, colors)
     est = expected_count(x0, y0, x1, y1, spacing)
-    if max_points is not None and est > max_points:
+    if max_points is not None and not est <= max_points:
         raise CornerTilesError(
-            f"the region would hold about {est:,.0f} points at spacing {spacing:g}, more than the limit "
-            f"of {max_points:,}; use a larger spacing or a smaller region (or raise the limit)")
+            f"the region would hold about {validate.count_text(est)} points at spacing {spacing:g}, more than "
+            f"the limit of {max_points:,}; use a larger spacing or a smaller region (or raise the limit)")
+    validate.instances(est, name="the region", what=f"points at spacing {spacing:g}")
     if density is not None and not callable(density):
         img = density_image_array(density)
         rect = tuple(float(v) for v in (density_rect or (x0, y0, x1, y1)))
@@ -247,7 +242,10 @@ def add_region_parser(sub):
     p.add_argument("--colors", type=int, default=None, help="number of corner colors (default: the set's)")
     p.add_argument("--tiles", metavar="NPZ", default=None, help="point tile set (default: bundled FPO set)")
     p.add_argument("--method", default="fpo", choices=("fpo", "ccvt"), help="bundled set to use")
-    p.add_argument("--out", required=True, metavar="FILE.csv|.npy")
+    p.add_argument("--out", required=True, metavar="FILE.csv|.npy",
+                   help="output file (.csv or .npy); - for stdout (csv unless --format npy)")
+    p.add_argument("--format", choices=("csv", "npy"), help="output format (default: from the file name)")
+    p.add_argument("--no-clobber", action="store_true", help="refuse to replace an existing output")
     p.add_argument("--max-points", type=int, default=DEFAULT_MAX_POINTS)
     p.add_argument("--force", action="store_true", help="ignore --max-points")
     p.set_defaults(func=_cmd_region)
@@ -255,11 +253,12 @@ def add_region_parser(sub):
 
 
 def _cmd_region(args) -> int:
-    out = Path(args.out)
-    if out.suffix.lower() not in (".csv", ".npy"):
-        raise CornerTilesError(f"--out {out}: the file name must end in .csv or .npy")
-    if not out.parent.is_dir():
-        raise CornerTilesError(f"output folder {out.parent} does not exist")
+    from ..atomic import AtomicFile, check_output, info_stream
+
+    fmt = args.format or ("csv" if args.out == "-" else Path(args.out).suffix.lower().lstrip("."))
+    if fmt not in ("csv", "npy"):
+        raise CornerTilesError(f"--out {args.out}: the file name must end in .csv or .npy (or give --format)")
+    target = check_output(args.out, no_clobber=args.no_clobber, allow_stdout=True)
     if args.seed < 0 or args.seed >= 2 ** 32:
         raise CornerTilesError(f"--seed must be an unsigned 32-bit integer, not {args.seed}")
     x0, y0, x1, y1 = args.region
@@ -274,17 +273,11 @@ def _cmd_region(args) -> int:
         if "limit" in str(exc) and not args.force:
             raise CornerTilesError(f"{exc}; --max-points N raises the limit, --force removes it") from None
         raise
-    tmp = out.with_name(f".{out.name}.part-{os.getpid()}")  # renamed into place when complete
-    try:
-        with open(tmp, "wb") as fh:
-            if out.suffix.lower() == ".npy":
-                np.save(fh, pts)
-            else:
-                np.savetxt(fh, pts, delimiter=",", header="x,y,rank,tile", comments="",
-                           fmt=["%.17g", "%.17g", "%.17g", "%d"])
-        os.replace(tmp, out)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
-    print(f"wrote {pts.shape[0]} points to {out}")
+    with AtomicFile(target, binary=fmt == "npy") as f:  # renamed into place when complete
+        if fmt == "npy":
+            np.save(f.fh, pts)
+        else:
+            np.savetxt(f.fh, pts, delimiter=",", header="x,y,rank,tile", comments="",
+                       fmt=["%.17g", "%.17g", "%.17g", "%d"])
+    print(f"wrote {pts.shape[0]} points to {'stdout' if target.stdout else args.out}", file=info_stream(target))
     return 0

@@ -295,13 +295,14 @@ def build_tileset(examples, colors: int | None = None, tile_size: int | None = N
                   coverage_bias: float = 1.5, structure_weight: float = 0.0, cut_band: int | None = None,
                   candidates: int = 24, balance: float = 1.0, cover_weight: float = 0.5,
                   edge_patches: bool = True, structure: bool = True, corner_square: int | None = 4,
-                  heal: float = HEAL_SIGMA) -> TileSet:
+                  heal: float = HEAL_SIGMA, no_clobber: bool = False) -> TileSet:
     """Build a texture tile set; write it to ``out`` (atomically) if given. Returns the :class:`TileSet`.
 
     ``colors`` None: ``DEFAULT_COLORS``; ``tile_size`` None: :func:`default_tile_size` of the examples.
 
     ``examples``: list of :class:`Example`, paths or arrays. ``progress(stage, fraction)`` is called
     with stages "read", "corners", "edges", "tiles", "atlas", "write" and fractions in [0, 1].
+    ``no_clobber``: refuse an existing ``out`` (checked before the build and again when writing).
     """
     t0 = time.perf_counter()
     report = progress or (lambda stage, fraction: None)
@@ -348,7 +349,7 @@ def build_tileset(examples, colors: int | None = None, tile_size: int | None = N
     L = T - 2 * m                   # centre patch size
 
     if out is not None:
-        check_output(out)
+        check_output(out, no_clobber=no_clobber)
     report("read", 0.0)
     if not examples:
         raise CornerTilesError("at least one example image is needed")
@@ -836,7 +837,7 @@ def build_tileset(examples, colors: int | None = None, tile_size: int | None = N
                 "edge_src": edge_src if use_edges else None, "edge_cut": edge_cut if use_edges else None}
     if out is not None:
         report("write", 0.0)
-        write_tileset(ts, out)
+        write_tileset(ts, out, no_clobber=no_clobber)
         report("write", 1.0)
     return ts
 

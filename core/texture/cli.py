@@ -40,6 +40,7 @@ def add_parser(subparsers) -> None:
     b.add_argument("--assign", choices=("balanced", "by-color"), default="balanced",
                    help="balanced: examples share the tiles equally; by-color: color c stands for example c mod E")
     b.add_argument("--out", required=True, metavar="DIR")
+    b.add_argument("--no-clobber", action="store_true", help="refuse to replace an existing tile set")
     b.add_argument("--quiet", action="store_true")
     b.set_defaults(func=_build)
 
@@ -54,7 +55,8 @@ def add_parser(subparsers) -> None:
     v.add_argument("--origin", type=int, nargs=2, default=(0, 0), metavar=("I", "J"))
     v.add_argument("--filter", choices=("nearest", "bilinear"), default="nearest")
     v.add_argument("--channel", default="color")
-    v.add_argument("--out", required=True, metavar="PREVIEW.png")
+    v.add_argument("--out", required=True, metavar="PREVIEW.png", help="output PNG; - for stdout")
+    v.add_argument("--no-clobber", action="store_true", help="refuse to replace an existing output")
     v.set_defaults(func=_preview)
 
 
@@ -99,9 +101,9 @@ class BuildProgress:
 def _build(args) -> int:
     from .build import build_tileset, load_example
 
-    out = Path(args.out)
-    if not out.parent.is_dir():
-        raise CornerTilesError(f"output folder {out.parent} does not exist")
+    from .tileset_io import check_output
+
+    check_output(args.out, no_clobber=args.no_clobber, option="--out", create_parents=False)
     groups: list[tuple[str, dict]] = []
     for kind, value in args.inputs or []:
         if kind == "example":
@@ -120,7 +122,7 @@ def _build(args) -> int:
     progress = BuildProgress(sys.stderr, enabled=not args.quiet)
     try:
         ts = build_tileset(exs, args.colors, args.tile_size, gutter=args.gutter, seed=args.seed,
-                           out=args.out, progress=progress, assign=args.assign)
+                           out=args.out, progress=progress, assign=args.assign, no_clobber=args.no_clobber)
     finally:
         progress.close()
     print(f"wrote {ts.path} ({ts.colors ** 4} tiles of {ts.tile_size} px, atlas "
@@ -141,11 +143,12 @@ def _preview(args) -> int:
     from .preview import render
     from .tileset_io import read_tileset
 
+    from ..atomic import check_output, info_stream
+
     out = Path(args.out)
-    if out.suffix.lower() != ".png":
+    if args.out != "-" and out.suffix.lower() != ".png":
         raise CornerTilesError(f"--out {out}: the preview is written as PNG; the file name must end in .png")
-    if not out.parent.is_dir():
-        raise CornerTilesError(f"output folder {out.parent} does not exist")
+    target = check_output(args.out, no_clobber=args.no_clobber, allow_stdout=True)
     ts = read_tileset(args.dir)
     prob = None
     if args.mode == "semi":
@@ -162,6 +165,7 @@ def _preview(args) -> int:
     img = render(ts, cells=tuple(args.cells), origin=tuple(args.origin), px_per_cell=args.scale,
                  mode=args.mode, seed=args.seed, filter=args.filter, channel=args.channel, probability=prob)
     depth = next(ch["bit_depth"] for ch in ts.meta["channels"] if ch["name"] == args.channel)
-    write_png(out, from_float(img, depth))
-    print(f"wrote {out} ({img.shape[1]}x{img.shape[0]} px, {args.mode}, {args.filter})")
+    write_png(target, from_float(img, depth))
+    print(f"wrote {'stdout' if target.stdout else args.out} ({img.shape[1]}x{img.shape[0]} px, {args.mode}, "
+          f"{args.filter})", file=info_stream(target))
     return 0

@@ -169,8 +169,12 @@ def png_bytes(img: np.ndarray, level: int = 6) -> bytes:
             + _chunk(b"IDAT", zlib.compress(lines.tobytes(), level)) + _chunk(b"IEND", b""))
 
 
-def write_png(path, img: np.ndarray) -> None:
-    Path(path).write_bytes(png_bytes(img))
+def write_png(path, img: np.ndarray, **kw) -> None:
+    """Write ``img`` as PNG, atomically (:func:`core.atomic.write_bytes`; keywords go there)."""
+    from ..atomic import write_bytes
+
+    kw.setdefault("option", None)
+    write_bytes(path, png_bytes(img), **kw)
 
 
 def to_float(img: np.ndarray) -> np.ndarray:

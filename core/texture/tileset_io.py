@@ -17,9 +17,6 @@ sits at offset G inside, upright. The gutter holds the neighbouring packing tile
 from __future__ import annotations
 
 import json
-import os
-import shutil
-import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -27,6 +24,7 @@ import numpy as np
 
 from ..errors import CornerTilesError, FormatError
 from ..packing import explain_packing
+from ..atomic import write_text
 from .imageio import read_image, to_float, write_png
 
 FORMAT = "corner-tiles-texture-set"
@@ -100,47 +98,47 @@ class TileSet:
         return img[y0 + g : y0 + g + t, x0 + g : x0 + g + t]
 
 
-def check_output(out) -> Path:
-    """The resolved output folder; refuses files and non-empty folders that are not tile sets."""
-    out = Path(out).resolve()
-    if out.exists() and not out.is_dir():
-        raise CornerTilesError(f"{out}: exists and is not a folder")
-    if out.exists() and any(out.iterdir()) and not (out / META_FILE).exists():
-        raise CornerTilesError(f"{out}: folder exists and is not a tile set; refusing to overwrite it")
-    return out
+def check_output(out, *, no_clobber: bool = False, option: str | None = None, probe: bool = True,
+                 create_parents: bool = True) -> Path:
+    """The resolved output folder (symlinks followed); refuses files, non-empty folders that are
+    not tile sets, an existing output with ``no_clobber`` and a parent we cannot write in
+    (:func:`core.atomic.check_output`). A missing parent folder is refused unless
+    ``create_parents`` (the API's default: :func:`write_tileset` creates it; the CLI refuses it).
+    Raises :class:`CornerTilesError`."""
+    from ..atomic import check_output as check_target
+
+    if create_parents and out is not None and str(out) not in ("", "-"):
+        parent = Path(out).parent
+        if not parent.exists() and not parent.is_symlink():
+            return Path(out).resolve()  # nothing there yet; write_tileset checks everything
+    target = check_target(out, option=option, kind="dir", no_clobber=no_clobber, probe=probe)
+    path = target.path.resolve()
+    if target.exists and any(path.iterdir()) and not (path / META_FILE).exists():
+        raise CornerTilesError(f"{path}: folder exists and is not a tile set; refusing to overwrite it")
+    return path
 
 
-def write_tileset(ts: TileSet, out) -> Path:
-    """Write atomically: everything goes to a temporary folder next to ``out``, then is renamed.
+def write_tileset(ts: TileSet, out, *, no_clobber: bool = False, option: str | None = None) -> Path:
+    """Write atomically (:class:`core.atomic.AtomicDir`): everything goes to a temporary folder
+    next to ``out``, then is renamed; an existing tile set folder at ``out`` is replaced only after
+    the new one is complete, and is left as it was on any failure. A missing parent folder is
+    created (as before). Errors are :class:`CornerTilesError` (``OutputError`` for OSErrors)."""
+    from ..atomic import AtomicDir, output_error
 
-    An existing tile set folder at ``out`` is replaced only after the new one is complete.
-    """
-    out = check_output(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.tmp-", dir=out.parent))
-    try:
+    given = out
+    p = Path(out)
+    if not p.parent.exists():
+        try:
+            p.parent.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise output_error(given, exc, option) from None
+    path = check_output(out, no_clobber=no_clobber, option=option, probe=False)
+    with AtomicDir(path, option=option, no_clobber=no_clobber) as tmp:
         for ch in ts.meta["channels"]:
             write_png(tmp / ch["file"], ts.images[ch["name"]])
-        (tmp / META_FILE).write_text(dump_meta(ts.meta))
-        os.chmod(tmp, 0o755 & ~_umask())  # mkdtemp makes it 0700; a built set gets the usual mode
-        if out.exists():
-            old = out.parent / f".{out.name}.old-{os.getpid()}"
-            os.rename(out, old)
-            os.rename(tmp, out)
-            shutil.rmtree(old, ignore_errors=True)
-        else:
-            os.rename(tmp, out)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
-    ts.path = out
-    return out
-
-
-def _umask() -> int:
-    mask = os.umask(0o022)
-    os.umask(mask)
-    return mask
+        write_text(tmp / META_FILE, dump_meta(ts.meta), option=option)
+    ts.path = path
+    return path
 
 
 def dump_meta(meta: dict) -> str:
