@@ -353,7 +353,9 @@ def object_material(obj: "bpy.types.Object", create: bool = True) -> "bpy.types.
 
 
 def _ensure_tree(mat: "bpy.types.Material") -> "bpy.types.ShaderNodeTree":
-    if ensure_material_nodes(mat) is None:
+    if mat.node_tree is None:
+        mat.use_nodes = True  # Blender 4.x; 5.0 materials always have a tree
+    if mat.node_tree is None:
         raise CornerTilesError(f"material {mat.name} has no node tree")
     return mat.node_tree
 
@@ -437,15 +439,15 @@ def add_tiling_material(target: "bpy.types.Material | bpy.types.Object", tileset
 
     scale = check_scale(scale)  # the Scale field's range: finite, 0.001..1e5 tiles per UV unit
     seed = check_seed(seed)
-    obj = None
-    if isinstance(target, bpy.types.Object):
-        obj = target
     if not isinstance(live_seed, (bool, int)):
         raise CornerTilesError(f"live_seed must be True or False, not {live_seed!r}")
     if name is not None and (not isinstance(name, str) or not name.strip()):
         raise CornerTilesError(f"the node group name must be a non-empty text, not {name!r}")
     if not isinstance(tileset_dir, (str, Path)) and not hasattr(tileset_dir, "__fspath__"):
         raise CornerTilesError(f"tileset_dir must be a folder path, not {type(tileset_dir).__name__}")
+    obj = None
+    if isinstance(target, bpy.types.Object):
+        obj = target
         object_material(obj, create=False)  # checks mesh + UVs before anything is created
     elif not isinstance(target, bpy.types.Material):
         raise CornerTilesError(f"add_tiling_material needs a material or a mesh object, not {type(target).__name__}")

@@ -18,10 +18,13 @@ layer's parameters in the panel updates its modifier's inputs (``properties`` up
 
 from __future__ import annotations
 
+import math
+
 import bpy
 from bpy.props import EnumProperty, StringProperty
 
 from ..core.errors import CornerTilesError
+from .messages import report_error
 
 
 def _scatter():
@@ -141,18 +144,105 @@ def _modifier_inputs(mod) -> dict:
             if getattr(it, "item_type", "SOCKET") == "SOCKET" and it.in_out == "INPUT"}
 
 
-def push_layer(ob, layer) -> None:
+def _footprint(ob, layer):
+    """(x0, y0, x1, y1) the layer scatters over (world XY or UV bounding box), None if unknown."""
+    try:
+        if layer.mode == "WORLD":
+            return _scatter().world_footprint(ob)
+        return _scatter().uv_footprint(ob)[:4]
+    except CornerTilesError:
+        return None
+
+
+def _tile_side_factor(mod) -> float:
+    """Tile side / spacing of the modifier's point tile set (stored on its point-tile object)."""
+    from ..shader_nodes.schema import TILE_SIDE_KEY
+
+    ng = mod.node_group if mod is not None else None
+    for n in (ng.nodes if ng is not None else ()):
+        ob = n.inputs["Object"].default_value if n.bl_idname == "GeometryNodeObjectInfo" else None
+        if ob is not None and TILE_SIDE_KEY in ob:
+            return float(ob[TILE_SIDE_KEY])
+    from ..core.points.region import resolve_pointtiles
+
+    pt = resolve_pointtiles(None, None)  # the bundled set every scatter uses by default
+    return math.sqrt(math.sqrt(3.0) * pt.mean_points / 2.0)
+
+
+def request_refusal(ob, layer) -> str | None:
+    """Why the scatter cannot take the layer's settings (a sentence for the panel), or None.
+
+    The same limits as ``scatter.add_scatter``: at most the object's Instance Limit of expected
+    instances, and at most ``scatter_nodes.MAX_CELLS`` lattice cells (beyond them the node group
+    would build nothing after seconds of work and gigabytes of memory)."""
+    from . import scatter_nodes as sn
+
+    rect = _footprint(ob, layer)
+    if rect is None:
+        return None
+    s = float(layer.spacing)
+    area = _scatter()._area(rect)
+    dens = float(layer.density) if layer.density_source == "CONSTANT" else 1.0
+    expected = area * 2.0 / (math.sqrt(3.0) * s * s) * dens
+    limit = int(ob.corner_tiles_scatter.instance_limit)
+    if expected > limit:
+        return (f"Spacing {s:g} would make about {expected:,.0f} instances, more than the Instance Limit of "
+                f"{limit:,}: not applied. Use a larger spacing (or raise the Instance Limit)")
+    side = s * _tile_side_factor(layer_modifier(ob, layer))
+    cells = (math.floor(rect[2] / side) - math.floor(rect[0] / side) + 3) * \
+        (math.floor(rect[3] / side) - math.floor(rect[1] / side) + 3)
+    if cells > sn.MAX_CELLS:
+        return (f"Spacing {s:g} would need {cells:,} lattice cells, more than a scatter handles "
+                f"({sn.MAX_CELLS:,}): not applied. Use a larger spacing or split the surface")
+    return None
+
+
+def empty_reason(ob, layer) -> str:
+    """Why a layer makes no instances, for the panel."""
+    if layer.density_source == "CONSTANT" and layer.density <= 0.0:
+        return "No instances: Density is 0"
+    if layer.viewport_percentage <= 0.0:
+        return "No instances in the viewport: Viewport Display is 0% (renders keep them)"
+    rect = _footprint(ob, layer)
+    if rect is not None:
+        w, h = rect[2] - rect[0], rect[3] - rect[1]
+        expected = _scatter()._area(rect) * 2.0 / (math.sqrt(3.0) * layer.spacing ** 2)
+        if expected < 1.0 or layer.spacing > max(w, h):
+            unit = "UV units" if layer.mode == "UV" else "m"
+            return (f"No instances: the spacing ({layer.spacing:g}) is larger than the surface "
+                    f"({w:.3g} x {h:.3g} {unit}); use a smaller spacing")
+    if layer.mode == "WORLD":
+        return "No instances: world mode drops points straight down; is the surface facing up?"
+    return "No instances: check the density source and the UV map"
+
+
+# layer properties that change how many instances a scatter makes: refused when too many
+_SIZE_PROPS = ("spacing", "density", "mode")
+
+
+def push_layer(ob, layer, changed: str | None = None) -> None:
     """Write a layer's settings into its modifier's inputs (update callback of the layer
     properties, so editing a layer in the panel edits the live scatter).
 
     Settings that are not complete yet (a density source without its vertex group, say) are left
-    out; the modifier keeps its previous value for them.
+    out; the modifier keeps its previous value for them. An edit of ``changed`` (spacing, density,
+    mode) that would make more instances than the object's Instance Limit (or more lattice cells
+    than the node group handles) is not applied: the property goes back to what the modifier has,
+    and ``layer.status`` says why (the panel shows it).
     """
     if _pushing:
         return
     mod = layer_modifier(ob, layer)
     if mod is None or mod.node_group is None:
         return
+    if changed in _SIZE_PROPS:
+        why = request_refusal(ob, layer)
+        if why is not None:
+            _revert(ob, layer, mod, changed)
+            _set_quietly(layer, "status", why)
+            return
+    if layer.status:
+        _set_quietly(layer, "status", "")
     _set_quietly(layer, "instance_count", -1)  # outdated
     mod.show_viewport = bool(layer.enabled)
     mod.show_render = bool(layer.enabled)
@@ -193,6 +283,17 @@ def push_layer(ob, layer) -> None:
     elif src != "IMAGE":
         put("Use Density Image", False)
     ob.update_tag()
+
+
+def _revert(ob, layer, mod, changed: str) -> None:
+    """Put ``layer.<changed>`` back to the value its modifier still has (no update pushed)."""
+    ids = _modifier_inputs(mod)
+    if changed == "spacing":
+        _set_quietly(layer, "spacing", float(mod[ids["Spacing"]]))
+    elif changed == "density":
+        _set_quietly(layer, "density", float(mod[ids["Density"]]))
+    elif changed == "mode":
+        _set_quietly(layer, "mode", "UV" if bool(mod[ids["UV Mode"]]) else "WORLD")
 
 
 def _selected_instance(context, target):
@@ -275,9 +376,8 @@ class CORNER_TILES_OT_scatter_add(bpy.types.Operator):
             mod = _scatter().add_scatter(ob, instance, name=f"Scatter {instance.name}",
                                          tiling=self.tiling.lower(), max_instances=st.instance_limit,
                                          **kwargs)
-        except CornerTilesError as err:
-            self.report({"ERROR"}, str(err))
-            return {"CANCELLED"}
+        except (CornerTilesError, OSError) as err:
+            return report_error(self, err)
         finally:
             _pushing = False
         layer = next((la for la in st.layers if la.modifier == mod.name), None)
@@ -309,9 +409,8 @@ class CORNER_TILES_OT_scatter_count(bpy.types.Operator):
         ob = context.object
         try:
             n = count_layer(ob, active_layer(ob))
-        except CornerTilesError as err:
-            self.report({"ERROR"}, str(err))
-            return {"CANCELLED"}
+        except (CornerTilesError, OSError) as err:
+            return report_error(self, err)
         self.report({"INFO"}, f"{n:,} instances")
         return {"FINISHED"}
 
@@ -350,9 +449,8 @@ class CORNER_TILES_OT_scatter_remove(_LayerOperator, bpy.types.Operator):
         else:
             try:
                 _scatter().remove_scatter(ob, mod)  # drops the layer entry too
-            except CornerTilesError as err:
-                self.report({"ERROR"}, str(err))
-                return {"CANCELLED"}
+            except (CornerTilesError, OSError) as err:
+                return report_error(self, err)
         _select_after_removal(st, k)
         return {"FINISHED"}
 
@@ -371,9 +469,8 @@ class CORNER_TILES_OT_scatter_apply(_LayerOperator, bpy.types.Operator):
             return {"CANCELLED"}
         try:
             real = _scatter().apply_scatter(ob, mod)  # removes the modifier and its layer entry
-        except CornerTilesError as err:
-            self.report({"ERROR"}, str(err))
-            return {"CANCELLED"}
+        except (CornerTilesError, OSError) as err:
+            return report_error(self, err)
         _select_after_removal(st, k)
         self.report({"INFO"}, f"Instances realized into {real.name}")
         return {"FINISHED"}

@@ -40,7 +40,9 @@ from bpy.props import BoolProperty, EnumProperty, FloatProperty, IntProperty
 
 from ..core.errors import CornerTilesError
 from ..core.formula import SEED_LIMIT_NODES
-from . import jobs, preferences
+from ..shader_nodes.schema import GROUP_KEY, META_KEY, index_source_of, is_tiling_group, mode_of
+from . import jobs, limits, preferences
+from .messages import for_artist, os_cause, report_error
 
 JOB_KIND = "tileset"
 TIMER_STEP = 0.1  # seconds between progress updates of a running build
@@ -165,19 +167,31 @@ def output_dir(context, settings, digest: str, tile_size: int | None = None) -> 
     return root / name
 
 
-def _image_is_on_disk(img) -> bool:
-    """True if the worker may read the image from its file (saved, unmodified, not packed)."""
-    if img.packed_file is not None or img.is_dirty or img.source != "FILE" or not img.filepath:
-        return False
-    return os.path.isfile(bpy.path.abspath(img.filepath, library=img.library))
+def _core_reads(path: Path) -> bool:
+    from ..core.texture.imageio import SUFFIXES
+
+    return path.suffix.lower() in SUFFIXES
+
+
+def _pixels_of_file(path: Path):
+    """The pixels of an image file core does not read (EXR, HDR, WebP...), read through Blender;
+    the image is removed again, so nothing is added to the file."""
+    try:
+        img = bpy.data.images.load(str(path), check_existing=False)
+    except RuntimeError:
+        raise CornerTilesError(f"{path}: Blender cannot read this image file") from None
+    try:
+        return _api().image_to_array(img)
+    finally:
+        bpy.data.images.remove(img)
 
 
 def _worker_input(img):
     """An example for the worker thread, which must not touch bpy: a file path when the image is
-    unchanged on disk, else its pixels, read now (in the main thread) by the API."""
-    if _image_is_on_disk(img):
-        return Path(bpy.path.abspath(img.filepath, library=img.library))
-    return _api().image_to_array(img)
+    unchanged on disk in a format core reads (PNG, JPEG, TIFF), else its pixels (EXR, HDR,
+    packed, painted...), read now (in the main thread) by the API."""
+    api = _api()
+    return api.image_file_for_core(img) or api.image_to_array(img)
 
 
 def gather(context) -> dict:
@@ -197,7 +211,7 @@ def gather(context) -> dict:
         path = Path(bpy.path.abspath(s.filepath))
         if not path.is_file():
             raise CornerTilesError(f"{path}: the example image file does not exist")
-        example = path
+        example = path if _core_reads(path) else _pixels_of_file(path)
     examples = [example]
     extras = [item for item in s.extra_examples if item.image is not None]
     for item in extras:
@@ -251,7 +265,6 @@ def start_build(context) -> jobs.Job:
     return job.start()
 
 
-META_KEY = "corner_tiles_tileset_json"  # custom property of the groups we use: the tileset.json text
 
 
 def store_metadata(group, tileset_dir) -> None:
@@ -297,13 +310,15 @@ def complete_build(context, job: jobs.Job):
     if job.state == "failed":
         err = job.error
         if isinstance(err, CornerTilesError):
-            return {"CANCELLED"}, "ERROR", str(err), "Failed"
+            return {"CANCELLED"}, "ERROR", for_artist(err), "Failed"
+        if isinstance(err, OSError):
+            return {"CANCELLED"}, "ERROR", f"The tile set build could not use a file: {os_cause(err)}", "Failed"
         print(job.traceback)
         return {"CANCELLED"}, "ERROR", f"The tile set build failed unexpectedly: {err}", "Failed"
     try:
         group = finish_build(context, job.result)
     except CornerTilesError as err:
-        return {"CANCELLED"}, "ERROR", str(err), "Failed"
+        return {"CANCELLED"}, "ERROR", for_artist(err), "Failed"
     name = Path(job.result).name
     if group is None:
         return ({"FINISHED"}, "INFO", f"Built tile set {name}; Add to Material makes its semi-stochastic group",
@@ -370,9 +385,8 @@ class CORNER_TILES_OT_build_tileset(bpy.types.Operator):
             request = gather(context)
             path = jobs.Job(_build_work(request), name="tile set build").run()
             group = finish_build(context, path)
-        except CornerTilesError as err:
-            self.report({"ERROR"}, str(err))
-            return {"CANCELLED"}
+        except (CornerTilesError, OSError) as err:
+            return report_error(self, err)
         if group is None:
             self.report({"INFO"}, f"Built tile set {Path(path).name}; Add to Material makes its "
                                   "semi-stochastic group")
@@ -386,9 +400,8 @@ class CORNER_TILES_OT_build_tileset(bpy.types.Operator):
             return self.execute(context)
         try:
             job = start_build(context)
-        except CornerTilesError as err:
-            self.report({"ERROR"}, str(err))
-            return {"CANCELLED"}
+        except (CornerTilesError, OSError) as err:
+            return report_error(self, err)
         self._job = job
         wm = context.window_manager
         self._timer = wm.event_timer_add(TIMER_STEP, window=context.window)
@@ -575,7 +588,8 @@ class CORNER_TILES_OT_add_to_material(bpy.types.Operator):
     bl_options = {"REGISTER", "UNDO"}
 
     mode: EnumProperty(name="Mode", items=TILING_MODE_ITEMS, default="DETERMINISTIC")
-    scale: FloatProperty(name="Scale", default=4.0, min=1e-3, soft_max=100.0, description="Tiles per UV unit")
+    scale: FloatProperty(name="Scale", default=4.0, min=limits.SCALE_MIN, max=limits.SCALE_MAX, soft_max=100.0,
+                         description="Tiles per UV unit")
     seed: IntProperty(name="Seed", default=0, min=0, max=SEED_LIMIT_NODES - 1, description="Which tiling of the tile set")
     live_seed: BoolProperty(name=LIVE_SEED_TEXT, default=False, description=LIVE_SEED_DESCRIPTION)
 
@@ -608,9 +622,8 @@ class CORNER_TILES_OT_add_to_material(bpy.types.Operator):
                 semi = {"probability": probability, "extent": extent}
             node = _api().add_tiling_material(context.object, folder, mode=mode_key(self.mode), scale=float(self.scale),
                                               seed=int(self.seed), live_seed=bool(self.live_seed), **semi)
-        except CornerTilesError as err:
-            self.report({"ERROR"}, str(err))
-            return {"CANCELLED"}
+        except (CornerTilesError, OSError) as err:
+            return report_error(self, err)
         prev, s.node_group = s.node_group, node.node_tree
         if prev is not None and prev != node.node_tree:
             # e.g. the group the build made for another seed: dropped when no node shows it
@@ -619,9 +632,6 @@ class CORNER_TILES_OT_add_to_material(bpy.types.Operator):
         store_metadata(node.node_tree, folder)
         self.report({"INFO"}, f"Added {node.node_tree.name!r} to material {mat.name!r}")
         return {"FINISHED"}
-
-
-GROUP_KEY = "corner_tiles_tileset"  # custom property of tiling groups (shader_nodes.tiling_group): the folder
 
 
 def active_tiling_node(context):
@@ -635,7 +645,7 @@ def active_tiling_node(context):
         mat = _active_material(context) if getattr(context, "object", None) is not None else None
         node = mat.node_tree.nodes.active if mat is not None and mat.node_tree is not None else None
     tree = getattr(node, "node_tree", None) if node is not None else None
-    if tree is None or tree.bl_idname != "ShaderNodeTree" or GROUP_KEY not in tree:
+    if tree is None or not is_tiling_group(tree):
         return None
     return node
 
@@ -663,7 +673,7 @@ class CORNER_TILES_OT_set_tiling_mode(_TilingNodeOperator, bpy.types.Operator):
     def execute(self, context):
         node = active_tiling_node(context)
         mode = mode_key(self.mode)
-        if str(node.node_tree.get("corner_tiles_mode", "")) == mode:
+        if mode_of(node.node_tree) == mode:
             return {"FINISHED"}
         semi = {}
         if mode == "semi-stochastic":  # the probability maps of the Material panel
@@ -674,9 +684,8 @@ class CORNER_TILES_OT_set_tiling_mode(_TilingNodeOperator, bpy.types.Operator):
                 probability, extent = scene_probability(context.scene.corner_tiles,
                                                         tileset_colors(Path(node.node_tree[GROUP_KEY]),
                                                                         node.node_tree), scale)
-            except CornerTilesError as err:
-                self.report({"ERROR"}, str(err))
-                return {"CANCELLED"}
+            except (CornerTilesError, OSError) as err:
+                return report_error(self, err)
             semi = {"probability": probability, "extent": extent}
         return _update_node(self, context, node, f"{mode.capitalize()} tiling: node group {{group}}",
                             mode=mode, **semi)
@@ -695,9 +704,8 @@ def _update_node(op, context, node, message: str, **changes):
         finally:
             if wm is not None and hasattr(wm, "progress_end"):
                 wm.progress_end()
-    except CornerTilesError as err:
-        op.report({"ERROR"}, str(err))
-        return {"CANCELLED"}
+    except (CornerTilesError, OSError) as err:
+        return report_error(op, err)
     store_metadata_from_tree(group)
     op.report({"INFO"}, message.format(group=repr(group.name)))
     return {"FINISHED"}
@@ -718,7 +726,7 @@ def node_seed(node) -> int:
 
 
 def node_is_live(node) -> bool:
-    return node.node_tree.get("corner_tiles_index_source", "nodes") == "nodes"
+    return index_source_of(node.node_tree) == "nodes"
 
 
 class CORNER_TILES_OT_set_tiling_seed(_TilingNodeOperator, bpy.types.Operator):
@@ -769,7 +777,7 @@ class CORNER_TILES_OT_set_live_seed(_TilingNodeOperator, bpy.types.Operator):
     def poll(cls, context):
         if not super().poll(context):
             return False
-        if str(active_tiling_node(context).node_tree.get("corner_tiles_mode", "")) == "semi-stochastic":
+        if mode_of(active_tiling_node(context).node_tree) == "semi-stochastic":
             cls.poll_message_set("Semi-stochastic tilings always use the live node math (they do not repeat)")
             return False
         return True

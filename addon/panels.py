@@ -9,6 +9,7 @@ from __future__ import annotations
 import bpy
 
 from ..core.formula import SEED_LIMIT_NODES
+from ..shader_nodes.schema import index_source_of, mode_of, seed_of
 from . import jobs, operators_scatter, operators_tileset, preferences
 
 
@@ -164,7 +165,7 @@ class CORNER_TILES_PT_material(_ShaderEditorTabPanel, bpy.types.Panel):
             tree = node.node_tree
             box = layout.box()
             box.label(text=f"Active node: {tree.name}", icon="NODE")
-            mode = str(tree.get("corner_tiles_mode", "?"))
+            mode = mode_of(tree, "?")
             box.label(text=f"Mode: {mode.capitalize()}")
             row = box.row(align=True)
             for key, text, _desc in operators_tileset.TILING_MODE_ITEMS:
@@ -173,14 +174,14 @@ class CORNER_TILES_PT_material(_ShaderEditorTabPanel, bpy.types.Panel):
                 sub.operator("corner_tiles.set_tiling_mode", text=text).mode = key
             if mode == "semi-stochastic":
                 box.label(text="Colors follow its probability map (packed in the group)", icon="IMAGE_DATA")
-            live = tree.get("corner_tiles_index_source", "nodes") == "nodes"
+            live = index_source_of(tree) == "nodes"
             for name in ("Scale", "Seed"):
                 sock = node.inputs.get(name)
                 if sock is not None and not sock.is_linked:
                     box.prop(sock, "default_value", text=name)
             if not live:
                 # the seed is baked into the index map: each change rebuilds it (an undoable step)
-                seed = int(str(tree.get("corner_tiles_seed", "0")))
+                seed = seed_of(tree)
                 row = box.row(align=True)
                 row.operator("corner_tiles.set_tiling_seed", text="", icon="TRIA_LEFT").seed = max(seed - 1, 0)
                 row.operator("corner_tiles.set_tiling_seed", text=f"Seed: {seed}")
@@ -285,6 +286,12 @@ class CORNER_TILES_PT_scatter(bpy.types.Panel):
         else:
             row.label(text=f"Instances: about {count:,}", icon="OUTLINER_OB_POINTCLOUD")
         row.operator("corner_tiles.scatter_count", text="", icon="FILE_REFRESH")
+        if layer.status:  # the last edit was refused (too many instances): say why
+            warn = box.row()
+            warn.alert = True
+            warn.label(text=layer.status, icon="ERROR")
+        if count == 0 and layer.enabled:
+            box.label(text=operators_scatter.empty_reason(ob, layer), icon="INFO")
         if over:
             warn = box.row()
             warn.alert = True

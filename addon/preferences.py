@@ -18,8 +18,7 @@ EXTENSION_ID = ROOT_PACKAGE.rpartition(".")[2]
 
 AUTO_TILE_SIZE = 0       # a tile size of 0 means: automatic, from the example size
 DEFAULT_TILE_SIZE = AUTO_TILE_SIZE
-TILE_SIZE_MIN = 16       # smallest explicit tile size (the texture builder's minimum)
-TILE_SIZE_MAX = 4096
+from .limits import TILE_SIZE_MAX, TILE_SIZE_MIN  # noqa: E402,F401  (explicit sizes: even, 16..4096)
 
 
 def default_cache_dir(create: bool = False) -> str:
@@ -32,6 +31,15 @@ def default_cache_dir(create: bool = False) -> str:
         return bpy.utils.extension_path_user(ROOT_PACKAGE, path="cache", create=create)
     except ValueError:  # "The package does not name an extension"
         return bpy.utils.user_resource("DATAFILES", path=os.path.join(EXTENSION_ID, "cache"), create=create)
+
+
+def _snap_default_tile_size(self, context):
+    """0 (Auto), or an even size of at least 16 px: what the texture build takes."""
+    from .limits import snap_tile_size
+
+    snapped = snap_tile_size(self.default_tile_size)
+    if snapped != self.default_tile_size:
+        self.default_tile_size = snapped
 
 
 class CornerTilesPreferences(bpy.types.AddonPreferences):
@@ -54,7 +62,9 @@ class CornerTilesPreferences(bpy.types.AddonPreferences):
         default=DEFAULT_TILE_SIZE,
         min=AUTO_TILE_SIZE,
         max=TILE_SIZE_MAX,
+        step=2,
         subtype="PIXEL",
+        update=_snap_default_tile_size,
     )
 
     def draw(self, context):

@@ -26,13 +26,20 @@ from bpy.props import (
     StringProperty,
 )
 
-from ..core.formula import SEED_LIMIT_NODES
-from . import preferences
+from ..shader_nodes import schema
+from . import limits, preferences
 from .operators_tileset import LIVE_SEED_DESCRIPTION, LIVE_SEED_TEXT, TILING_MODE_ITEMS
 
 DEFAULT_COLORS = 4  # core.texture.build.DEFAULT_COLORS (not imported here: core loads lazily); tested equal
-SEED_MAX = SEED_LIMIT_NODES - 1  # node sockets carry seeds exactly up to here (the API checks the same)
-COLORS_MIN, COLORS_MAX = 2, 8
+SEED_MAX = limits.SEED_MAX  # node sockets carry seeds exactly up to here (the API checks the same)
+COLORS_MIN, COLORS_MAX = limits.COLORS_MIN, limits.COLORS_MAX  # what the texture build takes (2-4)
+
+
+def _snap_tile_size(self, context):
+    """A typed tile size becomes one the build takes: 0 (Auto), or even and at least 16 px."""
+    snapped = limits.snap_tile_size(self.tile_size)
+    if snapped != self.tile_size:
+        self.tile_size = snapped  # runs this update once more, with a valid value
 
 
 # ----------------------------------------------------------------------------- tile sets
@@ -79,11 +86,12 @@ class CornerTilesTileSetSettings(bpy.types.PropertyGroup):
                         description="Number of corner colors C; the set has C^4 tiles (the texture builder "
                                     "takes 2-4; 4, the default, shows the least lattice at a distance)")
     tile_size: IntProperty(
-        name="Tile Size", default=0, min=0, max=preferences.TILE_SIZE_MAX, subtype="PIXEL",
-        description=("Tile size in pixels; 0 = the add-on preferences' default tile size, which is Auto "
-                     "(from the example size: 128 px for a 512 px example) unless set there"),
+        name="Tile Size", default=0, min=0, max=preferences.TILE_SIZE_MAX, step=2, subtype="PIXEL",
+        update=_snap_tile_size,
+        description=("Tile size in pixels, even, at least 16; 0 = the add-on preferences' default tile size, "
+                     "which is Auto (from the example size: 128 px for a 512 px example) unless set there"),
     )
-    gutter: IntProperty(name="Gutter", default=4, min=0, max=64, subtype="PIXEL",
+    gutter: IntProperty(name="Gutter", default=4, min=limits.GUTTER_MIN, max=limits.GUTTER_MAX, subtype="PIXEL",
                         description="Padding around each tile in the atlas, against mip-map seams")
     seed: IntProperty(name="Seed", default=0, min=0, max=SEED_MAX,
                       description="Random seed of the tile construction")
@@ -95,7 +103,8 @@ class CornerTilesTileSetSettings(bpy.types.PropertyGroup):
                                 description="Node group of the last built tile set (images packed in the file)")
     material_mode: EnumProperty(name="Mode", description="How corner colors are chosen on the lattice",
                                 items=TILING_MODE_ITEMS, default="DETERMINISTIC")
-    material_scale: FloatProperty(name="Scale", default=4.0, min=1e-3, soft_max=100.0,
+    material_scale: FloatProperty(name="Scale", default=4.0, min=limits.SCALE_MIN, max=limits.SCALE_MAX,
+                                  soft_max=100.0,
                                   description="Tiles per UV unit")
     material_seed: IntProperty(name="Tiling Seed", default=0, min=0, max=SEED_MAX,
                                description="Which tiling of the tile set (editable later on the node)")
@@ -148,6 +157,17 @@ def _layer_update(self, context):
     push_layer(self.id_data, self)
 
 
+def _layer_update_of(prop: str):
+    """The update callback of a layer property that changes the number of instances: the edit is
+    checked against the Instance Limit first (``operators_scatter.push_layer``)."""
+    def update(self, context):
+        from .operators_scatter import push_layer
+
+        push_layer(self.id_data, self, changed=prop)
+
+    return update
+
+
 class CornerTilesScatterLayer(bpy.types.PropertyGroup):
     """One scatter on an object (``name`` is the layer's label; ``modifier`` the node modifier)."""
 
@@ -165,7 +185,7 @@ class CornerTilesScatterLayer(bpy.types.PropertyGroup):
     instance_object: PointerProperty(update=_layer_update, name="Object", type=bpy.types.Object)
     instance_collection: PointerProperty(update=_layer_update, name="Collection", type=bpy.types.Collection)
     mode: EnumProperty(
-        update=_layer_update,
+        update=_layer_update_of("mode"),
         name="Mode",
         items=(
             ("WORLD", "World", "Points over the object's XY footprint projected onto it (terrains)"),
@@ -173,8 +193,10 @@ class CornerTilesScatterLayer(bpy.types.PropertyGroup):
         ),
         default="WORLD",
     )
-    spacing: FloatProperty(update=_layer_update, name="Spacing", default=0.5, min=1e-4, soft_max=100.0, subtype="DISTANCE",
-                           description="Distance between neighbouring instances")
+    spacing: FloatProperty(update=_layer_update_of("spacing"), name="Spacing", default=0.5, min=limits.SPACING_MIN,
+                           max=limits.SPACING_MAX, soft_max=100.0, subtype="DISTANCE",
+                           description="Distance between neighbouring instances (a spacing that would make "
+                                       "more instances than the Instance Limit is refused)")
     seed: IntProperty(update=_layer_update, name="Seed", default=0, min=0, max=SEED_MAX)
     density_source: EnumProperty(
         update=_layer_update,
@@ -187,7 +209,7 @@ class CornerTilesScatterLayer(bpy.types.PropertyGroup):
         ),
         default="CONSTANT",
     )
-    density: FloatProperty(update=_layer_update, name="Density", default=1.0, min=0.0, max=1.0, subtype="FACTOR")
+    density: FloatProperty(update=_layer_update_of("density"), name="Density", default=1.0, min=0.0, max=1.0, subtype="FACTOR")
     density_vertex_group: StringProperty(update=_layer_update, name="Vertex Group")
     density_image: PointerProperty(update=_layer_update, name="Density Image", type=bpy.types.Image)
     density_attribute: StringProperty(update=_layer_update, name="Attribute")
@@ -206,6 +228,8 @@ class CornerTilesScatterLayer(bpy.types.PropertyGroup):
     align_to_normal: FloatProperty(update=_layer_update, name="Align to Normal", default=1.0, min=0.0, max=1.0, subtype="FACTOR")
     instance_count: IntProperty(name="Instances", default=-1, min=-1,
                                 description="Instances counted after the last change (-1: not counted)")
+    status: StringProperty(name="Status", default="",
+                           description="Why the last edit was not applied to the scatter (empty: it was)")
     viewport_percentage: FloatProperty(update=_layer_update, name="Viewport Display", default=100.0, min=0.0, max=100.0,
                                        subtype="PERCENTAGE")
 
@@ -241,9 +265,9 @@ CLASSES = (
 
 # (owner type, attribute name, property group)
 ATTACHMENTS = (
-    (bpy.types.Scene, "corner_tiles", CornerTilesTileSetSettings),
-    (bpy.types.Object, "corner_tiles_scatter", CornerTilesScatterSettings),
-    (bpy.types.WindowManager, "corner_tiles_job", CornerTilesJobState),
+    (bpy.types.Scene, schema.SCENE_SETTINGS, CornerTilesTileSetSettings),
+    (bpy.types.Object, schema.OBJECT_SCATTER, CornerTilesScatterSettings),
+    (bpy.types.WindowManager, schema.WINDOW_JOB, CornerTilesJobState),
 )
 
 

@@ -12,6 +12,7 @@ from ..core import formula
 from ..core.errors import CornerTilesError
 from ..core.tiles import check_colors
 from .ops import NodeOps, NodeValue
+from .schema import SCALE_KEY
 
 # |i|, |j| of a cell for which every lattice point its math reads (the NE corner i + 1 and its
 # deterministic stencil, + formula.DET_RADIUS) stays below 2**21, the GPU-safe range of ops.mod
@@ -226,7 +227,7 @@ def make_index_map_image(bpy, name: str, colors: int, mode: str, seed: int):
         img.filepath = ""  # nothing on disk: the packed copy is the image
     finally:
         os.unlink(path)
-    img["corner_tiles_scale"] = top
+    img[SCALE_KEY] = top
     return img
 
 
@@ -264,7 +265,7 @@ def build_tile_index_map_nodes(tree, i_socket, j_socket, image, location=(0.0, 0
     ops.finish()
     tex, sep = _closest_lookup(tree, image, ops.socket(im), ops.socket(jm), (1.0 / p, 0.5 / p),
                                (1.0 / p, 0.5 / p), "REPEAT", (x + 200, y), "tile index map", parent)
-    scale = float(image.get("corner_tiles_scale", 255))
+    scale = float(image.get(SCALE_KEY, 255))
     t = math(tree, "MULTIPLY", sep.outputs[0], scale, 0.0, (x + 960, y), "index", parent)
     return math(tree, "ROUND", t, 0.0, 0.0, (x + 1120, y), "tile index", parent)
 

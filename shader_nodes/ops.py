@@ -59,12 +59,11 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from ..core.errors import CornerTilesError
+from .schema import SUBGROUP_INFO, SUBGROUP_KEY  # custom properties of the shared sub-formula groups
 
 EXACT_LIMIT = 2 ** 24  # float32 holds every integer below this
 HALF_EXACT = 2 ** 23  # a + 0.5 is exact below this
 GPU_SAFE = 2 ** 21  # divisions with a few ulp of error still floor correctly below this
-SUBGROUP_KEY = "corner_tiles_subgroup"  # custom property on shared sub-formula groups: their signature
-SUBGROUP_INFO = "corner_tiles_subgroup_info"  # JSON: output ranges, notes, max magnitude of the build
 GROUP_NODE = {"ShaderNodeTree": "ShaderNodeGroup", "GeometryNodeTree": "GeometryNodeGroup"}
 TREE_KIND = {"ShaderNodeTree": "shader", "GeometryNodeTree": "geometry"}
 

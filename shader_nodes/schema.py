@@ -1,0 +1,160 @@
+"""The .blend schema of Corner Tiles: every name the add-on writes into a file, in one place.
+
+A saved .blend renders without the add-on, and the add-on finds its own data in it again (to
+reuse a tiling group, switch a node's seed, remove a scatter's shared data) by these custom
+properties and names. They are a file format: renaming a key, or changing what a value means,
+breaks files saved by earlier releases. Such a change bumps :data:`SCHEMA_VERSION` (and
+``tests/data/make_schema_blend.py`` makes a new reference file; the old one keeps being tested).
+
+Writers and readers import the names from here (``shader_nodes`` and ``addon``; ``core`` writes no
+Blender data). This module imports neither bpy nor anything else, so any layer may use it.
+
+Version history:
+
+* 1 -- this layout (tiling groups, index maps, semi-stochastic weights, scatter groups and point
+  tiles). Files saved before the version was stamped have the same layout and no
+  :data:`SCHEMA_KEY`; :func:`schema_version` reads them as version 1.
+"""
+
+from __future__ import annotations
+
+SCHEMA_VERSION = 1
+#: on tiling groups and scatter groups: the :data:`SCHEMA_VERSION` they were written with (int)
+SCHEMA_KEY = "corner_tiles_schema"
+
+# ----------------------------------------------------------------------------- tiling groups
+# (ShaderNodeTree made by shader_nodes.build_tiling_group, wired by addon.materials)
+
+#: the tile set folder (resolved path, str); its presence marks a Corner Tiles tiling group
+GROUP_KEY = "corner_tiles_tileset"
+#: the color mode built into the group: "deterministic", "stochastic" or "semi-stochastic"
+MODE_KEY = "corner_tiles_mode"
+#: where the tile index comes from: "nodes" (Math nodes, live Seed input) or "map" (index map image);
+#: a group without it is "nodes"
+INDEX_SOURCE_KEY = "corner_tiles_index_source"
+#: the seed the group was built for, as a decimal string (the index map's seed; with "nodes" the
+#: default of the Seed input); a string because seeds may exceed a 32-bit signed int
+SEED_KEY = "corner_tiles_seed"
+#: notes of the node-math build (ranges, precision), "; "-separated text
+NOTES_KEY = "corner_tiles_notes"
+#: semi-stochastic groups: 16 hex digits, digest of the probability map the group holds
+PROBABILITY_KEY = "corner_tiles_probability"
+#: True on groups the add-on named itself (not by the caller's ``name``)
+AUTO_KEY = "corner_tiles_auto_name"
+#: the tile set's tileset.json text, so the file describes its tile set where the folder is gone
+META_KEY = "corner_tiles_tileset_json"
+
+INDEX_SOURCES = ("nodes", "map")
+MODES = ("deterministic", "stochastic", "semi-stochastic")
+
+# ----------------------------------------------------------------------------- images of tiling groups
+
+#: on every image a tiling group uses (atlases, packing lookup, index map, weights): the group's name
+OWNER_KEY = "corner_tiles_group"
+#: on index-map images: the largest stored value (255 for 8-bit maps, else 65535) = the tile-index scale
+SCALE_KEY = "corner_tiles_scale"
+
+# ----------------------------------------------------------------------------- nodes in materials
+
+#: on nodes addon.materials put into a material: their role, one of :data:`NODE_ROLES`
+NODE_KEY = "corner_tiles_node"
+NODE_ROLES = ("group", "uv", "normal_map")
+
+# ----------------------------------------------------------------------------- shared sub-formula groups
+# (shader_nodes.ops: "CT Lattice Field (shader)", "CT Deterministic Color C<C> (geometry)", ...)
+
+#: their signature (what they compute); groups are shared by signature
+SUBGROUP_KEY = "corner_tiles_subgroup"
+#: JSON: output ranges, notes and the largest magnitude of the build
+SUBGROUP_INFO = "corner_tiles_subgroup_info"
+
+# ----------------------------------------------------------------------------- scatter
+# (addon.scatter_nodes: one GeometryNodeTree per point tile set and tiling, a hidden point-tile object)
+
+#: on scatter groups and tile-index groups: the builder version (int); another version is rebuilt
+BUILDER_KEY = "corner_tiles_builder"
+#: on scatter groups and point-tile objects: "C<C> <method> <digest>", names the point tile set
+POINTTILES_KEY = "corner_tiles_pointtiles"
+#: on scatter groups: the lattice mode, "deterministic" or "stochastic"
+TILING_KEY = "corner_tiles_tiling"
+#: on point-tile objects: tile side / spacing = sqrt(sqrt(3) * mean points per tile / 2) (float)
+TILE_SIDE_KEY = "corner_tiles_tile_side_factor"
+
+#: point attributes of the point-tile mesh
+ATTR_RANK = "ct_rank"            # float: rank of the point in its tile (progressive density)
+ATTR_TILE = "ct_tile"            # int: the tile the point belongs to
+ATTR_OFFSET = "ct_tile_offset"   # int, vertex t < C^4: first vertex of tile t
+ATTR_COUNT = "ct_tile_count"     # int, vertex t < C^4: number of points of tile t
+ATTR_ID = "id"                   # int on the instances: the stable id hash(i, j, k)
+ATTR_NORMAL = "ct_normal"        # float vector, stored while the group evaluates: the surface normal
+
+#: data-block names (prefixes) the add-on recognises
+TILING_GROUP_PREFIX = "Corner Tiles"
+SCATTER_GROUP_PREFIX = "CT Scatter"
+POINT_TILES_PREFIX = "CT Point Tiles"
+TILE_INDEX_GROUP = "CT Tile Index C{colors} {tiling}"
+REALIZE_GROUP = "CT Realize Instances"
+
+# ----------------------------------------------------------------------------- RNA properties (addon.properties)
+# property groups saved with the file; read by name when the add-on is enabled again
+
+SCENE_SETTINGS = "corner_tiles"            # Scene -> tile set builder and Add to Material settings
+OBJECT_SCATTER = "corner_tiles_scatter"    # Object -> scatter layers
+WINDOW_JOB = "corner_tiles_job"            # WindowManager -> progress of a running build (not saved)
+
+#: every custom-property key: key -> (where it is written, value type)
+KEYS = {
+    SCHEMA_KEY: ("tiling groups, scatter groups", "int"),
+    GROUP_KEY: ("tiling groups", "str"),
+    MODE_KEY: ("tiling groups", "str"),
+    INDEX_SOURCE_KEY: ("tiling groups", "str"),
+    SEED_KEY: ("tiling groups", "str"),
+    NOTES_KEY: ("tiling groups", "str"),
+    PROBABILITY_KEY: ("semi-stochastic tiling groups", "str"),
+    AUTO_KEY: ("tiling groups named by the add-on", "bool"),
+    META_KEY: ("tiling groups made from the UI", "str"),
+    OWNER_KEY: ("images of tiling groups", "str"),
+    SCALE_KEY: ("index-map images", "int"),
+    NODE_KEY: ("nodes in materials", "str"),
+    SUBGROUP_KEY: ("shared sub-formula groups", "str"),
+    SUBGROUP_INFO: ("shared sub-formula groups", "str"),
+    BUILDER_KEY: ("scatter groups, tile-index groups", "int"),
+    POINTTILES_KEY: ("scatter groups, point-tile objects", "str"),
+    TILING_KEY: ("scatter groups", "str"),
+    TILE_SIDE_KEY: ("point-tile objects", "float"),
+}
+
+
+def stamp(idblock) -> None:
+    """Write the current :data:`SCHEMA_VERSION` on a data-block the add-on made."""
+    idblock[SCHEMA_KEY] = SCHEMA_VERSION
+
+
+def schema_version(idblock) -> int | None:
+    """The schema version a data-block was written with: its :data:`SCHEMA_KEY`, 1 for a
+    Corner Tiles data-block from before the version was stamped, None if it is not ours."""
+    if SCHEMA_KEY in idblock:
+        return int(idblock[SCHEMA_KEY])
+    if GROUP_KEY in idblock or BUILDER_KEY in idblock or POINTTILES_KEY in idblock:
+        return 1
+    return None
+
+
+def is_tiling_group(tree) -> bool:
+    """Is ``tree`` a tiling group made by Corner Tiles (a shader tree carrying :data:`GROUP_KEY`)?"""
+    return tree is not None and getattr(tree, "bl_idname", "") == "ShaderNodeTree" and GROUP_KEY in tree
+
+
+def index_source_of(tree) -> str:
+    """The index source of a tiling group ("nodes" when the key is missing)."""
+    return str(tree.get(INDEX_SOURCE_KEY, "nodes"))
+
+
+def seed_of(tree) -> int:
+    """The seed a tiling group was built for (0 when the key is missing)."""
+    return int(str(tree.get(SEED_KEY, "0")))
+
+
+def mode_of(tree, default: str = "") -> str:
+    """The color mode of a tiling group."""
+    return str(tree.get(MODE_KEY, default))
