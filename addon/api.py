@@ -459,12 +459,15 @@ def _instances_from_depsgraph(dg, obj) -> np.ndarray:
     return _rows_from_matrices(np.stack(mats), np.asarray(ids, np.int64))
 
 
-def _export_target(path: str | os.PathLike, format: str | None) -> tuple[Path, str]:
-    """The file to write (a symlink is written through) and its format, or a CornerTilesError."""
+def _export_target(path: str | os.PathLike, format: str | None):
+    """The checked output (``core.atomic.check_output``: a symlink is written through; a folder,
+    device, pipe, a missing folder or one under a file are refused) and the format."""
+    from ..core.atomic import check_output
+
     if not isinstance(path, (str, os.PathLike)):
         raise CornerTilesError(f"the export path must be a file path, not {type(path).__name__}")
     text = os.fspath(path)
-    if not text or text.endswith(("/", os.sep)):
+    if text.endswith(("/", os.sep)):
         raise CornerTilesError(f"{text!r}: give a file name to export to, not a folder")
     path = Path(bpy.path.abspath(text)) if text.startswith("//") else Path(text)
     if format is not None and not isinstance(format, str):
@@ -472,62 +475,40 @@ def _export_target(path: str | os.PathLike, format: str | None) -> tuple[Path, s
     fmt = (format or path.suffix.lstrip(".") or "csv").lower()
     if fmt not in ("csv", "npy", "json"):
         raise CornerTilesError(f"{path}: unknown export format {fmt!r}; use csv, npy or json")
-    real = Path(os.path.realpath(path))  # through symlinks: the link stays, its target is replaced
-    if real.exists() and not real.is_file():
-        what = "a folder" if real.is_dir() else "not a regular file (a device, pipe or socket)"
-        raise CornerTilesError(f"cannot export to {path}: it is {what}")
-    if not real.parent.is_dir():
-        why = "is a file, not a folder" if real.parent.exists() else "does not exist"
-        raise CornerTilesError(f"cannot write {path}: the folder {path.parent} {why}")
-    return real, fmt
+    return check_output(path, option=None, kind="file"), fmt
 
 
 def write_rows(rows: np.ndarray, path: str | os.PathLike, format: str | None = None) -> Path:
     """Write structured rows as csv (header line), npy (the structured array) or json
     (``{"fields": [...], "count": n, "instances": [[...], ...]}``); format from the suffix if None.
 
-    Atomic: the rows go to a hidden temporary file in the same folder, which then replaces ``path``
-    (written through a symlink); on any failure (read-only folder, disk full...) the temporary file
-    is removed, an earlier file at ``path`` stays as it was, and a CornerTilesError says why."""
+    Atomic (``core.atomic``, the writer of every output of the project): the rows go to a short
+    hidden temporary file in the same folder, which then replaces ``path`` (written through a
+    symlink); on any failure (read-only folder, disk full...) the temporary file is removed, an
+    earlier file at ``path`` stays as it was, and a CornerTilesError names the path and the cause."""
+    from ..core.atomic import atomic_write
     from .messages import os_error
 
-    real, fmt = _export_target(path, format)
+    target, fmt = _export_target(path, format)
     names = rows.dtype.names
-    tmp = real.parent / f".{real.name[:32]}.part-{os.getpid()}"
     try:
-        if fmt == "npy":
-            with open(tmp, "wb") as fh:
+        with atomic_write(target) as fh:
+            if fmt == "npy":
                 np.save(fh, rows, allow_pickle=False)
-        elif fmt == "csv":
-            cols = [rows[n].tolist() for n in names]
-            with open(tmp, "w") as fh:
-                fh.write(",".join(names) + "\n")
-                for r in zip(*cols):
-                    fh.write(",".join(repr(v) for v in r) + "\n")
-        else:
-            cols = [rows[n].tolist() for n in names]
-            with open(tmp, "w") as fh:
-                json.dump({"format": "corner-tiles-instances", "version": 1, "fields": list(names),
-                           "count": int(len(rows)), "instances": [list(r) for r in zip(*cols)]}, fh)
-        if real.exists():
-            os.chmod(tmp, real.stat().st_mode & 0o7777)
-        else:
-            os.chmod(tmp, 0o666 & ~_umask())
-        os.replace(tmp, real)
+            elif fmt == "csv":
+                cols = [rows[n].tolist() for n in names]
+                lines = [",".join(names)] + [",".join(repr(v) for v in r) for r in zip(*cols)]
+                fh.write(("\n".join(lines) + "\n").encode())
+            else:
+                cols = [rows[n].tolist() for n in names]
+                fh.write(json.dumps({"format": "corner-tiles-instances", "version": 1, "fields": list(names),
+                                     "count": int(len(rows)),
+                                     "instances": [list(r) for r in zip(*cols)]}).encode())
+    except CornerTilesError:  # core.errors.OutputError: already names the path and the problem
+        raise
     except OSError as exc:
         raise os_error(exc, "write", path) from None
-    finally:
-        try:
-            tmp.unlink()
-        except FileNotFoundError:  # replaced: nothing left over
-            pass
     return Path(path)
-
-
-def _umask() -> int:
-    mask = os.umask(0o022)
-    os.umask(mask)
-    return mask
 
 
 def export_scatter_transforms(obj: "bpy.types.Object", path: str | os.PathLike | None = None, *,

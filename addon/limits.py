@@ -5,18 +5,19 @@ from here, and the scripting API checks its arguments with the functions below w
 (``api.build_tileset``, ``materials.add_tiling_material``, ``scatter.add_scatter``), so a value
 the panel cannot hold is refused by the API too, with a :class:`CornerTilesError` naming it.
 
-Each check refuses what is not a number of the right kind (strings, None, booleans, NaN, the
-infinities; a fraction where a whole number is needed) and what lies outside its range.
+Each check refuses what is not a number of the right kind (None, booleans, NaN, the infinities,
+text that is not a number; a fraction where a whole number is needed) and what lies outside its
+range. The kind is checked by ``core.validate`` (the validators the CLI uses: a numeric string
+such as "4" counts, as on the command line); the ranges are the add-on's own.
 
-This module imports no bpy (the limits are plain numbers). When ``core.validate`` provides the
-same one-validator-per-kind checks, the functions here are meant to become thin calls of them.
+This module imports no bpy (the limits are plain numbers).
 """
 
 from __future__ import annotations
 
 import math
-import numbers
 
+from ..core import validate
 from ..core.errors import CornerTilesError
 from ..core.formula import SEED_LIMIT_NODES
 
@@ -40,22 +41,24 @@ def _fmt(v) -> str:
 
 
 def whole(what: str, value, lo: int, hi: int) -> int:
-    """``value`` as an int if it is a whole number in ``lo..hi`` (a float like 3.0 counts;
-    booleans, strings, fractions, NaN and the infinities do not)."""
-    ok = False
-    if isinstance(value, numbers.Integral) and not isinstance(value, bool):
-        ok = True
-    elif isinstance(value, numbers.Real) and not isinstance(value, bool):
-        ok = math.isfinite(float(value)) and float(value) == int(value)
-    if not ok or not lo <= int(value) <= hi:
+    """``value`` as an int if it is a whole number in ``lo..hi`` (``core.validate.whole``: a float
+    like 3.0 or a numeric string counts; booleans, fractions, NaN and the infinities do not)."""
+    try:
+        v = validate.whole(value, what)
+    except CornerTilesError:
+        v = None
+    if v is None or not lo <= v <= hi:
         raise CornerTilesError(f"{what} must be a whole number from {_fmt(lo)} to {_fmt(hi)}, not {value!r}")
-    return int(value)
+    return v
 
 
 def real(what: str, value, lo: float, hi: float, *, lo_open: bool = False) -> float:
-    """``value`` as a float if it is a finite number in ``[lo, hi]`` (``(lo, hi]`` with ``lo_open``)."""
-    ok = isinstance(value, numbers.Real) and not isinstance(value, bool)
-    v = float(value) if ok else math.nan
+    """``value`` as a float if it is a finite number (``core.validate.number``) in ``[lo, hi]``
+    (``(lo, hi]`` with ``lo_open``)."""
+    try:
+        v = validate.number(value, what)
+    except CornerTilesError:
+        v = math.nan
     if not (math.isfinite(v) and (v > lo if lo_open else v >= lo) and v <= hi):
         low = f"above {_fmt(lo)}" if lo_open else f"from {_fmt(lo)}"
         raise CornerTilesError(f"{what} must be a number {low} to {_fmt(hi)}, not {value!r}")

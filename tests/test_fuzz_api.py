@@ -1,5 +1,6 @@
 """Fuzz the scripting API and the operators as a user would: bad numbers (inf, nan, negative, zero,
-out of range), wrong types, unwritable and missing folders, a full disk, missing images, repeated
+out of range), wrong types (numeric text such as "4" counts, as on the command line:
+``core.validate``), unwritable and missing folders, a full disk, missing images, repeated
 calls. Every case must give a CornerTilesError (API) or an ERROR report (operators) naming the
 problem -- never another exception -- and leave the .blend as it was: the number of objects, meshes,
 images, node groups and materials (and their names) is compared before and after each failing call.
@@ -87,13 +88,13 @@ def _blocker(tmp_path) -> Path:
 
 BUILD_BAD = [
     ({"colors": 1}, "number of colors"), ({"colors": 5}, "number of colors"), ({"colors": 8}, "number of colors"),
-    ({"colors": 2.5}, "number of colors"), ({"colors": True}, "number of colors"), ({"colors": "3"}, "number of colors"),
+    ({"colors": 2.5}, "number of colors"), ({"colors": True}, "number of colors"), ({"colors": "three"}, "number of colors"),
     ({"colors": NAN}, "number of colors"), ({"tile_size": 15}, "tile size"), ({"tile_size": 17}, "tile size"),
     ({"tile_size": 0}, "tile size"), ({"tile_size": -16}, "tile size"), ({"tile_size": 4098}, "tile size"),
-    ({"tile_size": INF}, "tile size"), ({"tile_size": 32.5}, "tile size"), ({"tile_size": "32"}, "tile size"),
+    ({"tile_size": INF}, "tile size"), ({"tile_size": 32.5}, "tile size"), ({"tile_size": "32px"}, "tile size"),
     ({"gutter": -1}, "gutter"), ({"gutter": 65}, "gutter"), ({"gutter": 1.5}, "gutter"), ({"gutter": None}, "gutter"),
     ({"seed": -1}, "seed"), ({"seed": 2 ** 24}, "seed"), ({"seed": 1.5}, "seed"), ({"seed": NAN}, "seed"),
-    ({"seed": "1"}, "seed"), ({"out_dir": 5}, "out_dir"), ({"progress": "x"}, "progress"),
+    ({"seed": "one"}, "seed"), ({"out_dir": 5}, "out_dir"), ({"progress": "x"}, "progress"),
 ]
 
 
@@ -108,9 +109,9 @@ def test_build_tileset_refuses_bad_numbers_before_reading(api, bpy_clean, error,
 
 MATERIAL_BAD = [
     ({"scale": INF}, "scale"), ({"scale": -INF}, "scale"), ({"scale": NAN}, "scale"), ({"scale": -1}, "scale"),
-    ({"scale": 0}, "scale"), ({"scale": 1e-4}, "scale"), ({"scale": 1e6}, "scale"), ({"scale": "4"}, "scale"),
+    ({"scale": 0}, "scale"), ({"scale": 1e-4}, "scale"), ({"scale": 1e6}, "scale"), ({"scale": "four"}, "scale"),
     ({"scale": None}, "scale"), ({"scale": True}, "scale"), ({"seed": -1}, "seed"), ({"seed": 2 ** 24}, "seed"),
-    ({"seed": 1.5}, "seed"), ({"seed": NAN}, "seed"), ({"seed": "0"}, "seed"), ({"seed": True}, "seed"),
+    ({"seed": 1.5}, "seed"), ({"seed": NAN}, "seed"), ({"seed": "zero"}, "seed"), ({"seed": True}, "seed"),
     ({"live_seed": "yes"}, "live_seed"), ({"live_seed": None}, "live_seed"), ({"mode": "bogus"}, "mode"),
     ({"mode": 3}, "mode"), ({"name": 5}, "name"), ({"name": ""}, "name"),
     ({"probability": "w.png"}, "semi-stochastic"), ({"extent": (0, 0, 1, 1)}, "semi-stochastic"),
@@ -155,7 +156,7 @@ def test_repeated_add_tiling_material_makes_one_node_and_one_group(api, bpy_clea
 SCATTER_BAD = [
     ({"spacing": INF}, "spacing"), ({"spacing": NAN}, "spacing"), ({"spacing": 0}, "spacing"),
     ({"spacing": -1}, "spacing"), ({"spacing": 1e-9}, "spacing"), ({"spacing": 1e7}, "spacing"),
-    ({"spacing": "0.5"}, "spacing"), ({"spacing": None}, "spacing"), ({"spacing": True}, "spacing"),
+    ({"spacing": "half"}, "spacing"), ({"spacing": None}, "spacing"), ({"spacing": True}, "spacing"),
     ({"spacing": 0.001}, "limit"), ({"seed": -1}, "seed"), ({"seed": 2 ** 24}, "seed"), ({"seed": NAN}, "seed"),
     ({"seed": 0.5}, "seed"), ({"align": NAN}, "align"), ({"align": 2}, "align"), ({"viewport_percent": INF}, "viewport"),
     ({"density": NAN}, "density"), ({"density": -0.1}, "density"), ({"density": True}, "density"),
@@ -242,7 +243,7 @@ def test_export_errors_and_atomic_replace(api, bpy_clean, error, tmp_path, monke
     rows["id"] = np.arange(len(rows))
     api.write_rows(rows, out)
     good = out.read_bytes()
-    with _file_size_limit(4096), pytest.raises(error, match=r"cannot write .*rows.npy: (the file would be larger|only part of the file)"):
+    with _file_size_limit(4096), pytest.raises(error, match=r"cannot write .*rows.npy: (the file (would be|is) larger|only part of the file)"):
         api.write_rows(rows[::-1].copy(), out)
 
     def full(*a, **k):
