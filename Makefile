@@ -4,7 +4,7 @@ VENV    := .venv
 PY      := $(VENV)/bin/python
 STAMP   := $(VENV)/.installed-$(shell sha1sum requirements.txt | cut -c1-12)
 
-.PHONY: test test-core demo bench extension clean venv
+.PHONY: test test-core test-blender-matrix demo bench extension clean venv
 
 venv: $(STAMP)
 
@@ -19,6 +19,12 @@ $(STAMP): requirements.txt
 test: $(STAMP)
 	$(PY) -m pytest -q tests
 
+# the Blender tests on every supported Blender (4.2 LTS, 4.5 LTS, 5.0), one cached venv each in
+# .venv-blender/, then the files the older ones saved opened by the newest (tools/blender_matrix.py);
+# MATRIX_ARGS=--skip-main-tests when `make test` already ran them on the main pin
+test-blender-matrix: $(STAMP)
+	$(PY) tools/blender_matrix.py --boot $(PY_BOOT) $(MATRIX_ARGS)
+
 test-core: $(STAMP)
 	$(PY) -m pytest -q tests -m "not blender"
 
@@ -32,4 +38,4 @@ extension: $(STAMP)
 	$(PY) tools/build_extension.py $(if $(PLATFORM),--platform $(PLATFORM))
 
 clean:
-	rm -rf out dist .pytest_cache
+	rm -rf out dist .pytest_cache .venv-blender

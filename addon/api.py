@@ -41,6 +41,7 @@ import bpy
 import numpy as np
 
 from ..core.errors import CornerTilesError
+from ..shader_nodes.compat import evaluated_instances
 from .materials import (add_tiling_material, tiling_group, tiling_node_settings,  # noqa: F401  (public API)
                         update_tiling_node)
 
@@ -419,44 +420,16 @@ def _rows_from_matrices(m: np.ndarray, ids: np.ndarray) -> np.ndarray:
     return out
 
 
-def _instances_from_geometry(ev, obj) -> np.ndarray | None:
-    """Instances of the evaluated object's own geometry (Blender 4.3+: GeometrySet), or None."""
-    if not hasattr(bpy.types, "GeometrySet") or not hasattr(ev, "evaluated_geometry"):
-        return None
-    gs = ev.evaluated_geometry()
-    pc = gs.instances_pointcloud()
-    if pc is None:
+def _instances_from_geometry(obj, dg) -> np.ndarray:
+    """Instances of the evaluated object's own geometry with their ``id`` attribute (all versions:
+    ``shader_nodes.compat.evaluated_instances``)."""
+    local, attrs = evaluated_instances(obj, dg, ("id",))
+    if len(local) == 0:
         return np.empty(0, EXPORT_DTYPE)
-    n = len(pc.points)
-    if n == 0:
-        return np.empty(0, EXPORT_DTYPE)
-    attr = pc.attributes.get("instance_transform")
-    if attr is None:
-        return None
-    flat = np.empty(n * 16, np.float32)
-    attr.data.foreach_get("value", flat)
-    # Blender stores 4x4 matrices column-major: reshape to (n, col, row) then transpose
-    local = flat.reshape(n, 4, 4).transpose(0, 2, 1).astype(np.float64)
     world = np.asarray(obj.matrix_world, np.float64)[None] @ local
-    ida = pc.attributes.get("id")
-    if ida is not None and ida.data_type == "INT":
-        ids = np.empty(n, np.int32)
-        ida.data.foreach_get("value", ids)
-        ids = ids.astype(np.int64)
-    else:
-        ids = np.arange(n, dtype=np.int64)
+    ids = attrs.get("id")
+    ids = ids.astype(np.int64) if ids is not None and ids.dtype.kind == "i" else np.arange(len(local), dtype=np.int64)
     return _rows_from_matrices(world, ids)
-
-
-def _instances_from_depsgraph(dg, obj) -> np.ndarray:
-    mats, ids = [], []
-    for inst in dg.object_instances:
-        if inst.is_instance and inst.parent is not None and inst.parent.original == obj:
-            mats.append(np.asarray(inst.matrix_world, np.float64))
-            ids.append(int(inst.persistent_id[0]))
-    if not mats:
-        return np.empty(0, EXPORT_DTYPE)
-    return _rows_from_matrices(np.stack(mats), np.asarray(ids, np.int64))
 
 
 def _export_target(path: str | os.PathLike, format: str | None):
@@ -541,10 +514,7 @@ def export_scatter_transforms(obj: "bpy.types.Object", path: str | os.PathLike |
     try:
         dg = bpy.context.evaluated_depsgraph_get()
         dg.update()
-        ev = obj.evaluated_get(dg)
-        rows = _instances_from_geometry(ev, obj)
-        if rows is None:
-            rows = _instances_from_depsgraph(dg, obj)
+        rows = _instances_from_geometry(obj, dg)
     finally:
         for m in hidden:
             if isinstance(m, tuple):

@@ -41,6 +41,8 @@ import bpy
 
 from ..core.errors import CornerTilesError
 from ..core.texture.tileset_io import read_tileset
+from ..shader_nodes.compat import ensure_node_tree
+from ..shader_nodes.names import fit_name
 from ..shader_nodes.ops import nested_groups, remove_unused_groups
 
 from ..shader_nodes.schema import (AUTO_KEY, GROUP_KEY, META_KEY, MODE_KEY, NODE_KEY,  # noqa: F401  (the .blend
@@ -117,7 +119,7 @@ def group_name(tileset_dir: str | Path, mode: str, *, live_seed: bool = False, s
     tail = "live seed" if index_source(mode, live_seed) == "nodes" else f"seed {int(seed)}"
     if mode == "semi-stochastic" and probability is not None:
         tail = f"map {probability_digest(probability)[:6]}"
-    return f"Corner Tiles {Path(tileset_dir).resolve().name} {mode} {tail}"
+    return fit_name(f"Corner Tiles {Path(tileset_dir).resolve().name} {mode} {tail}", reserve=4)
 
 
 def _semi_probability(mode: str, probability):
@@ -167,6 +169,7 @@ def tiling_group(tileset_dir: str | Path, mode: str = "deterministic", name: str
         return ng
 
     if name is not None:
+        name = fit_name(name)
         ng = bpy.data.node_groups.get(name)
         if _matches(ng, resolved, mode, source, seed, digest):
             return ng
@@ -343,7 +346,7 @@ def object_material(obj: "bpy.types.Object", create: bool = True) -> "bpy.types.
         raise CornerTilesError(f"{obj.name} has no UV map; unwrap it (or add a UV map) first")
     mat = obj.active_material
     if mat is None and create:
-        mat = bpy.data.materials.new(f"{obj.name} Corner Tiles")
+        mat = bpy.data.materials.new(fit_name(f"{obj.name} Corner Tiles"))
         if obj.material_slots and obj.material_slots[obj.active_material_index].material is None:
             obj.material_slots[obj.active_material_index].material = mat
         else:
@@ -353,9 +356,7 @@ def object_material(obj: "bpy.types.Object", create: bool = True) -> "bpy.types.
 
 
 def _ensure_tree(mat: "bpy.types.Material") -> "bpy.types.ShaderNodeTree":
-    if mat.node_tree is None:
-        mat.use_nodes = True  # Blender 4.x; 5.0 materials always have a tree
-    if mat.node_tree is None:
+    if ensure_node_tree(mat) is None:
         raise CornerTilesError(f"material {mat.name} has no node tree")
     return mat.node_tree
 

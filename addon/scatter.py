@@ -19,6 +19,7 @@ box, with ``spacing`` in UV units, and maps the points with Sample UV Surface.
 
 from __future__ import annotations
 
+import contextlib
 import math
 import re
 import warnings
@@ -27,6 +28,7 @@ import bpy
 
 from ..core.errors import CornerTilesError
 from ..core.formula import SEED_LIMIT_NODES
+from ..shader_nodes.compat import evaluated_instance_count
 from ..shader_nodes.ops import nested_groups, remove_unused_groups
 from . import scatter_nodes as sn
 
@@ -238,6 +240,41 @@ def add_scatter(target, instance, spacing=1.0, seed=0, mode="WORLD", density=Non
             f"the scatter on {target.name!r} would need {cells:,} lattice cells at spacing {s:g}, more than "
             f"the node group handles ({sn.MAX_CELLS:,}, about {sn.MAX_CELLS * pt.mean_points:,.0f} instances); "
             "use a larger spacing or split the surface")
+    with _nothing_left_on_failure(target):
+        return _make_scatter(target, instance, pt, tiling, name, s, seed_i, mode, uv_name, density, dens_value,
+                             dens_attr, dens_image, use_collection, smin, smax, rotation, align,
+                             viewport_percent, keep_surface, pick_weights)
+
+
+# data-block collections a scatter creates in (the order matters for removal: users first)
+_MADE_BY_SCATTER = ("objects", "meshes", "node_groups")
+
+
+@contextlib.contextmanager
+def _nothing_left_on_failure(target):
+    """On any exception inside: remove the modifiers, layers and data-blocks made inside, re-raise.
+
+    A scatter makes a modifier, a layer entry, and (first time) a hidden point-tile object with its
+    mesh and the shared node groups; a failure half-way would leave them in the artist's file.
+    """
+    before = {kind: {id_.as_pointer() for id_ in getattr(bpy.data, kind)} for kind in _MADE_BY_SCATTER}
+    mods_before = {m.name for m in target.modifiers}
+    try:
+        yield
+    except BaseException:
+        for m in [m for m in target.modifiers if m.name not in mods_before]:
+            _drop_layer(target, m.name)
+            target.modifiers.remove(m)
+        for kind in _MADE_BY_SCATTER:
+            coll = getattr(bpy.data, kind)
+            for id_ in [i for i in coll if i.as_pointer() not in before[kind]]:
+                coll.remove(id_)
+        raise
+
+
+def _make_scatter(target, instance, pt, tiling, name, s, seed_i, mode, uv_name, density, dens_value, dens_attr,
+                  dens_image, use_collection, smin, smax, rotation, align, viewport_percent, keep_surface,
+                  pick_weights):
     ng = sn.ensure_scatter_group(pt, tiling)
     mod = target.modifiers.new(name or "Corner Tiles Scatter", "NODES")
     mod.node_group = ng
@@ -411,10 +448,7 @@ def _evaluated_instances(obj, mod):
     try:
         dg = bpy.context.evaluated_depsgraph_get()
         dg.update()
-        gs = obj.evaluated_get(dg).evaluated_geometry()  # the point cloud lives as long as gs
-        pc = gs.instances_pointcloud()
-        n = 0 if pc is None else len(pc.points)
-        del pc, gs
+        n = evaluated_instance_count(obj, dg)
     finally:
         for m in muted:
             m.show_viewport = True

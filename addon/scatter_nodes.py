@@ -34,6 +34,7 @@ import numpy as np
 
 from ..core.formula import SEED_LIMIT_NODES
 from ..shader_nodes import schema
+from ..shader_nodes.compat import set_transform_matrix_mode, stable_id
 from ..shader_nodes.ops import write_locations
 
 GROUP_PREFIX = schema.SCATTER_GROUP_PREFIX
@@ -346,7 +347,7 @@ def _build(ng, pt, tiling, tiles_ob):
     selfob = b.node("GeometryNodeSelfObject", col=1)
     selfinfo = b.node("GeometryNodeObjectInfo", selfob.outputs[0], transform_space="ORIGINAL")
     world = b.node("GeometryNodeTransform", I["Geometry"], col=2)
-    world.inputs["Mode"].default_value = "Matrix"
+    set_transform_matrix_mode(world)
     b.link(selfinfo.outputs["Transform"], world.inputs["Transform"])
     target = world.outputs[0]
     inv = b.node("FunctionNodeInvertMatrix", selfinfo.outputs["Transform"])
@@ -406,23 +407,16 @@ def _build(ng, pt, tiling, tiles_ob):
     b.col += 1
     b.row = 0
     k = dup.outputs["Duplicate Index"]
-    q = b.node("FunctionNodeIntegerMath", b.named(ATTR_OFFSET, "INT"), k, operation="ADD").outputs[0]
+    # offset + k as a float sum: exact below 2^24 (point tile sets hold far fewer points)
+    q = b.math("ADD", b.named(ATTR_OFFSET, "INT"), k)
     local = b.sample_index(tiles_geo, b.node("GeometryNodeInputPosition").outputs[0], q, "FLOAT_VECTOR")
     rank = b.sample_index(tiles_geo, b.named(ATTR_RANK, "FLOAT"), q, "FLOAT")
     cellpos = b.node("GeometryNodeInputPosition").outputs[0]
     pw = b.vmath("SCALE", b.vmath("ADD", cellpos, local), L)
     # stable id: hash of (i, j, k)
     cx, cy, _ = b.xyz(cellpos)
-    h1 = b.node("FunctionNodeHashValue", data_type="INT")
-    b.link(cx, h1.inputs["Value"])
-    h2 = b.node("FunctionNodeHashValue", data_type="INT")
-    b.link(cy, h2.inputs["Value"])
-    b.link(h1.outputs[0], h2.inputs["Seed"])
-    h3 = b.node("FunctionNodeHashValue", data_type="INT")
-    b.link(k, h3.inputs["Value"])
-    b.link(h2.outputs[0], h3.inputs["Seed"])
     g1 = b.store(dup.outputs["Geometry"], ATTR_RANK, rank, "FLOAT")
-    g2 = b.store(g1, ATTR_ID, h3.outputs[0], "INT")
+    g2 = b.store(g1, ATTR_ID, stable_id(b, cx, cy, k), "INT")
     setp = b.node("GeometryNodeSetPosition", g2, True, pw)
 
     # --- keep the points in the footprint
@@ -534,7 +528,7 @@ def _build(ng, pt, tiling, tiles_ob):
     b.link(_value_out(rnd_scale, "FLOAT"), iop.inputs["Scale"])
 
     back = b.node("GeometryNodeTransform", iop.outputs[0])
-    back.inputs["Mode"].default_value = "Matrix"
+    set_transform_matrix_mode(back)
     b.link(inv.outputs["Matrix"], back.inputs["Transform"])
     surface = b.switch("GEOMETRY", I["Keep Surface"], None, I["Geometry"])
     join = b.node("GeometryNodeJoinGeometry")

@@ -178,7 +178,9 @@ def blender_scene(out: Path, tileset_dir: Path, res: tuple[int, int], samples: i
     ground = bpy.data.objects.new("ground", me)
     scene.collection.objects.link(ground)
 
-    mat = bpy.data.materials.new("Corner Tiles gravel")
+    from corner_tiles.shader_nodes.compat import ensure_node_tree, new_material
+
+    mat = new_material("Corner Tiles gravel")
     ground.data.materials.append(mat)
     nt = mat.node_tree
     for n in list(nt.nodes):
@@ -212,6 +214,7 @@ def blender_scene(out: Path, tileset_dir: Path, res: tuple[int, int], samples: i
 
     world = bpy.data.worlds.new("sky")
     scene.world = world
+    ensure_node_tree(world)
     bg = world.node_tree.nodes.get("Background") or world.node_tree.nodes.new("ShaderNodeBackground")
     bg.inputs["Color"].default_value = (0.55, 0.65, 0.8, 1.0)
     bg.inputs["Strength"].default_value = 0.6
@@ -254,7 +257,9 @@ def add_demo_scatter(bpy, ground, seed: int) -> int:
     from corner_tiles.addon.scatter import add_scatter, scatter_instance_count
 
     stones = bpy.data.collections.new("demo stones")
-    mat = bpy.data.materials.new("stone")
+    from corner_tiles.shader_nodes.compat import new_material
+
+    mat = new_material("stone")
     mat.diffuse_color = (0.13, 0.12, 0.11, 1.0)
     bsdf = mat.node_tree.nodes.get("Principled BSDF")
     if bsdf is not None:

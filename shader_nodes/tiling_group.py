@@ -22,9 +22,23 @@ from .builders import UNLINKED_Z, build_lattice_cell, link, math, node, uv_or_de
 from .lattice_nodes import (COORD_LIMIT, SEED_MAX, build_tile_index_map_nodes, build_tile_index_nodes,
                             check_probability_map, color_function, make_index_map_image, make_weights_image,
                             normalize_mode, weights_from_image)
+from .names import fit_name
 from .ops import NodeOps, nested_groups, remove_unused_groups
 from .schema import GROUP_KEY, INDEX_SOURCE_KEY, MODE_KEY, NOTES_KEY, OWNER_KEY, SEED_KEY, stamp
 PENDING = " (building)"  # name suffix of images while a build is in progress
+FINAL_NAME_KEY = "corner_tiles_final_name"  # the name a pending image takes when the build succeeds
+
+
+def pending_name(final: str) -> str:
+    """The temporary name of an image whose name will be ``fit_name(final)`` (both fit 63 bytes)."""
+    return fit_name(final, reserve=len(PENDING)) + PENDING
+
+
+def mark_pending(img, final: str):
+    """Give ``img`` its pending name and remember ``fit_name(final)`` for when the build succeeds."""
+    img.name = pending_name(final)
+    img[FINAL_NAME_KEY] = fit_name(final)
+    return img
 
 
 def _channel_socket_name(name: str) -> str:
@@ -95,7 +109,7 @@ def _load_images(bpy, folder: Path, meta: dict, group_name: str, fresh: list):
             got = "unreadable" if img.size[0] == 0 else f"{img.size[0]}x{img.size[1]} px"
             raise CornerTilesError(f"{path}: atlas of channel {ch['name']!r} is {got}, tileset.json says "
                                    f"{meta['atlas_size'][0]}x{meta['atlas_size'][1]} px")
-        img.name = f"{group_name} {ch['name']}{PENDING}"
+        mark_pending(img, f"{group_name} {ch['name']}")
         space = ch.get("colorspace", "sRGB" if ch["name"] == "color" else "Non-Color")
         img.colorspace_settings.name = "sRGB" if space == "sRGB" else "Non-Color"
         if ch["name"] != "color" or int(ch.get("components", 3)) != 4:
@@ -153,7 +167,7 @@ def build_tiling_group(tileset_dir, name: str | None = None, mode: str = "determ
                                "(index_source='map' takes any 32-bit seed)")
     if interpolation not in ("Linear", "Closest", "Cubic", "Smart"):
         raise CornerTilesError(f"interpolation must be Linear, Closest, Cubic or Smart, not {interpolation!r}")
-    name = name or f"Corner Tiles {folder.resolve().name}"
+    name = fit_name(name or f"Corner Tiles {folder.resolve().name}")
 
     ng = bpy.data.node_groups.get(name)
     created = ng is None
@@ -168,15 +182,17 @@ def build_tiling_group(tileset_dir, name: str | None = None, mode: str = "determ
     fresh = []
     try:
         images = _load_images(bpy, folder, meta, name, fresh)
-        lut_img = make_lut_image(bpy, f"{name} packing{PENDING}", ts.lut)
+        lut_img = mark_pending(make_lut_image(bpy, pending_name(f"{name} packing"), ts.lut), f"{name} packing")
         fresh.append(lut_img)
         map_img = None
         if index_source == "map":
-            map_img = make_index_map_image(bpy, f"{name} index map{PENDING}", colors, mode, seed)
+            map_img = mark_pending(make_index_map_image(bpy, pending_name(f"{name} index map"), colors, mode, seed),
+                                   f"{name} index map")
             fresh.append(map_img)
         weights_img = None
         if weights is not None:
-            weights_img = make_weights_image(bpy, f"{name} color weights{PENDING}", weights[0])
+            weights_img = mark_pending(make_weights_image(bpy, pending_name(f"{name} color weights"), weights[0]),
+                                       f"{name} color weights")
             fresh.append(weights_img)
     except BaseException:
         for img in fresh:
@@ -186,7 +202,8 @@ def build_tiling_group(tileset_dir, name: str | None = None, mode: str = "determ
         raise
     _remove_owned_images(bpy, name)
     for img in fresh:
-        img.name = img.name[: -len(PENDING)]
+        img.name = img[FINAL_NAME_KEY]
+        del img[FINAL_NAME_KEY]
         img[OWNER_KEY] = name
     _sync_interface(ng, _interface_spec(meta, live_seed=map_img is None, seed=int(seed)))
     shared = nested_groups(ng)

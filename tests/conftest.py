@@ -33,7 +33,11 @@ def pytest_configure(config):
 @pytest.fixture(scope="session")
 def bpy_module(tmp_path_factory):
     os.environ.setdefault("BLENDER_USER_RESOURCES", str(tmp_path_factory.mktemp("blender_user")))
-    bpy = pytest.importorskip("bpy")
+    try:
+        import bpy
+    except Exception as exc:  # a missing or broken bpy fails the Blender tests, never skips them
+        pytest.fail(f"bpy (Blender as a Python module) cannot be imported: {type(exc).__name__}: {exc}. "
+                    "Run `make venv`, or deselect the Blender tests with -m 'not blender'.", pytrace=False)
     return bpy
 
 

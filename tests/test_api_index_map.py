@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from corner_tiles.shader_nodes.compat import new_material  # noqa: E402  (4.x: materials get a node tree)
 
 pytestmark = pytest.mark.blender
 
@@ -120,7 +121,7 @@ def test_live_seed_variant_and_switching_between_the_two(api, bpy_clean, tileset
     assert node.outputs["Tile Index"].links[0].to_node.bl_idname == "ShaderNodeEmission"
     assert np.array_equal(_baked(bpy, ob, mat), _want("stochastic", 6))
     # a shared map group is not rebuilt for one node: the other material keeps its seed
-    other = bpy.data.materials.new("other")
+    other = new_material("other")
     node_b = api.add_tiling_material(other, tileset, mode="stochastic", scale=CELLS, seed=6)
     assert node_b.node_tree == group
     api.update_tiling_node(node, seed=9)
@@ -140,7 +141,7 @@ def test_bad_seed_and_semi_stochastic(api, bpy_clean, tileset):
 
     assert materials.index_source("semi-stochastic") == "nodes"
     assert materials.index_source("deterministic") == "map" and materials.index_source("stochastic", True) == "nodes"
-    mat = bpy_clean.data.materials.new("m")
+    mat = new_material("m")
     for bad in (-1, 2 ** 24, 1.5, "x", True):
         with pytest.raises(CornerTilesError, match="seed must be a whole number"):
             api.add_tiling_material(mat, tileset, seed=bad)

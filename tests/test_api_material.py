@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from corner_tiles.shader_nodes.compat import new_material  # noqa: E402  (4.x: materials get a node tree)
 
 pytestmark = pytest.mark.blender
 
@@ -138,7 +139,7 @@ def test_channels_are_wired_normal_map_roughness_and_alpha(api, bpy_clean, tmp_p
     names = [c["name"] for c in json.loads((folder / "tileset.json").read_text())["channels"]]
     assert names[0] == "color" and set(names[1:]) == {"normal", "roughness"}
 
-    mat = bpy.data.materials.new("m")
+    mat = new_material("m")
     nt = mat.node_tree
     for n in list(nt.nodes):  # no Principled BSDF, no output: both are made
         nt.nodes.remove(n)
@@ -166,7 +167,7 @@ def test_channels_are_wired_normal_map_roughness_and_alpha(api, bpy_clean, tmp_p
     assert node2 == node and len(bpy.data.node_groups) == groups and len(nt.nodes) == nodes
     assert node.node_tree["corner_tiles_seed"] == "2" and _links_to(nt, bsdf, "Roughness") == [(node, "Roughness")]
     # another mode is another group; the first stays as it was
-    node3 = api.add_tiling_material(bpy.data.materials.new("m2"), folder, mode="stochastic")
+    node3 = api.add_tiling_material(new_material("m2"), folder, mode="stochastic")
     assert node3.node_tree != node.node_tree and node3.node_tree.get("corner_tiles_mode") == "stochastic"
     assert node.node_tree.get("corner_tiles_mode") == "deterministic"
 
@@ -248,7 +249,7 @@ def test_bad_inputs_give_clear_errors_and_change_nothing(api, bpy_clean, tmp_pat
     empty = bpy.data.objects.new("empty", None)
     with pytest.raises(CornerTilesError, match="not a mesh"):
         api.add_tiling_material(empty, folder)
-    mat = bpy.data.materials.new("m")
+    mat = new_material("m")
     n_nodes = len(mat.node_tree.nodes)
     with pytest.raises(CornerTilesError, match="not a tile set"):
         api.add_tiling_material(mat, tmp_path)

@@ -188,6 +188,10 @@ out["repo_listing"] = sorted(os.listdir(os.path.join(user_dir, "extensions", "us
 out["site_after"] = sorted(os.listdir(site)) if os.path.isdir(site) else []
 out["cache_dir_after"] = os.path.isdir(out["cache_dir"])
 print("RESULT " + json.dumps(out))
+# end here: bpy 4.2 crashes in its interpreter-exit clean-up once an add-on was enabled (a bpy
+# module bug); a failure above still ends with a traceback and exit 1
+sys.stdout.flush()
+os._exit(0)
 """
 
 NOTHING = {"in_addons": False, "check": [False, False], "scene_prop": False, "object_prop": False,

@@ -59,24 +59,18 @@ def _cube(bpy, name="Pebble"):
     return ob
 
 
-def _instances(bpy, ob):
-    """World translations (n, 3) and attributes of the evaluated instances of ``ob``."""
+def _instances(bpy, ob, with_matrices=False):
+    """World translations (n, 3) and attributes of the evaluated instances of ``ob`` (read the way
+    every supported Blender can: ``shader_nodes.compat.evaluated_instances``)."""
+    from corner_tiles.shader_nodes.compat import evaluated_instances
+
     dg = bpy.context.evaluated_depsgraph_get()
     dg.update()
-    gs = ob.evaluated_get(dg).evaluated_geometry()  # keep: the point cloud lives as long as gs
-    pc = gs.instances_pointcloud()
-    n = len(pc.points)
-    m = np.zeros(n * 16, np.float32)
-    pc.attributes["instance_transform"].data.foreach_get("value", m)
-    m = m.reshape(n, 4, 4)  # column-major: row 3 holds the translation
+    m, attrs = evaluated_instances(ob, dg, ("ct_rank", "id", "ct_tile"))
     world = np.array(ob.matrix_world, np.float64)
-    t = m[:, 3, :3].astype(np.float64) @ world[:3, :3].T + world[:3, 3]
-    attrs = {}
-    for name, key in (("ct_rank", "value"), ("id", "value"), ("ct_tile", "value")):
-        a = pc.attributes[name]
-        buf = np.zeros(n, np.float32 if a.data_type == "FLOAT" else np.int32)
-        a.data.foreach_get(key, buf)
-        attrs[name] = buf
+    t = m[:, :3, 3] @ world[:3, :3].T + world[:3, 3]
+    if with_matrices:
+        return t, attrs, m
     return t, attrs
 
 
@@ -254,19 +248,14 @@ def test_terrain_points_on_surface(scene):
     bm.free()
     me.update()
     add_scatter(ob, _cube(bpy), spacing=0.5, seed=1, rotation="NONE", align=1.0)
-    t, _ = _instances(bpy, ob)
+    t, _, m = _instances(bpy, ob, with_matrices=True)
     assert len(t) > 2000
     bvh = BVHTree.FromPolygons([v.co[:] for v in ob.data.vertices], [p.vertices[:] for p in ob.data.polygons])
     hits = [bvh.find_nearest(p) for p in t]
     dist = np.array([h[3] for h in hits])
     assert dist.max() < 1e-3, dist.max()
     # aligned to the normal: each instance's local Z axis is the face normal under it
-    dg = bpy.context.evaluated_depsgraph_get()
-    gs = ob.evaluated_get(dg).evaluated_geometry()
-    pc = gs.instances_pointcloud()
-    m = np.zeros(len(pc.points) * 16, np.float32)
-    pc.attributes["instance_transform"].data.foreach_get("value", m)
-    z_axis = m.reshape(-1, 4, 4)[:, 2, :3]
+    z_axis = m[:, :3, 2]  # row-major: column 2 is the local Z axis
     normals = np.array([h[1][:] for h in hits])
     cos = np.einsum("ij,ij->i", z_axis / np.linalg.norm(z_axis, axis=1, keepdims=True), normals)
     assert cos.min() > 1 - 1e-4, cos.min()
@@ -324,7 +313,9 @@ def test_stable_ids_under_density_edits(scene):
     mod[ids["Density"]] = 0.5
     ob.update_tag()
     t2, a2 = _instances(bpy, ob)
-    assert len(np.unique(a1["id"])) == len(t1)  # ids are unique
+    from corner_tiles.shader_nodes.compat import expected_shared_ids
+    # ids are unique (32-bit hashes); on Blender 4.2, 24-bit: allow the expected birthday collisions
+    assert len(t1) - len(np.unique(a1["id"])) <= 4 * expected_shared_ids(len(t1))
     pos1 = {int(i): tuple(np.round(p, 5)) for i, p in zip(a1["id"], t1)}
     assert all(pos1[int(i)] == tuple(np.round(p, 5)) for i, p in zip(a2["id"], t2))
 

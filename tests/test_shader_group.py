@@ -16,6 +16,7 @@ import corner_tiles.shader_nodes as sn
 from corner_tiles.core import formula
 from corner_tiles.core.packing import get_packing, packing_to_torus
 from corner_tiles.core.texture.imageio import write_png
+from corner_tiles.shader_nodes.compat import eevee_engine_id, new_material  # noqa: E402  (4.x differences)
 
 pytestmark = pytest.mark.blender
 
@@ -104,7 +105,7 @@ def _plane(bpy, uv0=(0.0, 0.0), uv1=(1.0, 1.0)):
 def _emit_material(bpy, ob, group, output: str, scale: float, seed: float, uv_map: str | None = "Tiling"):
     """Emission material showing one group output; the group's Vector comes from ``uv_map``
     (``None``: left unconnected, i.e. the active UV map)."""
-    mat = bpy.data.materials.new("m")
+    mat = new_material("m")
     ob.data.materials.append(mat)
     nt = mat.node_tree
     for n in list(nt.nodes):
@@ -340,7 +341,7 @@ def test_index_map_bake_is_exact(bpy_clean, tilesets, colors, mode, seed):
         pytest.skip(f"the {mode} tiling is not periodic with period P")
     group = sn.build_tiling_group(tilesets[colors], mode=mode, index_source="map", seed=seed)
     assert "Seed" not in group.interface.items_tree
-    mat = bpy.data.materials.new("m")
+    mat = new_material("m")
     ob.data.materials.append(mat)
     nt = mat.node_tree
     g = nt.nodes.new("ShaderNodeGroup")
@@ -469,7 +470,7 @@ def test_no_seams_at_grazing_angles(bpy_clean, tilesets, tmp_path):
     bpy = bpy_clean
     group = sn.build_tiling_group(tilesets[2], mode="stochastic", index_source="map")
     mat, gnode = _grazing_scene(bpy, group)
-    ratios, reference = _border_vs_interior(bpy, mat, gnode, tmp_path, ["CYCLES", "BLENDER_EEVEE"])
+    ratios, reference = _border_vs_interior(bpy, mat, gnode, tmp_path, ["CYCLES", eevee_engine_id()])
     print("border/interior gradient ratios", ratios, "seam-free reference", reference)
     assert 0.5 < reference < 2.0  # the measurement itself is sane
     for engine, ratio in ratios.items():
@@ -521,7 +522,7 @@ def test_tile_index_is_exact_in_eevee(bpy_clean, tilesets, tmp_path):
     scene = bpy.context.scene
     scene.view_settings.view_transform = "Raw"
     scene.render.filter_size = 0.0
-    scene.render.engine = "BLENDER_EEVEE"
+    scene.render.engine = eevee_engine_id()
     scene.eevee.taa_render_samples = 1
     img = _render(bpy, tmp_path / "eevee_index.png")
     got = np.round(img[::-1, :, 0] * 97).astype(np.int64)  # rows south -> north

@@ -48,6 +48,8 @@ me.uv_layers.new()
 ground = bpy.data.objects.new("ground", me)
 bpy.context.scene.collection.objects.link(ground)
 mat = bpy.data.materials.new("ground")
+if mat.node_tree is None:  # Blender 4.x makes materials without nodes
+    mat.use_nodes = True
 me.materials.append(mat)
 rme = bpy.data.meshes.new("rock")
 rme.from_pydata([(0, 0, 0), (0.1, 0, 0), (0, 0.1, 0)], [], [(0, 1, 2)])
@@ -85,6 +87,10 @@ out["uninstall"] = sorted(bpy.ops.extensions.package_uninstall(repo_index=repo_i
 out["ops_after"] = sorted(dir(bpy.ops.corner_tiles))
 out["types_after"] = sorted(t for t in dir(bpy.types) if t.upper().startswith("CORNER_TILES"))
 print("RESULT " + json.dumps(out))
+# end here: bpy 4.2 crashes in its interpreter-exit clean-up once an add-on was enabled (a bpy
+# module bug); a failure above still ends with a traceback and exit 1
+sys.stdout.flush()
+os._exit(0)
 """
 
 

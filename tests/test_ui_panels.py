@@ -10,6 +10,7 @@ from __future__ import annotations
 from types import SimpleNamespace
 
 import pytest
+from corner_tiles.shader_nodes.compat import new_material  # noqa: E402  (4.x: materials get a node tree)
 
 pytestmark = pytest.mark.blender
 
@@ -213,7 +214,7 @@ def test_material_panel_edits_the_active_tiling_node(ui):
     ng["corner_tiles_mode"] = "stochastic"
     for name in ("Scale", "Seed"):
         ng.interface.new_socket(name=name, in_out="INPUT", socket_type="NodeSocketFloat")
-    mat = bpy.data.materials.new("m")
+    mat = new_material("m")
     node = mat.node_tree.nodes.new("ShaderNodeGroup")
     node.node_tree = ng
     lay = _draw(bpy, addon.panels.CORNER_TILES_PT_material, _ctx(bpy, active_node=node))

@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from corner_tiles.shader_nodes.compat import new_material  # noqa: E402  (4.x: materials get a node tree)
 
 pytestmark = pytest.mark.blender
 
@@ -38,7 +39,7 @@ def _left_right(bpy):
 
 def _scene(bpy, tileset):
     ob = _plane(bpy)
-    ob.data.materials.append(bpy.data.materials.new("ground"))
+    ob.data.materials.append(new_material("ground"))
     s = bpy.context.scene.corner_tiles
     s.tileset_dir = str(tileset)
     s.material_mode = "SEMI_STOCHASTIC"
@@ -177,7 +178,7 @@ def test_build_in_semi_mode_leaves_the_group_to_add_to_material(ui):
     bpy, addon = ui
     img = _packed_example(bpy)
     ob = _plane(bpy)
-    ob.data.materials.append(bpy.data.materials.new("ground"))
+    ob.data.materials.append(new_material("ground"))
     s = bpy.context.scene.corner_tiles
     s.source, s.image, s.colors, s.tile_size, s.gutter = "IMAGE", img, 2, 32, 2
     s.material_mode, s.material_scale = "SEMI_STOCHASTIC", CELLS

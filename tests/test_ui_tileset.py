@@ -15,6 +15,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from corner_tiles.shader_nodes.compat import new_material  # noqa: E402  (4.x: materials get a node tree)
 
 pytestmark = pytest.mark.blender
 
@@ -63,7 +64,7 @@ def _plane(bpy, name="plane", material=True):
     bpy.context.view_layer.objects.active = ob
     mat = None
     if material:
-        mat = bpy.data.materials.new(f"{name} material")
+        mat = new_material(f"{name} material")
         me.materials.append(mat)
     return ob, mat
 

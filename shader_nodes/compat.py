@@ -1,0 +1,231 @@
+"""What differs between the Blender versions Corner Tiles supports (4.2 LTS to 5.x), in one place.
+
+The node builders (``shader_nodes``, ``addon.scatter_nodes``) and the add-on call these functions,
+named for what they do, instead of testing ``bpy.app.version`` where they are. Each difference is
+detected from what the running Blender has (a node type, a socket, an RNA property), not from the
+version number, so a point release that back-ports a feature takes the newer path by itself.
+
+Differences handled here (found by building and evaluating every tree on 4.2.23, 4.5.18 and 5.0.1):
+
+* **Transform Geometry by a matrix**: Blender 5.0 has a ``Mode`` menu *socket*; 4.2 to 4.5 have a
+  ``mode`` *property* on the node (``'MATRIX'``).
+* **Hash Value** (``FunctionNodeHashValue``) exists from 4.3 on. On 4.2 a per-instance id is made
+  from Random Value nodes instead (see :func:`stable_id`): a tree built on 4.2 gives other random
+  rotations and scales than one built on 4.3+, and keeps giving its own when opened in 5.0.
+* **Integer Math** exists from 4.3 on: not used; exact integer sums are made with Math nodes.
+* **Evaluated geometry from Python** (``Object.evaluated_geometry()``, ``bpy.types.GeometrySet``)
+  exists from 4.3 on; before, instances are read from the depsgraph's object instances.
+* **Data-block names**: at most 63 bytes before 5.0 (255 from 5.0). Names are fitted to 63 bytes on
+  every version (:mod:`shader_nodes.names`), so a file looks the same in each.
+"""
+
+from __future__ import annotations
+
+ID_BITS_RANDOM_VALUE_MAX = (1 << 24) - 1  # the largest per-instance id on 4.2 (see stable_id)
+NAME_LIMIT_BYTES = 63  # the shortest data-block name limit of the supported versions (4.x)
+
+
+def _bpy():
+    import bpy
+
+    return bpy
+
+
+def has_node_type(idname: str) -> bool:
+    """Whether the running Blender knows node type ``idname``."""
+    return hasattr(_bpy().types, idname)
+
+
+def set_transform_matrix_mode(node) -> None:
+    """Put a Transform Geometry node into matrix mode (its ``Transform`` input drives it)."""
+    mode = node.inputs.get("Mode")
+    if mode is not None:  # 5.0+: a menu socket
+        mode.default_value = "Matrix"
+    else:  # 4.2 .. 4.5: a node property
+        node.mode = "MATRIX"
+
+
+def expected_shared_ids(n: int) -> float:
+    """How many of ``n`` instance ids are expected to repeat one (0 where ids are 32-bit hashes)."""
+    if has_node_type("FunctionNodeHashValue"):
+        return 0.0
+    return n * (n - 1) / 2.0 / (ID_BITS_RANDOM_VALUE_MAX + 1)
+
+
+def stable_id(b, i, j, k):
+    """An integer id per (cell ``i``, cell ``j``, duplicate ``k``) that stays with the instance.
+
+    4.3+: the Hash Value node chained over the three values (32-bit hashes). 4.2: Random Value
+    nodes (integer mode) chained the same way; they hash their ID and Seed inputs too but map the
+    hash through a float, so ids have 24 bits: among n instances about n^2 / 2^25 pairs share one
+    (a shared id only means the same random scale and rotation for two far-apart instances).
+    ``b`` is a node builder with ``node`` / ``link`` (``addon.scatter_nodes``).
+    """
+    if has_node_type("FunctionNodeHashValue"):
+        out = None
+        for v in (i, j, k):
+            h = b.node("FunctionNodeHashValue", data_type="INT")
+            b.link(v, h.inputs["Value"])
+            if out is not None:
+                b.link(out, h.inputs["Seed"])
+            out = h.outputs[0]
+        return out
+    out = None
+    for v in (i, j, k):
+        r = b.node("FunctionNodeRandomValue", data_type="INT")
+        for s in r.inputs:
+            if s.identifier == "Min_002":
+                s.default_value = 0
+            elif s.identifier == "Max_002":  # the node maps a float in [0, 1): 24 bits are exact
+                s.default_value = ID_BITS_RANDOM_VALUE_MAX
+        b.link(v, r.inputs["ID"])
+        if out is not None:
+            b.link(out, r.inputs["Seed"])
+        out = next(s for s in r.outputs if s.identifier == "Value_002")
+    return out
+
+
+def has_evaluated_geometry(obj) -> bool:
+    """Whether evaluated geometry can be read from Python (4.3+)."""
+    return hasattr(_bpy().types, "GeometrySet") and hasattr(obj, "evaluated_geometry")
+
+
+def evaluated_instance_count(obj, depsgraph) -> int:
+    """Number of instances the evaluated ``obj`` carries in its own geometry."""
+    ev = obj.evaluated_get(depsgraph)
+    if has_evaluated_geometry(ev):
+        gs = ev.evaluated_geometry()  # the point cloud lives as long as gs
+        pc = gs.instances_pointcloud()
+        n = 0 if pc is None else len(pc.points)
+        del pc, gs
+        return n
+    return len(_probe_instances(obj, ())[0])
+
+
+PROBE_GROUP = "CT Instance Probe (temporary)"
+_PROBE_TRANSFORM = "ct_probe_transform"
+
+
+def _column_major_matrices(flat, n):
+    """Blender's 4x4 matrix attribute (column-major) as (n, 4, 4) row-major float64."""
+    import numpy as np
+
+    return flat.reshape(n, 4, 4).transpose(0, 2, 1).astype(np.float64)
+
+
+def _read_attributes(attributes, n, names):
+    import numpy as np
+
+    out = {}
+    for name in names:
+        a = attributes.get(name)
+        if a is None:
+            continue
+        if a.data_type == "FLOAT4X4":
+            buf = np.empty(n * 16, np.float32)
+            a.data.foreach_get("value", buf)
+            out[name] = _column_major_matrices(buf, n)
+            continue
+        dtype, width, key = {"FLOAT": (np.float32, 1, "value"), "INT": (np.int32, 1, "value"),
+                             "FLOAT_VECTOR": (np.float32, 3, "vector"),
+                             "BOOLEAN": (bool, 1, "value")}.get(a.data_type, (None, 0, ""))
+        if dtype is None:
+            continue
+        buf = np.empty(n * width, dtype)
+        a.data.foreach_get(key, buf)
+        out[name] = buf.reshape(n, width) if width > 1 else buf
+    return out
+
+
+def evaluated_instances(obj, depsgraph, names=()):
+    """The instances of the evaluated ``obj``: (local transforms (n, 4, 4) row-major, {name: values}).
+
+    ``names``: instance attributes to read (``id``, ``ct_rank``...; missing ones are left out).
+    4.3+: read from the evaluated geometry set. 4.2: a temporary geometry-nodes modifier turns the
+    instances into vertices that carry their transform and attributes, the evaluated mesh is read
+    and the modifier and its group are removed again (the file is left as it was).
+    """
+    import numpy as np
+
+    ev = obj.evaluated_get(depsgraph)
+    if has_evaluated_geometry(ev):
+        gs = ev.evaluated_geometry()  # the point cloud lives as long as gs
+        pc = gs.instances_pointcloud()
+        if pc is None or len(pc.points) == 0:
+            return np.empty((0, 4, 4)), {}
+        n = len(pc.points)
+        attrs = _read_attributes(pc.attributes, n, ("instance_transform", *names))
+        mats = attrs.pop("instance_transform")
+        del pc, gs
+        return mats, attrs
+    return _probe_instances(obj, names)
+
+
+def _probe_group():
+    bpy = _bpy()
+    ng = bpy.data.node_groups.new(PROBE_GROUP, "GeometryNodeTree")
+    ng.interface.new_socket(name="Geometry", in_out="INPUT", socket_type="NodeSocketGeometry")
+    ng.interface.new_socket(name="Geometry", in_out="OUTPUT", socket_type="NodeSocketGeometry")
+    nodes, links = ng.nodes, ng.links
+    gin, gout = nodes.new("NodeGroupInput"), nodes.new("NodeGroupOutput")
+    xf = nodes.new("GeometryNodeInstanceTransform")
+    store = nodes.new("GeometryNodeStoreNamedAttribute")
+    store.data_type, store.domain = "FLOAT4X4", "INSTANCE"
+    store.inputs["Name"].default_value = _PROBE_TRANSFORM
+    links.new(gin.outputs[0], store.inputs["Geometry"])
+    links.new(xf.outputs[0], store.inputs["Value"])
+    only = nodes.new("GeometryNodeSeparateComponents")
+    links.new(store.outputs[0], only.inputs[0])
+    to_pts = nodes.new("GeometryNodeInstancesToPoints")
+    links.new(only.outputs["Instances"], to_pts.inputs["Instances"])
+    to_verts = nodes.new("GeometryNodePointsToVertices")
+    links.new(to_pts.outputs[0], to_verts.inputs["Points"])
+    links.new(to_verts.outputs[0], gout.inputs[0])
+    return ng
+
+
+def _probe_instances(obj, names):
+    import numpy as np
+
+    bpy = _bpy()
+    ng = _probe_group()
+    mod = obj.modifiers.new("CT instance probe", "NODES")
+    try:
+        mod.node_group = ng
+        dg = bpy.context.evaluated_depsgraph_get()
+        dg.update()
+        ev = obj.evaluated_get(dg)
+        me = ev.to_mesh()
+        try:
+            n = len(me.vertices)
+            attrs = _read_attributes(me.attributes, n, (_PROBE_TRANSFORM, *names))
+        finally:
+            ev.to_mesh_clear()
+    finally:
+        obj.modifiers.remove(mod)
+        bpy.data.node_groups.remove(ng)
+        bpy.context.evaluated_depsgraph_get().update()
+    if n == 0 or _PROBE_TRANSFORM not in attrs:
+        return np.empty((0, 4, 4)), {}
+    return attrs.pop(_PROBE_TRANSFORM), attrs
+
+
+def ensure_node_tree(block):
+    """The node tree of a material or world, switching nodes on where needed (4.x makes them
+    without a tree; from 5.0 every material and world has one)."""
+    if block.node_tree is None:
+        block.use_nodes = True
+    return block.node_tree
+
+
+def new_material(name: str):
+    """A new material with its node tree (the default Principled BSDF and output) on every version."""
+    mat = _bpy().data.materials.new(name)
+    ensure_node_tree(mat)
+    return mat
+
+
+def eevee_engine_id() -> str:
+    """The render engine id of EEVEE: ``BLENDER_EEVEE_NEXT`` in 4.2 to 4.5, ``BLENDER_EEVEE`` from 5.0."""
+    items = _bpy().types.RenderSettings.bl_rna.properties["engine"].enum_items.keys()
+    return "BLENDER_EEVEE_NEXT" if "BLENDER_EEVEE_NEXT" in items else "BLENDER_EEVEE"
