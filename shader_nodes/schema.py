@@ -53,6 +53,9 @@ MODES = ("deterministic", "stochastic", "semi-stochastic")
 OWNER_KEY = "corner_tiles_group"
 #: on index-map images: the largest stored value (255 for 8-bit maps, else 65535) = the tile-index scale
 SCALE_KEY = "corner_tiles_scale"
+#: transient, on images while a group is being built (under a " (building)" name): the name the
+#: image takes when the build succeeds; removed then, and the image itself on failure -- never saved
+FINAL_NAME_KEY = "corner_tiles_final_name"
 
 # ----------------------------------------------------------------------------- nodes in materials
 
@@ -115,6 +118,7 @@ KEYS = {
     META_KEY: ("tiling groups made from the UI", "str"),
     OWNER_KEY: ("images of tiling groups", "str"),
     SCALE_KEY: ("index-map images", "int"),
+    FINAL_NAME_KEY: ("images of a group being built (transient, never saved)", "str"),
     NODE_KEY: ("nodes in materials", "str"),
     SUBGROUP_KEY: ("shared sub-formula groups", "str"),
     SUBGROUP_INFO: ("shared sub-formula groups", "str"),
