@@ -24,6 +24,7 @@ import bpy
 from bpy.props import EnumProperty, StringProperty
 
 from ..core.errors import CornerTilesError
+from ..shader_nodes.schema import OBJECT_SCATTER
 from .messages import report_error
 
 
@@ -46,7 +47,7 @@ def _select_after_removal(st, k: int) -> None:
 
 
 def active_layer(ob):
-    st = getattr(ob, "corner_tiles_scatter", None) if ob is not None else None
+    st = getattr(ob, OBJECT_SCATTER, None) if ob is not None else None
     if st is None or not len(st.layers):
         return None
     return st.layers[_active_index(st)]

@@ -9,7 +9,7 @@ from __future__ import annotations
 import bpy
 
 from ..core.formula import SEED_LIMIT_NODES
-from ..shader_nodes.schema import index_source_of, mode_of, seed_of
+from ..shader_nodes.schema import OBJECT_SCATTER, index_source_of, mode_of, seed_of
 from . import jobs, operators_scatter, operators_tileset, preferences
 
 
@@ -236,7 +236,7 @@ class CORNER_TILES_PT_scatter(bpy.types.Panel):
 
     @classmethod
     def poll(cls, context):
-        return context.object is not None and hasattr(context.object, "corner_tiles_scatter")
+        return context.object is not None and hasattr(context.object, OBJECT_SCATTER)
 
     def draw(self, context):
         layout = self.layout

@@ -355,7 +355,7 @@ def _pick_weights(instance, weights) -> list[float]:
 def _add_layer(target, mod, instance, mode, spacing, seed, density, dens_value, dens_attr, dens_image,
                smin, smax, rotation, align, viewport_percent):
     """Record the scatter in the object's layer list when the add-on's properties are registered."""
-    settings = getattr(target, "corner_tiles_scatter", None)
+    settings = getattr(target, sn.schema.OBJECT_SCATTER, None)
     if settings is None:
         return
     layer = settings.layers.add()
@@ -390,7 +390,7 @@ def _add_layer(target, mod, instance, mode, spacing, seed, density, dens_value, 
 
 
 def _drop_layer(obj, mod_name):
-    settings = getattr(obj, "corner_tiles_scatter", None)
+    settings = getattr(obj, sn.schema.OBJECT_SCATTER, None)
     if settings is None:
         return
     for k in range(len(settings.layers) - 1, -1, -1):

@@ -480,7 +480,7 @@ def _build(ng, pt, tiling, tiles_ob):
     b.row = 0
     vp = b.switch("FLOAT", b.node("GeometryNodeIsViewport").outputs[0], 1.0,
                   b.math("MULTIPLY", I["Viewport Percent"], 0.01))
-    keep = b.compare("LESS_THAN", b.named(ATTR_RANK), b.math("MULTIPLY", b.named("ct_density"), vp))
+    keep = b.compare("LESS_THAN", b.named(ATTR_RANK), b.math("MULTIPLY", b.named(schema.ATTR_DENSITY), vp))
     kept = b.node("GeometryNodeDeleteGeometry", placed, b.boolean("NOT", keep), domain="POINT").outputs[0]
 
     # --- instances
@@ -550,7 +550,7 @@ def _place(b, pts, valid, position, normal, density):
         b.link(v, sock)
     g = b.node("GeometryNodeDeleteGeometry", cap.outputs["Geometry"], b.boolean("NOT", outs[0]),
                domain="POINT").outputs[0]
-    g = b.store(g, "ct_density", outs[3], "FLOAT")
+    g = b.store(g, schema.ATTR_DENSITY, outs[3], "FLOAT")
     g = b.store(g, schema.ATTR_NORMAL, outs[2], "FLOAT_VECTOR")
     return b.node("GeometryNodeSetPosition", g, True, outs[1]).outputs[0]
 

@@ -90,6 +90,10 @@ ATTR_OFFSET = "ct_tile_offset"   # int, vertex t < C^4: first vertex of tile t
 ATTR_COUNT = "ct_tile_count"     # int, vertex t < C^4: number of points of tile t
 ATTR_ID = "id"                   # int on the instances: the stable id hash(i, j, k)
 ATTR_NORMAL = "ct_normal"        # float vector, stored while the group evaluates: the surface normal
+ATTR_DENSITY = "ct_density"      # float, stored while the group evaluates: the density at the point
+#: shader_nodes.compat's instance probe: a temporary group and attribute, removed after each read
+PROBE_GROUP = "CT Instance Probe (temporary)"
+ATTR_PROBE_TRANSFORM = "ct_probe_transform"
 
 #: data-block names (prefixes) the add-on recognises
 TILING_GROUP_PREFIX = "Corner Tiles"

@@ -24,9 +24,9 @@ from .lattice_nodes import (COORD_LIMIT, SEED_MAX, build_tile_index_map_nodes, b
                             normalize_mode, weights_from_image)
 from .names import fit_name
 from .ops import NodeOps, nested_groups, remove_unused_groups
-from .schema import GROUP_KEY, INDEX_SOURCE_KEY, MODE_KEY, NOTES_KEY, OWNER_KEY, SEED_KEY, stamp
-PENDING = " (building)"  # name suffix of images while a build is in progress
-FINAL_NAME_KEY = "corner_tiles_final_name"  # the name a pending image takes when the build succeeds
+from .schema import FINAL_NAME_KEY, GROUP_KEY, INDEX_SOURCE_KEY, MODE_KEY, NOTES_KEY, OWNER_KEY, SEED_KEY, stamp
+
+PENDING = " (building)"  # name suffix of images while a build is in progress; FINAL_NAME_KEY: the name after
 
 
 def pending_name(final: str) -> str:
