@@ -79,6 +79,7 @@ _UI_WORDING = (
     (r"give the probability map's extent \(x0, y0, x1, y1\) in lattice cells",
      "set the probability maps' Extent Min and Max"),
     (r"\bpass ([a-z_]+)=(\w+)", r"set \1 to \2"),
+    (r"(file size limit), e\.g\. ulimit -f", r"\1"),  # core.atomic's shell hint
 )
 
 

@@ -334,9 +334,11 @@ def test_operator_errors_are_reports_in_ui_wording(ui, tmp_path, monkeypatch):
     messages = importlib.import_module("corner_tiles.addon.messages")
     for script, ui_text in (("about 9 instances; use a larger spacing (or pass force=True)",
                              "(or raise the Instance Limit in the Scatter panel)"),
-                            ("too small; use a smaller --tile-size", "choose a smaller Tile Size")):
+                            ("too small; use a smaller --tile-size", "choose a smaller Tile Size"),
+                            ("cannot write x: the file is larger than this process may write (file size limit, "
+                             "e.g. ulimit -f)", "(file size limit)")):
         out = messages.for_artist(script)
-        assert ui_text in out and "force=" not in out and "--" not in out
+        assert ui_text in out and "force=" not in out and "--" not in out and "ulimit" not in out
 
 
 def test_scatter_panel_refuses_a_tiny_spacing_and_explains_an_empty_one(ui):
