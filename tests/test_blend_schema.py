@@ -24,11 +24,21 @@ def _files():
     return sorted(DATA.glob("schema_v*.blend"))
 
 
+def _skip_if_saved_by_a_newer_blender(bpy, blend: Path):
+    """Blender opens files of its own and older versions only (5.0 writes a header 4.x cannot read):
+    on the older Blenders of ``make test-blender-matrix`` a file saved by a newer one is skipped."""
+    saved_by = tuple(int(v) for v in json.loads(blend.with_suffix(".json").read_text())["blender"].split("."))
+    if saved_by[:2] > tuple(bpy.app.version[:2]):
+        pytest.skip(f"{blend.name} was saved by Blender {'.'.join(map(str, saved_by))}; "
+                    f"Blender {bpy.app.version_string} cannot open newer files")
+
+
 @pytest.mark.parametrize("blend", _files(), ids=lambda p: p.stem)
 def test_saved_file_loads_with_its_schema_and_renders(bpy_clean, tmp_path, blend):
     bpy = bpy_clean
     from corner_tiles.shader_nodes import schema
 
+    _skip_if_saved_by_a_newer_blender(bpy, blend)
     expected = json.loads(blend.with_suffix(".json").read_text())
     copy = tmp_path / blend.name  # never touch the reference file
     shutil.copyfile(blend, copy)
@@ -99,6 +109,7 @@ def test_saved_file_with_the_addon_registered(ui, tmp_path):
     materials = importlib.import_module("corner_tiles.addon.materials")
     sc = importlib.import_module("corner_tiles.addon.scatter")
     blend = _files()[-1]
+    _skip_if_saved_by_a_newer_blender(bpy, blend)
     copy = tmp_path / blend.name
     shutil.copyfile(blend, copy)
     bpy.ops.wm.open_mainfile(filepath=str(copy))

@@ -124,3 +124,17 @@ def test_failed_scatter_leaves_the_file_as_it_was(bpy_clean, monkeypatch):
     with pytest.raises(CornerTilesError):
         scatter.add_scatter(ground, rock, spacing=-1.0)
     assert [m.name for m in ground.modifiers] == [mod.name]
+
+
+@pytest.mark.blender
+def test_register_refuses_with_a_message_where_the_bundled_libraries_cannot_import(bpy_clean, monkeypatch):
+    import sys
+
+    import corner_tiles
+
+    for name in [m for m in sys.modules if m == "skimage" or m.startswith("skimage.")]:
+        monkeypatch.delitem(sys.modules, name)
+    monkeypatch.setitem(sys.modules, "skimage", None)  # as if its wheel did not fit this Python
+    with pytest.raises(RuntimeError, match=r"Corner Tiles cannot start: .*Python 3\.\d+.*numpy .*Blender 4\.2 to 5\.0"):
+        corner_tiles.register()
+    assert not hasattr(bpy_clean.types.Scene, "corner_tiles")  # nothing registered

@@ -46,34 +46,21 @@ def _scene(bpy, folder: Path):
     rme.from_pydata([(-0.05, -0.05, 0), (0.05, -0.05, 0), (0, 0.05, 0.08)], [], [(0, 1, 2)])
     rock = bpy.data.objects.new("rock", rme)
     rock.location = (0, 0, -50)  # the original out of the camera's view
-    dark = bpy.data.materials.new("dark rock")
-    dark.diffuse_color = (0.05, 0.02, 0.01, 1.0)  # the viewport color; the render uses the node tree
-    dark.use_nodes = True
+    from corner_tiles.shader_nodes.compat import new_material
+
+    dark = new_material("dark rock")
     dark.node_tree.nodes["Principled BSDF"].inputs["Base Color"].default_value = (0.05, 0.02, 0.01, 1.0)
     rme.materials.append(dark)
     bpy.context.scene.collection.objects.link(rock)
     api.add_scatter(ground, rock, spacing=0.35, seed=2, scale_range=(0.8, 1.2))
+    from test_shader_group import _camera_scene
+
+    _camera_scene(bpy, res=RES, ortho_scale=4.0, height=5.0, samples=16)
     scene = bpy.context.scene
-    cam = bpy.data.objects.new("cam", bpy.data.cameras.new("cam"))
-    cam.data.type = "ORTHO"
-    cam.data.ortho_scale = 4.0
-    cam.location = (0, 0, 5)
-    scene.collection.objects.link(cam)
-    scene.camera = cam
+    scene.cycles.seed = 0
     world = bpy.data.worlds.new("white")
     world.color = (1.0, 1.0, 1.0)
     scene.world = world
-    scene.render.engine = "CYCLES"
-    scene.cycles.device = "CPU"
-    scene.cycles.samples = 16
-    scene.cycles.seed = 0
-    scene.cycles.use_denoising = False
-    scene.render.resolution_x = scene.render.resolution_y = RES
-    scene.render.resolution_percentage = 100
-    scene.render.image_settings.file_format = "PNG"
-    scene.render.image_settings.color_depth = "16"
-    scene.render.image_settings.color_mode = "RGB"
-    scene.view_settings.view_transform = "Standard"
     return ground
 
 

@@ -287,17 +287,18 @@ def render_here_and_reloaded(bpy, tmp_path):
     return read_image(tmp_path / "here.png"), read_image(tmp_path / "there.png"), res.stdout
 
 
-def _camera_scene(bpy, ob, res=64):
+def _camera_scene(bpy, ob=None, res=64, ortho_scale=2.0, height=3.0, samples=4):
+    """A top-down orthographic camera over the origin and a small CPU Cycles still (16-bit PNG)."""
     scene = bpy.context.scene
     cam = bpy.data.objects.new("cam", bpy.data.cameras.new("cam"))
     cam.data.type = "ORTHO"
-    cam.data.ortho_scale = 2.0
-    cam.location = (0, 0, 3)
+    cam.data.ortho_scale = ortho_scale
+    cam.location = (0, 0, height)
     scene.collection.objects.link(cam)
     scene.camera = cam
     scene.render.engine = "CYCLES"
     scene.cycles.device = "CPU"
-    scene.cycles.samples = 4
+    scene.cycles.samples = samples
     scene.cycles.use_denoising = False
     scene.render.resolution_x = scene.render.resolution_y = res
     scene.render.resolution_percentage = 100
