@@ -161,6 +161,12 @@ def check_output(path, *, option: str | None = "--out", kind: str = "file", no_c
         given_path = Path(given.rstrip("".join(seps)) or given)
     else:
         given_path = Path(given)
+    try:
+        parent_is_dir = given_path.parent.is_dir()
+    except OSError:
+        parent_is_dir = False
+    if parent_is_dir:
+        _check_name_length(where, given_path)
     # symlinks are written through: replace what the link points at, keep the link
     try:
         is_link = given_path.is_symlink()
@@ -176,6 +182,8 @@ def check_output(path, *, option: str | None = "--out", kind: str = "file", no_c
     except NotADirectoryError:
         raise OutputError(f"{where}: a part of the path is a file, not a folder") from None
     except OSError as exc:
+        if exc.errno == _errno.ENAMETOOLONG and real.parent.is_dir():
+            _check_name_length(where, real)
         raise output_error(given, exc, option) from None
     if st is not None:
         bad = _kind_of(st.st_mode)
@@ -199,14 +207,19 @@ def check_output(path, *, option: str | None = "--out", kind: str = "file", no_c
             raise OutputError(f"{where}: a part of the path is a file, not a folder")
         raise OutputError(f"output folder {shown_parent} does not exist" if pst is None else
                           f"{where}: {shown_parent} is a file, not a folder")
-    limit = _name_max(parent)
-    if len(os.fsencode(real.name)) > limit:
-        raise OutputError(f"{where}: the file name is {len(os.fsencode(real.name))} bytes long; this "
-                          f"file system allows at most {limit}")
+    _check_name_length(where, real)
     target = Target(given, real, exists=st is not None, option=option, kind=kind)
     if probe:
         _probe(target)
     return target
+
+
+def _check_name_length(where: str, real: Path) -> None:
+    limit = _name_max(real.parent)
+    n = len(os.fsencode(real.name))
+    if n > limit:
+        raise OutputError(f"{where}: the file name is {n} bytes long; this file system allows at most {limit}",
+                          _errno.ENAMETOOLONG, where)
 
 
 def _has_file_ancestor(p: Path) -> bool:

@@ -49,6 +49,8 @@ DTYPE = np.dtype([("x", "<f8"), ("y", "<f8"), ("rotation", "<f8"), ("scale", "<f
                   ("layer", "<i2"), ("id", "<i8")])
 DEFAULT_CHUNK_POINTS = 500_000
 MAX_LAYERS = 64
+#: At most this many extra points per layer query from the avoidance margin (see Distribution._check_margins).
+MAX_MARGIN_POINTS = 20_000_000
 _NAME_RE = re.compile(r"^[A-Za-z0-9_.-]{1,64}$")
 
 
@@ -253,6 +255,7 @@ class Distribution:
         """(ya, yb) of the bands covering [y0, y1), south to north."""
         if not (math.isfinite(band) and band > 0):
             raise CornerTilesError(f"the band height must be a positive number, not {band!r}")
+        validate.bands(band, y0, y1, name="the band height")
         k0, k1 = math.floor(y0 / band), math.ceil(y1 / band)
         for k in range(k0, k1):
             ya, yb = max(y0, k * band), min(y1, (k + 1) * band)
@@ -262,6 +265,7 @@ class Distribution:
     def query_rect(self, x0: float, y0: float, x1: float, y1: float) -> np.ndarray:
         """Instances in one rectangle as a :data:`DTYPE` array (layers in given order; no bands)."""
         x0, y0, x1, y1, _ = _check_query(x0, y0, x1, y1, 1.0)
+        self._check_margins(x1 - x0, y1 - y0)
         kept: dict[int, tuple[np.ndarray, np.ndarray]] = {}
         for li in self.order:
             la, m = self.layers[li], self.margins[li]
@@ -292,6 +296,21 @@ class Distribution:
             out["id"] = ids
             parts.append(out)
         return np.concatenate(parts) if parts else np.empty(0, DTYPE)
+
+    def _check_margins(self, width: float, height: float) -> None:
+        """Refuse radii so large that the margin around a query (module docstring) would add more
+        than :data:`MAX_MARGIN_POINTS` points of a layer (a radius of 3e4 on a 10 x 10 region used
+        to exhaust the memory)."""
+        for li, m in enumerate(self.margins):
+            if m <= 0:
+                continue
+            la = self.layers[li]
+            extra = ((width + 2 * m) * (height + 2 * m) - width * height) * expected_count(0.0, 0.0, 1.0, 1.0, la.spacing)
+            if not extra <= MAX_MARGIN_POINTS:
+                raise CornerTilesError(
+                    f"layer {la.name!r}: the avoidance radii reach {m:g} beyond each queried rectangle, which "
+                    f"would add about {validate.count_text(extra)} of its points to every query (at most "
+                    f"{MAX_MARGIN_POINTS:,}); use smaller radii")
 
     def iter_chunks(self, x0: float, y0: float, x1: float, y1: float,
                     band: float | None = None) -> Iterator[np.ndarray]:

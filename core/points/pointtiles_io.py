@@ -131,11 +131,14 @@ def validate_arrays(colors, offsets, x, y, rank, region, source="<memory>") -> N
 
 def save(pt: PointTiles, path) -> Path:
     """Write ``pt`` (validated first) to ``path`` (.npz), atomically (:mod:`core.atomic`)."""
-    from ..atomic import atomic_write
+    from ..atomic import atomic_write, output_error
 
     pt.validate()
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise output_error(path, exc) from None
     header = json.dumps(pt.header(), indent=1, sort_keys=True)
     with atomic_write(path, option=None) as fh:
         np.savez_compressed(
