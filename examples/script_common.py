@@ -13,6 +13,7 @@ Blender installs it), else the installed and enabled extension (``bl_ext.<repo>.
 from __future__ import annotations
 
 import importlib
+import importlib.abc
 import importlib.util
 import sys
 from pathlib import Path
@@ -29,17 +30,45 @@ def script_args(argv: list[str] | None = None) -> list[str]:
     return argv[1:]
 
 
+class _CoreAlias(importlib.abc.MetaPathFinder, importlib.abc.Loader):
+    """Makes ``core`` and ``core.X`` the very modules ``<package>.core`` and ``<package>.core.X``.
+
+    Without it, a process that imports both names (the tests: ``core.lattice`` directly,
+    ``corner_tiles.core.lattice`` through the add-on) holds two copies of every core module: two
+    ``CornerTilesError`` classes, and objects of one copy refused by code of the other.
+    """
+
+    def __init__(self, package: str):
+        self.package = package
+
+    def find_spec(self, fullname, path=None, target=None):
+        if fullname == "core" or fullname.startswith("core."):
+            return importlib.util.spec_from_loader(fullname, self)
+        return None
+
+    def create_module(self, spec):
+        return importlib.import_module(f"{self.package}.{spec.name}")  # the one copy
+
+    def exec_module(self, module):
+        pass  # already executed under its package name
+
+
 def alias_repo_package(name: str = "corner_tiles") -> ModuleType:
     """Import this checkout as the package ``name`` (as Blender installs it), so the relative
-    imports of ``shader_nodes`` and ``addon`` (``from ..core import ...``) resolve. Importing the
+    imports of ``shader_nodes`` and ``addon`` (``from ..core import ...``) resolve, and make the
+    top-level name ``core`` the same modules as ``<name>.core`` (one copy of each). Importing the
     root package does not import bpy. Used by the scripts, the demo and the tests."""
     if name in sys.modules:
         return sys.modules[name]
+    stale = [m for m in sys.modules if m == "core" or m.startswith("core.")]
+    if stale:
+        raise RuntimeError(f"alias_repo_package() must run before core is imported ({stale[0]} already is)")
     spec = importlib.util.spec_from_file_location(name, ROOT / "__init__.py",
                                                   submodule_search_locations=[str(ROOT)])
     mod = importlib.util.module_from_spec(spec)
     sys.modules[name] = mod
     spec.loader.exec_module(mod)
+    sys.meta_path.insert(0, _CoreAlias(name))
     return mod
 
 
