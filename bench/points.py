@@ -3,11 +3,11 @@
 Run: .venv/bin/python bench/points.py [--quick]   (writes the "points" section of docs/benchmarks.md)
 
 For each method: δX, δ̄X (relative to d_max), ψ6 in both conventions (thesis bond angles; PSA ring
-edges, the convention of reference-figures.md), wall and CPU time, peak traced memory, iterations,
+edges, the convention of docs/reference-figures.md), wall and CPU time, peak traced memory, iterations,
 and δX of the 1/4 and 1/2 prefixes of the progressive order. FPO: the default engine (locally
 updated Delaunay triangulation) for three seeds, the kNN engine for one. Baselines: uniform random, and scipy's
 ``qmc.PoissonDisk`` (not periodic: measured as an open set, border points left out, as in
-reference-figures.md).
+docs/reference-figures.md).
 """
 
 from __future__ import annotations
@@ -28,7 +28,7 @@ from core.points.fpo import fpo  # noqa: E402
 from core.points.measures import d_max, measure  # noqa: E402
 from core.points.progressive import prefix_quality, progressive_rank  # noqa: E402
 
-# reference C++ times on this kind of machine (reference-figures.md)
+# reference C++ times on this kind of machine (docs/reference-figures.md)
 REF_TIME = {("FPO", 1024): 0.26, ("FPO", 4096): 2.5, ("CCVT", 1024): 4.7, ("CCVT", 4096): 27.0}
 
 
@@ -100,7 +100,7 @@ def main(quick=False):
     body = (
         "All sets on the unit torus unless marked open; δX, δ̄X relative to d_max = "
         "sqrt(2/(sqrt(3) n)). ψ6 thesis = bond-angle form (eq. 4.3), ψ6 PSA = ring-edge form "
-        "(reference-figures.md uses PSA's). Time: wall clock and CPU time of this process (the "
+        "(docs/reference-figures.md uses PSA's). Time: wall clock and CPU time of this process (the "
         "machine is shared, so wall time can be inflated; the ratio uses CPU time against the "
         "reference C++ figures 0.26 s / 2.5 s (FPO) and 4.7 s / 27 s (CCVT, 1024 samples per site)). "
         "Peak memory: tracemalloc peak of a short run of the same call (2-3 iterations; the peak "
@@ -112,7 +112,7 @@ def main(quick=False):
         "kNN engine (used in the plane for tile windows) finds empty circles from nearest "
         "neighbours. Iteration counts vary with the seed (the reference's 62/131 are one run each).\n\n"
         + head + "\n" + "\n".join(rows) + "\n\n"
-        "Reference (reference-figures.md, C++/PSA): FPO 1024: δX 0.925, δ̄X 0.933, ψ6 PSA 0.414, "
+        "Reference (docs/reference-figures.md, C++/PSA): FPO 1024: δX 0.925, δ̄X 0.933, ψ6 PSA 0.414, "
         "0.26 s (62 it.); FPO 4096: 0.925 / 0.932 / 0.420, 2.5 s (131 it.); CCVT 1024 (1024 samples "
         "per site): 0.710 / 0.856 / 0.404, 4.7 s; uniform random 1024: 0.009 / 0.457 / 0.367; "
         "PoissonDisk fill_space 1033: 0.728 / 0.802."

@@ -190,7 +190,7 @@ def throughput(pt):
 
 def main():
     parts = [
-        "Corner-tile point sets (docs/pointtiles.md). Reference figures (reference-figures.md, not "
+        "Corner-tile point sets (docs/pointtiles.md). Reference figures (docs/reference-figures.md, not "
         "measured by this script): FPO on the torus 1024 points δX 0.925 / δ̄X 0.933 / ψ6(PSA) 0.414; "
         "Blender's Distribute Points on Faces (Poisson) δX 0.722 / δ̄X 0.791; random thinning of it "
         "at 0.5 reaches ρ 0.54.",

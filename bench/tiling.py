@@ -4,7 +4,7 @@ Run: .venv/bin/python bench/tiling.py   (writes the "tiling" section of docs/ben
 
 Compares our three color distribution functions (stochastic hash, deterministic isotropic high-pass
 sector field, semi-stochastic with uniform probabilities) with constructions we tried and rejected:
-the digest's Halton/CRT reconstruction (sec. 2.4), a rank-1 lattice (Kronecker) coloring, and our
+a Halton/CRT reconstruction of the thesis' construction (sec. 2.4), a rank-1 lattice (Kronecker) coloring, and our
 previous deterministic function (4-neighbour kernel, replaced in issue #12; kept here only, for
 comparison). The second table holds the local measures of issue #12 (checkerboard domains, locally
 periodic regions, runs, isotropy) for i.i.d. colors, stochastic, old and new deterministic, in
@@ -135,7 +135,7 @@ def main() -> None:
         "deterministic (ours)": lambda i, j, c, s: lattice.corner_colors(i, j, c, "deterministic", s),
         "semi (uniform probabilities)": lambda i, j, c, s: lattice.corner_colors(i, j, c, "semi", s, uniform[c]),
         "deterministic, old (4-neighbour kernel, rejected)": old_deterministic,
-        "Halton/CRT (digest 2.4, rejected)": halton_crt,
+        "Halton/CRT (thesis 2.4, rejected)": halton_crt,
         "Kronecker rank-1 (rejected)": kronecker,
     }
     grid_modes = {"stochastic": "stochastic", "deterministic (ours)": "deterministic"}

@@ -142,7 +142,7 @@ def stochastic_color(ops, i, j, colors: int, seed):
 
 
 # Deterministic color distribution (ours; the thesis' exact Halton formula is not available, and the
-# Halton/CRT reconstruction of the digest repeats tiles 4x more often than chance, see
+# Halton/CRT reconstruction of its construction repeats tiles 4x more often than chance, see
 # docs/tiling.md). Idea: the angular sector of a *high-pass filtered* random vector field. Two integer
 # fields a, b per lattice point (from one hash), each filtered with an isotropic zero-sum 5x5 kernel:
 # centre 48, the 8 neighbours (axis *and* diagonal) -4 each, the 16 points at distance 2 -1 each.
@@ -316,7 +316,7 @@ def corner_color(ops, i, j, colors: int, mode: str, seed, weights=None):
 # ----------------------------------------------------------------------------- tiles
 
 def tile_index(ops, nw, sw, se, ne, colors: int):
-    """``NW + C*SW + C^2*SE + C^3*NE`` (DESIGN.md convention)."""
+    """``NW + C*SW + C^2*SE + C^3*NE`` (docs/architecture.md)."""
     c = colors
     return ops.add(ops.add(nw, ops.mul(sw, c)), ops.add(ops.mul(se, c * c), ops.mul(ne, c * c * c)))
 

@@ -1,7 +1,7 @@
 """Color distribution functions on the integer lattice, evaluated with numpy.
 
 A color distribution function maps lattice point (i, j) to a corner color in 0..C-1; cell (i, j) is
-the corner tile with corners SW=(i,j), SE=(i+1,j), NW=(i,j+1), NE=(i+1,j+1) (DESIGN.md). The math
+the corner tile with corners SW=(i,j), SE=(i+1,j), NW=(i,j+1), NE=(i+1,j+1) (docs/architecture.md). The math
 itself lives in :mod:`core.formula` and is shared with the shader and geometry nodes; this module
 evaluates it on int64 arrays and adds the user-facing pieces (validation, probability maps, grids).
 

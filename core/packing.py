@@ -10,7 +10,7 @@ Shipped packings (``core/data/packing_cN.json``) and how they were made:
 * C = 2: the thesis' packing (Lagae & Dutre, thesis Fig. 3.3a).
 * C = 3, 5, 7 (every odd C): the *shift construction* (:func:`shift_torus`): rows of the vertex
   torus are a C-ary de Bruijn cycle shifted by triangular numbers; closed form, no search.
-* C = 4: the digest's table (found by annealing with the high bit a copy of the binary torus).
+* C = 4: the thesis' table (appendix A; found by annealing with the high bit a copy of the binary torus).
 * C = 6: the *CRT product* (:func:`product_torus`) of the binary 4x4 and ternary 9x9 tori.
 * C = 8: a search (:mod:`core.packing_search`), see docs/packings.md.
 """

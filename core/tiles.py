@@ -1,6 +1,6 @@
 """Corner tiles: the index <-> corner-color convention, complete and pruned tile sets.
 
-Convention (DESIGN.md): cell (i, j) has corners SW=(i,j), SE=(i+1,j), NW=(i,j+1), NE=(i+1,j+1) and
+Convention (docs/architecture.md): cell (i, j) has corners SW=(i,j), SE=(i+1,j), NW=(i,j+1), NE=(i+1,j+1) and
 
     index = NW + C*SW + C**2*SE + C**3*NE,    every color in 0..C-1.
 

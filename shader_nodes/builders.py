@@ -1,6 +1,6 @@
 """Small node-building helpers and the first idea of the tiling: the lattice cell of a UV point.
 
-A UV point (u, v) at scale s lies in cell (i, j) = (floor(s*u), floor(s*v)) (DESIGN.md) with
+A UV point (u, v) at scale s lies in cell (i, j) = (floor(s*u), floor(s*v)) (docs/architecture.md) with
 tile-local coordinates (fx, fy) = (s*u - i, s*v - j) in [0, 1)^2, fy growing north.
 """
 

@@ -4,7 +4,7 @@ Run from the repository root:  .venv/bin/python tools/make_packings.py [--walk-l
 
 C = 5, 7 come from the shift construction, C = 6 from the CRT product, C = 8 from the low-bit
 construction of core.packing_search (all through core.packing.generate_packing). C = 2, 3, 4 are the
-thesis'/digest's tables and are only validated. The tool also times the plain min-conflicts walk
+thesis' tables (appendix A) and are only validated. The tool also times the plain min-conflicts walk
 (search_packing(C, method="walk")) for comparison: C = 4 for a few seeds, C = 6 and 8 with a time
 limit. Every number in docs/packings.md is measured by this run.
 """
@@ -102,7 +102,7 @@ def main(argv=None) -> int:
         "# Packings of complete corner-tile sets, C = 2..8",
         "",
         "A packing places each of the C^4 tiles of a complete C-color set once in a C^2 x C^2 toroidal",
-        "grid with all neighbours matching (DESIGN.md); it is the same object as a C-ary de Bruijn torus",
+        "grid with all neighbours matching (docs/architecture.md); it is the same object as a C-ary de Bruijn torus",
         "of vertex colors. The thesis calls C >= 5 open; every C from 2 to 8 is shipped in `core/data/`.",
         "",
         "Regenerate with `.venv/bin/python tools/make_packings.py` (rewrites `packing_c5.json` ..",
@@ -125,7 +125,7 @@ def main(argv=None) -> int:
         "* **C = 6, CRT product** (`core.packing.product_torus`): color = a + 2b with a from the binary 4x4",
         "  torus and b from the ternary 9x9 torus; 4 and 9 are coprime, so every window pair occurs once.",
         "* **Even C = 2k, low-bit construction** (`core.packing_search`, used for C = 8; C = 4 is shipped from",
-        "  the digest's table). Color = 2H + L: H is a k-color torus of side m = k^2 repeated 4x4 times, so",
+        "  the thesis' table, appendix A). Color = 2H + L: H is a k-color torus of side m = k^2 repeated 4x4 times, so",
         "  the windows fall into m^2 classes of 16 translates each, and the packing is valid exactly when the",
         "  binary low bit L has 16 different 2x2 windows in every class. Call such an L an LB(m). Instead of",
         "  searching L at full size, it is *lifted*: if S is an LB(m0) then L[y, x] = S[phi(y), phi(x)] is an",

@@ -11,7 +11,7 @@ nearest-neighbour distance of n points in a perfect hexagonal packing of the uni
   from both ends);
 - ``psi6_psa`` (ψ6 of the point-set analysis tool PSA): the same sums, but θ is the angle of the *ring
   edge* y_k → y_{k+1} between consecutive Delaunay neighbours of x (circular order),
-  ``ψ = Σ_x |Σ_k e^{6iθ_k}| / Σ_x |N(x)|``. This is the convention of reference-figures.md.
+  ``ψ = Σ_x |Σ_k e^{6iθ_k}| / Σ_x |N(x)|``. This is the convention of docs/reference-figures.md.
 
 Both ψ variants are 1 for a perfect hexagonal lattice and near 0.35-0.45 for blue/white noise.
 
