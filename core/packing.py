@@ -13,6 +13,10 @@ Shipped packings (``core/data/packing_cN.json``) and how they were made:
 * C = 4: the thesis' table (appendix A; found by annealing with the high bit a copy of the binary torus).
 * C = 6: the *CRT product* (:func:`product_torus`) of the binary 4x4 and ternary 9x9 tori.
 * C = 8: a search (:mod:`core.packing_search`), see docs/packings.md.
+
+This module reads, checks and writes packings; the constructions that make them for any C
+(``generate_packing``, the even-C search) live in :mod:`core.packing_search`, which imports this
+one (never the other way).
 """
 
 from __future__ import annotations
@@ -222,19 +226,3 @@ def _lut(colors: int) -> np.ndarray:
 def packing_lut(colors: int) -> np.ndarray:
     """(C^4, 2) array: for tile index t, its (row counted from the north, column) in the packing."""
     return _lut(check_colors(colors))
-
-
-def generate_packing(colors: int) -> tuple[np.ndarray, str]:
-    """Construct a packing for C colors without reading shipped data; returns (rows, method)."""
-    c = check_colors(colors)
-    if c % 2 == 1:
-        return torus_to_packing(shift_torus(c), c), "shift construction (odd C)"
-    if c == 2:
-        return get_packing(2).copy(), "thesis packing (Lagae & Dutre)"
-    if c == 6:
-        t2 = packing_to_torus(get_packing(2), 2)
-        t3 = shift_torus(3)
-        return torus_to_packing(product_torus(t2, 2, t3, 3), 6), "CRT product of the 2- and 3-color tori"
-    from .packing_search import search_packing  # even C without a product: search
-
-    return search_packing(c)

@@ -41,6 +41,8 @@ import time
 import numpy as np
 
 from .errors import CornerTilesError
+from .packing import (explain_packing, get_packing, packing_to_torus, product_torus, shift_torus,
+                      torus_to_packing)
 from .tiles import check_colors
 
 NOISE = 0.02  # probability of a random (rather than the best) flip of the chosen window's bits
@@ -214,8 +216,6 @@ def lift_low_bit(seed_array, m0: int, m: int) -> np.ndarray:
 
 def binary_torus() -> np.ndarray:
     """The binary 4x4 de Bruijn torus of the thesis packing (an LB(1))."""
-    from .packing import get_packing, packing_to_torus
-
     return packing_to_torus(get_packing(2), 2)
 
 
@@ -239,8 +239,6 @@ def low_bit_array(m: int, seed: int = 0, method: str = "lift", time_limit=None, 
 
 def vertex_torus(colors: int, seed: int = 0, method: str = "lift", time_limit=None, progress=None):
     """A C-ary de Bruijn torus of side C^2 and a few words on how it was made."""
-    from .packing import shift_torus
-
     if colors == 2:
         return binary_torus(), "the thesis' 2-color torus"
     if colors % 2:
@@ -265,8 +263,6 @@ def search_packing(colors: int, seed: int = 0, time_limit: float | None = None, 
     ``progress(flips, collisions, seconds)`` is called now and then during walks; ``time_limit``
     (seconds, per walk) makes a long walk fail with :class:`CornerTilesError`.
     """
-    from .packing import explain_packing, torus_to_packing
-
     c = check_colors(colors)
     if c % 2:
         raise CornerTilesError(f"the packing search is for an even number of colors, not {c}")
@@ -276,3 +272,17 @@ def search_packing(colors: int, seed: int = 0, time_limit: float | None = None, 
     if problems:  # pragma: no cover - the construction is proven valid
         raise CornerTilesError(f"the packing search produced an invalid packing: {problems[0]}")
     return rows, f"low-bit construction: {how}"
+
+
+def generate_packing(colors: int) -> tuple[np.ndarray, str]:
+    """Construct a packing for C colors without reading shipped data; returns (rows, method)."""
+    c = check_colors(colors)
+    if c % 2 == 1:
+        return torus_to_packing(shift_torus(c), c), "shift construction (odd C)"
+    if c == 2:
+        return get_packing(2).copy(), "thesis packing (Lagae & Dutre)"
+    if c == 6:
+        t2 = packing_to_torus(get_packing(2), 2)
+        t3 = shift_torus(3)
+        return torus_to_packing(product_torus(t2, 2, t3, 3), 6), "CRT product of the 2- and 3-color tori"
+    return search_packing(c)  # even C without a product: the low-bit construction

@@ -98,7 +98,8 @@ def _save_npy(target, arr) -> None:
 
 
 def run_packing(args) -> int:
-    from .packing import explain_packing, generate_packing, get_packing, read_packing_file, write_packing_file
+    from .packing import explain_packing, get_packing, read_packing_file, write_packing_file
+    from .packing_search import generate_packing
 
     if args.check:
         colors, rows, _ = read_packing_file(args.check)

@@ -8,7 +8,6 @@ import pytest
 from core.errors import CornerTilesError
 from core.packing import (
     explain_packing,
-    generate_packing,
     get_packing,
     packing_lut,
     packing_path,
@@ -17,6 +16,7 @@ from core.packing import (
 )
 from core.packing_search import (
     binary_torus,
+    generate_packing,
     is_low_bit_array,
     lift_low_bit,
     lift_steps,

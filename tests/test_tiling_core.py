@@ -40,7 +40,9 @@ def test_shipped_packings_valid(c):
 
 @pytest.mark.parametrize("c", [3, 5, 7, 6])
 def test_constructed_packings_valid(c):
-    rows, method = packing.generate_packing(c)
+    from core.packing_search import generate_packing
+
+    rows, method = generate_packing(c)
     assert packing.explain_packing(rows, c) == [], method
 
 

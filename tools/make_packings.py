@@ -3,7 +3,7 @@
 Run from the repository root:  .venv/bin/python tools/make_packings.py [--walk-limit SECONDS]
 
 C = 5, 7 come from the shift construction, C = 6 from the CRT product, C = 8 from the low-bit
-construction of core.packing_search (all through core.packing.generate_packing). C = 2, 3, 4 are the
+construction of core.packing_search (all through core.packing_search.generate_packing). C = 2, 3, 4 are the
 thesis' tables (appendix A) and are only validated. The tool also times the plain min-conflicts walk
 (search_packing(C, method="walk")) for comparison: C = 4 for a few seeds, C = 6 and 8 with a time
 limit. Every number in docs/packings.md is measured by this run.
@@ -23,12 +23,11 @@ sys.path.insert(0, str(ROOT))
 from core.errors import CornerTilesError  # noqa: E402
 from core.packing import (  # noqa: E402
     explain_packing,
-    generate_packing,
     packing_path,
     read_packing_file,
     write_packing_file,
 )
-from core.packing_search import search_packing  # noqa: E402
+from core.packing_search import generate_packing, search_packing  # noqa: E402
 
 SHIPPED_ONLY = (2, 3, 4)
 GENERATED = (5, 6, 7, 8)
@@ -108,7 +107,7 @@ def main(argv=None) -> int:
         "Regenerate with `.venv/bin/python tools/make_packings.py` (rewrites `packing_c5.json` ..",
         "`packing_c8.json` and this page, validates all shipped files with `core.packing.explain_packing`).",
         f"Measured on {platform.machine()} / Python {platform.python_version()}; times are one run of",
-        "`core.packing.generate_packing(C)` (wall clock).",
+        "`core.packing_search.generate_packing(C)` (wall clock).",
         "",
         "| C | tiles | grid | method | time | validated |",
         "|---|------:|------|--------|-----:|-----------|",
