@@ -24,6 +24,7 @@ import bpy
 from bpy.props import EnumProperty, StringProperty
 
 from ..core.errors import CornerTilesError
+from ..core.points.hexagonal import expected_points, tile_side_factor
 from ..shader_nodes.schema import OBJECT_SCATTER
 from .messages import report_error
 
@@ -167,7 +168,7 @@ def _tile_side_factor(mod) -> float:
     from ..core.points.region import resolve_pointtiles
 
     pt = resolve_pointtiles(None, None)  # the bundled set every scatter uses by default
-    return math.sqrt(math.sqrt(3.0) * pt.mean_points / 2.0)
+    return tile_side_factor(pt.mean_points)
 
 
 def request_refusal(ob, layer) -> str | None:
@@ -184,7 +185,7 @@ def request_refusal(ob, layer) -> str | None:
     s = float(layer.spacing)
     area = _scatter()._area(rect)
     dens = float(layer.density) if layer.density_source == "CONSTANT" else 1.0
-    expected = area * 2.0 / (math.sqrt(3.0) * s * s) * dens
+    expected = expected_points(area, s) * dens
     limit = int(ob.corner_tiles_scatter.instance_limit)
     if expected > limit:
         return (f"Spacing {s:g} would make about {expected:,.0f} instances, more than the Instance Limit of "
@@ -207,7 +208,7 @@ def empty_reason(ob, layer) -> str:
     rect = _footprint(ob, layer)
     if rect is not None:
         w, h = rect[2] - rect[0], rect[3] - rect[1]
-        expected = _scatter()._area(rect) * 2.0 / (math.sqrt(3.0) * layer.spacing ** 2)
+        expected = expected_points(_scatter()._area(rect), layer.spacing)
         if expected < 1.0 or layer.spacing > max(w, h):
             unit = "UV units" if layer.mode == "UV" else "m"
             return (f"No instances: the spacing ({layer.spacing:g}) is larger than the surface "

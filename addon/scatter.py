@@ -28,11 +28,11 @@ import bpy
 
 from ..core.errors import CornerTilesError
 from ..core.formula import SEED_LIMIT_NODES
+from ..core.points.hexagonal import expected_points, tile_side_factor
 from ..shader_nodes.compat import evaluated_instance_count
 from ..shader_nodes.ops import nested_groups, remove_unused_groups
 from . import scatter_nodes as sn
 
-SQRT3 = math.sqrt(3.0)
 DEFAULT_LIMIT = 2_000_000  # refuse (unless force=True) above this many expected instances
 SEED_MAX = SEED_LIMIT_NODES - 1  # node sockets carry seeds exactly up to here
 MODES = ("WORLD", "UV")
@@ -115,7 +115,7 @@ def estimate_count(target, spacing, density=1.0) -> int:
     _check_target(target)
     s = _check_spacing(spacing)
     d = float(density) if isinstance(density, (int, float)) else 1.0
-    return int(round(_area(world_footprint(target)) * 2.0 / (SQRT3 * s * s) * d))
+    return int(round(expected_points(_area(world_footprint(target)), s) * d))
 
 
 def _resolve_pointtiles(pointtiles):
@@ -223,7 +223,7 @@ def add_scatter(target, instance, spacing=1.0, seed=0, mode="WORLD", density=Non
             + ("world mode scatters over the XY extent: a vertical surface has none, use UV mode"
                if mode == "WORLD" else "the UVs are degenerate"))
     frac = dens_value if dens_attr is None and dens_image is None else 1.0
-    expected = _area(rect) * 2.0 / (SQRT3 * s * s) * frac
+    expected = expected_points(_area(rect), s) * frac
     if max_instances is not None and expected > max_instances:
         msg = (f"the scatter on {target.name!r} would make about {expected:,.0f} instances at spacing {s:g}, "
                f"more than the limit of {int(max_instances):,}; use a larger spacing")
@@ -232,7 +232,7 @@ def add_scatter(target, instance, spacing=1.0, seed=0, mode="WORLD", density=Non
         warnings.warn(msg, RuntimeWarning, stacklevel=2)
 
     pt = _resolve_pointtiles(pointtiles)
-    side = s * math.sqrt(SQRT3 * pt.mean_points / 2.0)
+    side = s * tile_side_factor(pt.mean_points)
     cells = (math.floor(rect[2] / side) - math.floor(rect[0] / side) + 3) * \
         (math.floor(rect[3] / side) - math.floor(rect[1] / side) + 3)
     if cells > sn.MAX_CELLS:

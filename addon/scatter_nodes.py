@@ -33,6 +33,7 @@ import math
 import numpy as np
 
 from ..core.formula import SEED_LIMIT_NODES
+from ..core.points.hexagonal import tile_side_factor
 from ..shader_nodes import schema
 from ..shader_nodes.compat import set_transform_matrix_mode, stable_id
 from ..shader_nodes.ops import write_locations
@@ -244,7 +245,7 @@ def ensure_pointtiles_object(pt):
     ob.hide_viewport = True
     ob.hide_render = True
     ob[schema.POINTTILES_KEY] = pointtiles_key(pt)
-    ob[schema.TILE_SIDE_KEY] = math.sqrt(math.sqrt(3.0) * pt.mean_points / 2.0)
+    ob[schema.TILE_SIDE_KEY] = tile_side_factor(pt.mean_points)
     return ob
 
 
@@ -367,7 +368,7 @@ def _build(ng, pt, tiling, tiles_ob):
     # --- tile side L and the cell grid
     b.col = 5
     b.row = 0
-    factor = math.sqrt(math.sqrt(3.0) * pt.mean_points / 2.0)
+    factor = tile_side_factor(pt.mean_points)
     L = b.math("MULTIPLY", I["Spacing"], factor)
     ci0 = b.math("SUBTRACT", b.math("FLOOR", b.math("DIVIDE", x0, L)), 1.0)
     cj0 = b.math("SUBTRACT", b.math("FLOOR", b.math("DIVIDE", y0, L)), 1.0)

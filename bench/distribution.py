@@ -42,7 +42,9 @@ LAYERS3 = ["trees:6:1", "bushes:2:2", "grass:0.3:3"]
 
 def side_for(n: float, spacings) -> float:
     """Square side holding about n points at full density over the given layer spacings."""
-    per_area = sum(2.0 / (math.sqrt(3.0) * s * s) for s in spacings)
+    from core.points.hexagonal import expected_points
+
+    per_area = sum(expected_points(1.0, s) for s in spacings)
     return math.sqrt(n / per_area)
 
 

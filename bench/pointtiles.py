@@ -19,6 +19,7 @@ from scipy.spatial import cKDTree  # noqa: E402
 
 from bench._report import write_section  # noqa: E402
 from core.points import region, tiled  # noqa: E402
+from core.points.hexagonal import hex_spacing  # noqa: E402
 from core.points.progressive import prefix_quality, progressive_rank  # noqa: E402
 from core.tiles import tiles_from_corners  # noqa: E402
 
@@ -27,7 +28,7 @@ SIZE = 16
 
 def single_tile(pt):
     """Each tile alone (an open set): δX = min within-tile NN, δ̄X over points >= 1 d_max from its border."""
-    dm = tiled.d_max(pt.mean_points)
+    dm = hex_spacing(pt.mean_points)
     mins, avgs = [], []
     for t in range(pt.tiles):
         p = pt.tile_points(t)

@@ -29,11 +29,12 @@ import numpy as np  # noqa: E402
 from bench._report import write_section  # noqa: E402
 
 SIZE = 100.0
-SQRT3 = math.sqrt(3.0)
 
 
 def spacing_for(n):
-    return math.sqrt(SIZE * SIZE * 2.0 / (SQRT3 * n))
+    from corner_tiles.core.points.hexagonal import hex_spacing
+
+    return hex_spacing(n, SIZE * SIZE)
 
 
 def _setup(bpy):

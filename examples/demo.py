@@ -309,7 +309,9 @@ def points_figure(out: Path, n_target: int, px: int, seed: int):
     from core.points.region import points_in_region
 
     # a unit square holding ~n_target points: spacing = d_max of that density
-    spacing = float(np.sqrt(2.0 / (np.sqrt(3.0) * n_target)))
+    from corner_tiles.core.points.hexagonal import hex_spacing
+
+    spacing = hex_spacing(n_target)
     rect = (0.0, 0.0, 1.0, 1.0)
     pts = points_in_region(None, *rect, spacing, seed=seed, mode="deterministic", colors=2)[:, :2]
     m = open_measures(pts, rect=rect)

@@ -140,7 +140,9 @@ def test_cross_border_pairs_are_measured(c2):
     cells = np.floor(pts[:, :2]).astype(int)
     crossing = np.any(cells != cells[j[:, 1]], axis=1)
     assert crossing.sum() > 100
-    assert d[crossing, 1].min() / tiled.d_max(c2.mean_points) >= 0.8
+    from core.points.hexagonal import hex_spacing
+
+    assert d[crossing, 1].min() / hex_spacing(c2.mean_points) >= 0.8
 
 
 def test_thinning_keeps_fraction_and_spacing(c2):

@@ -31,8 +31,8 @@ import numpy as np
 from scipy.spatial import Delaunay, cKDTree
 
 from ..errors import CornerTilesError
+from .hexagonal import hex_spacing
 
-SQRT3 = math.sqrt(3.0)
 
 __all__ = [
     "d_max",
@@ -55,7 +55,7 @@ def d_max(n: int, area: float = 1.0) -> float:
     """Nearest-neighbour distance of ``n`` points in a hexagonal packing of a domain of ``area``."""
     if n < 1:
         raise CornerTilesError(f"d_max needs at least one point, got n={n}.")
-    return math.sqrt(2.0 * area / (SQRT3 * n))
+    return hex_spacing(n, area)
 
 
 def as_points(points, *, name: str = "points", min_points: int = 2, torus: bool = True) -> np.ndarray:

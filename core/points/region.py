@@ -32,21 +32,21 @@ import numpy as np
 
 from .. import validate
 from ..errors import CornerTilesError, FormatError
+from .hexagonal import expected_points, tile_side_factor
 from .pointtiles_io import PointTiles, load
 
-SQRT3 = math.sqrt(3.0)
 DEFAULT_MAX_POINTS = 20_000_000
 _ID_CELL_LIMIT = 2 ** 22
 
 
 def tile_side(pointtiles: PointTiles, spacing: float) -> float:
     """World side length of one tile so that ``spacing`` is d_max of the tiled density."""
-    return float(spacing) * math.sqrt(SQRT3 * pointtiles.mean_points / 2.0)
+    return float(spacing) * tile_side_factor(pointtiles.mean_points)
 
 
 def expected_count(x0, y0, x1, y1, spacing) -> float:
     """Expected number of points (full density) in the rectangle: area * 2 / (sqrt(3) spacing^2)."""
-    return (x1 - x0) * (y1 - y0) * 2.0 / (SQRT3 * spacing * spacing)
+    return expected_points((x1 - x0) * (y1 - y0), spacing)
 
 
 def resolve_pointtiles(pointtiles=None, colors=None, method: str = "fpo") -> PointTiles:

@@ -54,20 +54,17 @@ from scipy.spatial import cKDTree
 
 from ..errors import CornerTilesError
 from ..tiles import check_colors, tile_corners
+from .hexagonal import hex_spacing
 from .pointtiles_io import QUANTUM, PointTiles, load, save
 from .progressive import LEVELS, nested_levels
 
 DATA = Path(__file__).resolve().parent.parent / "data"
-SQRT3 = math.sqrt(3.0)
 
 # region codes (pointtiles_io.REGION_NAMES)
 INTERIOR, C_SW, C_SE, C_NW, C_NE, E_S, E_E, E_N, E_W = range(9)
 DEFAULT_LEVELS = (1.0,)  # nested optimisation levels (cumulative rank fractions); see docs/pointtiles.md
 
 
-def d_max(n: float) -> float:
-    """Nearest-neighbour distance of a hexagonal packing with ``n`` points per unit area."""
-    return math.sqrt(2.0 / (SQRT3 * n))
 
 
 @dataclass(frozen=True)
@@ -81,7 +78,7 @@ class Layout:
 
     @classmethod
     def for_points(cls, n: int, corner: float = 1.9, edge: float = 0.8, margin: float = 2.5) -> "Layout":
-        d = d_max(n)
+        d = hex_spacing(n)
         a, w = corner * d, edge * d
         if not (0 < w < a < 0.5 - d):
             raise CornerTilesError(f"{n} points per tile are too few for corner/edge/interior regions")
@@ -327,7 +324,7 @@ def optimise_regions(c, lay: Layout, opt, seed=0, iterations=60, progress=None,
         for c0, c1 in itertools.product(range(c), repeat=2):
             rng = next(rngs)
             fixed = np.vstack([corners[c0][0], corners[c1][0] + e])
-            frame = _periodic_frame(filler, lo, hi, 2.0 * d_max(lay.n), rng)
+            frame = _periodic_frame(filler, lo, hi, 2.0 * hex_spacing(lay.n), rng)
             res, lvl = nested(int(round(lay.n * area)), np.vstack([fixed, frame]),
                               lambda r, k, lo=lo, hi=hi, al=allowed: _random_in(r, k, lo, hi, al),
                               allowed, lo, hi, rng)
@@ -377,7 +374,7 @@ def optimise_regions_ccvt(c, lay: Layout, ccvt_fn, seed=0, iterations=100, progr
     ss = np.random.SeedSequence([int(seed) & 0xFFFFFFFF, c, lay.n, 0xCC])
     rngs = iter(np.random.default_rng(s) for s in ss.spawn(10 * c ** 4 + 10))
     t0 = time.perf_counter()
-    d = d_max(lay.n)
+    d = hex_spacing(lay.n)
 
     def run(movable, fixed, box_lo, side, rng, torus=False):
         if torus:
@@ -663,14 +660,14 @@ def tiling_points(pt: PointTiles, grid: np.ndarray, density: float | None = None
 def open_mindist(points: np.ndarray, density: float, lo, hi, margin: float):
     """δX and δ̄X of a non-periodic set in the box [lo, hi], queries at least ``margin`` from its border.
 
-    Normalised by ``d_max(density)`` (density = points per unit area). Returns (δX, δ̄X, count).
+    Normalised by ``hex_spacing(density)`` (density = points per unit area). Returns (δX, δ̄X, count).
     """
     p = np.asarray(points, float)[:, :2]
     tree = cKDTree(p)
     lo, hi = np.asarray(lo, float), np.asarray(hi, float)
     q = np.all((p >= lo + margin) & (p <= hi - margin), axis=1)
     d, _ = tree.query(p[q], k=2)
-    nn = d[:, 1] / d_max(density)
+    nn = d[:, 1] / hex_spacing(density)
     return float(nn.min()), float(nn.mean()), int(q.sum())
 
 
@@ -679,7 +676,7 @@ def measure_tiling(pt: PointTiles, grid: np.ndarray, density: float | None = Non
     g = np.asarray(grid)
     pts = tiling_points(pt, g, density)
     rho = pt.mean_points * (density if density is not None else 1.0)
-    margin = d_max(rho)
+    margin = hex_spacing(rho)
     dx, dxa, k = open_mindist(pts, rho, (0, 0), (g.shape[1], g.shape[0]), margin)
     out = {"points": int(pts.shape[0]), "delta_x": dx, "avg_delta_x": dxa, "measured": k}
     psi6 = _psi6(pts[:, :2]) if psi else None
@@ -706,7 +703,7 @@ def worst_case_mindist(pt: PointTiles) -> dict:
     diagonal). Returns the minimum per kind and overall.
     """
     c = pt.colors
-    dm = d_max(pt.mean_points)
+    dm = hex_spacing(pt.mean_points)
     r = 2.5 * dm
     tiles = np.arange(c ** 4)
     nw, sw, se, ne = tile_corners(tiles, c)
