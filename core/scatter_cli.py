@@ -40,9 +40,11 @@ class _Writer:
     """Streams :data:`core.distribution.DTYPE` chunks to one output (temporary until :meth:`commit`;
     :class:`core.atomic.AtomicFile`)."""
 
+    BINARY = False  # text formats may go to a terminal (--out -); npy may not
+
     def __init__(self, target, layer_names: list[str], meta: dict) -> None:
         from .atomic import AtomicFile
-        self.file = AtomicFile(target)
+        self.file = AtomicFile(target, binary=self.BINARY)
         self.path = self.file.path
         self.names = layer_names
         self.meta = meta
@@ -107,6 +109,8 @@ class JsonWriter(_Writer):
 
 class NpyWriter(_Writer):
     """A ``.npy`` file (format 1.0) whose header is rewritten with the final count at the end."""
+
+    BINARY = True
 
     def _header(self, n: int) -> bytes:
         from .distribution import DTYPE

@@ -615,3 +615,49 @@ def test_sweep_gives_success_or_one_clear_line(tmp_path, run, make):
         else:
             assert [p.name for p in tmp_path.iterdir()] == ["o.npy"], v
             out.unlink()
+
+
+@pytest.mark.skipif(not POSIX, reason="needs a pseudo-terminal")
+def test_stdout_on_a_terminal_takes_text_but_not_binary():
+    import pty
+
+    def on_tty(argv):
+        master, slave = pty.openpty()
+        try:
+            r = subprocess.run([sys.executable, "-m", "core", *argv], cwd=ROOT, stdout=slave,
+                               stderr=subprocess.PIPE, text=True, timeout=60)
+            os.close(slave)
+            slave = None
+            try:
+                shown = os.read(master, 65536).decode(errors="replace")
+            except OSError:
+                shown = ""
+            return r.returncode, shown, r.stderr
+        finally:
+            if slave is not None:
+                os.close(slave)
+            os.close(master)
+
+    rc, shown, _ = on_tty(["scatter", "--region", "0", "0", "2", "2", "--spacing", "1", "--quiet", "--out", "-"])
+    assert rc == 0 and shown.startswith("x,y,rotation")
+    rc, shown, err = on_tty(["tiling", "--colors", "2", "--size", "2", "2", "--out", "-"])
+    assert rc == 2 and shown == "" and err.startswith("error: --out -: will not write binary data to a terminal")
+
+
+def test_texture_build_outputs(tmp_path, run, refused):
+    build = ["texture", "build", "--example", "skimage:gravel", "--colors", "2", "--tile-size", "16", "--quiet"]
+    out = tmp_path / "set"
+    rc, _, err = run([*build, "--out", f"{out}/"])  # a folder name may end in '/'
+    assert rc == 0, err
+    before = snapshot(tmp_path)
+    refused(tmp_path, [*build, "--seed", "2", "--no-clobber", "--out", out], str(out), "already exists")
+    assert snapshot(tmp_path) == before
+    link = tmp_path / "link"
+    link.symlink_to(out)
+    rc, _, err = run([*build, "--seed", "3", "--out", link])
+    assert rc == 0, err
+    assert link.is_symlink() and '"seed": 3' in (out / "tileset.json").read_text()
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["link", "set"]
+    a_file = tmp_path / "a_file"
+    a_file.write_text("x")
+    refused(tmp_path, [*build, "--out", a_file], str(a_file), "not a folder")
