@@ -182,11 +182,17 @@ def test_scatter_bad_numbers(tmp_path, refused, args, words):
     (["texture", "build", "--example", "skimage:gravel", "--colors", "2", "--tile-size", "16", "--gutter", "-1",
       "--out", "{d}"], ["gutter"]),
     (["texture", "preview", "{t}", "--cells", "100000", "100000", "--out", "{p}"], ["too large"]),
+    (["points", "measure", "{r}", "--open", "--rect", "-inf", "0", "1", "1"], ["--rect X0", "finite"]),
+    (["points", "measure", "{r}", "--open", "--rect", "0", "0", HUGE, "1"], ["--rect X1", "too large"]),
+    (["points", "measure", "{r}", "--open", "--margin", "nan"], ["--margin", "finite"]),
     (["texture", "preview", "{t}", "--cells", "4", "4", "--scale", "1000000", "--out", "{p}"], ["4000000x4000000 px", "too large"]),
 ])
 def test_other_commands_bad_numbers(tmp_path, refused, tset, argv, words):
-    argv = [a.format(o=tmp_path / "o.txt", d=tmp_path / "set", t=tset, p=tmp_path / "p.png") for a in argv]
-    if "--out" not in argv:
+    pts = tmp_path / "pts.txt"
+    if "{r}" in argv:
+        np.savetxt(pts, np.random.default_rng(1).random((20, 2)))
+    argv = [a.format(o=tmp_path / "o.txt", d=tmp_path / "set", t=tset, p=tmp_path / "p.png", r=pts) for a in argv]
+    if "--out" not in argv and argv[:2] != ["points", "measure"]:
         argv += ["--out", str(tmp_path / ("o.npy" if argv[0] != "packing" else "o.json"))]
     refused(tmp_path, argv, *words)
 

@@ -84,6 +84,12 @@ def _cmd_measure(args) -> int:
     if len(pts) < 3:
         raise CornerTilesError(f"{args.file}: need at least 3 points, got {len(pts)}.")
     if args.open:
+        from .. import validate
+
+        if args.rect is not None:
+            validate.region(*args.rect, name="--rect")
+        if args.margin is not None:
+            validate.number(args.margin, "--margin")
         m = measure(pts, torus=False, rect=args.rect, margin=args.margin)
         print(f"points: {m['n']} ({m['n_inner']} away from the border)")
         print(f"d_max: {m['d_max']:.6g}")
