@@ -136,7 +136,8 @@ def table(results: list[dict]) -> str:
         cross = r.get("cross")
         cross_txt = "-" if cross is None else (f"opens files of {cross['from']}: "
                                                f"{'ok' if cross['ok'] else 'FAILED ' + cross['note']}")
-        tests = (f"{r['tests'] - r['skipped']} passed, {r['skipped']} skipped" if "tests" in r
+        bad = r.get("failures", 0) + r.get("errors", 0)
+        tests = (f"{r['tests'] - r['skipped'] - bad} passed, {bad} failed, {r['skipped']} skipped" if "tests" in r
                  else r["note"] or "-")
         result = "ok" if r["ok"] and (cross is None or cross["ok"]) else "FAILED"
         if r["note"]:
