@@ -4,7 +4,7 @@ VENV    := .venv
 PY      := $(VENV)/bin/python
 STAMP   := $(VENV)/.installed-$(shell sha1sum requirements.txt | cut -c1-12)
 
-.PHONY: test test-core test-blender-matrix demo bench extension clean venv
+.PHONY: test test-core lint test-blender-matrix demo bench extension clean venv
 
 venv: $(STAMP)
 
@@ -27,6 +27,10 @@ test-blender-matrix: $(STAMP)
 
 test-core: $(STAMP)
 	$(PY) -m pytest -q tests -m "not blender"
+
+# pycodestyle + pyflakes checks (ruff, configured in pyproject.toml)
+lint: $(STAMP)
+	$(PY) -m ruff check .
 
 demo: $(STAMP)
 	$(PY) -m examples.demo

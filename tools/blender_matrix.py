@@ -45,10 +45,11 @@ CRASH_AT_EXIT = {139, -11}  # SIGSEGV as a shell / Python reports it
 
 
 def _req_pins() -> list[str]:
-    """requirements.txt without bpy and numpy (each version brings its own)."""
+    """requirements.txt without bpy and numpy (each version brings its own), without ruff (lint only, runs in
+    the project venv) and without trailing comments (pip takes each pin as an argument)."""
     lines = (ROOT / "requirements.txt").read_text().splitlines()
-    return [ln.strip() for ln in lines
-            if ln.strip() and not ln.startswith("#") and not ln.split("==")[0].strip() in ("bpy", "numpy")]
+    pins = [ln.split("#", 1)[0].strip() for ln in lines]
+    return [pin for pin in pins if pin and pin.split("==")[0].strip() not in ("bpy", "numpy", "ruff")]
 
 
 def main_bpy_pin() -> str:
