@@ -179,7 +179,7 @@ def _weight_pixels(x: Any, what: str) -> np.ndarray:
 
 def check_extent(extent: Any) -> tuple[float, float, float, float]:
     """``(x0, y0, x1, y1)`` in lattice cells as floats, or a :class:`CornerTilesError` saying what is wrong."""
-    from ..shader_nodes.lattice_nodes import COORD_LIMIT
+    from ..core.formula import COORD_LIMIT_NODES
 
     try:
         vals = tuple(float(v) for v in extent)
@@ -190,9 +190,9 @@ def check_extent(extent: Any) -> tuple[float, float, float, float]:
         raise CornerTilesError(f"the probability map extent must be four numbers (x0, y0, x1, y1), "
                                f"not {len(vals)}")
     x0, y0, x1, y1 = vals
-    if not all(math.isfinite(v) and abs(v) <= COORD_LIMIT for v in vals):
+    if not all(math.isfinite(v) and abs(v) <= COORD_LIMIT_NODES for v in vals):
         raise CornerTilesError(f"the probability map extent {vals} must be finite lattice coordinates "
-                               f"within +-{COORD_LIMIT}")
+                               f"within +-{COORD_LIMIT_NODES}")
     if not (x1 > x0 and y1 > y0):
         raise CornerTilesError(f"the probability map extent {vals} is empty: x1 must be greater than x0 "
                                "and y1 greater than y0")

@@ -19,10 +19,10 @@ import math
 
 from ..core import validate
 from ..core.errors import CornerTilesError
-from ..core.formula import SEED_LIMIT_NODES
+from ..core.formula import SEED_MAX_NODES
 
 #: seeds (tile set build, tiling, scatter): node sockets carry whole numbers exactly up to here
-SEED_MIN, SEED_MAX = 0, SEED_LIMIT_NODES - 1
+SEED_MIN = 0
 #: corner colors of a texture tile set: ``core.texture.build.MAX_COLORS`` (not imported: the
 #: builder pulls in numpy/scipy; tests/test_fuzz_api.py checks they agree)
 COLORS_MIN, COLORS_MAX = 2, 4
@@ -66,7 +66,7 @@ def real(what: str, value, lo: float, hi: float, *, lo_open: bool = False) -> fl
 
 
 def check_seed(seed, what: str = "the seed") -> int:
-    return whole(what, seed, SEED_MIN, SEED_MAX)
+    return whole(what, seed, SEED_MIN, SEED_MAX_NODES)
 
 
 def check_colors(colors):

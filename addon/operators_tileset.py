@@ -39,7 +39,7 @@ import bpy
 from bpy.props import BoolProperty, EnumProperty, FloatProperty, IntProperty
 
 from ..core.errors import CornerTilesError
-from ..core.formula import SEED_LIMIT_NODES
+from ..core.formula import SEED_MAX_NODES
 from ..shader_nodes.schema import GROUP_KEY, META_KEY, index_source_of, is_tiling_group, mode_of
 from . import jobs, limits, preferences
 from .messages import for_artist, os_cause, report_error
@@ -590,7 +590,7 @@ class CORNER_TILES_OT_add_to_material(bpy.types.Operator):
     mode: EnumProperty(name="Mode", items=TILING_MODE_ITEMS, default="DETERMINISTIC")
     scale: FloatProperty(name="Scale", default=4.0, min=limits.SCALE_MIN, max=limits.SCALE_MAX, soft_max=100.0,
                          description="Tiles per UV unit")
-    seed: IntProperty(name="Seed", default=0, min=0, max=SEED_LIMIT_NODES - 1, description="Which tiling of the tile set")
+    seed: IntProperty(name="Seed", default=0, min=0, max=SEED_MAX_NODES, description="Which tiling of the tile set")
     live_seed: BoolProperty(name=LIVE_SEED_TEXT, default=False, description=LIVE_SEED_DESCRIPTION)
 
     @classmethod
@@ -738,7 +738,7 @@ class CORNER_TILES_OT_set_tiling_seed(_TilingNodeOperator, bpy.types.Operator):
     bl_options = {"REGISTER", "UNDO"}
 
     # SKIP_SAVE: a button that sets no seed opens the dialog (a remembered last value would count as set)
-    seed: IntProperty(name="Seed", default=0, min=0, max=SEED_LIMIT_NODES - 1, options={"SKIP_SAVE"},
+    seed: IntProperty(name="Seed", default=0, min=0, max=SEED_MAX_NODES, options={"SKIP_SAVE"},
                       description="Which tiling of the tile set")
 
     def invoke(self, context, event):
@@ -750,7 +750,7 @@ class CORNER_TILES_OT_set_tiling_seed(_TilingNodeOperator, bpy.types.Operator):
     def execute(self, context):
         node = active_tiling_node(context)
         if not self.properties.is_property_set("seed"):  # scripts and background mode run no dialog
-            self.report({"ERROR"}, f"Give the seed to show (0..{SEED_LIMIT_NODES - 1}); the node shows seed {node_seed(node)}")
+            self.report({"ERROR"}, f"Give the seed to show (0..{SEED_MAX_NODES}); the node shows seed {node_seed(node)}")
             return {"CANCELLED"}
         sock = node.inputs.get("Seed") if node_is_live(node) else None
         if sock is not None and sock.is_linked:

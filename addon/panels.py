@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import bpy
 
-from ..core.formula import SEED_LIMIT_NODES
+from ..core.formula import SEED_MAX_NODES
 from ..shader_nodes.schema import OBJECT_SCATTER, index_source_of, mode_of, seed_of
 from . import jobs, operators_scatter, operators_tileset, preferences
 
@@ -185,7 +185,7 @@ class CORNER_TILES_PT_material(_ShaderEditorTabPanel, bpy.types.Panel):
                 row = box.row(align=True)
                 row.operator("corner_tiles.set_tiling_seed", text="", icon="TRIA_LEFT").seed = max(seed - 1, 0)
                 row.operator("corner_tiles.set_tiling_seed", text=f"Seed: {seed}")
-                row.operator("corner_tiles.set_tiling_seed", text="", icon="TRIA_RIGHT").seed = min(seed + 1, SEED_LIMIT_NODES - 1)
+                row.operator("corner_tiles.set_tiling_seed", text="", icon="TRIA_RIGHT").seed = min(seed + 1, SEED_MAX_NODES)
                 box.label(text="Seed baked in an index map: a new seed rebuilds it", icon="INFO")
             row = box.row()
             row.enabled = mode != "semi-stochastic"

@@ -26,12 +26,12 @@ from bpy.props import (
     StringProperty,
 )
 
+from ..core.formula import SEED_MAX_NODES
 from ..shader_nodes import schema
 from . import limits, preferences
 from .operators_tileset import LIVE_SEED_DESCRIPTION, LIVE_SEED_TEXT, TILING_MODE_ITEMS
 
 DEFAULT_COLORS = 4  # core.texture.build.DEFAULT_COLORS (not imported here: core loads lazily); tested equal
-SEED_MAX = limits.SEED_MAX  # node sockets carry seeds exactly up to here (the API checks the same)
 COLORS_MIN, COLORS_MAX = limits.COLORS_MIN, limits.COLORS_MAX  # what the texture build takes (2-4)
 
 
@@ -93,7 +93,7 @@ class CornerTilesTileSetSettings(bpy.types.PropertyGroup):
     )
     gutter: IntProperty(name="Gutter", default=4, min=limits.GUTTER_MIN, max=limits.GUTTER_MAX, subtype="PIXEL",
                         description="Padding around each tile in the atlas, against mip-map seams")
-    seed: IntProperty(name="Seed", default=0, min=0, max=SEED_MAX,
+    seed: IntProperty(name="Seed", default=0, min=0, max=SEED_MAX_NODES,
                       description="Random seed of the tile construction")
 
     # Result of the last build (set by corner_tiles.build_tileset) and Add to Material inputs.
@@ -106,7 +106,7 @@ class CornerTilesTileSetSettings(bpy.types.PropertyGroup):
     material_scale: FloatProperty(name="Scale", default=4.0, min=limits.SCALE_MIN, max=limits.SCALE_MAX,
                                   soft_max=100.0,
                                   description="Tiles per UV unit")
-    material_seed: IntProperty(name="Tiling Seed", default=0, min=0, max=SEED_MAX,
+    material_seed: IntProperty(name="Tiling Seed", default=0, min=0, max=SEED_MAX_NODES,
                                description="Which tiling of the tile set (editable later on the node)")
     material_live_seed: BoolProperty(name=LIVE_SEED_TEXT, default=False, description=LIVE_SEED_DESCRIPTION)
 
@@ -197,7 +197,7 @@ class CornerTilesScatterLayer(bpy.types.PropertyGroup):
                            max=limits.SPACING_MAX, soft_max=100.0, subtype="DISTANCE",
                            description="Distance between neighbouring instances (a spacing that would make "
                                        "more instances than the Instance Limit is refused)")
-    seed: IntProperty(update=_layer_update, name="Seed", default=0, min=0, max=SEED_MAX)
+    seed: IntProperty(update=_layer_update, name="Seed", default=0, min=0, max=SEED_MAX_NODES)
     density_source: EnumProperty(
         update=_layer_update,
         name="Density",

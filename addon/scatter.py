@@ -27,14 +27,13 @@ import warnings
 import bpy
 
 from ..core.errors import CornerTilesError
-from ..core.formula import SEED_LIMIT_NODES
+from ..core.formula import SEED_MAX_NODES
 from ..core.points.hexagonal import expected_points, tile_side_factor
 from ..shader_nodes.compat import evaluated_instance_count
 from ..shader_nodes.ops import nested_groups, remove_unused_groups
 from . import scatter_nodes as sn
 
 DEFAULT_LIMIT = 2_000_000  # refuse (unless force=True) above this many expected instances
-SEED_MAX = SEED_LIMIT_NODES - 1  # node sockets carry seeds exactly up to here
 MODES = ("WORLD", "UV")
 ROTATIONS = tuple(sn.ROTATION_MODES)
 
@@ -151,8 +150,8 @@ def add_scatter(target, instance, spacing=1.0, seed=0, mode="WORLD", density=Non
         seed_i = int(seed)
     except (TypeError, ValueError):
         raise CornerTilesError(f"the seed must be a whole number, not {seed!r}") from None
-    if seed_i != seed or not 0 <= seed_i <= SEED_MAX:
-        raise CornerTilesError(f"the scatter seed must be a whole number from 0 to {SEED_MAX}, not {seed!r}")
+    if seed_i != seed or not 0 <= seed_i <= SEED_MAX_NODES:
+        raise CornerTilesError(f"the scatter seed must be a whole number from 0 to {SEED_MAX_NODES}, not {seed!r}")
     mode = str(mode).upper()
     if mode not in MODES:
         raise CornerTilesError(f"unknown scatter mode {mode!r}; use 'WORLD' or 'UV'")

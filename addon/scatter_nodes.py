@@ -32,7 +32,7 @@ import math
 
 import numpy as np
 
-from ..core.formula import SEED_LIMIT_NODES
+from ..core.formula import SEED_MAX_NODES
 from ..core.points.hexagonal import tile_side_factor
 from ..shader_nodes import schema
 from ..shader_nodes.compat import set_transform_matrix_mode, stable_id
@@ -52,7 +52,7 @@ MAX_CELLS = 80_000  # clamp of the cell grid inside the tree (~10 M points), aga
 INPUTS = (
     ("Geometry", "NodeSocketGeometry", None, {}),
     ("Spacing", "NodeSocketFloat", 1.0, {"min_value": 1e-4, "subtype": "DISTANCE"}),
-    ("Seed", "NodeSocketInt", 0, {"min_value": 0, "max_value": SEED_LIMIT_NODES - 1}),
+    ("Seed", "NodeSocketInt", 0, {"min_value": 0, "max_value": SEED_MAX_NODES}),
     ("UV Mode", "NodeSocketBool", False, {}),
     ("UV Map", "NodeSocketString", "UVMap", {}),
     ("Density", "NodeSocketFloat", 1.0, {"min_value": 0.0, "max_value": 1.0, "subtype": "FACTOR"}),

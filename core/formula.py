@@ -29,7 +29,9 @@ import numpy as np
 # The hash modulus: a prime with P % 3 == 2, so cubing permutes Z_P (gcd(3, P-1) == 1), and
 # P*P < 2**22, so x*x of reduced operands is exact in float32 with a large margin.
 P = 2039
-SEED_LIMIT_NODES = 2 ** 24  # seeds node sockets carry exactly
+SEED_LIMIT_NODES = 2 ** 24  # seeds node sockets carry exactly (exclusive)
+SEED_MAX_NODES = SEED_LIMIT_NODES - 1  # the largest seed of live node math (shader Seed input, scatter)
+SEED_MAX_CORE = 2 ** 32 - 1  # the largest seed of the numpy evaluation, the CLI and index maps
 
 
 class NumpyOps:
@@ -157,6 +159,12 @@ def stochastic_color(ops, i, j, colors: int, seed):
 #
 DET_KERNEL = {(0, 0): 48, (0, 1): -4, (1, 1): -4, (0, 2): -1, (1, 2): -1, (2, 2): -1}
 DET_RADIUS = max(c[1] for c in DET_KERNEL)
+
+# lattice coordinates each evaluation takes: numpy (int64 products stay exact), and node math, where a
+# cell's NE corner (i + 1) and its deterministic stencil (+ DET_RADIUS) stay below 2**21, the GPU-safe
+# range of the node ops' modulo
+COORD_LIMIT_CORE = 2 ** 40
+COORD_LIMIT_NODES = 2 ** 21 - 2 - DET_RADIUS
 
 
 def _offset_class(dx: int, dy: int) -> tuple[int, int]:

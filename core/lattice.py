@@ -25,7 +25,6 @@ from .errors import CornerTilesError
 from .tiles import check_colors, pruned_tile_set
 
 MODES = formula.MODES
-SEED_MAX = 2 ** 32 - 1
 WEIGHT_LEVELS = 255  # probabilities are quantised to k/255 (what 8-bit maps and nodes carry exactly)
 
 
@@ -34,8 +33,8 @@ def check_seed(seed) -> int:
         s = int(seed)
     except (TypeError, ValueError):
         raise CornerTilesError(f"the seed must be a whole number, not {seed!r}") from None
-    if s != seed or not 0 <= s <= SEED_MAX:
-        raise CornerTilesError(f"the seed must be a whole number from 0 to {SEED_MAX}, not {seed}")
+    if s != seed or not 0 <= s <= formula.SEED_MAX_CORE:
+        raise CornerTilesError(f"the seed must be a whole number from 0 to {formula.SEED_MAX_CORE}, not {seed}")
     return s
 
 
@@ -207,15 +206,14 @@ def cell_tiles(i, j, colors: int, mode: str = "deterministic", seed: int = 0, pr
     return nw + colors * sw + colors ** 2 * se + colors ** 3 * ne
 
 
-COORD_LIMIT = 2 ** 40  # lattice coordinates numpy evaluates; node math is exact below 2**24
 
 
 def check_origin(i0, j0, width=0, height=0):
     for name, v, extent in (("i", i0, width), ("j", j0, height)):
-        if int(v) != v or abs(int(v)) + int(extent) + 2 > COORD_LIMIT:
+        if int(v) != v or abs(int(v)) + int(extent) + 2 > formula.COORD_LIMIT_CORE:
             raise CornerTilesError(
                 f"lattice coordinate {name} = {v} is out of range (|{name}| must stay below 2**40; "
-                "shader and geometry nodes are exact below 2**24)")
+                f"shader and geometry nodes take |i|, |j| up to {formula.COORD_LIMIT_NODES:,})")
 
 
 def _check_size(width, height, limit: int = 1 << 28):

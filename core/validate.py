@@ -28,6 +28,7 @@ import math
 import numbers
 
 from .errors import CornerTilesError
+from .formula import SEED_MAX_CORE
 
 #: Point spacings outside this range cannot be computed (spacing**2 under- or overflows).
 SPACING_MIN = 1e-100
@@ -87,8 +88,8 @@ def whole(value, name: str, lo: int | None = None, hi: int | None = None) -> int
 
 
 def seed(value, name: str = "--seed") -> int:
-    """A 32-bit unsigned seed."""
-    return whole(value, name, 0, 2 ** 32 - 1)
+    """A 32-bit unsigned seed (``core.formula.SEED_MAX_CORE``)."""
+    return whole(value, name, 0, SEED_MAX_CORE)
 
 
 def spacing(value, name: str = "spacing") -> float:

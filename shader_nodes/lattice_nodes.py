@@ -14,10 +14,8 @@ from ..core.tiles import check_colors
 from .ops import NodeOps, NodeValue
 from .schema import SCALE_KEY
 
-# |i|, |j| of a cell for which every lattice point its math reads (the NE corner i + 1 and its
-# deterministic stencil, + formula.DET_RADIUS) stays below 2**21, the GPU-safe range of ops.mod
-COORD_LIMIT = 2 ** 21 - 2 - formula.DET_RADIUS
-SEED_MAX = formula.SEED_LIMIT_NODES - 1
+COORD_LIMIT_NODES = formula.COORD_LIMIT_NODES  # |i|, |j| node math evaluates exactly (core.formula)
+SEED_MAX_NODES = formula.SEED_MAX_NODES
 
 MODES = ("deterministic", "stochastic", "semi-stochastic")
 _CORE_MODE = {"deterministic": "deterministic", "stochastic": "stochastic", "semi-stochastic": "semi",
@@ -77,15 +75,15 @@ def _seed_value(ops: NodeOps, seed_socket, depth: int = 0):
         return 0
     if isinstance(seed_socket, (int, float)):
         s = int(seed_socket)
-        if not 0 <= s <= SEED_MAX:
-            raise CornerTilesError(f"seed {seed_socket} is out of range: node math takes seeds 0..{SEED_MAX}")
+        if not 0 <= s <= SEED_MAX_NODES:
+            raise CornerTilesError(f"seed {seed_socket} is out of range: node math takes seeds 0..{SEED_MAX_NODES}")
         return s
-    return ops.input(seed_socket, 0, SEED_MAX, depth)
+    return ops.input(seed_socket, 0, SEED_MAX_NODES, depth)
 
 
 def build_tile_index_nodes(tree, i_socket, j_socket, colors: int, mode: str = "stochastic",
                            seed_socket=None, location=(0.0, 0.0), parent=None,
-                           coord_limit: int = COORD_LIMIT, ops: NodeOps | None = None, weights_fn=None):
+                           coord_limit: int = COORD_LIMIT_NODES, ops: NodeOps | None = None, weights_fn=None):
     """Add nodes computing the tile index of lattice cell (i, j) to ``tree``; return (socket, ops).
 
     ``i_socket``/``j_socket`` must carry whole numbers (e.g. the output of a Floor node) with
@@ -196,7 +194,7 @@ def is_periodic(colors: int, core_mode: str, seed: int, samples: int = 4096) -> 
     from ..core import lattice
 
     rng = np.random.default_rng(12345)
-    i, j = rng.integers(-COORD_LIMIT, COORD_LIMIT - formula.P, (2, samples))
+    i, j = rng.integers(-COORD_LIMIT_NODES, COORD_LIMIT_NODES - formula.P, (2, samples))
     base = lattice.cell_tiles(i, j, colors, core_mode, seed)
     return bool(np.array_equal(base, lattice.cell_tiles(i + formula.P, j, colors, core_mode, seed))
                 and np.array_equal(base, lattice.cell_tiles(i, j + formula.P, colors, core_mode, seed)))
@@ -260,8 +258,8 @@ def build_tile_index_map_nodes(tree, i_socket, j_socket, image, location=(0.0, 0
     x, y = location
     ops = NodeOps(tree, location=(x, y), parent=parent)
     p = formula.P
-    im = ops.mod(ops.input(i_socket, -COORD_LIMIT, COORD_LIMIT), p)
-    jm = ops.mod(ops.input(j_socket, -COORD_LIMIT, COORD_LIMIT), p)
+    im = ops.mod(ops.input(i_socket, -COORD_LIMIT_NODES, COORD_LIMIT_NODES), p)
+    jm = ops.mod(ops.input(j_socket, -COORD_LIMIT_NODES, COORD_LIMIT_NODES), p)
     ops.finish()
     tex, sep = _closest_lookup(tree, image, ops.socket(im), ops.socket(jm), (1.0 / p, 0.5 / p),
                                (1.0 / p, 0.5 / p), "REPEAT", (x + 200, y), "tile index map", parent)

@@ -19,7 +19,7 @@ from ..core.errors import CornerTilesError
 from ..core.texture.tileset_io import read_tileset
 from .atlas_nodes import build_atlas_lookups, build_atlas_uv, build_packing_lookup, make_lut_image
 from .builders import UNLINKED_Z, build_lattice_cell, link, math, node, uv_or_default
-from .lattice_nodes import (COORD_LIMIT, SEED_MAX, build_tile_index_map_nodes, build_tile_index_nodes,
+from .lattice_nodes import (COORD_LIMIT_NODES, SEED_MAX_NODES, build_tile_index_map_nodes, build_tile_index_nodes,
                             check_probability_map, color_function, make_index_map_image, make_weights_image,
                             normalize_mode, weights_from_image)
 from .names import fit_name
@@ -53,8 +53,8 @@ def _interface_spec(meta: dict, live_seed: bool = True, seed: int = 0):
         ("Scale", "INPUT", "NodeSocketFloat", {"default_value": 4.0, "min_value": 0.0, "max_value": 1.0e5,
                                                "description": "Tiles per UV unit"}),
         ("Seed", "INPUT", "NodeSocketFloat", {"default_value": float(seed), "min_value": 0.0,
-                                              "max_value": float(SEED_MAX),
-                                              "description": f"Whole number 0..{SEED_MAX}: which tiling"}),
+                                              "max_value": float(SEED_MAX_NODES),
+                                              "description": f"Whole number 0..{SEED_MAX_NODES}: which tiling"}),
         ("Color", "OUTPUT", "NodeSocketColor", {}),
         ("Alpha", "OUTPUT", "NodeSocketFloat", {}),
     ]
@@ -162,8 +162,8 @@ def build_tiling_group(tileset_dir, name: str | None = None, mode: str = "determ
     color_function(mode, colors, weights_fn=(lambda ops, i, j: [1] * colors))  # fails early if core lacks it
     if index_source not in ("nodes", "map"):
         raise CornerTilesError(f"index_source must be 'nodes' or 'map', not {index_source!r}")
-    if index_source == "nodes" and not 0 <= int(seed) <= SEED_MAX:
-        raise CornerTilesError(f"seed {seed} is out of range: live node math takes seeds 0..{SEED_MAX} "
+    if index_source == "nodes" and not 0 <= int(seed) <= SEED_MAX_NODES:
+        raise CornerTilesError(f"seed {seed} is out of range: live node math takes seeds 0..{SEED_MAX_NODES} "
                                "(index_source='map' takes any 32-bit seed)")
     if interpolation not in ("Linear", "Closest", "Cubic", "Smart"):
         raise CornerTilesError(f"interpolation must be Linear, Closest, Cubic or Smart, not {interpolation!r}")
@@ -226,8 +226,8 @@ def _build_nodes(ng, meta, colors, mode, images, lut_img, interpolation, map_img
     uv = uv_or_default(ng, gin.outputs["Vector"], (-700, 0))
     i, j, fx, fy, tile_uv = build_lattice_cell(ng, uv, gin.outputs["Scale"], (-300, 0))
     # lattice coordinates clamped to the exact range of the node math
-    i = math(ng, "MINIMUM", math(ng, "MAXIMUM", i, -COORD_LIMIT, 0, (100, 0)), COORD_LIMIT, 0, (260, 0), "i")
-    j = math(ng, "MINIMUM", math(ng, "MAXIMUM", j, -COORD_LIMIT, 0, (100, -40)), COORD_LIMIT, 0, (260, -40), "j")
+    i = math(ng, "MINIMUM", math(ng, "MAXIMUM", i, -COORD_LIMIT_NODES, 0, (100, 0)), COORD_LIMIT_NODES, 0, (260, 0), "i")
+    j = math(ng, "MINIMUM", math(ng, "MAXIMUM", j, -COORD_LIMIT_NODES, 0, (100, -40)), COORD_LIMIT_NODES, 0, (260, -40), "j")
     if map_img is not None:
         t = build_tile_index_map_nodes(ng, i, j, map_img, (450, 0))
         x = 450 + 1300
@@ -236,7 +236,7 @@ def _build_nodes(ng, meta, colors, mode, images, lut_img, interpolation, map_img
         # the seed: a whole number in 0..2**24-1 whatever is plugged in
         seed = math(ng, "FLOOR", gin.outputs["Seed"], 0.0, 0.0, (-700, -300), "seed")
         seed = math(ng, "MAXIMUM", seed, 0.0, 0.0, (-540, -300), "seed >= 0")
-        seed = math(ng, "MINIMUM", seed, float(SEED_MAX), 0.0, (-380, -300), "seed <= max")
+        seed = math(ng, "MINIMUM", seed, float(SEED_MAX_NODES), 0.0, (-380, -300), "seed <= max")
         frame = node(ng, "NodeFrame", (400, 100), "tile index (core.formula)")
         ops = NodeOps(ng, location=(450, 0), parent=frame)
         wfn = weights_from_image(ng, weights[0], weights[1], colors, (450, 400)) if weights else None

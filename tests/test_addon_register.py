@@ -77,16 +77,16 @@ def test_property_groups_hold_values(bpy_clean):
         scene = bpy.context.scene
         s = scene.corner_tiles
         assert (s.colors, s.tile_size, s.gutter, s.seed, s.source) == (4, 0, 4, 0, "IMAGE")
-        s.seed = props.SEED_MAX
+        s.seed = props.SEED_MAX_NODES
         s.colors = 3
         img = bpy.data.images.new("example", 8, 8)
         s.image = img
-        assert (s.seed, s.colors, s.image.name) == (props.SEED_MAX, 3, "example")
+        assert (s.seed, s.colors, s.image.name) == (props.SEED_MAX_NODES, 3, "example")
         s.colors = 99  # clamped to the documented range, never stored out of range
         assert s.colors == props.COLORS_MAX
         # the seed field stops where the node sockets (and the API's check) stop
-        s.seed = props.SEED_MAX + 1000
-        assert s.seed == props.SEED_MAX
+        s.seed = props.SEED_MAX_NODES + 1000
+        assert s.seed == props.SEED_MAX_NODES
         import importlib
 
         materials = importlib.import_module("corner_tiles.addon.materials")

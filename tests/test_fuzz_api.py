@@ -287,7 +287,7 @@ def test_limits_match_the_builder_and_the_node_groups(bpy_module):
     from corner_tiles.shader_nodes import lattice_nodes
 
     assert limits.COLORS_MAX == build.MAX_COLORS and limits.TILE_SIZE_MIN == build.MIN_TILE
-    assert limits.SEED_MAX == lattice_nodes.SEED_MAX
+    assert limits.SEED_MAX_NODES == lattice_nodes.SEED_MAX_NODES
     spacing = next(extra for name, _t, _d, extra in scatter_nodes.INPUTS if name == "Spacing")
     assert spacing["min_value"] == pytest.approx(limits.SPACING_MIN)
     assert [limits.snap_tile_size(v) for v in (0, 1, 15, 16, 17, 33, 4095, 5000)] == [0, 16, 16, 16, 18, 34, 4096, 4096]

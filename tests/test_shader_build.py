@@ -82,7 +82,7 @@ def test_shared_groups_equal_numpy_on_varying_inputs(bpy_clean):
     bpy = bpy_clean
     rng = np.random.default_rng(5)
     n = 4096
-    lim = lattice_nodes.COORD_LIMIT
+    lim = lattice_nodes.COORD_LIMIT_NODES
     i = np.concatenate([rng.integers(-lim - 1, lim + 3, n - 8), [-lim - 1, lim + 2, 0, -1, P, -P, 2 * P - 1, 7]])
     j = np.concatenate([rng.integers(-lim - 1, lim + 3, n - 8), [lim + 2, -lim - 1, -1, 0, -P, P, 5, 2 * P]])
     offs = rng.integers(0, P, (3, n))
@@ -131,8 +131,8 @@ def test_grouped_build_is_smaller_than_inline_and_reused(bpy_clean):
     inline = bpy.data.node_groups.new("inline", "GeometryNodeTree")
     src = [inline.nodes.new("ShaderNodeValue").outputs[0] for _ in range(3)]
     ops = NodeOps(inline)
-    ii, jj = (ops.input(s, -lattice_nodes.COORD_LIMIT, lattice_nodes.COORD_LIMIT) for s in src[:2])
-    sn.cell_tile_index(ops, ii, jj, 2, "deterministic", ops.input(src[2], 0, lattice_nodes.SEED_MAX))
+    ii, jj = (ops.input(s, -lattice_nodes.COORD_LIMIT_NODES, lattice_nodes.COORD_LIMIT_NODES) for s in src[:2])
+    sn.cell_tile_index(ops, ii, jj, 2, "deterministic", ops.input(src[2], 0, lattice_nodes.SEED_MAX_NODES))
     n_inline = len(ops.nodes)
 
     counts = {}
