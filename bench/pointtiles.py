@@ -71,7 +71,8 @@ def set_section(name, pt):
         if lat_grid is None or "deterministic" in gname:
             lat_grid = (gname, g)
     w = tiled.worst_case_mindist(pt)
-    rows.append(f"| **every valid tiling** (exact min over all neighbour pairs) | – | **{f3(w['overall'])}** | – | – | – |")
+    rows.append(f"| **every valid tiling** (exact min over all neighbour pairs) | – | **{f3(w['overall'])}** "
+                "| – | – | – |")
     thin = []
     gname, g = lat_grid
     full = tiled.tiling_points(pt, g)

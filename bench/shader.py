@@ -103,7 +103,8 @@ def build_times() -> str:
         return build
 
     kinds = [(f"index map (default), C=2, {m}", tiling(2, m, "map")) for m in ("deterministic", "stochastic")]
-    kinds += [(f"live seed, C={c}, {m}", tiling(c, m, "nodes")) for c in (2, 4) for m in ("deterministic", "stochastic")]
+    kinds += [(f"live seed, C={c}, {m}", tiling(c, m, "nodes"))
+              for c in (2, 4) for m in ("deterministic", "stochastic")]
     kinds += [(f"scatter (geometry nodes), C={pt.colors}, {m}", scatter(m)) for m in ("deterministic", "stochastic")]
     rows = []
     for label, build in kinds:
@@ -261,7 +262,8 @@ def render_times() -> None:
         "so wall times wander between runs; CPU time (all render threads of this process) is the steadier "
         "measure.",
         "",
-        "| shader | nodes in group (+ nested groups) | render wall time | ratio | render CPU time | ratio | group build time |",
+        "| shader | nodes in group (+ nested groups) | render wall time | ratio | render CPU time | ratio "
+        "| group build time |",
         "|---|---|---|---|---|---|---|",
     ]
     for name, nodes, t, ratio, c, cratio, build in rows:

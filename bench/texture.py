@@ -266,9 +266,9 @@ class HexTiler:
 
 
 COLS = ("share", "peak", "peak4", "cut", "border", "nd", "ac", "lac", "lpvar", "hist", "spec")
-HEAD = {"share": "lattice share", "peak": "lattice peak", "peak4": "peak orders <= 4", "cut": "cut ratio", "border": "border ratio",
-        "nd": "near-dup 32 px", "ac": "AC peak", "lac": "local AC peak", "lpvar": "low-pass var ratio",
-        "hist": "hist W1 / sd", "spec": "spectrum dB"}
+HEAD = {"share": "lattice share", "peak": "lattice peak", "peak4": "peak orders <= 4", "cut": "cut ratio",
+        "border": "border ratio", "nd": "near-dup 32 px", "ac": "AC peak", "lac": "local AC peak",
+        "lpvar": "low-pass var ratio", "hist": "hist W1 / sd", "spec": "spectrum dB"}
 
 
 def measure(img, sm, ex_f, lattice: int, tile: int) -> dict:

@@ -170,7 +170,8 @@ def main() -> None:
         "against chance 1/C^4. Clusters: 4-connected same-color corner clusters. Throughput: numpy, one "
         "thread, lattice points per second, pointwise (`corner_colors` on arbitrary points) and as a "
         "grid (`corner_grid`, which hashes every lattice point once; what the index map and the CLI use).\n\n"
-        "| C | method | max cluster | p99 cluster | mean cluster | equal 4-neighbours | worst repetition | x chance | Mpts/s pointwise | Mpts/s grid |\n"
+        "| C | method | max cluster | p99 cluster | mean cluster | equal 4-neighbours | worst repetition "
+        "| x chance | Mpts/s pointwise | Mpts/s grid |\n"
         "|---|---|---|---|---|---|---|---|---|---|\n" + "\n".join(rows) + "\n\n"
         "Targets (issue #2): max cluster at most half the stochastic one, repetition at most 2x chance.\n\n"
         "### Local structure (issue #12)\n\n"
@@ -183,7 +184,9 @@ def main() -> None:
         "P(c(p) = c(p+d)) for the 4 axis and the 4 diagonal neighbours, and their ratio (1 = isotropic). "
         "Tile frequencies: the rarest and the most frequent of the C^4 tiles relative to 1/C^4. "
         "Functions: `core/tiling_measures.py` (`local_report`).\n\n"
-        "| C | window | method | max cluster | mean cluster | checkerboard blocks | max checkerboard domain | max periodic region | max periodic region, tiles | longest run | equal axis | equal diagonal | diagonal / axis | tile frequencies x uniform |\n"
+        "| C | window | method | max cluster | mean cluster | checkerboard blocks | max checkerboard domain "
+        "| max periodic region | max periodic region, tiles | longest run | equal axis | equal diagonal "
+        "| diagonal / axis | tile frequencies x uniform |\n"
         "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n" + "\n".join(local) + "\n"
     )
     print(write_section("tiling", "Corner tilings: clusters, repetition, local structure, throughput",

@@ -66,8 +66,10 @@ def main() -> None:
                     r["global"].append(measures.autocorr_peak(g, 32)[0])
                     r["nd"].append(measures.near_duplicate_share(g))
             for name, r in res.items():
-                rows.append(f"| {ex} | {c} | {tile} | {name} | {np.mean(r['local']):.3f} ({min(r['local']):.3f}-{max(r['local']):.3f}) "
-                            f"| {np.mean(r['global']):.3f} | {np.mean(r['nd']):.3f} ({min(r['nd']):.3f}-{max(r['nd']):.3f}) |")
+                rows.append(f"| {ex} | {c} | {tile} | {name} "
+                            f"| {np.mean(r['local']):.3f} ({min(r['local']):.3f}-{max(r['local']):.3f}) "
+                            f"| {np.mean(r['global']):.3f} "
+                            f"| {np.mean(r['nd']):.3f} ({min(r['nd']):.3f}-{max(r['nd']):.3f}) |")
                 print(rows[-1], f"(build {build:.0f} s)", flush=True)
     body = (
         f"Examples scikit-image {', '.join(EXAMPLES)}; (C, tile px) = {', '.join(map(str, CONFIGS))}, no gutter, "

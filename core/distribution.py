@@ -228,7 +228,8 @@ class Distribution:
             return density
         img = density_image_array(density)
         if rect is None:
-            raise CornerTilesError("a density image needs the world rectangle it covers (density_rect / --density-extent)")
+            raise CornerTilesError("a density image needs the world rectangle it covers "
+                                   "(density_rect / --density-extent)")
         rect = tuple(float(v) for v in rect)
         if len(rect) != 4 or not (rect[2] > rect[0] and rect[3] > rect[1]):
             raise CornerTilesError(f"the density extent {rect} is empty: need X1 > X0 and Y1 > Y0")
@@ -305,7 +306,8 @@ class Distribution:
             if m <= 0:
                 continue
             la = self.layers[li]
-            extra = ((width + 2 * m) * (height + 2 * m) - width * height) * expected_count(0.0, 0.0, 1.0, 1.0, la.spacing)
+            extra = (((width + 2 * m) * (height + 2 * m) - width * height)
+                     * expected_count(0.0, 0.0, 1.0, 1.0, la.spacing))
             if not extra <= MAX_MARGIN_POINTS:
                 raise CornerTilesError(
                     f"layer {la.name!r}: the avoidance radii reach {m:g} beyond each queried rectangle, which "

@@ -218,7 +218,8 @@ def local_report(corners: np.ndarray, colors: int, offsets=None) -> dict:
     """Everything local of a corner grid: clusters, checkerboard domains, locally periodic regions of
     corners and of tiles, runs and direction statistics (issue #12)."""
     k = np.asarray(corners)
-    out = {k_: v for k_, v in cluster_stats(k, colors).items() if k_.startswith("cluster") or k_ == "equal_neighbour_fraction"}
+    out = {k_: v for k_, v in cluster_stats(k, colors).items()
+           if k_.startswith("cluster") or k_ == "equal_neighbour_fraction"}
     out.update(checkerboard_domains(k))
     pr = periodic_regions(k, offsets)
     out.update(periodic_max=pr["periodic_max"], periodic_worst_offset=pr["periodic_worst_offset"],

@@ -80,8 +80,9 @@ def main(argv: list[str]) -> int:
     if scene.camera is None:
         camera_above(ground)
         print("the scene had no camera: added one")
-    res = tuple(args.resolution) if args.resolution else (scene.render.resolution_x * scene.render.resolution_percentage // 100,
-                                                          scene.render.resolution_y * scene.render.resolution_percentage // 100)
+    percent = scene.render.resolution_percentage
+    res = tuple(args.resolution) if args.resolution else (scene.render.resolution_x * percent // 100,
+                                                          scene.render.resolution_y * percent // 100)
     args.out.parent.mkdir(parents=True, exist_ok=True)
     render_cycles(args.out, res, args.samples)
     print(f"rendered: {args.out}")

@@ -18,6 +18,10 @@ import importlib.util
 import sys
 from pathlib import Path
 from types import ModuleType
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    import bpy
 
 ROOT = Path(__file__).resolve().parent.parent
 

@@ -2,7 +2,8 @@
 
 ::
 
-    blender -b scene.blend -P examples/script_scatter.py -- --target Ground --instance Rock --spacing 0.5 --export rocks.csv
+    blender -b scene.blend -P examples/script_scatter.py -- \
+        --target Ground --instance Rock --spacing 0.5 --export rocks.csv
     .venv/bin/python examples/script_scatter.py --size 20 --spacing 0.5 --export rocks.npy --save out.blend
 
 Without ``--target`` a ``--size`` m square ground plane is added; without ``--instance`` a small

@@ -58,7 +58,7 @@ def test_transform_matrix_mode_moves_geometry(bpy_clean):
     ng = bpy.data.node_groups.new("t", "GeometryNodeTree")
     ng.interface.new_socket(name="Geometry", in_out="INPUT", socket_type="NodeSocketGeometry")
     ng.interface.new_socket(name="Geometry", in_out="OUTPUT", socket_type="NodeSocketGeometry")
-    gin, gout = ng.nodes.new("NodeGroupInput"), ng.nodes.new("NodeGroupOutput")
+    _gin, gout = ng.nodes.new("NodeGroupInput"), ng.nodes.new("NodeGroupOutput")
     pts = ng.nodes.new("GeometryNodePoints")
     pts.inputs["Count"].default_value = 1
     cube = ng.nodes.new("GeometryNodeMeshCube")

@@ -137,7 +137,8 @@ def writer(request, tset):
     (["--region", "0", "0", "10", "10", "--spacing", "1e-5"], ["1,154,700,538,379", "--max-points"]),
     (["--region", "0", "0", "10", "10", "--spacing", "1e-9", "--force"], ["1.15e+20", "any run can write"]),
     (["--region", "-5e4", "-5e4", "5e4", "5e4", "--spacing", "1"], ["11,547,005,384", "--max-points"]),
-    (["--region", "0", "0", "10", "10", "--spacing", "1", "--tile-of", "0", HUGE], ["--tile-of N", "from 1 to 1,000,000"]),
+    (["--region", "0", "0", "10", "10", "--spacing", "1", "--tile-of", "0", HUGE],
+     ["--tile-of N", "from 1 to 1,000,000"]),
     (["--region", "0", "0", "10", "10", "--spacing", "1", "--tile-of", "0", "0"], ["--tile-of N", "from 1"]),
     (["--region", "0", "0", "10", "10", "--spacing", "1", "--tile-of", "-1", "2"], ["--tile-of", "0..1"]),
     (["--region", "0", "0", "10", "10", "--spacing", "1", "--seed", str(2 ** 32)], ["seed"]),
@@ -185,7 +186,8 @@ def test_scatter_bad_numbers(tmp_path, refused, args, words):
     (["points", "measure", "{r}", "--open", "--rect", "-inf", "0", "1", "1"], ["--rect X0", "finite"]),
     (["points", "measure", "{r}", "--open", "--rect", "0", "0", HUGE, "1"], ["--rect X1", "too large"]),
     (["points", "measure", "{r}", "--open", "--margin", "nan"], ["--margin", "finite"]),
-    (["texture", "preview", "{t}", "--cells", "4", "4", "--scale", "1000000", "--out", "{p}"], ["4000000x4000000 px", "too large"]),
+    (["texture", "preview", "{t}", "--cells", "4", "4", "--scale", "1000000", "--out", "{p}"],
+     ["4000000x4000000 px", "too large"]),
 ])
 def test_other_commands_bad_numbers(tmp_path, refused, tset, argv, words):
     pts = tmp_path / "pts.txt"

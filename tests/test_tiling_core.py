@@ -226,7 +226,8 @@ def test_cli_tiling_matches_api(tmp_path):
 def test_cli_semi_with_images(tmp_path):
     from skimage import io
 
-    a = np.zeros((4, 8), np.uint8); a[:, :4] = 255
+    a = np.zeros((4, 8), np.uint8)
+    a[:, :4] = 255
     b = 255 - a
     io.imsave(tmp_path / "a.png", a, check_contrast=False)
     io.imsave(tmp_path / "b.png", b, check_contrast=False)
@@ -301,7 +302,8 @@ def test_probability_map_on_lattice_gives_every_lattice_point_the_same_weights()
         assert q is not pm and q.covers_whole_cells() and not pm.covers_whole_cells()
         assert np.array_equal(pm(i, j), q(i, j))
         c = shape[0]
-        assert np.array_equal(lattice.corner_colors(i, j, c, "semi", 7, pm), lattice.corner_colors(i, j, c, "semi", 7, q))
+        assert np.array_equal(lattice.corner_colors(i, j, c, "semi", 7, pm),
+                              lattice.corner_colors(i, j, c, "semi", 7, q))
     whole = lattice.ProbabilityMap(rng.uniform(0, 1, (2, 4, 8)), (0, 0, 16, 8))
     assert whole.on_lattice() is whole
     with pytest.raises(CornerTilesError, match="lattice points"):

@@ -105,7 +105,8 @@ def test_build_from_packed_image_add_to_material_undo_redo(ui):
 
     assert group["corner_tiles_index_source"] == "map" and group["corner_tiles_seed"] == "0"  # the panel's seed
     build_group = group.name
-    assert bpy.ops.corner_tiles.add_to_material("EXEC_DEFAULT", True, mode="STOCHASTIC", scale=3.0, seed=5) == {"FINISHED"}
+    assert bpy.ops.corner_tiles.add_to_material("EXEC_DEFAULT", True, mode="STOCHASTIC", scale=3.0,
+                                                seed=5) == {"FINISHED"}
     # another seed than the build's: the index map group for seed 5; the unused seed-0 group is gone
     group = s.node_group
     assert group["corner_tiles_seed"] == "5" and [g.name for g in bpy.data.node_groups] == [group.name]

@@ -2,8 +2,9 @@
 
 - ``points measure FILE [--open [--rect X0 Y0 X1 Y1] [--margin M]] [--spectrum]``: FILE holds one
   "x y" line per point (text; commas allowed, extra columns and one header line such as the
-  "x,y,rank,tile" of ``points region --out x.csv`` are skipped) or an (n, >=2) ``.npy`` array; prints δX, δ̄X, ψ6 (thesis bond-angle form
-  and PSA's ring-edge form) on the torus, or the border-corrected distances with ``--open``.
+  "x,y,rank,tile" of ``points region --out x.csv`` are skipped) or an (n, >=2) ``.npy`` array; prints
+  δX, δ̄X, ψ6 (thesis bond-angle form and PSA's ring-edge form) on the torus, or the border-corrected
+  distances with ``--open``.
 - ``points optimize --method fpo|ccvt --n N --seed S --out FILE.txt``: optimises N uniform random
   points on the unit torus and writes them in [0,1), in progressive rank order (every prefix of the
   file is well spaced): a real (n, 2) ``.npy`` array for a ``.npy`` name, else one "x y" text line

@@ -135,7 +135,8 @@ def _spread_pool(pts, present, pool, need, scale, torus, prio, group, clear, ste
 
     Bisection on t: the candidates (pool points at least t from every ``present`` point) have an
     independent set (:func:`_independent_set`, tie-breaking by one of the rows of ``prio``) of the
-    graph "closer than t" with ``need[g]`` points of each group g. Returns the indices of the best such set (possibly more points) and its t.
+    graph "closer than t" with ``need[g]`` points of each group g. Returns the indices of the best such
+    set (possibly more points) and its t.
     """
     ids = np.flatnonzero(pool & ~present)
     need = np.asarray(need, np.intp)

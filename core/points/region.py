@@ -149,8 +149,8 @@ def points_in_region(pointtiles, x0, y0, x1, y1, spacing, seed=0, mode="determin
     sub-query come in the same order as in the larger query.
 
     ``pointtiles``: a :class:`PointTiles`, a path, or None (bundled set for ``colors``). ``seed`` and
-    ``mode`` (and ``probability`` for ``mode="semi"``) go to ``core.lattice.tile_grid``. ``max_points``: refuse requests whose expected count
-    (at full density) exceeds it (None: no limit).
+    ``mode`` (and ``probability`` for ``mode="semi"``) go to ``core.lattice.tile_grid``. ``max_points``:
+    refuse requests whose expected count (at full density) exceeds it (None: no limit).
     """
     x0, y0, x1, y1, spacing = _check_query(x0, y0, x1, y1, spacing)
     pt = resolve_pointtiles(pointtiles, colors)

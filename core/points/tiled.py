@@ -171,11 +171,11 @@ def _periodic_frame(filler, lo, hi, width, rng):
 def greedy_ranks(points, fixed=None, fixed_rank=None, rng=None, lo=0.0, hi=1.0):
     """Progressive ranks ``(k + u)/m`` for ``points``, farthest-point order against ranked ``fixed``.
 
-    Ranks ``lo + (hi - lo) (k + u)/m`` are handed out in increasing order ``t``; each goes to the free point with the largest
-    *scale-normalised* clearance: distance to an already chosen point times ``sqrt(t)``, distance to
-    a fixed point times ``sqrt(max(t, r_f))``. ``1/sqrt(rank)`` is the spacing scale of the thinned
-    set, so a fixed point that only appears at a later rank ``r_f`` is judged at that (denser) scale:
-    the pair must be well spaced from the moment both are present.
+    Ranks ``lo + (hi - lo) (k + u)/m`` are handed out in increasing order ``t``; each goes to the free
+    point with the largest *scale-normalised* clearance: distance to an already chosen point times
+    ``sqrt(t)``, distance to a fixed point times ``sqrt(max(t, r_f))``. ``1/sqrt(rank)`` is the
+    spacing scale of the thinned set, so a fixed point that only appears at a later rank ``r_f`` is
+    judged at that (denser) scale: the pair must be well spaced from the moment both are present.
     """
     rng = rng if rng is not None else np.random.default_rng(0)
     p = np.asarray(points, float)

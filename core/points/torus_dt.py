@@ -20,8 +20,9 @@ Batches, vectorised over all points of a batch:
   walked counter-clockwise, and its hole (the polygon of its neighbours) is re-triangulated by
   clipping ears (Devillers 2002, "On deletion in Delaunay triangulations"): among the convex ears,
   the one whose circumcircle the removed point lies least deep in (the largest, i.e. least negative,
-  power of the point with respect to the circle) is a Delaunay triangle. Holes of non-adjacent vertices do not influence each other,
-  so they are filled independently and glued along the edges they share.
+  power of the point with respect to the circle) is a Delaunay triangle. Holes of non-adjacent
+  vertices do not influence each other, so they are filled independently and glued along the edges
+  they share.
 - :meth:`insert` adds points by Bowyer–Watson: each point's cavity is the connected set of triangles
   whose circumcircle contains it, replaced by the fan from the point to the cavity's boundary. Two
   cavities that neither overlap nor touch (no triangle of one adjacent to a triangle of the other)
@@ -278,8 +279,9 @@ class TorusTriangulation:
         """Remove the vertices ``S`` (pairwise non-adjacent) and fill their holes with Delaunay
         triangles. Returns ``(removed, info)``: the ids actually removed (holes that could not be
         filled robustly are left alone) and per removed vertex ``own`` (its old nearest-neighbour
-        distance), ``old`` (its old position), ``near`` (one of its old neighbours) and ``new_tris`` (list of its new triangles' ids). The
-        removed vertices' slots (2 triangles each) go to :attr:`free`."""
+        distance), ``old`` (its old position), ``near`` (one of its old neighbours) and ``new_tris``
+        (list of its new triangles' ids). The removed vertices' slots (2 triangles each) go to
+        :attr:`free`."""
         S = np.asarray(S, dtype=np.intp)
         deg, link, star, outer = self.stars(S)
         B, D = link.shape

@@ -70,7 +70,7 @@ def _version() -> str:
     return "unknown"
 
 MIN_TILE = 16
-MAX_COLORS = 4
+MAX_TEXTURE_COLORS = 4  # corner colors a texture tile set may have (tilings and packings: core.tiles.MAX_COLORS = 8)
 
 
 @dataclass
@@ -306,7 +306,7 @@ def build_tileset(examples, colors: int | None = None, tile_size: int | None = N
     """
     t0 = time.perf_counter()
     report = progress or (lambda stage, fraction: None)
-    c = check_colors(DEFAULT_COLORS if colors is None else colors, 2, MAX_COLORS)
+    c = check_colors(DEFAULT_COLORS if colors is None else colors, 2, MAX_TEXTURE_COLORS)
     if tile_size is None:
         if not examples:
             raise CornerTilesError("at least one example image is needed")
@@ -481,7 +481,8 @@ def build_tileset(examples, colors: int | None = None, tile_size: int | None = N
     # the edge show the same strip: borders stay continuous, and the strip content now varies
     # with the pair of colors (C^2 contents) instead of with one color.
     h_e = m + min(w, cut_band)      # strip half-width: margin + cut band, so the centre covers the rest
-    q_e = min(h_e, max(m + 2, int(corner_square))) if corner_square else h_e   # corner squares left to the corner patches
+    # corner squares left to the corner patches
+    q_e = min(h_e, max(m + 2, int(corner_square))) if corner_square else h_e
     oe = max(2, ov // 2)            # overlap of an edge patch with a corner patch at each end
     Lx = T - 2 * q_e                # edge patch length
     use_edges = bool(edge_patches) and q_e + oe <= b0 and Lx >= 2 * oe + 4
@@ -517,7 +518,8 @@ def build_tileset(examples, colors: int | None = None, tile_size: int | None = N
                         va, vb = corner_content(a, ta, ka), corner_content(b, tb, kb)
                     tmpl[:, :oe] = va
                     tmpl[:, Lx - oe :] = vb
-                    allowed_e = range(E) if assign == "balanced" else sorted({int(example_of_color[a]), int(example_of_color[b])})
+                    allowed_e = (range(E) if assign == "balanced"
+                                 else sorted({int(example_of_color[a]), int(example_of_color[b])}))
                     best = None
                     for e in allowed_e:
                         if (e, d) not in ecorr:
@@ -545,7 +547,8 @@ def build_tileset(examples, colors: int | None = None, tile_size: int | None = N
                     win = src_img[py : py + Hh, px : px + Lx]
                     # corner patch kept before the cut, edge patch after it (at each end)
                     edge_cut[d, a, b, 0] = quilt.min_cut_path(quilt.seam_cost(tmpl[:, :oe], win[:, :oe]))
-                    edge_cut[d, a, b, 1] = quilt.min_cut_path(quilt.seam_cost(tmpl[:, ::-1][:, :oe], win[:, ::-1][:, :oe]))
+                    edge_cut[d, a, b, 1] = quilt.min_cut_path(
+                        quilt.seam_cost(tmpl[:, ::-1][:, :oe], win[:, ::-1][:, :oe]))
                     done_e += 1
                     report("edges", 0.5 + 0.5 * done_e / n_edges)
     t_along = np.arange(Lx)
@@ -596,8 +599,10 @@ def build_tileset(examples, colors: int | None = None, tile_size: int | None = N
         for top_i, side_i, fr, fc in corner_frames:
             rows = T - 1 - ax if fr else ax
             cols = T - 1 - ax if fc else ax
-            sv, tv = (_gather(work, *(arr[np.ix_(rows, cols)] for arr in lay)) for lay in (layers[side_i], layers[top_i]))
-            b = quilt.staircase_cut(sv[1:-1, 1:-1], tv[1:-1, 1:-1], sv[1:-1, 0], tv[0, 1:-1], sv[-1, 1:-1], tv[1:-1, -1])
+            sv, tv = (_gather(work, *(arr[np.ix_(rows, cols)] for arr in lay))
+                      for lay in (layers[side_i], layers[top_i]))
+            b = quilt.staircase_cut(sv[1:-1, 1:-1], tv[1:-1, 1:-1], sv[1:-1, 0], tv[0, 1:-1],
+                                    sv[-1, 1:-1], tv[1:-1, -1])
             pick_side = np.arange(n_q)[None, :] < b[:, None]                  # (n_q, n_q), NW frame
             rr_q, cc_q = rows[1:-1], cols[1:-1]
             for arr, s_arr, t_arr in zip((m_e, m_y, m_x), layers[side_i], layers[top_i]):
@@ -629,7 +634,8 @@ def build_tileset(examples, colors: int | None = None, tile_size: int | None = N
                      for k in range(E)}
     # what a cut is measured against: the example's own neighbour differences
     neighbour_err = float(np.mean([0.5 * (((wk[1:] - wk[:-1]) ** 2).sum(axis=2).mean()
-                                          + ((wk[:, 1:] - wk[:, :-1]) ** 2).sum(axis=2).mean()) for wk in work])) + 1e-12
+                                          + ((wk[:, 1:] - wk[:, :-1]) ** 2).sum(axis=2).mean())
+                                   for wk in work])) + 1e-12
     mean_color = np.mean([wk[..., :k_color].reshape(-1, k_color).mean(axis=0) for wk in work], axis=0)
     fr = np.arange(-BALANCE_HARMONICS, BALANCE_HARMONICS + 1)
     harm_y = np.exp(-2j * np.pi * fr[:, None] * (np.arange(T)[None, :] + 0.5) / T) / T
@@ -812,7 +818,8 @@ def build_tileset(examples, colors: int | None = None, tile_size: int | None = N
         "format": FORMAT, "version": VERSION, "colors": c, "tile_size": T, "gutter": G,
         "cell_size": cell, "packing": packing.tolist(), "atlas_size": [M * cell, M * cell],
         "channels": chans,
-        "sources": [{"file": Path(e.name).name, "size": [int(e.size[0]), int(e.size[1])], "sha256": e.sha256} for e in exs],
+        "sources": [{"file": Path(e.name).name, "size": [int(e.size[0]), int(e.size[1])], "sha256": e.sha256}
+                    for e in exs],
         "seed": int(seed),
         "method": {
             "name": "corner-patch quilting (Efros-Freeman min-error cuts)",

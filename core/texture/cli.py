@@ -27,8 +27,8 @@ def add_parser(subparsers) -> None:
 
     b = sub.add_parser("build", help="build a corner-tile texture set from example images")
     b.add_argument("--example", dest="inputs", action=_Ordered, const="example", required=True,
-                   metavar="IMAGE", help="example texture (PNG/JPEG/TIFF, 8/16 bit, gray/RGB/RGBA) or skimage:gravel|grass|brick "
-                        "(bundled with scikit-image); repeatable")
+                   metavar="IMAGE", help="example texture (PNG/JPEG/TIFF, 8/16 bit, gray/RGB/RGBA) or "
+                        "skimage:gravel|grass|brick (bundled with scikit-image); repeatable")
     b.add_argument("--channel", dest="inputs", action=_Ordered, const="channel", metavar="NAME=IMAGE",
                    help="extra channel of the preceding example (normal=N.png, roughness=R.png, ...)")
     b.add_argument("--colors", type=int, default=None,

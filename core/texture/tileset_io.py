@@ -177,7 +177,8 @@ def read_tileset(folder, load_images: bool = True) -> TileSet:
     except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
         raise FormatError(f"{meta_path}: not readable JSON ({exc})") from None
     if not isinstance(doc, dict) or doc.get("format") != FORMAT:
-        raise FormatError(f"{meta_path}: not a corner-tiles texture set (format {doc.get('format') if isinstance(doc, dict) else None!r})")
+        found = doc.get("format") if isinstance(doc, dict) else None
+        raise FormatError(f"{meta_path}: not a corner-tiles texture set (format {found!r})")
     if doc.get("version") != VERSION:
         raise FormatError(f"{meta_path}: unsupported version {doc.get('version')!r} (this reader knows {VERSION})")
     c = _need(doc, "colors", int, meta_path)
@@ -208,6 +209,7 @@ def read_tileset(folder, load_images: bool = True) -> TileSet:
                 raise FormatError(f"{folder / ch['file']}: atlas is {img.shape[1]}x{img.shape[0]} px, "
                                   f"expected {m * cell}x{m * cell}")
             if img.shape[2] != ch["components"]:
-                raise FormatError(f"{folder / ch['file']}: has {img.shape[2]} components, metadata says {ch['components']}")
+                raise FormatError(f"{folder / ch['file']}: has {img.shape[2]} components, "
+                                  f"metadata says {ch['components']}")
             ts.images[ch["name"]] = img
     return ts
