@@ -23,7 +23,7 @@ from ..core.formula import SEED_MAX_NODES
 
 #: seeds (tile set build, tiling, scatter): node sockets carry whole numbers exactly up to here
 SEED_MIN = 0
-#: corner colors of a texture tile set: ``core.texture.build.MAX_COLORS`` (not imported: the
+#: corner colors of a texture tile set: ``core.texture.build.MAX_TEXTURE_COLORS`` (not imported: the
 #: builder pulls in numpy/scipy; tests/test_fuzz_api.py checks they agree)
 COLORS_MIN, COLORS_MAX = 2, 4
 #: tile size in px: even, ``core.texture.build.MIN_TILE`` .. 4096 (0 in the UI = Auto)

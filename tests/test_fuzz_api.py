@@ -286,7 +286,7 @@ def test_limits_match_the_builder_and_the_node_groups(bpy_module):
     from corner_tiles.core.texture import build
     from corner_tiles.shader_nodes import lattice_nodes
 
-    assert limits.COLORS_MAX == build.MAX_COLORS and limits.TILE_SIZE_MIN == build.MIN_TILE
+    assert limits.COLORS_MAX == build.MAX_TEXTURE_COLORS and limits.TILE_SIZE_MIN == build.MIN_TILE
     assert limits.SEED_MAX_NODES == lattice_nodes.SEED_MAX_NODES
     spacing = next(extra for name, _t, _d, extra in scatter_nodes.INPUTS if name == "Spacing")
     assert spacing["min_value"] == pytest.approx(limits.SPACING_MIN)
@@ -301,7 +301,7 @@ def test_ui_fields_offer_only_what_the_build_takes(ui):
     rna = s.bl_rna.properties
     from corner_tiles.core.texture import build
 
-    assert (rna["colors"].hard_min, rna["colors"].hard_max) == (2, build.MAX_COLORS)
+    assert (rna["colors"].hard_min, rna["colors"].hard_max) == (2, build.MAX_TEXTURE_COLORS)
     s.colors = 8
     assert s.colors == 4
     for typed, kept in ((17, 18), (3, 16), (0, 0), (128, 128), (4095, 4096)):
