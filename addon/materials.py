@@ -296,7 +296,7 @@ def update_tiling_node(node: "bpy.types.ShaderNodeGroup", *, mode: str | None = 
         if probability is None and extent is None and cur["mode"] == "semi-stochastic":
             digest = old.get(PROBABILITY_KEY)  # keeps its map: only the seed can change (a live input)
         else:
-            from .api import probability_map
+            from .images import probability_map
 
             if extent is None and not _is_probability_map(probability) and "Scale" in node.inputs:
                 scale = float(node.inputs["Scale"].default_value)
@@ -457,7 +457,7 @@ def add_tiling_material(target: "bpy.types.Material | bpy.types.Object", tileset
     meta = ts.meta
     pm = None
     if _mode_key(mode) == "semi-stochastic":
-        from .api import probability_map
+        from .images import probability_map
 
         if extent is None and not _is_probability_map(probability):
             extent = (0.0, 0.0, scale, scale)
