@@ -42,13 +42,9 @@ def single_tile(pt):
 
 def grids(c):
     yield "i.i.d. random corner colors", tiled.random_grid(SIZE, SIZE, c, seed=1)
-    try:
-        from core.lattice import tile_grid
-    except ImportError:
-        tile_grid = None
-    if tile_grid is not None:
-        for mode in ("deterministic", "stochastic"):
-            yield f"lattice `{mode}`, seed 0", tile_grid(0, 0, SIZE, SIZE, c, mode, 0)
+    from core.lattice import tile_grid
+    for mode in ("deterministic", "stochastic"):
+        yield f"lattice `{mode}`, seed 0", tile_grid(0, 0, SIZE, SIZE, c, mode, 0)
     yield "constant color 0 (adversarial)", tiles_from_corners(np.zeros((SIZE + 1, SIZE + 1), int), c)
     j, i = np.indices((SIZE + 1, SIZE + 1))
     yield "checkerboard colors (adversarial)", tiles_from_corners((i + j) % 2, c)
@@ -168,10 +164,6 @@ def ranks_section():
 
 def throughput(pt):
     lines = ["| query | points | best of 3 | points/s |", "|---|---|---|---|"]
-    try:
-        import core.lattice  # noqa: F401
-    except ImportError:
-        return "(core.lattice not available: region throughput not measured)"
     s = 0.05
     box = (0.0, 0.0, 100.0, 100.0)
     for label, dens in (("100x100, spacing 0.05, full density", None),

@@ -24,7 +24,7 @@ import sys
 
 from .errors import CornerTilesError
 
-# module path -> imported lazily so one broken feature does not take the whole CLI down
+# the modules that each add one sub-command (imported when the parser is built)
 SUBCOMMAND_MODULES = (
     "core.tiling_cli",
     "core.points.cli",
@@ -51,13 +51,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="python -m core", description="Corner Tiles command line.")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     for name in SUBCOMMAND_MODULES:
-        try:
-            mod = importlib.import_module(name)
-        except ModuleNotFoundError as exc:
-            if exc.name and name.startswith(exc.name):  # feature not present in this checkout
-                continue
-            raise
-        mod.add_parser(sub)
+        importlib.import_module(name).add_parser(sub)
     return parser
 
 

@@ -149,10 +149,6 @@ def explain_packing(rows, colors: int) -> list[str]:
     return problems
 
 
-def is_valid_packing(rows, colors: int) -> bool:
-    return not explain_packing(rows, colors)
-
-
 # ----------------------------------------------------------------------------- I/O
 
 def packing_path(colors: int) -> Path:

@@ -54,11 +54,6 @@ def tiles_from_corners(corners: np.ndarray, colors: int) -> np.ndarray:
     return tile_index(nw, sw, se, ne, colors)
 
 
-def complete_tile_set(colors: int) -> np.ndarray:
-    """All C**4 tile indices."""
-    return np.arange(check_colors(colors) ** 4)
-
-
 def pruned_tile_set(colors: int, allowed_pairs: np.ndarray) -> np.ndarray:
     """Tiles all of whose six corner pairs may share a tile.
 

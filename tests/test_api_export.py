@@ -3,16 +3,13 @@
 from __future__ import annotations
 
 import csv
-import importlib.util
 import json
 import math
-from pathlib import Path
 
 import numpy as np
 import pytest
 
 pytestmark = pytest.mark.blender
-ROOT = Path(__file__).resolve().parent.parent
 
 
 def _instancer(bpy, pts, rot_z, scale, ids, name="pts"):
@@ -108,8 +105,6 @@ def test_export_of_one_modifier_and_of_nothing(bpy_clean, tmp_path):
         api.export_scatter_transforms(ob, tmp_path / "t.xyz", modifier=mod)
 
 
-@pytest.mark.skipif(importlib.util.find_spec is None or not (ROOT / "addon" / "scatter.py").exists(),
-                    reason="addon/scatter.py not in this checkout")
 def test_scatter_reexports_round_trip(bpy_clean, tmp_path):
     bpy = bpy_clean
     from corner_tiles.addon import api

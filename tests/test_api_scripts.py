@@ -64,7 +64,6 @@ def test_script_material_error_is_one_line(bpy_clean, tmp_path, monkeypatch, cap
     assert err.startswith("error:") and "missing.png" in err and "\n" not in err
 
 
-@pytest.mark.skipif(not (ROOT / "addon" / "scatter.py").exists(), reason="addon/scatter.py not in this checkout")
 def test_script_scatter_exports(bpy_clean, tmp_path, monkeypatch, capsys):
     _run_script(monkeypatch, "script_scatter.py", "--size", 6, "--spacing", 0.5, "--seed", 1,
                 "--export", tmp_path / "t.npy")

@@ -134,7 +134,7 @@ def state():
         "object_prop": "corner_tiles_scatter" in bpy.types.Object.bl_rna.properties.keys(),
         "wm_prop": "corner_tiles_job" in bpy.types.WindowManager.bl_rna.properties.keys(),
         "modules": sorted(m for m in sys.modules if m == PKG or m.startswith(PKG + ".")),
-        # operators (corner_tiles.*) and panels/menus/etc. (CORNER_TILES_*) as later work adds them
+        # operators (corner_tiles.*) and panels/menus/etc. (CORNER_TILES_*)
         "ops": sorted(dir(bpy.ops.corner_tiles)),
         "types": sorted(n for n in dir(bpy.types) if n.upper().startswith("CORNER_TILES")),
     }

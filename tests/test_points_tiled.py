@@ -116,10 +116,7 @@ def _grids(c, size=16):
     j, i = np.indices((size + 1, size + 1))
     yield "checker", tiles_from_corners((i + j) % 2, c)
     yield "stripes", tiles_from_corners(i % 2, c)
-    try:
-        from core.lattice import tile_grid
-    except ImportError:
-        return
+    from core.lattice import tile_grid
     for mode in ("deterministic", "stochastic"):
         yield mode, tile_grid(0, 0, size, size, c, mode, 5)
 

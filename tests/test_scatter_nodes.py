@@ -2,7 +2,7 @@
 density by rank, terrain projection, save/reload without the add-on, errors.
 
 Real bpy, evaluated depsgraph. The node group is built once per module and saved in a template
-.blend that every test opens (building the deterministic lattice math takes a few seconds).
+.blend that every test opens (one build takes about a second: docs/benchmarks.md, "build time").
 """
 
 from __future__ import annotations

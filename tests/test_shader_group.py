@@ -331,8 +331,6 @@ def test_saved_blend_renders_identically_without_the_addon(bpy_clean, tilesets, 
                                               (4, "stochastic", 12)])
 def test_index_map_bake_is_exact(bpy_clean, tilesets, colors, mode, seed):
     bpy = bpy_clean
-    if mode not in sn.available_modes():
-        pytest.skip(f"core.formula has no {mode} mode yet")
     cells, k = 64, 4
     uv0 = (-31.25, 5.5)  # i in [-2000, -1936): crosses a period boundary of the map (-2039)
     ob = _plane(bpy, uv0, (uv0[0] + 1, uv0[1] + 1))
@@ -482,8 +480,6 @@ def test_semi_stochastic_bake_is_exact(bpy_clean, tilesets):
     from corner_tiles.core import lattice
 
     bpy = bpy_clean
-    if "semi-stochastic" not in sn.available_modes():
-        pytest.skip("core.formula has no semi-stochastic mode yet")
     colors, cells, k, seed = 3, 64, 4, 21
     rng = np.random.default_rng(4)
     maps = rng.uniform(0, 1, (colors, 8, 8))

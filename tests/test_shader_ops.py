@@ -63,8 +63,6 @@ def _evaluate(bpy, ob, build):
 ])
 def test_geometry_nodes_tile_index_equals_numpy(bpy_clean, colors, mode, seed_kind):
     bpy = bpy_clean
-    if mode not in sn.available_modes():
-        pytest.skip(f"core.formula has no {mode} mode yet")
     seed = 1_234_567 if seed_kind == "socket" else 99
     # 64 x 64 cells around (-20, -3000): negative coordinates, far from the origin
     i, j = np.meshgrid(np.arange(-52, 12), np.arange(-3032, -2968))

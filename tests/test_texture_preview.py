@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import importlib.util
-
 import numpy as np
 import pytest
 import skimage.data
@@ -15,7 +13,6 @@ from core.texture.imageio import read_image, write_png
 from core.tiles import tiles_from_corners
 
 T = 32
-HAS_LATTICE = importlib.util.find_spec("core.lattice") is not None
 
 
 @pytest.fixture(scope="module")
@@ -90,7 +87,6 @@ def test_bad_arguments(sets):
         render_tiles(sets[0], np.zeros((1, 1), int), 4, channel="normal")
 
 
-@pytest.mark.skipif(not HAS_LATTICE, reason="core.lattice not in this checkout")
 @pytest.mark.parametrize("mode", ["deterministic", "stochastic"])
 def test_render_follows_the_lattice(sets, mode):
     from core.lattice import tile_grid
@@ -104,7 +100,6 @@ def test_render_follows_the_lattice(sets, mode):
     assert np.array_equal(part, img[1 * T : 2 * T, 1 * T : 3 * T])
 
 
-@pytest.mark.skipif(not HAS_LATTICE, reason="core.lattice not in this checkout")
 def test_cli_build_and_preview(tmp_path):
     src = tmp_path / "grass.png"
     write_png(src, skimage.data.grass()[:200, :200])

@@ -77,7 +77,7 @@ def _configure(bpy, image, tile=TILE, colors=2):
     s.tile_size = tile
     s.gutter = 2
     s.seed = 7
-    s.material_mode = "STOCHASTIC"  # its group builds in ~0.2 s (deterministic: several seconds)
+    s.material_mode = "STOCHASTIC"  # its group builds faster than the deterministic one (docs/benchmarks.md)
     return s
 
 
@@ -468,3 +468,22 @@ def test_saved_file_is_self_contained(ui, tmp_path):
     finally:
         bpy.ops.wm.read_factory_settings(use_empty=True)
         corner_tiles.register()  # the fixture unregisters
+
+
+def test_ui_and_api_name_the_same_folder_and_a_normal_map_makes_another(ui):
+    """One naming for default tile-set folders: the Build button and api.build_tileset put the same
+    inputs in the same folder, and inputs that differ only in a channel map in different ones."""
+    bpy, addon = ui
+    img = _packed_example(bpy, name="rock")
+    normal = _packed_example(bpy, size=128, name="rock_n")
+    s = _configure(bpy, img)
+    s.normal_image = normal
+    assert bpy.ops.corner_tiles.build_tileset("EXEC_DEFAULT", True) == {"FINISHED"}
+    ui_dir = Path(s.tileset_dir)
+    api_dir = addon.api.build_tileset(img, colors=2, tile_size=TILE, gutter=2, seed=7, channels={"normal": normal})
+    assert api_dir == ui_dir
+    plain = addon.api.build_tileset(img, colors=2, tile_size=TILE, gutter=2, seed=7)
+    assert plain != ui_dir and plain.parent == ui_dir.parent
+    assert plain.name.startswith("rock_c2_t32_g2_s7_")
+    meta = json.loads((plain / "tileset.json").read_text())
+    assert [ch["name"] for ch in meta["channels"]] == ["color"]

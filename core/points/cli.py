@@ -189,9 +189,6 @@ def add_parser(subparsers):
     po.add_argument("--points-per-site", type=int, help="CCVT samples per site (default 512)")
     po.set_defaults(func=_cmd_optimize)
 
-    try:
-        from .region import add_region_parser
-        add_region_parser(points_sub)
-    except ImportError:
-        pass
+    from .region import add_region_parser
+    add_region_parser(points_sub)
     return p

@@ -358,11 +358,6 @@ def _firsts(sorted_keys):
     return m
 
 
-def own_radius_of(tree, pts, n):
-    d, _ = tree.query(pts[:n], k=2)
-    return d[:, 1]
-
-
 # --------------------------------------------------------------------------------------------------
 # k-nearest-neighbour engine (the plane): no triangulation per round
 # --------------------------------------------------------------------------------------------------

@@ -679,18 +679,14 @@ def measure_tiling(pt: PointTiles, grid: np.ndarray, density: float | None = Non
     margin = hex_spacing(rho)
     dx, dxa, k = open_mindist(pts, rho, (0, 0), (g.shape[1], g.shape[0]), margin)
     out = {"points": int(pts.shape[0]), "delta_x": dx, "avg_delta_x": dxa, "measured": k}
-    psi6 = _psi6(pts[:, :2]) if psi else None
-    if psi6 is not None:
-        out.update(psi6)
+    if psi:
+        out.update(_psi6(pts[:, :2]))
     return out
 
 
 def _psi6(points):
     """ψ6 both ways (thesis bond angles, PSA ring edges) over the open Delaunay triangulation."""
-    try:
-        from .measures import psi6_bond, psi6_psa
-    except ImportError:  # measures not in this checkout
-        return None
+    from .measures import psi6_bond, psi6_psa
     return {"psi6_bond": float(psi6_bond(points, torus=False)),
             "psi6_psa": float(psi6_psa(points, torus=False))}
 
@@ -776,12 +772,9 @@ def quality_report(pt: PointTiles, size: int = 16, seed: int = 0) -> dict:
     q = {"worst_case_delta_x": worst_case_mindist(pt)["overall"]}
     q["random_16x16"] = measure_tiling(pt, random_grid(size, size, pt.colors, seed))
     q["constant_16x16"] = measure_tiling(pt, tiles_from_corners(np.zeros((size + 1, size + 1), int), pt.colors))
-    try:
-        from ..lattice import tile_grid
-        for mode in ("deterministic", "stochastic"):
-            q[f"{mode}_16x16"] = measure_tiling(pt, tile_grid(0, 0, size, size, pt.colors, mode, seed))
-    except ImportError:
-        pass
+    from ..lattice import tile_grid
+    for mode in ("deterministic", "stochastic"):
+        q[f"{mode}_16x16"] = measure_tiling(pt, tile_grid(0, 0, size, size, pt.colors, mode, seed))
     for rho in (0.5, 0.25, 0.125):
         q[f"random_16x16_density_{rho}"] = measure_tiling(pt, random_grid(size, size, pt.colors, seed), rho)
     return q

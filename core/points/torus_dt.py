@@ -122,6 +122,7 @@ class TorusTriangulation:
         self.VT = np.full(n, -1, dtype=np.intp)
         self.C = np.zeros((len(T), 2))
         self.R = np.zeros(len(T))
+        self.free = np.zeros(0, dtype=np.intp)  # triangle slots left by removed vertices, for insert
         ids = np.arange(len(T))
         self._glue(ids)
         if (self.N < 0).any():
@@ -230,10 +231,6 @@ class TorusTriangulation:
             near = spread(np.where(win, 0, big).astype(np.int64)) == 0
             pr[near] = big
         return cand[chosen[cand]]
-
-    def triangle_sets(self):
-        """The triangles as a set of sorted vertex triples (for comparisons)."""
-        return {tuple(sorted(t)) for t in self.T.tolist()}
 
     # ------------------------------------------------------------------------------------------
     # stars
@@ -381,7 +378,7 @@ class TorusTriangulation:
         self.VT[newT.ravel()] = np.repeat(slot, 3)
         removed = S[rows_ok]
         self.VT[removed] = -1
-        self.free = np.concatenate([getattr(self, "free", np.zeros(0, dtype=np.intp)), spare])
+        self.free = np.concatenate([self.free, spare])
         cell = np.zeros(len(S), dtype=np.intp)
         cell[E[holds, 0]] = slot[holds]
         info = {"own": own[rows_ok], "old": self.P[removed].copy(), "near": link[rows_ok, 0],

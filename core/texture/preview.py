@@ -52,10 +52,7 @@ def tile_grid_for(tileset: TileSet, cells, origin, mode: str, seed: int, probabi
         raise CornerTilesError(f"unknown preview mode {mode!r}; use one of {', '.join(MODES)}")
     if mode == "periodic":
         return np.zeros((h, w), np.int64)
-    try:
-        from ..lattice import tile_grid
-    except ImportError as exc:  # pragma: no cover - lattice ships with the project
-        raise CornerTilesError(f"the lattice module is not available ({exc})") from None
+    from ..lattice import tile_grid
     if mode == "semi":
         return np.asarray(tile_grid(i0, j0, w, h, tileset.colors, mode, seed, probability=probability), np.int64)
     return np.asarray(tile_grid(i0, j0, w, h, tileset.colors, mode, seed), np.int64)

@@ -25,12 +25,11 @@ import numpy as np
 from ..errors import CornerTilesError, FormatError
 from ..packing import explain_packing
 from ..atomic import write_text
-from .imageio import read_image, to_float, write_png
+from .imageio import read_image, write_png
 
 FORMAT = "corner-tiles-texture-set"
 VERSION = 1
 META_FILE = "tileset.json"
-NON_COLOR = ("normal", "roughness", "height", "displacement", "metallic", "ao", "opacity", "mask", "bump")
 
 
 def colorspace_for(name: str) -> str:
@@ -83,9 +82,6 @@ class TileSet:
     @property
     def channel_names(self) -> list[str]:
         return [ch["name"] for ch in self.meta["channels"]]
-
-    def channel_float(self, name: str = "color") -> np.ndarray:
-        return to_float(self.images[name])
 
     def tile(self, index: int, name: str = "color", with_gutter: bool = False) -> np.ndarray:
         """The pixels of one tile (rows north to south), optionally with its gutter."""
