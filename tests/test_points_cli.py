@@ -1,4 +1,4 @@
-"""Review fixes of ``python -m core points``: clear one-line errors, CSV/npy round trips."""
+"""``python -m core points``: clear one-line errors, CSV/npy round trips."""
 
 from __future__ import annotations
 

@@ -116,7 +116,7 @@ def test_cli_optimize_missing_folder(tmp_path, capsys):
     assert "does not exist" in capsys.readouterr().err
 
 
-# ---- degenerate input and bad callables (review 2026-12-14) --------------------------------
+# ---- degenerate input and bad callables -------------------------------------------------------
 @pytest.mark.parametrize("kind", ["identical", "line"])
 def test_fpo_degenerate_sets_on_torus_are_optimised(kind):
     # 200 identical or collinear points: the dynamic engine refuses them, the kNN fallback's global

@@ -1,4 +1,4 @@
-"""Review fixes of ``python -m core texture``: output names, folders, modes, progress output."""
+"""``python -m core texture``: output names, folders, modes, progress output."""
 
 from __future__ import annotations
 
