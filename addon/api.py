@@ -65,11 +65,33 @@ def _slug(text: str) -> str:
     return (re.sub(r"[^A-Za-z0-9]+", "_", str(text)).strip("_") or "tileset")[:40]
 
 
-def default_tileset_dir(name: str, colors: int, tile_size: int, gutter: int, seed: int, digest: str) -> Path:
-    """``<cache>/tilesets/<name>_c<C>_t<T>_g<G>_s<seed>_<digest>`` (cache: the preferences' folder)."""
+def inputs_digest(parts) -> str:
+    """Short hash of what goes into a build: ``parts`` = ``[(role, source), ...]`` with the examples
+    first, then each channel (by name) for every example; a source is a file (its bytes), a pixel
+    array (shape and bytes) or a text such as ``skimage:gravel``. One folder per distinct input: a
+    rebuilt example, or the same example with another normal map, never lands in an old tile set."""
+    h = hashlib.sha256()
+    for role, src in parts:
+        h.update(str(role).encode())
+        if isinstance(src, Path):
+            with open(src, "rb") as fh:
+                for block in iter(lambda: fh.read(1 << 20), b""):
+                    h.update(block)
+        elif isinstance(src, np.ndarray):
+            h.update(str(src.shape).encode())
+            h.update(np.ascontiguousarray(src).tobytes())
+        else:
+            h.update(str(src).encode())
+    return h.hexdigest()[:10]
+
+
+def default_tileset_dir(name: str, colors: int, tile_size, gutter: int, seed: int, digest: str,
+                        context=None) -> Path:
+    """``<cache>/tilesets/<name>_c<C>_t<T>_g<G>_s<seed>_<digest>`` (cache: the preferences' folder;
+    ``digest``: :func:`inputs_digest`). The UI and the API name their folders with this one function."""
     from . import preferences
-    root = Path(preferences.cache_dir(create=True)) / "tilesets"
-    return root / f"{_slug(name)}_c{colors}_t{tile_size}_g{gutter}_s{seed}_{digest[:8]}"
+    root = Path(preferences.cache_dir(context, create=True)) / "tilesets"
+    return root / f"{_slug(name)}_c{colors}_t{tile_size}_g{gutter}_s{seed}_{digest}"
 
 
 def build_tileset(examples: Any, out_dir: str | os.PathLike | None = None, *, colors: int | None = None,
@@ -125,10 +147,14 @@ def build_tileset(examples: Any, out_dir: str | os.PathLike | None = None, *, co
             raise CornerTilesError(f"channel {name!r}: with {len(exs)} examples give a list of one image per example")
         for d, s in zip(per_example, srcs):
             d[name] = s
-    loaded = []
+    loaded, names, parts, channel_parts = [], [], [], {}
     for k, (ex, chans) in enumerate(zip(exs, per_example)):
         src, nm = image_source(ex, f"example {k + 1}")
         ch = {n: image_source(s, f"{nm} {n}")[0] for n, s in chans.items()}
+        names.append(nm)
+        parts.append(("example", src))
+        for n, c in ch.items():
+            channel_parts.setdefault(n, []).append(c)
         try:
             loaded.append(tbuild.load_example(src, ch, name=nm) if not isinstance(src, Path)
                           else tbuild.load_example(src, ch))
@@ -146,10 +172,10 @@ def build_tileset(examples: Any, out_dir: str | os.PathLike | None = None, *, co
     ts = tbuild.build_tileset(loaded, colors, tile_size, gutter=gutter, seed=seed, progress=step)
     step("write", 0.0)
     if out_dir is None:
-        digest = hashlib.sha256("".join(s["sha256"] for s in ts.meta["sources"]).encode()).hexdigest()
+        digest = inputs_digest(parts + [(n, c) for n in sorted(channel_parts) for c in channel_parts[n]])
         try:
-            out = default_tileset_dir(loaded[0].name.rsplit(".", 1)[0], int(ts.meta["colors"]),
-                                      int(ts.meta["tile_size"]), int(gutter), int(seed), digest)
+            out = default_tileset_dir(names[0], int(ts.meta["colors"]), int(ts.meta["tile_size"]), int(gutter),
+                                      int(seed), digest)
         except CornerTilesError:
             raise
         except OSError as exc:  # the cache folder cannot be made

@@ -30,9 +30,7 @@ to the file (anything half-made is removed again).
 
 from __future__ import annotations
 
-import hashlib
 import os
-import re
 from pathlib import Path
 
 import bpy
@@ -41,7 +39,7 @@ from bpy.props import BoolProperty, EnumProperty, FloatProperty, IntProperty
 from ..core.errors import CornerTilesError
 from ..core.formula import SEED_MAX_NODES
 from ..shader_nodes.schema import GROUP_KEY, META_KEY, index_source_of, is_tiling_group, mode_of
-from . import jobs, limits, preferences
+from . import jobs, limits
 from .messages import for_artist, os_cause, report_error
 
 JOB_KIND = "tileset"
@@ -58,32 +56,11 @@ def _api():
 
 # ----------------------------------------------------------------------------- inputs
 
-def _slug(text: str) -> str:
-    s = re.sub(r"[^A-Za-z0-9]+", "_", text).strip("_")
-    return (s or "tileset")[:40]
-
-
 def example_name(settings) -> str:
     """A short name for the chosen example (image name or file name), '' if none is chosen."""
     if settings.source == "IMAGE":
         return settings.image.name if settings.image is not None else ""
     return Path(bpy.path.abspath(settings.filepath)).stem if settings.filepath else ""
-
-
-def _digest(sources) -> str:
-    """Short hash of what goes into a build (pixels or file bytes, channel names): one folder per
-    distinct input, so a rebuilt example never shows up under an old tile set's name."""
-    h = hashlib.sha256()
-    for key, src in sources:
-        h.update(str(key).encode())
-        if isinstance(src, Path):
-            with open(src, "rb") as fh:
-                for block in iter(lambda: fh.read(1 << 20), b""):
-                    h.update(block)
-        else:
-            h.update(str(src.shape).encode())
-            h.update(src.tobytes())
-    return h.hexdigest()[:10]
 
 
 _FILE_SIZES: dict = {}  # (path, mtime_ns, bytes) -> (width, height) of image files, for draw()
@@ -161,10 +138,9 @@ def settings_examples(settings) -> list:
 def output_dir(context, settings, digest: str, tile_size: int | None = None) -> Path:
     """``<cache>/tilesets/<example>_c<C>_t<T>_g<G>_s<seed>_<digest>`` (T: ``tile_size``, else the
     settings' tile size, else the automatic one of the chosen examples; "auto" if not known)."""
-    root = Path(preferences.cache_dir(context, create=True)) / "tilesets"
     t = tile_size or settings.resolved_tile_size(context) or auto_tile_size(settings_examples(settings)) or "auto"
-    name = f"{_slug(example_name(settings))}_c{settings.colors}_t{t}_g{settings.gutter}_s{settings.seed}_{digest}"
-    return root / name
+    return _api().default_tileset_dir(example_name(settings), settings.colors, t, settings.gutter, settings.seed,
+                                      digest, context=context)
 
 
 def _core_reads(path: Path) -> bool:
@@ -234,7 +210,7 @@ def gather(context) -> dict:
     for name in sorted(channels):
         srcs = channels[name] if isinstance(channels[name], list) else [channels[name]]
         parts += [(name, src) for src in srcs]
-    digest = _digest(parts)
+    digest = _api().inputs_digest(parts)
     tile_size = s.resolved_tile_size(context)  # None = Auto: the API picks it from the example size
     return {
         "examples": examples,
