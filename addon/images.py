@@ -34,7 +34,8 @@ def image_to_array(image: "bpy.types.Image") -> np.ndarray:
     8-bit images give uint8; float images (16-bit and float files, float generated images) give
     uint16, so their precision is kept. Blender holds float images in scene-linear; for a
     color-managed color space (not Non-Color) the values are encoded back to sRGB, i.e. what the file
-    holds (with straight alpha un-premultiplied first: Blender keeps such buffers premultiplied). K: 1 when R = G = B everywhere, 3, or 4 when the alpha is not all opaque. Must run in
+    holds (with straight alpha un-premultiplied first: Blender keeps such buffers premultiplied). K: 1 when
+    R = G = B everywhere, 3, or 4 when the alpha is not all opaque. Must run in
     Blender's main thread.
     """
     if not is_image(image):

@@ -6,7 +6,8 @@ layer's parameters in the panel updates its modifier's inputs (``properties`` up
 :func:`push_layer`).
 
 * ``corner_tiles.scatter_add`` -- scatter the selected object (or the object named by ``instance``,
-  or the objects of the collection named by ``collection``) on the active object, starting from the active layer's settings. Refused with a message when
+  or the objects of the collection named by ``collection``) on the active object, starting from the active
+  layer's settings. Refused with a message when
   the expected count is above the object's instance limit.
 * ``corner_tiles.scatter_remove`` -- remove the active layer and its modifier.
 * ``corner_tiles.scatter_apply`` -- realize the active layer's instances into a new mesh object.

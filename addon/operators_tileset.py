@@ -726,7 +726,8 @@ class CORNER_TILES_OT_set_tiling_seed(_TilingNodeOperator, bpy.types.Operator):
     def execute(self, context):
         node = active_tiling_node(context)
         if not self.properties.is_property_set("seed"):  # scripts and background mode run no dialog
-            self.report({"ERROR"}, f"Give the seed to show (0..{SEED_MAX_NODES}); the node shows seed {node_seed(node)}")
+            self.report({"ERROR"},
+                        f"Give the seed to show (0..{SEED_MAX_NODES}); the node shows seed {node_seed(node)}")
             return {"CANCELLED"}
         sock = node.inputs.get("Seed") if node_is_live(node) else None
         if sock is not None and sock.is_linked:

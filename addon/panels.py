@@ -185,7 +185,8 @@ class CORNER_TILES_PT_material(_ShaderEditorTabPanel, bpy.types.Panel):
                 row = box.row(align=True)
                 row.operator("corner_tiles.set_tiling_seed", text="", icon="TRIA_LEFT").seed = max(seed - 1, 0)
                 row.operator("corner_tiles.set_tiling_seed", text=f"Seed: {seed}")
-                row.operator("corner_tiles.set_tiling_seed", text="", icon="TRIA_RIGHT").seed = min(seed + 1, SEED_MAX_NODES)
+                nxt = row.operator("corner_tiles.set_tiling_seed", text="", icon="TRIA_RIGHT")
+                nxt.seed = min(seed + 1, SEED_MAX_NODES)
                 box.label(text="Seed baked in an index map: a new seed rebuilds it", icon="INFO")
             row = box.row()
             row.enabled = mode != "semi-stochastic"

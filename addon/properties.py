@@ -209,7 +209,8 @@ class CornerTilesScatterLayer(bpy.types.PropertyGroup):
         ),
         default="CONSTANT",
     )
-    density: FloatProperty(update=_layer_update_of("density"), name="Density", default=1.0, min=0.0, max=1.0, subtype="FACTOR")
+    density: FloatProperty(update=_layer_update_of("density"), name="Density", default=1.0, min=0.0, max=1.0,
+                           subtype="FACTOR")
     density_vertex_group: StringProperty(update=_layer_update, name="Vertex Group")
     density_image: PointerProperty(update=_layer_update, name="Density Image", type=bpy.types.Image)
     density_attribute: StringProperty(update=_layer_update, name="Attribute")
@@ -225,7 +226,8 @@ class CornerTilesScatterLayer(bpy.types.PropertyGroup):
         ),
         default="NORMAL",
     )
-    align_to_normal: FloatProperty(update=_layer_update, name="Align to Normal", default=1.0, min=0.0, max=1.0, subtype="FACTOR")
+    align_to_normal: FloatProperty(update=_layer_update, name="Align to Normal", default=1.0, min=0.0, max=1.0,
+                                   subtype="FACTOR")
     instance_count: IntProperty(name="Instances", default=-1, min=-1,
                                 description="Instances counted after the last change (-1: not counted)")
     status: StringProperty(name="Status", default="",

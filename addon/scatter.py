@@ -185,7 +185,8 @@ def add_scatter(target, instance, spacing=1.0, seed=0, mode="WORLD", density=Non
     if density is None:
         pass
     elif isinstance(density, bool):
-        raise CornerTilesError(f"density must be a number, a vertex group, an image or ('ATTRIBUTE', name), not {density!r}")
+        raise CornerTilesError("density must be a number, a vertex group, an image or ('ATTRIBUTE', name), "
+                               f"not {density!r}")
     elif isinstance(density, (int, float)):
         dens_value = float(density)
         if not 0.0 <= dens_value <= 1.0:

@@ -508,7 +508,8 @@ def _build(ng, pt, tiling, tiles_ob):
     b.link(pid, rnd_pick.inputs["ID"])
     b.link(b.math("ADD", I["Seed"], 2.0), rnd_pick.inputs["Seed"])
 
-    align = b.node("FunctionNodeAlignRotationToVector", None, I["Align to Normal"], b.named(schema.ATTR_NORMAL, "FLOAT_VECTOR"),
+    align = b.node("FunctionNodeAlignRotationToVector", None, I["Align to Normal"],
+                   b.named(schema.ATTR_NORMAL, "FLOAT_VECTOR"),
                    axis="Z", pivot_axis="AUTO")
     spin = b.node("FunctionNodeAxisAngleToRotation", (0.0, 0.0, 1.0), _value_out(rnd_angle, "FLOAT"))
     about_n = b.node("FunctionNodeRotateRotation", align.outputs[0], spin.outputs[0], rotation_space="LOCAL")

@@ -154,7 +154,9 @@ def corner_grid(i0: int, j0: int, width: int, height: int, colors: int, mode: st
                            for r in range(0, ny, band)])
 
 
-BAND_POINTS = 1 << 17  # lattice points per band of corner_grid (arrays that fit the CPU cache; measured: 2039² deterministic 2.8 s, not 5.4 s in one band, on a loaded 2-core machine)
+# lattice points per band of corner_grid (arrays that fit the CPU cache; measured: 2039² deterministic
+# 2.8 s, not 5.4 s in one band, on a loaded 2-core machine)
+BAND_POINTS = 1 << 17
 
 
 def _corner_rows(i0, j0, nx, ny, colors, mode, seed, probability):

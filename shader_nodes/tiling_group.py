@@ -226,8 +226,9 @@ def _build_nodes(ng, meta, colors, mode, images, lut_img, interpolation, map_img
     uv = uv_or_default(ng, gin.outputs["Vector"], (-700, 0))
     i, j, fx, fy, tile_uv = build_lattice_cell(ng, uv, gin.outputs["Scale"], (-300, 0))
     # lattice coordinates clamped to the exact range of the node math
-    i = math(ng, "MINIMUM", math(ng, "MAXIMUM", i, -COORD_LIMIT_NODES, 0, (100, 0)), COORD_LIMIT_NODES, 0, (260, 0), "i")
-    j = math(ng, "MINIMUM", math(ng, "MAXIMUM", j, -COORD_LIMIT_NODES, 0, (100, -40)), COORD_LIMIT_NODES, 0, (260, -40), "j")
+    lim = COORD_LIMIT_NODES
+    i = math(ng, "MINIMUM", math(ng, "MAXIMUM", i, -lim, 0, (100, 0)), lim, 0, (260, 0), "i")
+    j = math(ng, "MINIMUM", math(ng, "MAXIMUM", j, -lim, 0, (100, -40)), lim, 0, (260, -40), "j")
     if map_img is not None:
         t = build_tile_index_map_nodes(ng, i, j, map_img, (450, 0))
         x = 450 + 1300

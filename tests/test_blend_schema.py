@@ -50,7 +50,8 @@ def test_saved_file_loads_with_its_schema_and_renders(bpy_clean, tmp_path, blend
     group = tiling[0]
     assert schema.schema_version(group) == expected["schema_version"] <= schema.SCHEMA_VERSION
     assert schema.mode_of(group) in schema.MODES and schema.index_source_of(group) in schema.INDEX_SOURCES
-    assert (schema.mode_of(group), schema.index_source_of(group), schema.seed_of(group)) == ("deterministic", "nodes", 3)
+    settings = (schema.mode_of(group), schema.index_source_of(group), schema.seed_of(group))
+    assert settings == ("deterministic", "nodes", 3)
     assert json.loads(group[schema.META_KEY])["colors"] == 2 and isinstance(group[schema.NOTES_KEY], str)
     owned = [img for img in bpy.data.images if img.get(schema.OWNER_KEY) == group.name]
     assert owned and all(img.packed_file is not None for img in owned)  # renders without the tile set folder

@@ -88,7 +88,8 @@ def _blocker(tmp_path) -> Path:
 
 BUILD_BAD = [
     ({"colors": 1}, "number of colors"), ({"colors": 5}, "number of colors"), ({"colors": 8}, "number of colors"),
-    ({"colors": 2.5}, "number of colors"), ({"colors": True}, "number of colors"), ({"colors": "three"}, "number of colors"),
+    ({"colors": 2.5}, "number of colors"), ({"colors": True}, "number of colors"),
+    ({"colors": "three"}, "number of colors"),
     ({"colors": NAN}, "number of colors"), ({"tile_size": 15}, "tile size"), ({"tile_size": 17}, "tile size"),
     ({"tile_size": 0}, "tile size"), ({"tile_size": -16}, "tile size"), ({"tile_size": 4098}, "tile size"),
     ({"tile_size": INF}, "tile size"), ({"tile_size": 32.5}, "tile size"), ({"tile_size": "32px"}, "tile size"),
@@ -136,8 +137,10 @@ def test_add_tiling_material_bad_targets_and_folders(api, bpy_clean, error, tile
     bpy = bpy_clean
     ob = _plane(bpy)
     before = _data(bpy)
-    for target, folder, match in ((ob, None, "folder path"), (ob, 5, "folder path"), (ob, tmp_path / "gone", "tileset.json|tile set"),
-                                  (ob, _blocker(tmp_path), "tileset.json|tile set"), (None, tileset, "material or a mesh"),
+    for target, folder, match in ((ob, None, "folder path"), (ob, 5, "folder path"),
+                                  (ob, tmp_path / "gone", "tileset.json|tile set"),
+                                  (ob, _blocker(tmp_path), "tileset.json|tile set"),
+                                  (None, tileset, "material or a mesh"),
                                   ("Ground", tileset, "material or a mesh")):
         with pytest.raises(error, match=match):
             api.add_tiling_material(target, folder)
@@ -158,7 +161,8 @@ SCATTER_BAD = [
     ({"spacing": -1}, "spacing"), ({"spacing": 1e-9}, "spacing"), ({"spacing": 1e7}, "spacing"),
     ({"spacing": "half"}, "spacing"), ({"spacing": None}, "spacing"), ({"spacing": True}, "spacing"),
     ({"spacing": 0.001}, "limit"), ({"seed": -1}, "seed"), ({"seed": 2 ** 24}, "seed"), ({"seed": NAN}, "seed"),
-    ({"seed": 0.5}, "seed"), ({"align": NAN}, "align"), ({"align": 2}, "align"), ({"viewport_percent": INF}, "viewport"),
+    ({"seed": 0.5}, "seed"), ({"align": NAN}, "align"), ({"align": 2}, "align"),
+    ({"viewport_percent": INF}, "viewport"),
     ({"density": NAN}, "density"), ({"density": -0.1}, "density"), ({"density": True}, "density"),
     ({"scale_range": (NAN, 1)}, "scale_range"), ({"scale_range": (1, INF)}, "scale_range"),
     ({"scale_range": 3}, "scale_range"), ({"mode": "XY"}, "mode"), ({"rotation": 5}, "rotation"),
@@ -243,7 +247,8 @@ def test_export_errors_and_atomic_replace(api, bpy_clean, error, tmp_path, monke
     rows["id"] = np.arange(len(rows))
     api.write_rows(rows, out)
     good = out.read_bytes()
-    with _file_size_limit(4096), pytest.raises(error, match=r"cannot write .*rows.npy: (the file (would be|is) larger|only part of the file)"):
+    too_big = r"cannot write .*rows.npy: (the file (would be|is) larger|only part of the file)"
+    with _file_size_limit(4096), pytest.raises(error, match=too_big):
         api.write_rows(rows[::-1].copy(), out)
 
     def full(*a, **k):
