@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
 """Corner Tiles: non-repeating textures and blue-noise scatters from corner tilings.
 
 Blender extension entry point. Importing this package does not import bpy; ``register`` does.

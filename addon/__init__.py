@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
 """Blender-facing part of Corner Tiles: preferences, properties (and later operators and panels).
 
 The extension's root ``__init__.py`` calls :func:`register` / :func:`unregister`. Everything added

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
 """Corner Tiles scripting API: everything the UI does, as plain functions for ``blender -b -P`` scripts.
 
 ::

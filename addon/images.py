@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
 """Blender images and probability maps as the core reads them: pixels as stored values, the file
 behind an image, and per-color weight images as a ``core.lattice.ProbabilityMap``.
 

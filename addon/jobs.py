@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
 """Long-running work (tile-set builds) off Blender's main thread, with progress and cancel.
 
 A :class:`Job` runs ``work(progress, cancel)`` -- a plain Python function that must not touch

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
 """The range of every number the add-on takes, and the checks, in one place.
 
 The UI properties (``addon.properties``, the operators' properties) take their ``min``/``max``

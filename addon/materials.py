@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
 """Wiring a tiling node group into a material (the "Add to Material" step, for the UI and scripts).
 
 :func:`add_tiling_material` inserts one Group node showing a tile set's tiling group into a

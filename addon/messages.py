@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
 """Error messages: file-system errors as sentences, and script wording turned into UI wording.
 
 The API and ``core`` speak to scripts and the command line: their messages may name an argument

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
 """Operators of the 3D Viewport tab "Scatter": scatter layers on the active object.
 
 A layer (``Object.corner_tiles_scatter.layers[k]``) names one geometry-nodes modifier made by

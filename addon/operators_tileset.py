@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
 """Operators of the Shader Editor tab "Corner Tiles": build a tile set, cancel it, add it to a material.
 
 * ``corner_tiles.build_tileset`` -- builds a texture tile set from the scene's builder settings

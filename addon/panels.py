@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
 """Sidebar panels: Shader Editor tab "Corner Tiles" (tile sets) and 3D Viewport tab "Scatter".
 
 Panels only draw: every change to the file goes through an operator (undo, error reports) or a

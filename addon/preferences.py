@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
 """Add-on preferences: cache folder and default tile size (0 = Auto, from the example size).
 
 The preferences belong to the extension's *root* package (``bl_ext.<repo>.corner_tiles`` when

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
 """Property groups the UI edits: tile-set builder (per scene), scatter layers (per object), job state.
 
 Attached in :func:`attach` (called by ``register``) and removed in :func:`detach`:

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
 """Scatter API: tiled blue-noise instances on a mesh as a live geometry-nodes modifier.
 
 Public functions (scripts, the UI operators and tests call these):

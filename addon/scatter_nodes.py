@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
 """Geometry-node builder of the tiled scatter: the whole region query of ``core.points.region`` as nodes.
 
 Data kept in the .blend (no Python at evaluation time):

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
 """Write one benchmark's section of docs/benchmarks.md, stamped with machine and date.
 
 Each benchmark owns the text between ``<!-- BEGIN name -->`` and ``<!-- END name -->``; running it

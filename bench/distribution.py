@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
 """Scene-distribution benchmark: ``python -m core scatter`` throughput and peak memory.
 
 Run: .venv/bin/python bench/distribution.py [--no-1e8]   (writes the "distribution" section of docs/benchmarks.md)

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
 """Point-set benchmark (issue #5): FPO, CCVT and baselines at n = 1024 and 4096.
 
 Run: .venv/bin/python bench/points.py [--quick]   (writes the "points" section of docs/benchmarks.md)

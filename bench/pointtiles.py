@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
 """Benchmark of the corner-tile point sets: single tile vs 16x16 tilings, thinning, region throughput.
 
 Run from the repo root: ``.venv/bin/python bench/pointtiles.py``; writes section "pointtiles" of

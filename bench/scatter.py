@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
 """Benchmark: our geometry-nodes scatter vs Blender's Distribute Points on Faces (Poisson Disk).
 
 Run from the repo root: ``.venv/bin/python bench/scatter.py [--quick]``. A 100 x 100 m plane; for

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
 """Benchmark: node-group build times, and Cycles CPU render time of the tiling group vs a plain Image Texture.
 
 Run from the repo root: ``.venv/bin/python bench/shader.py [--only build|render]``.

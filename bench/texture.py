@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
 """Texture tile sets against what artists use instead (issue 12): lattice visibility, seams and cuts,
 repetition, far view and fidelity, per example and method, on 2048 x 2048 px renders at one pixel per
 texel. Writes the "texture" section of docs/benchmarks.md and the pictures in docs/previews/.

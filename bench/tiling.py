@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
 """Tiling benchmark (issues #2, #12): corner-color clusters, repetition, local structure, throughput.
 
 Run: .venv/bin/python bench/tiling.py   (writes the "tiling" section of docs/benchmarks.md)

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
 """Local repetition of rendered corner-tile textures per color function (issue #12).
 
 Run: .venv/bin/python bench/tiling_texture.py   (writes the "tiling-texture" section of docs/benchmarks.md)

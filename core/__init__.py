@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
 """Corner Tiles core: corner tilings, tile sets, point sets. Pure Python + numpy/scipy/scikit-image.
 
 This package never imports ``bpy``; the CLI is ``python -m core``.

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
 """One way to write every output of the project: complete or not at all.
 
 Every file or folder ``core`` writes (CLI outputs, texture tile sets, point tile sets, packings,

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
 """``python -m core``: the command-line front end.
 
 Each feature module contributes a sub-command through ``add_parser(subparsers)``; the parser it adds

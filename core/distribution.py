@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
 """Scene distribution: instance transforms of several scatter layers for any region of an unbounded world.
 
 A *layer* is one kind of object (trees, bushes, grass) with its own spacing (d_max of its tiled

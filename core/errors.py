@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
 """Errors that carry a message meant for a person (CLI user or artist).
 
 Everything in ``core`` raises :class:`CornerTilesError` (or a subclass) for bad input. The CLI prints

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
 """The lattice math, written once over a small set of exact integer operations.
 
 Every color distribution function, the tile index and the packing lookup are written here as

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
 """Color distribution functions on the integer lattice, evaluated with numpy.
 
 A color distribution function maps lattice point (i, j) to a corner color in 0..C-1; cell (i, j) is

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
 """Tile packings: every tile of a complete C-color set once in a C^2 x C^2 toroidal grid.
 
 A packing is stored as ``rows`` (north to south) of tile indices. It is valid when every tile occurs

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
 """Packings for an even number of colors C = 2k (the shift construction needs odd C).
 
 A packing is a C-ary de Bruijn torus V of side C^2 = 4k^2 (every 2x2 window of vertex colors once).

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
 """``python -m core scatter``: instance transforms of a multi-layer scatter for any world region.
 
 ::

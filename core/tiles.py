@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
 """Corner tiles: the index <-> corner-color convention, complete and pruned tile sets.
 
 Convention (docs/architecture.md): cell (i, j) has corners SW=(i,j), SE=(i+1,j), NW=(i,j+1), NE=(i+1,j+1) and

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
 """``python -m core tiling`` and ``python -m core packing``."""
 
 from __future__ import annotations

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
 """Measures of a corner tiling: same-color clusters, color statistics, local repetition."""
 
 from __future__ import annotations

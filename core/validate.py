@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
 """Validators for the values that enter the project: one per kind of value, shared by the CLI, the
 core API and the add-on.
 

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
 """`make demo`: a texture tile set, CPU previews, a Cycles render, a tiled point set and its spectrum.
 
 Run from the repository root::

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
 """Render a scene with a corner-tiled texture on its ground: background mode, Cycles on the CPU.
 
 ::

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
 """Shared helpers of the example scripts (``examples/script_*.py``, ``examples/render_tiled.py``).
 
 The scripts run both ways::

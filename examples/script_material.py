@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
 """Example: build a tile set from an image and put it on an object's material (scripting API).
 
 ::

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
 """Example: scatter an object over a ground mesh and export the instance transforms (scripting API).
 
 ::

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
 """Node-tree builders: the corner tiling as Blender nodes (shader and geometry-node trees).
 
 Public API (importing this package does not import bpy; the builders do when called):

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
 """Packing lookup and atlas sampling: from a tile index to the texture set's pixels.
 
 * The packing position of a tile index is read from a tiny C^4 x 1 lookup image (8 bit, Non-Color,

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
 """Small node-building helpers and the first idea of the tiling: the lattice cell of a UV point.
 
 A UV point (u, v) at scale s lies in cell (i, j) = (floor(s*u), floor(s*v)) (docs/architecture.md) with

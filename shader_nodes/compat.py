@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
 """What differs between the Blender versions Corner Tiles supports (4.2 LTS to 5.x), in one place.
 
 The node builders (``shader_nodes``, ``addon.scatter_nodes``) and the add-on call these functions,

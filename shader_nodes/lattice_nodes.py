@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
 """Lattice math as nodes: corner colors and tile index of a cell, built from ``core.formula``.
 
 Nothing here re-states the math: the color functions of :mod:`core.formula` are called with a

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
 """Data-block names the artist reads, fitted to the name limit of every supported Blender.
 
 Blender 4.x cuts names at 63 bytes (UTF-8), 5.0 at 255. A cut at the end loses what tells two

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
 """An ops backend for :mod:`core.formula` that *builds* Blender Math nodes instead of computing.
 
 ``core.formula`` writes every color function, the tile index and the packing lookup once, over the

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
 """The .blend schema of Corner Tiles: every name the add-on writes into a file, in one place.
 
 A saved .blend renders without the add-on, and the add-on finds its own data in it again (to

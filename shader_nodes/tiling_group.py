@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
 """The node group users see: a texture tile set mapped onto the UV grid (Cycles and EEVEE).
 
 ``build_tiling_group(tileset_dir)`` composes the builders, one per idea:

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
 """Shared pytest setup.
 
 Tests that need Blender are marked ``blender`` (pytest -m "not blender" runs the fast core suite).

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
 """Registering the add-on from the source tree (``import corner_tiles; corner_tiles.register()``).
 
 Register/unregister twice in a row: every class and pointer property is there while registered and

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
 """addon.api.export_scatter_transforms: evaluated instances -> rows (x, y, z, rotation, scale, id)."""
 
 from __future__ import annotations

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
 """An unchanged EXR file loaded in Blender is read from its pixels (core reads PNG, JPEG and TIFF
 files itself; every other type Blender loads goes through ``image_to_array``): API, Build Tile Set
 with an image in the file, and with an EXR file on disk."""

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
 """Tiling materials default to the index map (fast render); the live-seed node math stays an option.
 
 Baked ``Tile Index`` outputs are compared with ``core`` exactly (EMIT bake, Closest lookups); seed

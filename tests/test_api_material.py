@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
 """Scripting API (addon.api): tile sets from Blender images, material wiring, pixels, errors."""
 
 from __future__ import annotations

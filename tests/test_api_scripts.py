@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
 """The example scripts run (as Blender would run them, with arguments after ``--``)."""
 
 from __future__ import annotations

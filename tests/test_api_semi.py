@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
 """Semi-stochastic materials from the scripting API: probability maps from Blender images, files or
 a ProbabilityMap; the baked tiling follows the map exactly (core.lattice is the oracle); bad
 inputs raise and change nothing; the saved .blend renders the same without the add-on."""

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
 """A .blend saved by the current release (tests/data/schema_v1.blend, made by
 tests/data/make_schema_blend.py) still loads, carries the schema version and keys of
 ``shader_nodes.schema``, renders as it did, and the add-on finds its data in it again.

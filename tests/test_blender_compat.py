@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
 """The version differences of ``shader_nodes.compat`` and the 63-byte names, on whichever Blender runs
 the tests (``make test``: 5.0; ``make test-blender-matrix``: 4.2 LTS and 4.5 LTS too)."""
 

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
 """core/ must work without Blender: import it in a fresh interpreter where bpy cannot be imported."""
 
 import subprocess

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
 """A .blend saved by one supported Blender opens and renders the same in a newer one.
 
 ``test_saved_scene_renders_the_same_after_reopening`` runs on every version: it builds what an

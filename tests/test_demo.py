@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
 """`make demo` (examples/demo.py) in its --quick form: every file, real pixels, a reloadable .blend."""
 
 from __future__ import annotations

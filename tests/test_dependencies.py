@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
 """Dependencies run one way (docs/architecture.md): addon -> shader_nodes -> core, and no module
 imports itself back through others. Read from the source (every import, also those inside functions),
 so a cycle that only a late import hides is still found."""
@@ -84,3 +85,15 @@ def test_no_import_cycles():
 
 def test_the_checker_sees_a_cycle():
     assert cycles({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}) == [["a", "b", "c"]]
+
+
+def test_every_python_file_carries_the_licence():
+    """The manifest and LICENSE say GPL-3.0-or-later; every source file says so too (SPDX)."""
+    import subprocess
+
+    files = subprocess.run(["git", "ls-files", "*.py"], cwd=ROOT, capture_output=True, text=True).stdout.split()
+    assert len(files) > 100
+    missing = [f for f in files
+               if "# SPDX-License-Identifier: GPL-3.0-or-later" not in (ROOT / f).read_text().split("\n", 2)[:2]]
+    assert missing == []
+    assert "GNU GENERAL PUBLIC LICENSE" in (ROOT / "LICENSE").read_text()[:200]

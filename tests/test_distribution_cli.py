@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
 """Scene distribution (core.distribution) and ``python -m core scatter``: formats, layers, locality."""
 
 from __future__ import annotations

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
 """Every CLI command that writes a file refuses a missing output folder (like ``tiling``)."""
 
 from __future__ import annotations

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
 """``python -m core scatter`` killed with SIGTERM or SIGHUP mid-run leaves no partial output file."""
 
 from __future__ import annotations

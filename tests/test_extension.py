@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
 """The extension package: manifest, bundled wheels, and a real install into bpy.
 
 Fast checks (no Blender): the manifest's fields and wheel list agree with the pins, the environment

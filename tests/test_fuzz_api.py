@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
 """Fuzz the scripting API and the operators as a user would: bad numbers (inf, nan, negative, zero,
 out of range), wrong types (numeric text such as "4" counts, as on the command line:
 ``core.validate``), unwritable and missing folders, a full disk, missing images, repeated

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
 """Fuzzing the CLI and the core API as a user would (issue #14): bad, huge, tiny and negative numbers,
 outputs that are folders, FIFOs, devices, symlinks, stdout, long names, unwritable places, full
 disks, file size limits, existing outputs with and without --no-clobber, signals and stale parts.

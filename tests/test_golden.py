@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
 """Golden values: outputs pinned across versions ("same seed, same world").
 
 Every other exactness test compares two evaluations of the same code (numpy against the node

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
 """The tests (and scripts) import the core as ``core`` and, through the add-on, as ``corner_tiles.core``:
 both names are the same modules (``examples.script_common.alias_repo_package``), so one error class and
 one set of types serve both."""

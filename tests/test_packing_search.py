@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
 """Shipped packings C = 2..8, the even-C packing search/construction, and the validator's messages."""
 
 from __future__ import annotations

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
 """CCVT: equal capacities, every sample owned once, spacing improves, fixed sites stay."""
 
 import numpy as np

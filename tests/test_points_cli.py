@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
 """``python -m core points``: clear one-line errors, CSV/npy round trips."""
 
 from __future__ import annotations

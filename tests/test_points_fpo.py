@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
 """Farthest-point optimisation: quality, monotonicity, fixed points and allowed regions."""
 
 import numpy as np

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
 """Point-set measures: known values on hexagonal lattices and uniform random sets."""
 
 import math

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
 """Progressive ranks: nested level sets and their spacing, on FPO sets and on the thinned point tiles."""
 
 from __future__ import annotations

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
 """Region queries: counts, exact sub-regions, half-open borders, density thinning, ids, errors, CLI."""
 
 from __future__ import annotations

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
 """Corner-tile point sets: shipped data, quality across tile borders, region sharing, file format."""
 
 from __future__ import annotations

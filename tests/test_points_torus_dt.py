@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
 """The locally updated toroidal Delaunay triangulation (core/points/torus_dt.py) and the FPO engine on it."""
 
 import numpy as np

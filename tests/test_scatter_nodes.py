@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
 """Geometry-nodes scatter (addon/scatter.py): evaluated instances vs core.points.region, spacing,
 density by rank, terrain projection, save/reload without the add-on, errors.
 

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
 """Faster node-group builds: shared sub-formula groups and constant folding compute the same values.
 
 The deterministic lattice math is built as Group nodes of two shared groups (``CT Lattice Field``,

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
 """The shader tiling group in real Cycles: exact tile indices, pixels vs the CPU preview, seams,
 in-place rebuilds, and a saved .blend rendering without the add-on."""
 

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
 """NodeOps: core.formula built as Math nodes, evaluated by geometry nodes, equals numpy exactly."""
 
 from __future__ import annotations

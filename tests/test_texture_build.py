@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
 """Texture tile set construction: exact seamlessness, shared cuts across channels, balance, errors."""
 
 from __future__ import annotations

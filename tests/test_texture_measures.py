@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
 """core.texture.measures on controlled inputs (issue 12: "measures checked on controlled inputs first":
 a periodic texture must score as periodic, noise as free of lattice, seams as seams)."""
 

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
 """CPU reference renderer: exact pixels, sampling convention, gutter independence, CLI."""
 
 from __future__ import annotations

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
 """Quilting primitives and image I/O used by the texture build."""
 
 from __future__ import annotations

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
 """Color distribution functions, tile index convention, packings, measures and the tiling CLI."""
 
 import json

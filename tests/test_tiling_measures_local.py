@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
 """Local measures of corner tilings (core.tiling_measures, issue #12) on controlled inputs."""
 
 import numpy as np

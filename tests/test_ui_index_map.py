@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
 """Material panel operators on index-map tiling nodes (the default): new seeds rebuild the map
 (undoable, nothing left behind), the "Live seed (slower render)" switch, and the panel's buttons."""
 

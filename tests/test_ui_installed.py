@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
 """The operators of the *installed* extension, headless: build the linux zip, install it with
 ``extensions.package_install_files`` in a fresh Blender session (a subprocess with its own user
 folder), and click through what an artist does -- build a tile set from a packed image, add it to

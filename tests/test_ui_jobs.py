@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
 """addon.jobs without Blender: a worker thread reports progress, can be cancelled, hands back its
 result or error; the same work runs in the calling thread for background mode.
 

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
 """The sidebar panels' draw code, headless: no region exists in background mode, so each panel's
 ``draw`` runs against a recording layout that checks what Blender would check when drawing --
 every ``prop`` names a real RNA property of its data, every operator exists and every property set

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
 """3D Viewport scatter operators headless (factory settings): add / edit / count / remove / apply
 layers, undo and redo, bad inputs.
 

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
 """The semi-stochastic mode from the Shader Editor tab: the Material panel's probability inputs,
 Add to Material / Set Tiling Mode with them (undo, redo, errors reported, file unchanged), the
 baked tiling following the painted maps, Build Tile Set in this mode, and the panel's drawing."""

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
 """Shader Editor operators headless (factory settings): Build Tile Set, Add to Material, undo/redo,
 bad inputs, and the worker-thread path of the build.
 

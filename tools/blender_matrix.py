@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
 """Run the Blender tests on every supported Blender: ``make test-blender-matrix``.
 
     .venv/bin/python tools/blender_matrix.py                  # every version in VERSIONS, then cross-version

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
 """Build the Corner Tiles extension zips (one per platform) into ``dist/``.
 
     .venv/bin/python tools/build_extension.py                      # all four platforms

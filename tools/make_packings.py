@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
 """Regenerate the shipped packings for C = 5..8, check the ones for C = 2..4, write docs/packings.md.
 
 Run from the repository root:  .venv/bin/python tools/make_packings.py [--walk-limit SECONDS]

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
 """Sector thresholds of the deterministic color function (core.formula.SECTOR_BOUNDS).
 
 Run: .venv/bin/python tools/sector_thresholds.py          (prints the table and the color frequencies)

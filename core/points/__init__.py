@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
 """Blue-noise point sets: quality measures, FPO and CCVT optimisers, progressive ranks (thesis ch. 4-5).
 
 Pure numpy/scipy. Public API (import from the modules, e.g. ``from core.points.fpo import fpo``;

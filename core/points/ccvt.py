@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
 """Capacity-constrained Voronoi tessellation (CCVT; Balzer, Schlömer & Deussen 2009; digest §4.2).
 
 Discrete variant: the density (uniform here) is represented by ``points_per_site`` sample points

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
 """``python -m core points ...``: measure and optimise point sets.
 
 - ``points measure FILE [--open [--rect X0 Y0 X1 Y1] [--margin M]] [--spectrum]``: FILE holds one

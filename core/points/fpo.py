@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
 """Farthest-point optimisation (FPO; Schlömer, Heck & Deussen, HPG 2011; digest §4.3).
 
 The algorithm takes the points one at a time: remove point p, find the largest empty circle of the

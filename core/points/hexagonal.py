@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
 """The hexagonal packing relation between point spacing and density, in one place.
 
 n points spread as a hexagonal (triangular) lattice over an area A are ``d_max = sqrt(2 A / (sqrt(3) n))``

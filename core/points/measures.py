@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
 """Quality measures of 2-D point sets (thesis §4.1, digest §4.1).
 
 All toroidal measures work on the unit torus [0,1)² with the toroidal norm (thesis eq. 4.1): per axis

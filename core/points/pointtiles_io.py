@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
 """Point tile sets on disk: ``pointtiles_*.npz`` with a JSON header, and a validating reader.
 
 File layout (format ``corner-tiles-pointtiles``, version 1), one ``.npz`` (``numpy.savez``, no

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
 """Progressive ranks: an order of a point set in which every prefix is itself well spaced.
 
 Two orders (see docs/pointtiles.md, "Progressive ranks", for the measurements):

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
 """Region queries: the tiled blue-noise points inside a world rectangle (what the scatter computes).
 
 World layout: lattice cell (i, j) covers ``[i L, (i+1) L) x [j L, (j+1) L)`` and holds the points of

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
 """Corner-tile point sets: blue-noise points per corner tile that stay blue noise across any tiling.
 
 Construction (thesis digest §4.4 outlines the idea; the thesis' own procedure was not available, so

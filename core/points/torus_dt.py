@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
 """A Delaunay triangulation of points on the unit torus that is updated locally, in batches.
 
 FPO (core/points/fpo.py) removes points and re-inserts them at the centres of the largest empty

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
 """Texture tile sets (thesis ch. 3): build from example images, store, and render on the CPU.
 
 Public API::

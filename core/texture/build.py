@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
 """Build a corner-tile texture set from example images (thesis ch. 3.1; details designed here).
 
 Construction (the thesis gives the idea, not the details; everything below is our design, measured

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
 """``python -m core texture build|preview``."""
 
 from __future__ import annotations

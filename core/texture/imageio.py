@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
 """Image reading and writing for texture tile sets.
 
 Reading goes through imageio (Pillow / tifffile plugins, installed with scikit-image); every problem

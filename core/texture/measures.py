@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
 """Quality measures for rendered textures (issue 12): lattice visibility, seams and cuts, repetition,
 far view and fidelity to the example. Pure numpy/scipy (never imports bpy).
 

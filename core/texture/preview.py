@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
 """CPU reference renderer of a texture tile set: the oracle for the shader nodes.
 
 Sampling convention (exactly what a GPU / Cycles image lookup of the atlas does):

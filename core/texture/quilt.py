@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
 """Image-quilting primitives (Efros & Freeman 2001): minimum-error boundary cuts and patch search.
 
 Written for this project from the paper's description:

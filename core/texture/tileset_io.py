@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
 """The texture tile set on disk: ``tileset.json`` + one atlas image per channel.
 
 Format (version 1), shared with the shader nodes::

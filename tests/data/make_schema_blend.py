@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
 """Make ``tests/data/schema_v<N>.blend``: a small file as the current release saves it, so that
 later releases are tested against it (``tests/test_blend_schema.py``). Run from the repository root:
 
