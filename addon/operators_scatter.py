@@ -101,10 +101,12 @@ def layer_kwargs(ob, layer, with_density: bool = True) -> dict:
 def estimate(ob, layer) -> int | None:
     """Expected instance count of the layer (``scatter.estimate_count``), None if it cannot tell."""
     try:
-        dens = layer.density if layer.density_source == "CONSTANT" else 1.0
-        return int(_scatter().estimate_count(ob, float(layer.spacing), dens))
+        rect = _cached_footprint(ob, "WORLD")  # as scatter.estimate_count, without reading every vertex
+        s = _scatter()._check_spacing(float(layer.spacing))
     except CornerTilesError:
         return None
+    dens = float(layer.density) if layer.density_source == "CONSTANT" else 1.0
+    return int(round(expected_points(_scatter()._area(rect), s) * dens))
 
 
 def layer_count(ob, layer):
@@ -148,12 +150,40 @@ def _modifier_inputs(mod) -> dict:
             if getattr(it, "item_type", "SOCKET") == "SOCKET" and it.in_out == "INPUT"}
 
 
+_FOOTPRINTS: dict = {}  # mesh signature -> footprint, so redraws do not read every vertex again
+_PROBES = 32  # vertices sampled into the signature
+
+
+def _mesh_signature(ob, mode: str) -> tuple:
+    """What a footprint depends on, read cheaply: the object, its mesh, the matrix, the vertex count,
+    the UV map, and a sample of vertex positions (an edit that moves the mesh changes them)."""
+    me = ob.data
+    n = len(me.vertices)
+    step = max(1, n // _PROBES)
+    probe = tuple(tuple(me.vertices[k].co) for k in range(0, n, step))
+    uv = me.uv_layers.active.name if mode == "UV" and me.uv_layers.active is not None else ""
+    return (ob.as_pointer(), me.as_pointer(), mode, n, uv, tuple(map(tuple, ob.matrix_world)), probe)
+
+
+def _cached_footprint(ob, mode: str):
+    """(x0, y0, x1, y1) of the object in world XY or UV, remembered per mesh signature (panels draw
+    often; reading every vertex each time made large meshes slow to draw). CornerTilesError if none."""
+    if ob is None or ob.type != "MESH":
+        raise CornerTilesError("not a mesh")
+    key = _mesh_signature(ob, mode)
+    rect = _FOOTPRINTS.get(key)
+    if rect is None:
+        rect = _scatter().world_footprint(ob) if mode == "WORLD" else _scatter().uv_footprint(ob)[:4]
+        if len(_FOOTPRINTS) > 256:
+            _FOOTPRINTS.clear()
+        _FOOTPRINTS[key] = rect
+    return rect
+
+
 def _footprint(ob, layer):
     """(x0, y0, x1, y1) the layer scatters over (world XY or UV bounding box), None if unknown."""
     try:
-        if layer.mode == "WORLD":
-            return _scatter().world_footprint(ob)
-        return _scatter().uv_footprint(ob)[:4]
+        return _cached_footprint(ob, "WORLD" if layer.mode == "WORLD" else "UV")
     except CornerTilesError:
         return None
 

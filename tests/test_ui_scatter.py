@@ -207,3 +207,27 @@ def test_scatter_a_collection(scene):
     layer = bpy.data.objects["ground"].corner_tiles_scatter.layers[0]
     assert layer.instance_type == "COLLECTION" and layer.instance_collection == rocks
     assert layer.instance_count > 0
+
+
+def test_panel_estimate_reads_the_mesh_once_and_follows_edits(scene, monkeypatch):
+    """The panel's estimated count (drawn on every redraw) equals scatter.estimate_count, reads the
+    vertices once per mesh state, and follows an edit that moves them."""
+    bpy, addon = scene
+    ops, sc = addon.operators_scatter, addon.scatter
+    assert bpy.ops.corner_tiles.scatter_add("EXEC_DEFAULT", True, instance="rock") == {"FINISHED"}
+    ob = bpy.data.objects["ground"]
+    layer = ob.corner_tiles_scatter.layers[0]
+    reads = []
+    real = sc.world_footprint
+    monkeypatch.setattr(sc, "world_footprint", lambda target: reads.append(target.name) or real(target))
+    first = ops.estimate(ob, layer)
+    assert first == sc.estimate_count(ob, layer.spacing, layer.density) > 0
+    for _ in range(20):  # redraws
+        assert ops.estimate(ob, layer) == first
+    assert reads.count("ground") <= 2  # computed once (the estimate_count check above reads once more)
+    for v in ob.data.vertices:  # the artist scales the mesh 2x in edit mode
+        v.co.x *= 2.0
+        v.co.y *= 2.0
+    again = ops.estimate(ob, layer)
+    assert again == sc.estimate_count(ob, layer.spacing, layer.density)
+    assert 3.5 * first < again < 4.5 * first
