@@ -197,12 +197,8 @@ def build_tileset(examples: Any, out_dir: str | os.PathLike | None = None, *, co
 # ----------------------------------------------------------------------------- scatter (re-exports)
 
 def _scatter():
-    try:
-        from . import scatter
-    except ImportError as exc:
-        if exc.name and exc.name.endswith("scatter"):
-            raise CornerTilesError("the scatter module of this Corner Tiles version is missing") from None
-        raise
+    from . import scatter  # late: it builds geometry-node trees, which the tile-set functions never need
+
     return scatter
 
 

@@ -277,9 +277,9 @@ def update_tiling_node(node: "bpy.types.ShaderNodeGroup", *, mode: str | None = 
 
     Arguments left at None keep the node's current value. With the live-seed node math, a new seed
     only sets the node's Seed input. Otherwise the node is switched to the group for the new
-    settings (reused, or built: an index map takes a few seconds, the deterministic node math
-    ~6 s); links, Scale and Seed values stay, and the group the node showed before is removed with
-    its images when no other node uses it. On an error nothing is changed.
+    settings (reused, or built: an index map takes about 0.4-1 s, see docs/benchmarks.md); links,
+    Scale and Seed values stay, and the group the node showed before is removed with its images
+    when no other node uses it. On an error nothing is changed.
 
     ``probability`` (and ``extent``), as for :func:`add_tiling_material`: the probability map of a
     semi-stochastic node (``extent`` default: the UV square at the node's Scale). Needed to switch

@@ -708,7 +708,7 @@ def node_is_live(node) -> bool:
 
 class CORNER_TILES_OT_set_tiling_seed(_TilingNodeOperator, bpy.types.Operator):
     """Show another tiling of the tile set on the active tiling node. With the index map (no live
-    seed) the map is rebuilt for the new seed, which takes a few seconds"""
+    seed) the map is rebuilt for the new seed (about 0.4-1 s, docs/benchmarks.md)"""
 
     bl_idname = "corner_tiles.set_tiling_seed"
     bl_label = "Set Tiling Seed"

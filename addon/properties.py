@@ -9,8 +9,8 @@ Attached in :func:`attach` (called by ``register``) and removed in :func:`detach
   progress of a running build)
 
 Values are read and written as attributes (Blender 5.0 has no dict-style access to ``bpy.props``).
-Seeds are 32-bit unsigned in ``core``; Blender int properties are signed, so the UI offers
-0 .. 2^31-1.
+Seeds are 32-bit unsigned in ``core``; the UI offers what live node math carries exactly,
+0 .. ``core.formula.SEED_MAX_NODES`` (2^24 - 1), for every seed field.
 """
 
 from __future__ import annotations
