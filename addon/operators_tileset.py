@@ -41,6 +41,7 @@ from ..core.errors import CornerTilesError
 from ..core.formula import SEED_MAX_NODES
 from ..shader_nodes.schema import GROUP_KEY, META_KEY, index_source_of, is_tiling_group, mode_of
 from . import jobs, limits
+from .properties import LIVE_SEED_DESCRIPTION, LIVE_SEED_TEXT, TILING_MODE_ITEMS  # noqa: F401  (re-exported)
 from .messages import for_artist, os_cause, report_error
 
 JOB_KIND = "tileset"
@@ -504,18 +505,6 @@ class CORNER_TILES_OT_example_remove(bpy.types.Operator):
         return {"FINISHED"}
 
 
-LIVE_SEED_TEXT = "Live seed (slower render)"
-LIVE_SEED_DESCRIPTION = ("Compute the tile index with nodes, so the node gets a Seed input you can edit or "
-                         "animate; off, the index comes from an index map built for the seed: faster to render, "
-                         "and changing the seed rebuilds the map")
-
-# Color modes of a tiling node (the scene's Add to Material setting and the operators' ``mode``)
-TILING_MODE_ITEMS = (
-    ("DETERMINISTIC", "Deterministic", "Sector field without clusters of equal tiles"),
-    ("STOCHASTIC", "Stochastic", "Independent random color per lattice point"),
-    ("SEMI_STOCHASTIC", "Semi-stochastic", "Random colors drawn from probability maps you paint: you choose "
-                                           "where which corner colors (and so which tiles) appear"),
-)
 PROBABILITY_IMAGE_PROPS = tuple(f"probability_image_{k}" for k in range(4))
 
 

@@ -30,7 +30,19 @@ from bpy.props import (
 from ..core.formula import SEED_MAX_NODES
 from ..shader_nodes import schema
 from . import limits, preferences
-from .operators_tileset import LIVE_SEED_DESCRIPTION, LIVE_SEED_TEXT, TILING_MODE_ITEMS
+
+LIVE_SEED_TEXT = "Live seed (slower render)"
+LIVE_SEED_DESCRIPTION = ("Compute the tile index with nodes, so the node gets a Seed input you can edit or "
+                         "animate; off, the index comes from an index map built for the seed: faster to render, "
+                         "and changing the seed rebuilds the map")
+
+# Color modes of a tiling node (the scene's Add to Material setting and the operators' ``mode``)
+TILING_MODE_ITEMS = (
+    ("DETERMINISTIC", "Deterministic", "Sector field without clusters of equal tiles"),
+    ("STOCHASTIC", "Stochastic", "Independent random color per lattice point"),
+    ("SEMI_STOCHASTIC", "Semi-stochastic", "Random colors drawn from probability maps you paint: you choose "
+                                           "where which corner colors (and so which tiles) appear"),
+)
 
 DEFAULT_COLORS = 4  # core.texture.build.DEFAULT_COLORS (not imported here: core loads lazily); tested equal
 COLORS_MIN, COLORS_MAX = limits.COLORS_MIN, limits.COLORS_MAX  # what the texture build takes (2-4)
