@@ -236,6 +236,23 @@ def _has_file_ancestor(p: Path) -> bool:
     return False
 
 
+def _claim_part(t, suffix: str, create):
+    """Make a fresh temporary part next to target ``t`` with ``create(path)`` (exclusive: a file or a
+    folder), after removing stale parts of dead runs there; returns (path, what ``create`` gave)."""
+    folder = t.path.parent
+    clean_stale_parts(folder)
+    limit = _name_max(folder)
+    for _ in range(8):
+        tmp = folder / _part_name(t.path.name, suffix, limit)
+        try:
+            return tmp, create(tmp)
+        except FileExistsError:
+            continue
+        except OSError as exc:
+            raise output_error(t.given, exc, t.option) from None
+    raise OutputError(f"{t.label()}: cannot find a free temporary name in {folder}")
+
+
 def _part_name(name: str, suffix: str = PART_SUFFIX, limit: int = 255) -> str:
     stem = name[:_STEM_CHARS]
     while len(os.fsencode(stem)) > _STEM_CHARS:  # multi-byte characters
@@ -434,21 +451,8 @@ class AtomicFile:
                                   "(> FILE or | program) or give a file name")
             self.fh = _Guarded(out, t)
             return
-        folder = t.path.parent
-        clean_stale_parts(folder)
-        limit = _name_max(folder)
-        for _ in range(8):
-            tmp = folder / _part_name(t.path.name, limit=limit)
-            try:
-                fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL | getattr(os, "O_CLOEXEC", 0)
-                             | getattr(os, "O_BINARY", 0), 0o600)
-                break
-            except FileExistsError:
-                continue
-            except OSError as exc:
-                raise output_error(t.given, exc, t.option) from None
-        else:
-            raise OutputError(f"{t.label()}: cannot find a free temporary name in {folder}")
+        flags = os.O_WRONLY | os.O_CREAT | os.O_EXCL | getattr(os, "O_CLOEXEC", 0) | getattr(os, "O_BINARY", 0)
+        tmp, fd = _claim_part(t, PART_SUFFIX, lambda p: os.open(p, flags, 0o600))
         self.tmp = tmp
         self._raw = os.fdopen(fd, "wb")
         self.fh = _Guarded(self._raw, t)
@@ -587,20 +591,7 @@ class AtomicDir:
 
     def __enter__(self) -> Path:
         t = self.target
-        folder = t.path.parent
-        clean_stale_parts(folder)
-        limit = _name_max(folder)
-        for _ in range(8):
-            tmp = folder / _part_name(t.path.name, ".ctdir", limit)
-            try:
-                os.mkdir(tmp, 0o700)
-                break
-            except FileExistsError:
-                continue
-            except OSError as exc:
-                raise output_error(t.given, exc, t.option) from None
-        else:
-            raise OutputError(f"{t.label()}: cannot find a free temporary name in {folder}")
+        tmp, _ = _claim_part(t, ".ctdir", lambda p: os.mkdir(p, 0o700))
         self.tmp = tmp
         return tmp
 
