@@ -21,6 +21,16 @@ pytestmark = pytest.mark.blender
 DATA = Path(__file__).parent / "data"
 
 
+def _maker():
+    """tests/data/make_schema_blend.py as a module (its render settings made the recorded figures)."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("make_schema_blend", DATA / "make_schema_blend.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
 def _files():
     return sorted(DATA.glob("schema_v*.blend"))
 
@@ -83,22 +93,9 @@ def test_saved_file_loads_with_its_schema_and_renders(bpy_clean, tmp_path, blend
 
     ground = bpy.data.objects["Ground"]
     assert sc.scatter_instance_count(ground, ground.modifiers[0]) == expected["instances"]
-    scene = bpy.context.scene
-    scene.render.engine = "CYCLES"
-    scene.cycles.device = "CPU"
-    scene.cycles.samples = 4
-    scene.cycles.seed = 0
-    scene.cycles.use_denoising = False
-    n = expected["render_size"]
-    scene.render.resolution_x = scene.render.resolution_y = n
-    scene.render.resolution_percentage = 100
-    scene.render.image_settings.file_format = "PNG"
-    scene.render.filepath = str(tmp_path / "render.png")
-    bpy.ops.render.render(write_still=True)
-    img = bpy.data.images.load(str(tmp_path / "render.png"))
-    px = np.empty(n * n * 4, np.float32)
-    img.pixels.foreach_get(px)
-    rgb = px.reshape(n, n, 4)[..., :3]
+    maker = _maker()
+    assert maker.RENDER == expected["render_size"]
+    rgb = maker.render(tmp_path)  # the render the recorded figures came from, same settings
     assert np.allclose(rgb.reshape(-1, 3).mean(axis=0), expected["render_mean_rgb"], atol=0.02)
     assert abs(float(rgb.std()) - expected["render_std"]) < 0.02  # the texture shows, not a flat color
     assert not np.any(np.all(np.isclose(rgb, (1.0, 0.0, 1.0), atol=0.05), axis=-1))  # no missing-texture pink
