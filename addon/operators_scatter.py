@@ -100,13 +100,11 @@ def layer_kwargs(ob, layer, with_density: bool = True) -> dict:
 
 def estimate(ob, layer) -> int | None:
     """Expected instance count of the layer (``scatter.estimate_count``), None if it cannot tell."""
-    try:
-        rect = _cached_footprint(ob, "WORLD")  # as scatter.estimate_count, without reading every vertex
-        s = _scatter()._check_spacing(float(layer.spacing))
+    try:  # as scatter.estimate_count, with the footprint remembered instead of read from every vertex
+        dens = float(layer.density) if layer.density_source == "CONSTANT" else 1.0
+        return _scatter().count_in_footprint(_cached_footprint(ob, "WORLD"), float(layer.spacing), dens)
     except CornerTilesError:
         return None
-    dens = float(layer.density) if layer.density_source == "CONSTANT" else 1.0
-    return int(round(expected_points(_scatter()._area(rect), s) * dens))
 
 
 def layer_count(ob, layer):

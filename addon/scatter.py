@@ -113,9 +113,15 @@ def _area(rect) -> float:
 def estimate_count(target, spacing, density=1.0) -> int:
     """Expected instance count of a world-mode scatter: footprint area * 2 / (sqrt(3) spacing^2) * density."""
     _check_target(target)
+    return count_in_footprint(world_footprint(target), spacing, density)
+
+
+def count_in_footprint(rect, spacing, density=1.0) -> int:
+    """Expected instance count over the footprint ``rect`` (x0, y0, x1, y1) at ``spacing`` and a
+    constant ``density`` (a vertex group, image or attribute counts as 1)."""
     s = _check_spacing(spacing)
     d = float(density) if isinstance(density, (int, float)) else 1.0
-    return int(round(expected_points(_area(world_footprint(target)), s) * d))
+    return int(round(expected_points(_area(rect), s) * d))
 
 
 def _resolve_pointtiles(pointtiles):
