@@ -188,6 +188,30 @@ def fpo(points, *, fixed=None, allowed=None, torus: bool = True, target: float =
         "nothing to move") and ``seconds``.
     """
     t0 = time.perf_counter()
+    mov, fix, dm, allow, rng = _checked_arguments(points, fixed, allowed, torus, max_iterations, seed,
+                                                  d_max, mode, batch)
+    n = len(mov)
+    allp = np.vstack([mov, fix])
+    info = {"iterations": 0, "rounds": 0, "passes": 0, "floor_breaks": 0, "moves": 0, "proposed": 0,
+            "d_max": dm, "history": [],
+            "engine": engine}
+    if n == 0:
+        return _finished(allp, n, torus, dm, "nothing to move", info, progress, t0)
+    engine, tri = _chosen_engine(engine, torus, allp)
+    info["engine"] = engine
+    if engine == "dynamic":
+        allp, stopped = _fpo_dynamic(tri, n, allow, dm, target, max_iterations, rng, mode,
+                                     1.0 if batch is None else batch, hybrid_switch, patience,
+                                     progress, info)
+    else:
+        allp, stopped = _fpo_knn(allp, n, torus, allow, dm, target, max_iterations, rng, mode, batch,
+                                 hybrid_switch, patience, neighbours, worst_fraction, progress, info)
+    return _finished(allp, n, torus, dm, stopped, info, progress, t0)
+
+
+def _checked_arguments(points, fixed, allowed, torus, max_iterations, seed, d_max, mode, batch):
+    """Validate the arguments of :func:`fpo`; returns ``(movable points, fixed points, d_max,
+    allowed callable or None, random generator)`` or raises :class:`CornerTilesError`."""
     mov = as_points(points, name="points", min_points=0, torus=torus)
     if fixed is None:
         fix = np.zeros((0, 2))
@@ -200,8 +224,7 @@ def fpo(points, *, fixed=None, allowed=None, torus: bool = True, target: float =
     if isinstance(max_iterations, bool) or not isinstance(max_iterations, (int, float, np.integer, np.floating)) \
             or not max_iterations >= 0:
         raise CornerTilesError(f"max_iterations must be a number >= 0, got {max_iterations!r}.")
-    n, m = len(mov), len(fix)
-    total = n + m
+    total = len(mov) + len(fix)
     if total < 4:
         raise CornerTilesError(f"FPO needs at least 4 points (movable + fixed), got {total}.")
     dm = float(d_max) if d_max is not None else _d_max(total)
@@ -214,52 +237,54 @@ def fpo(points, *, fixed=None, allowed=None, torus: bool = True, target: float =
         rng = np.random.default_rng(seed)
     except (TypeError, ValueError):
         raise CornerTilesError(f"the FPO seed must be a non-negative integer, got {seed!r}.") from None
+    return mov, fix, dm, allow, rng
 
-    allp = np.vstack([mov, fix])
-    tree = _tree(allp, torus)
 
-    def own_radius(tree_, pts_):
-        d, _ = tree_.query(pts_[:n], k=2)
-        return d[:, 1]
+def _nearest_distances(tree, allp, n):
+    """Distance from each of the first ``n`` points of ``allp`` to its nearest other point."""
+    d, _ = tree.query(allp[:n], k=2)
+    return d[:, 1]
 
-    own = own_radius(tree, allp) if n else np.zeros(0)
-    nnidx = tree.query(allp[:n], k=2)[1][:, 1] if n else np.zeros(0, dtype=np.intp)
-    info = {"iterations": 0, "rounds": 0, "passes": 0, "floor_breaks": 0, "moves": 0, "proposed": 0,
-            "d_max": dm, "history": [],
-            "engine": engine}
 
-    def finish(stopped):
-        o = own_radius(_tree(allp, torus), allp) if n else np.zeros(1)
-        info.update(stopped=stopped, delta_min=float(o.min() / dm), delta_avg=float(o.mean() / dm),
-                    seconds=time.perf_counter() - t0)
-        if progress is not None:
-            progress(1.0)
-        return allp[:n].copy(), info
+def _finished(allp, n, torus, dm, stopped, info, progress, t0):
+    """The result of :func:`fpo`: the movable points and ``info`` completed with the final δX, δ̄X,
+    the reason for stopping and the time taken."""
+    o = _nearest_distances(_tree(allp, torus), allp, n) if n else np.zeros(1)
+    info.update(stopped=stopped, delta_min=float(o.min() / dm), delta_avg=float(o.mean() / dm),
+                seconds=time.perf_counter() - t0)
+    if progress is not None:
+        progress(1.0)
+    return allp[:n].copy(), info
 
-    if n == 0:
-        return finish("nothing to move")
 
+def _chosen_engine(engine, torus, allp):
+    """Resolve ``engine`` ("auto", "dynamic", "knn") for these points: ``(engine, triangulation)``,
+    the triangulation built for the dynamic engine (None for kNN)."""
     if engine not in ("auto", "dynamic", "knn"):
         raise CornerTilesError(f"unknown FPO engine {engine!r}; use 'auto', 'dynamic' or 'knn'.")
-    if engine in ("auto", "dynamic"):
-        if not torus:
-            if engine == "dynamic":
-                raise CornerTilesError("the dynamic FPO engine works on the torus only; use engine='knn'.")
-            engine = "knn"
-        else:
-            try:
-                tri = TorusTriangulation(allp)  # too sparse / degenerate sets raise here
-                engine = "dynamic"
-            except CornerTilesError:
-                if engine == "dynamic":
-                    raise
-                engine = "knn"
-    info["engine"] = engine
-    if engine == "dynamic":
-        allp, stopped = _fpo_dynamic(tri, n, allow, dm, target, max_iterations, rng, mode,
-                                     1.0 if batch is None else batch, hybrid_switch, patience,
-                                     progress, info)
-        return finish(stopped)
+    if engine == "knn":
+        return "knn", None
+    if not torus:
+        if engine == "dynamic":
+            raise CornerTilesError("the dynamic FPO engine works on the torus only; use engine='knn'.")
+        return "knn", None
+    try:
+        return "dynamic", TorusTriangulation(allp)  # too sparse / degenerate sets raise here
+    except CornerTilesError:
+        if engine == "dynamic":
+            raise
+        return "knn", None
+
+
+def _fpo_knn(allp, n, torus, allow, dm, target, max_iterations, rng, mode, batch, hybrid_switch,
+             patience, neighbours, worst_fraction, progress, info):
+    """FPO with the kNN engine (module docstring): every iteration takes the movable points (the
+    first ``n`` of ``allp``) in a random order, in rounds of ``batch`` of them plus the worst ones.
+    Returns (all points, stopped)."""
+    total = len(allp)
+    tree = _tree(allp, torus)
+    own = _nearest_distances(tree, allp, n)
+    nnidx = tree.query(allp[:n], k=2)[1][:, 1]
     kk = int(min(neighbours, total - 1))
     if kk < 3:
         raise CornerTilesError(f"FPO needs at least 3 neighbours per point, got {neighbours}.")
@@ -268,13 +293,7 @@ def fpo(points, *, fixed=None, allowed=None, torus: bool = True, target: float =
     watch = _Watch(own, info, dm, target, patience, max_iterations, progress)
     while not watch.stopped:
         use_global = mode == "global" or (mode == "hybrid" and own.mean() / dm < hybrid_switch)
-        holes = None
-        if use_global:
-            hc, hr = empty_circles(allp, torus)
-            if allow is not None and len(hc):
-                ok = _allowed_mask(allow, hc)
-                hc, hr = hc[ok], hr[ok]
-            holes = (hc, hr, np.zeros(len(hr), dtype=bool))
+        holes = _global_holes(allp, torus, allow) if use_global else None
         order = rng.permutation(n)
         for R in np.array_split(order, min(nrounds, n)):
             if total - len(R) < 3:
@@ -289,7 +308,17 @@ def fpo(points, *, fixed=None, allowed=None, torus: bool = True, target: float =
             info["rounds"] += 1
             info["moves"] += moved
         watch.done(own)
-    return finish(watch.stopped)
+    return allp, watch.stopped
+
+
+def _global_holes(allp, torus, allow):
+    """The empty circles of the whole set where points may go (kNN engine, global phase):
+    ``(centres, radii, used)``, ``used`` all False."""
+    hc, hr = empty_circles(allp, torus)
+    if allow is not None and len(hc):
+        ok = _allowed_mask(allow, hc)
+        hc, hr = hc[ok], hr[ok]
+    return hc, hr, np.zeros(len(hr), dtype=bool)
 
 
 class _Watch:
