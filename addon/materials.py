@@ -41,6 +41,7 @@ from pathlib import Path
 import bpy
 
 from ..core.errors import CornerTilesError
+from ..core.validate import tiling_mode
 from ..core.texture.tileset_io import read_tileset
 from ..shader_nodes.compat import ensure_node_tree
 from ..shader_nodes.names import fit_name
@@ -51,16 +52,10 @@ from ..shader_nodes.schema import (AUTO_KEY, GROUP_KEY, META_KEY, MODE_KEY, NODE
                                    SCENE_SETTINGS, mode_of, seed_of)
 
 
-def _mode_key(mode: str) -> str:
-    """The canonical mode name (``shader_nodes.lattice_nodes.normalize_mode``)."""
-    from ..shader_nodes.lattice_nodes import normalize_mode
-    return normalize_mode(mode)
-
-
 def index_source(mode: str, live_seed: bool = False) -> str:
     """``"nodes"`` (Math nodes, live Seed input) or ``"map"`` (index map image, seed fixed):
     the map unless ``live_seed`` is asked for or the mode is semi-stochastic (not periodic)."""
-    return "nodes" if live_seed or _mode_key(mode) == "semi-stochastic" else "map"
+    return "nodes" if live_seed or tiling_mode(mode) == "semi-stochastic" else "map"
 
 
 def check_seed(seed) -> int:
@@ -104,7 +99,7 @@ def find_tiling_group(tileset_dir: str | Path, mode: str = "deterministic", *, l
     """An existing tiling group built by Corner Tiles for this tile set folder, mode and index
     source (and seed, for an index map; probability map, semi-stochastic), or None."""
     folder = str(Path(tileset_dir).resolve())
-    mode = _mode_key(mode)
+    mode = tiling_mode(mode)
     source = index_source(mode, live_seed)
     digest = probability_digest(probability) if probability is not None else None
     for ng in bpy.data.node_groups:
@@ -116,7 +111,7 @@ def find_tiling_group(tileset_dir: str | Path, mode: str = "deterministic", *, l
 def group_name(tileset_dir: str | Path, mode: str, *, live_seed: bool = False, seed: int = 0,
                probability=None) -> str:
     """The name :func:`tiling_group` gives a new group (before making it unique)."""
-    mode = _mode_key(mode)
+    mode = tiling_mode(mode)
     tail = "live seed" if index_source(mode, live_seed) == "nodes" else f"seed {int(seed)}"
     if mode == "semi-stochastic" and probability is not None:
         tail = f"map {probability_digest(probability)[:6]}"
@@ -153,7 +148,7 @@ def tiling_group(tileset_dir: str | Path, mode: str = "deterministic", name: str
     folder = Path(tileset_dir)
     if not (folder / "tileset.json").is_file():
         raise CornerTilesError(f"{folder}: not a tile set folder (no tileset.json); build a tile set first")
-    mode = _mode_key(mode)
+    mode = tiling_mode(mode)
     seed = check_seed(seed)
     source = index_source(mode, live_seed)
     pm = _semi_probability(mode, probability)
@@ -287,7 +282,7 @@ def update_tiling_node(node: "bpy.types.ShaderNodeGroup", *, mode: str | None = 
     when none is given.
     """
     cur = tiling_node_settings(node)
-    mode = _mode_key(cur["mode"] if mode is None else mode)
+    mode = tiling_mode(cur["mode"] if mode is None else mode)
     seed = cur["seed"] if seed is None else check_seed(seed)
     live = cur["live_seed"] if live_seed is None else bool(live_seed)
     folder = Path(cur["tileset_dir"])
@@ -457,14 +452,14 @@ def add_tiling_material(target: "bpy.types.Material | bpy.types.Object", tileset
     ts = read_tileset(folder, load_images=False)  # validates the folder before any change
     meta = ts.meta
     pm = None
-    if _mode_key(mode) == "semi-stochastic":
+    if tiling_mode(mode) == "semi-stochastic":
         from .images import probability_map
 
         if extent is None and not _is_probability_map(probability):
             extent = (0.0, 0.0, scale, scale)
         pm = probability_map(probability, ts.colors, extent)
     elif probability is not None or extent is not None:
-        raise CornerTilesError(f"probability maps only steer the semi-stochastic mode, not {_mode_key(mode)}")
+        raise CornerTilesError(f"probability maps only steer the semi-stochastic mode, not {tiling_mode(mode)}")
     group = tiling_group(folder, mode, name, live_seed=live_seed, seed=seed, probability=pm)
     mat = object_material(obj) if obj is not None else target
     nt = _ensure_tree(mat)

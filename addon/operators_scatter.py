@@ -26,6 +26,7 @@ import bpy
 from bpy.props import EnumProperty, StringProperty
 
 from ..core.errors import CornerTilesError
+from ..core.formula import mode_name
 from ..core.points.hexagonal import expected_points, tile_side_factor
 from ..shader_nodes.schema import OBJECT_SCATTER
 from .messages import report_error
@@ -406,7 +407,7 @@ class CORNER_TILES_OT_scatter_add(bpy.types.Operator):
         _pushing = True  # add_scatter fills in the new layer: no updates while it does
         try:
             mod = _scatter().add_scatter(ob, instance, name=f"Scatter {instance.name}",
-                                         tiling=self.tiling.lower(), max_instances=st.instance_limit,
+                                         tiling=mode_name(self.tiling), max_instances=st.instance_limit,
                                          **kwargs)
         except (CornerTilesError, OSError) as err:
             return report_error(self, err)

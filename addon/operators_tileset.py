@@ -38,7 +38,7 @@ import bpy
 from bpy.props import BoolProperty, EnumProperty, FloatProperty, IntProperty
 
 from ..core.errors import CornerTilesError
-from ..core.formula import SEED_MAX_NODES
+from ..core.formula import SEED_MAX_NODES, mode_name
 from ..shader_nodes.schema import GROUP_KEY, META_KEY, index_source_of, is_tiling_group, mode_of
 from . import jobs, limits
 from .properties import LIVE_SEED_DESCRIPTION, LIVE_SEED_TEXT, TILING_MODE_ITEMS  # noqa: F401  (re-exported)
@@ -260,7 +260,7 @@ def finish_build(context, tileset_dir) -> "bpy.types.NodeTree":
     from .materials import tileset_colors
 
     s.tileset_colors = tileset_colors(Path(tileset_dir))
-    if mode_key(s.material_mode) == "semi-stochastic":
+    if mode_name(s.material_mode) == "semi-stochastic":
         # its group needs the probability maps: Add to Material makes it
         from .materials import remove_group_if_unused
 
@@ -269,7 +269,7 @@ def finish_build(context, tileset_dir) -> "bpy.types.NodeTree":
             remove_group_if_unused(prev)  # an earlier build's group that no node shows
         s.tileset_dir = str(tileset_dir)
         return None
-    group = _api().tiling_group(tileset_dir, s.material_mode.lower(), live_seed=s.material_live_seed,
+    group = _api().tiling_group(tileset_dir, mode_name(s.material_mode), live_seed=s.material_live_seed,
                                 seed=int(s.material_seed))
     store_metadata(group, tileset_dir)
     s.tileset_dir = str(tileset_dir)
@@ -508,11 +508,6 @@ class CORNER_TILES_OT_example_remove(bpy.types.Operator):
 PROBABILITY_IMAGE_PROPS = tuple(f"probability_image_{k}" for k in range(4))
 
 
-def mode_key(item: str) -> str:
-    """``"SEMI_STOCHASTIC"`` -> ``"semi-stochastic"`` (the API's mode names)."""
-    return item.lower().replace("_", "-")
-
-
 def probability_extent(settings, scale: float) -> tuple:
     """The lattice rectangle the scene's probability maps cover: the UV square (cells 0..scale)
     with *Fit to UV Square*, else Extent Min / Max."""
@@ -581,13 +576,14 @@ class CORNER_TILES_OT_add_to_material(bpy.types.Operator):
             if not folder.is_dir():
                 raise CornerTilesError(f"{folder}: the tile set folder is gone; build the tile set again")
             semi = {}
-            if mode_key(self.mode) == "semi-stochastic":
+            if mode_name(self.mode) == "semi-stochastic":
                 from .materials import tileset_colors
 
                 probability, extent = scene_probability(s, tileset_colors(folder), float(self.scale))
                 semi = {"probability": probability, "extent": extent}
-            node = _api().add_tiling_material(context.object, folder, mode=mode_key(self.mode), scale=float(self.scale),
-                                              seed=int(self.seed), live_seed=bool(self.live_seed), **semi)
+            node = _api().add_tiling_material(context.object, folder, mode=mode_name(self.mode),
+                                              scale=float(self.scale), seed=int(self.seed),
+                                              live_seed=bool(self.live_seed), **semi)
         except (CornerTilesError, OSError) as err:
             return report_error(self, err)
         prev, s.node_group = s.node_group, node.node_tree
@@ -638,7 +634,7 @@ class CORNER_TILES_OT_set_tiling_mode(_TilingNodeOperator, bpy.types.Operator):
 
     def execute(self, context):
         node = active_tiling_node(context)
-        mode = mode_key(self.mode)
+        mode = mode_name(self.mode)
         if mode_of(node.node_tree) == mode:
             return {"FINISHED"}
         semi = {}

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import bpy
 
-from ..core.formula import SEED_MAX_NODES
+from ..core.formula import SEED_MAX_NODES, mode_name
 from ..shader_nodes.schema import OBJECT_SCATTER, index_source_of, mode_of, seed_of
 from . import jobs, operators_scatter, operators_tileset, preferences
 
@@ -171,7 +171,7 @@ class CORNER_TILES_PT_material(_ShaderEditorTabPanel, bpy.types.Panel):
             row = box.row(align=True)
             for key, text, _desc in operators_tileset.TILING_MODE_ITEMS:
                 sub = row.row(align=True)
-                sub.enabled = mode != operators_tileset.mode_key(key)
+                sub.enabled = mode != mode_name(key)
                 sub.operator("corner_tiles.set_tiling_mode", text=text).mode = key
             if mode == "semi-stochastic":
                 box.label(text="Colors follow its probability map (packed in the group)", icon="IMAGE_DATA")

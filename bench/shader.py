@@ -207,7 +207,7 @@ def render_times() -> None:
         return tex.outputs["Color"]
 
     variants = [("plain Image Texture (repeat)", None, "-", "-")]
-    for mode in [m for m in sn.available_modes() if m != "semi-stochastic"]:
+    for mode in [m for m in sn.MODES if m != "semi-stochastic"]:
         for source in ("nodes", "map"):
             t0 = time.perf_counter()
             try:

@@ -135,7 +135,21 @@ def to_color(ops, h, colors: int):
 
 # ----------------------------------------------------------------------------- color functions
 
-MODES = ("stochastic", "deterministic", "semi")
+#: The corner-color modes, each by its one name everywhere: core, CLI, node trees, add-on, saved files.
+MODES = ("deterministic", "stochastic", "semi-stochastic")
+#: Other spellings accepted on input (after lower-casing and ``_`` -> ``-``): the short CLI form ``semi``
+#: and the Blender enum identifier ``SEMI_STOCHASTIC``.
+MODE_ALIASES = {"semi": "semi-stochastic"}
+
+
+def mode_name(mode) -> str | None:
+    """The one name of a corner-color mode (``"SEMI_STOCHASTIC"``, ``"semi"`` -> ``"semi-stochastic"``),
+    or None when ``mode`` names none. :func:`core.validate.tiling_mode` raises the user-facing error."""
+    if not isinstance(mode, str):
+        return None
+    m = mode.strip().lower().replace("_", "-")
+    m = MODE_ALIASES.get(m, m)
+    return m if m in MODES else None
 STREAM_STOCHASTIC, STREAM_DETERMINISTIC, STREAM_SEMI = 0, 1, 2
 
 
@@ -310,16 +324,19 @@ def semi_color(ops, i, j, colors: int, seed, weights):
 
 
 def corner_color(ops, i, j, colors: int, mode: str, seed, weights=None):
-    """The color distribution function of ``mode`` at lattice point(s) (i, j)."""
+    """The color distribution function of ``mode`` (any spelling :func:`mode_name` accepts) at lattice
+    point(s) (i, j)."""
+    name = mode_name(mode)
+    if name is None:
+        raise ValueError(f"unknown mode {mode!r}")
+    mode = name
     if mode == "stochastic":
         return stochastic_color(ops, i, j, colors, seed)
     if mode == "deterministic":
         return deterministic_color(ops, i, j, colors, seed)
-    if mode == "semi":
-        if weights is None:
-            raise ValueError("semi-stochastic colors need weights")
-        return semi_color(ops, i, j, colors, seed, weights)
-    raise ValueError(f"unknown mode {mode!r}")
+    if weights is None:
+        raise ValueError("semi-stochastic colors need weights")
+    return semi_color(ops, i, j, colors, seed, weights)
 
 
 # ----------------------------------------------------------------------------- tiles

@@ -11,7 +11,7 @@ Modes:
 * ``"stochastic"``: an i.i.d.-like uniform color per point (integer hash, period 2039 cells).
 * ``"deterministic"``: ours, in the spirit of the thesis' deterministic tilings: corner colors
   spread evenly with small same-color clusters and no local repetition (see docs/tiling.md).
-* ``"semi"``: semi-stochastic: colors drawn with per-point probabilities from a
+* ``"semi-stochastic"`` (also spelled ``"semi"``): colors drawn with per-point probabilities from a
   :class:`ProbabilityMap` (or a callable), by inverse-CDF sampling of a per-point hash.
 """
 
@@ -21,7 +21,7 @@ from typing import Callable
 
 import numpy as np
 
-from . import formula
+from . import formula, validate
 from .errors import CornerTilesError
 from .tiles import check_colors, pruned_tile_set
 
@@ -30,19 +30,13 @@ WEIGHT_LEVELS = 255  # probabilities are quantised to k/255 (what 8-bit maps and
 
 
 def check_seed(seed) -> int:
-    try:
-        s = int(seed)
-    except (TypeError, ValueError):
-        raise CornerTilesError(f"the seed must be a whole number, not {seed!r}") from None
-    if s != seed or not 0 <= s <= formula.SEED_MAX_CORE:
-        raise CornerTilesError(f"the seed must be a whole number from 0 to {formula.SEED_MAX_CORE}, not {seed}")
-    return s
+    """A core seed (:func:`core.validate.seed`)."""
+    return validate.seed(seed, "the seed")
 
 
 def check_mode(mode: str) -> str:
-    if mode not in MODES:
-        raise CornerTilesError(f"unknown tiling mode {mode!r}; use one of {', '.join(MODES)}")
-    return mode
+    """The one name of a tiling mode (:func:`core.validate.tiling_mode`)."""
+    return validate.tiling_mode(mode, "the tiling mode")
 
 
 class ProbabilityMap:
@@ -131,12 +125,12 @@ def corner_colors(i, j, colors: int, mode: str = "deterministic", seed: int = 0,
                   probability: ProbabilityMap | Callable | None = None) -> np.ndarray:
     """Corner color at lattice point(s) (i, j); any integers, any broadcastable shapes."""
     c = check_colors(colors)
-    check_mode(mode)
+    mode = check_mode(mode)
     s = np.int64(check_seed(seed))
     ii = np.asarray(i, dtype=np.int64)
     jj = np.asarray(j, dtype=np.int64)
     ii, jj = np.broadcast_arrays(ii, jj)
-    weights = _weights_at(probability, ii, jj, c) if mode == "semi" else None
+    weights = _weights_at(probability, ii, jj, c) if mode == "semi-stochastic" else None
     return np.asarray(formula.corner_color(formula.NP, ii, jj, c, mode, s, weights), dtype=np.int64)
 
 
@@ -149,6 +143,7 @@ def corner_grid(i0: int, j0: int, width: int, height: int, colors: int, mode: st
     """
     _check_size(width, height)
     check_origin(i0, j0, width, height)
+    mode = check_mode(mode)
     nx, ny = width + 1, height + 1
     band = max(1, BAND_POINTS // nx)  # rows per band: arrays that fit the CPU cache
     return np.concatenate([_corner_rows(i0, j0 + r, nx, min(band, ny - r), colors, mode, seed, probability)

@@ -3,25 +3,38 @@
 
 from __future__ import annotations
 
+import argparse
 import sys
 from pathlib import Path
 
 import numpy as np
 
 from .errors import CornerTilesError
+from .formula import MODES, mode_name
 from .tiles import check_colors
+
+
+def mode_argument(name_of, names):
+    """An argparse ``type`` for a mode option: ``name_of(text)`` gives the one name or None."""
+    def mode(text):
+        m = name_of(text)
+        if m is None:
+            raise argparse.ArgumentTypeError(f"unknown mode {text!r}; choose one of {', '.join(names)}")
+        return m
+    return mode
 
 
 def add_parser(sub) -> None:
     p = sub.add_parser("tiling", help="evaluate a color distribution function on a lattice window")
     p.add_argument("--colors", type=int, required=True, help="number of corner colors C (2..8)")
-    p.add_argument("--mode", choices=["stochastic", "deterministic", "semi"], default="deterministic")
+    p.add_argument("--mode", type=mode_argument(mode_name, MODES), default="deterministic",
+                   help=f"corner-color mode: {', '.join(MODES)} (semi-stochastic may be written semi)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--origin", type=int, nargs=2, default=(0, 0), metavar=("I", "J"))
     p.add_argument("--size", type=int, nargs=2, required=True, metavar=("W", "H"))
     p.add_argument("--what", choices=["corners", "tiles"], default="tiles")
     p.add_argument("--probability", nargs="+", metavar="IMG",
-                   help="semi mode: one grayscale image per color, stretched over the window")
+                   help="semi-stochastic mode: one grayscale image per color, stretched over the window")
     p.add_argument("--out", required=True, help="output .npy (row = j, column = i, from the origin); - for stdout")
     p.add_argument("--no-clobber", action="store_true", help="refuse to replace an existing output")
     p.set_defaults(func=run_tiling)
@@ -62,27 +75,26 @@ def load_probability_images(paths, shape_hint=None) -> np.ndarray:
 
 def run_tiling(args) -> int:
     from .atomic import check_output, info_stream
-    from .lattice import ProbabilityMap, check_mode, check_seed, corner_grid, tile_grid
+    from .lattice import ProbabilityMap, check_seed, corner_grid, tile_grid
 
     if args.out != "-" and Path(args.out).suffix.lower() != ".npy":
         raise CornerTilesError(f"--out must be a .npy file, not {args.out}")
     target = check_output(args.out, no_clobber=args.no_clobber, allow_stdout=True)
     c = check_colors(args.colors)
-    check_mode(args.mode)
     check_seed(args.seed)
     w, h = args.size
     if w <= 0 or h <= 0:
         raise CornerTilesError(f"--size must be positive, not {w} {h}")
     i0, j0 = args.origin
     prob = None
-    if args.mode == "semi":
+    if args.mode == "semi-stochastic":
         if not args.probability:
-            raise CornerTilesError("--mode semi needs --probability with one image per color")
+            raise CornerTilesError("--mode semi-stochastic needs --probability with one image per color")
         if len(args.probability) != c:
             raise CornerTilesError(f"--probability needs {c} images (one per color), got {len(args.probability)}")
         prob = ProbabilityMap(load_probability_images(args.probability), (i0, j0, i0 + w + 1, j0 + h + 1))
     elif args.probability:
-        raise CornerTilesError("--probability only applies to --mode semi")
+        raise CornerTilesError("--probability only applies to --mode semi-stochastic")
     fn = corner_grid if args.what == "corners" else tile_grid
     arr = fn(i0, j0, w, h, c, args.mode, args.seed, prob)
     _save_npy(target, arr.astype(np.int32))

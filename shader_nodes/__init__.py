@@ -7,13 +7,13 @@ Public API (importing this package does not import bpy; the builders do when cal
 * :func:`build_tile_index_nodes` -- lattice cell (i, j) -> tile index, for any node tree
   (the geometry-nodes scatter reuses it).
 * :class:`NodeOps` -- the ``core.formula`` ops backend that emits Math nodes.
-* :func:`available_modes`, :func:`cell_tile_index` -- the modes core provides; the same index on any
+* :data:`MODES`, :func:`cell_tile_index` -- the corner-color modes; the same index on any
   backend (``core.formula.NP`` for numpy).
 """
 
-from .lattice_nodes import available_modes, build_tile_index_nodes, cell_tile_index, color_function
+from .lattice_nodes import MODES, build_tile_index_nodes, cell_tile_index, color_function
 from .ops import NodeOps
 from .tiling_group import build_tiling_group
 
-__all__ = ["NodeOps", "available_modes", "build_tile_index_nodes", "build_tiling_group",
+__all__ = ["MODES", "NodeOps", "build_tile_index_nodes", "build_tiling_group",
            "cell_tile_index", "color_function"]

@@ -9,7 +9,7 @@ mode, :func:`deterministic_color_nodes`), which is how the scatter reuses it.
 
 from __future__ import annotations
 
-from ..core import formula
+from ..core import formula, validate
 from ..core.errors import CornerTilesError
 from ..core.tiles import check_colors
 from .ops import NodeOps, NodeValue
@@ -18,28 +18,12 @@ from .schema import SCALE_KEY
 COORD_LIMIT_NODES = formula.COORD_LIMIT_NODES  # |i|, |j| node math evaluates exactly (core.formula)
 SEED_MAX_NODES = formula.SEED_MAX_NODES
 
-MODES = ("deterministic", "stochastic", "semi-stochastic")
-_CORE_MODE = {"deterministic": "deterministic", "stochastic": "stochastic", "semi-stochastic": "semi",
-              "semi": "semi"}
+MODES = formula.MODES
 
 
 def normalize_mode(mode: str) -> str:
-    m = str(mode).lower().replace("_", "-")
-    if m not in _CORE_MODE:
-        raise CornerTilesError(f"unknown color mode {mode!r}; choose one of {', '.join(MODES)}")
-    return "semi-stochastic" if m == "semi" else m
-
-
-def available_modes() -> list[str]:
-    """The color distribution modes that ``core.formula`` provides right now."""
-    out = []
-    for mode in MODES:
-        try:
-            color_function(mode, 2, weights_fn=(lambda ops, i, j: [1, 1]))
-        except CornerTilesError:
-            continue
-        out.append(mode)
-    return out
+    """The one name of a color mode (:func:`core.validate.tiling_mode`)."""
+    return validate.tiling_mode(mode, "the color mode")
 
 
 def color_function(mode: str, colors: int, seed=0, weights_fn=None):
@@ -50,17 +34,13 @@ def color_function(mode: str, colors: int, seed=0, weights_fn=None):
     """
     c = check_colors(colors)
     mode = normalize_mode(mode)
-    core_mode = _CORE_MODE[mode]
-    entry = getattr(formula, "corner_color", None)
-    if entry is None or core_mode not in getattr(formula, "MODES", ()):
-        raise CornerTilesError(f"the {mode} color mode is not available in core.formula yet")
-    if core_mode == "semi" and weights_fn is None:
+    if mode == "semi-stochastic" and weights_fn is None:
         raise CornerTilesError("the semi-stochastic mode needs a color probability map (weights)")
 
     def bind(ops):
         def color_fn(i, j):
-            w = weights_fn(ops, i, j) if core_mode == "semi" else None
-            return entry(ops, i, j, c, core_mode, seed, weights=w)
+            w = weights_fn(ops, i, j) if mode == "semi-stochastic" else None
+            return formula.corner_color(ops, i, j, c, mode, seed, weights=w)
         return color_fn
     return bind
 
@@ -98,7 +78,6 @@ def build_tile_index_nodes(tree, i_socket, j_socket, colors: int, mode: str = "s
     j = ops.input(j_socket, -coord_limit, coord_limit)
     seed = _seed_value(ops, seed_socket)
     if normalize_mode(mode) == "deterministic":
-        color_function(mode, colors)  # fails early if core lacks it
         color_fn = deterministic_color_nodes(ops, check_colors(colors), seed)
         t = formula.cell_tile_index(ops, i, j, check_colors(colors), color_fn)
     else:
@@ -176,19 +155,19 @@ def index_map(colors: int, mode: str, seed: int):
     """
     from ..core import lattice
 
-    core_mode = _CORE_MODE[normalize_mode(mode)]
-    if core_mode == "semi":
+    mode = normalize_mode(mode)
+    if mode == "semi-stochastic":
         raise CornerTilesError("the index map cannot hold semi-stochastic tilings (their colors are not periodic)")
     p = formula.P
     c = check_colors(colors)
     seed = lattice.check_seed(seed)
-    if not is_periodic(c, core_mode, seed):
+    if not is_periodic(c, mode, seed):
         raise CornerTilesError(f"the {mode} tiling of core.formula is not periodic with period {p}, so an "
                                "index map cannot hold it; use index_source='nodes'")
-    return lattice.tile_grid(0, 0, p, p, c, core_mode, seed)
+    return lattice.tile_grid(0, 0, p, p, c, mode, seed)
 
 
-def is_periodic(colors: int, core_mode: str, seed: int, samples: int = 4096) -> bool:
+def is_periodic(colors: int, mode: str, seed: int, samples: int = 4096) -> bool:
     """Check on random lattice points that the tiling repeats with period P in i and in j."""
     import numpy as np
 
@@ -196,9 +175,9 @@ def is_periodic(colors: int, core_mode: str, seed: int, samples: int = 4096) -> 
 
     rng = np.random.default_rng(12345)
     i, j = rng.integers(-COORD_LIMIT_NODES, COORD_LIMIT_NODES - formula.P, (2, samples))
-    base = lattice.cell_tiles(i, j, colors, core_mode, seed)
-    return bool(np.array_equal(base, lattice.cell_tiles(i + formula.P, j, colors, core_mode, seed))
-                and np.array_equal(base, lattice.cell_tiles(i, j + formula.P, colors, core_mode, seed)))
+    base = lattice.cell_tiles(i, j, colors, mode, seed)
+    return bool(np.array_equal(base, lattice.cell_tiles(i + formula.P, j, colors, mode, seed))
+                and np.array_equal(base, lattice.cell_tiles(i, j + formula.P, colors, mode, seed)))
 
 
 def make_index_map_image(bpy, name: str, colors: int, mode: str, seed: int):

@@ -8,7 +8,8 @@ breaks files saved by earlier releases. Such a change bumps :data:`SCHEMA_VERSIO
 ``tests/data/make_schema_blend.py`` makes a new reference file; the old one keeps being tested).
 
 Writers and readers import the names from here (``shader_nodes`` and ``addon``; ``core`` writes no
-Blender data). This module imports neither bpy nor anything else, so any layer may use it.
+Blender data). This module imports no bpy, only ``core.formula`` (for the mode names), so any layer
+above core may use it.
 
 Version history:
 
@@ -18,6 +19,8 @@ Version history:
 """
 
 from __future__ import annotations
+
+from ..core import formula
 
 SCHEMA_VERSION = 1
 #: on tiling groups and scatter groups: the :data:`SCHEMA_VERSION` they were written with (int)
@@ -46,7 +49,7 @@ AUTO_KEY = "corner_tiles_auto_name"
 META_KEY = "corner_tiles_tileset_json"
 
 INDEX_SOURCES = ("nodes", "map")
-MODES = ("deterministic", "stochastic", "semi-stochastic")
+MODES = formula.MODES  # the one vocabulary (core.formula)
 
 # ----------------------------------------------------------------------------- images of tiling groups
 

@@ -168,7 +168,7 @@ def test_tile_index_bake_is_exact(bpy_clean, tilesets, colors):
     # lattice coordinates i in [-48, 16), j in [-1312, -1248): negative and far from the origin
     uv0 = (-0.75, -20.5)
     ob = _plane(bpy, uv0, (uv0[0] + 1, uv0[1] + 1))
-    modes = [m for m in sn.available_modes() if m != "semi-stochastic"]
+    modes = [m for m in sn.MODES if m != "semi-stochastic"]
     assert "stochastic" in modes
     checked = 0
     for mode in modes:
@@ -202,7 +202,7 @@ def test_pixels_match_the_cpu_preview(bpy_clean, tilesets, colors):
 
     bpy = bpy_clean
     cells, k, seed = 16, 8, 5
-    mode = sn.available_modes()[0]
+    mode = sn.MODES[0]
     group = sn.build_tiling_group(tilesets[colors], mode=mode)
     ob = _plane(bpy)
     tiles = expected_tiles(colors, mode, seed, (0, 0), cells, cells, 1)  # rows south -> north
@@ -504,7 +504,7 @@ def test_tile_index_is_exact_in_eevee(bpy_clean, tilesets, tmp_path):
     """The same node math on the GPU path (EEVEE, GLSL): a Raw render of Tile Index equals core."""
     bpy = bpy_clean
     colors, cells, k, seed = 3, 64, 4, 123
-    mode = sn.available_modes()[0]
+    mode = sn.MODES[0]
     group = sn.build_tiling_group(tilesets[colors], mode=mode)
     uv0 = (-0.75, -20.5)
     ob = _plane(bpy, uv0, (uv0[0] + 1, uv0[1] + 1))

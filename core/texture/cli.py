@@ -10,6 +10,8 @@ import sys
 from pathlib import Path
 
 from ..errors import CornerTilesError
+from ..tiling_cli import mode_argument
+from .preview import MODES as PREVIEW_MODES, preview_mode
 
 
 class _Ordered(argparse.Action):
@@ -49,9 +51,10 @@ def add_parser(subparsers) -> None:
     v.add_argument("dir", metavar="DIR")
     v.add_argument("--cells", type=int, nargs=2, default=(8, 8), metavar=("W", "H"))
     v.add_argument("--scale", type=int, default=64, metavar="K", help="output pixels per cell")
-    v.add_argument("--mode", choices=("deterministic", "stochastic", "periodic", "semi"), default="deterministic")
+    v.add_argument("--mode", type=mode_argument(preview_mode, PREVIEW_MODES), default="deterministic",
+                   help=f"{', '.join(PREVIEW_MODES)} (semi-stochastic may be written semi)")
     v.add_argument("--probability", nargs="+", metavar="IMG",
-                   help="semi mode: one grayscale image per color, stretched over the preview window")
+                   help="semi-stochastic mode: one grayscale image per color, stretched over the preview window")
     v.add_argument("--seed", type=int, default=0)
     v.add_argument("--origin", type=int, nargs=2, default=(0, 0), metavar=("I", "J"))
     v.add_argument("--filter", choices=("nearest", "bilinear"), default="nearest")
@@ -152,17 +155,17 @@ def _preview(args) -> int:
     target = check_output(args.out, no_clobber=args.no_clobber, allow_stdout=True)
     ts = read_tileset(args.dir)
     prob = None
-    if args.mode == "semi":
+    if args.mode == "semi-stochastic":
         from ..lattice import ProbabilityMap
         from ..tiling_cli import load_probability_images
 
         if not args.probability or len(args.probability) != ts.colors:
-            raise CornerTilesError(f"--mode semi needs --probability with one image per color "
+            raise CornerTilesError(f"--mode semi-stochastic needs --probability with one image per color "
                                    f"({ts.colors} for this tile set)")
         (i0, j0), (w, h) = args.origin, args.cells
         prob = ProbabilityMap(load_probability_images(args.probability), (i0, j0, i0 + w + 1, j0 + h + 1))
     elif args.probability:
-        raise CornerTilesError("--probability only applies to --mode semi")
+        raise CornerTilesError("--probability only applies to --mode semi-stochastic")
     img = render(ts, cells=tuple(args.cells), origin=tuple(args.origin), px_per_cell=args.scale,
                  mode=args.mode, seed=args.seed, filter=args.filter, channel=args.channel, probability=prob)
     depth = next(ch["bit_depth"] for ch in ts.meta["channels"] if ch["name"] == args.channel)

@@ -35,9 +35,16 @@ from __future__ import annotations
 import numpy as np
 
 from ..errors import CornerTilesError
+from ..formula import mode_name
 from .tileset_io import TileSet, read_tileset
 
-MODES = ("deterministic", "stochastic", "periodic", "semi")
+#: The corner-color modes of ``core.formula`` and, for comparison, ``periodic`` (one tile everywhere).
+MODES = ("deterministic", "stochastic", "semi-stochastic", "periodic")
+
+
+def preview_mode(mode) -> str | None:
+    """The one name of a preview mode (``core.formula.mode_name`` spellings, or ``periodic``), or None."""
+    return "periodic" if isinstance(mode, str) and mode.strip().lower() == "periodic" else mode_name(mode)
 FILTERS = ("nearest", "bilinear")
 
 
@@ -49,12 +56,14 @@ def tile_grid_for(tileset: TileSet, cells, origin, mode: str, seed: int, probabi
     """(H, W) tile indices, array row = j - j0 (row 0 = south)."""
     w, h = (int(v) for v in cells)
     i0, j0 = (int(v) for v in origin)
-    if mode not in MODES:
+    name = preview_mode(mode)
+    if name is None:
         raise CornerTilesError(f"unknown preview mode {mode!r}; use one of {', '.join(MODES)}")
+    mode = name
     if mode == "periodic":
         return np.zeros((h, w), np.int64)
     from ..lattice import tile_grid
-    if mode == "semi":
+    if mode == "semi-stochastic":
         return np.asarray(tile_grid(i0, j0, w, h, tileset.colors, mode, seed, probability=probability), np.int64)
     return np.asarray(tile_grid(i0, j0, w, h, tileset.colors, mode, seed), np.int64)
 
