@@ -49,21 +49,19 @@ def add_parser(sub) -> None:
 
 
 def load_probability_images(paths, shape_hint=None) -> np.ndarray:
-    from skimage import io
+    """(C, H, W) float64 weights, one grayscale image per color (RGB: the mean of R, G, B; alpha is
+    ignored), read by the one image reader :func:`core.texture.imageio.read_image`."""
+    from .texture.imageio import read_image
 
     imgs = []
     for path in paths:
         if not Path(path).is_file():
             raise CornerTilesError(f"probability image {path}: no such file")
         try:
-            img = np.asarray(io.imread(path), dtype=np.float64)
-        except Exception:  # any decoder failure is the file's fault
-            raise CornerTilesError(f"probability image {path}: not a readable image") from None
-        if img.ndim == 3:
-            img = img[..., :3].mean(axis=2) if img.shape[2] >= 3 else img[..., 0]
-        if img.ndim != 2:
-            raise CornerTilesError(f"probability image {path}: not a 2-D image")
-        imgs.append(img)
+            img = read_image(path).astype(np.float64)
+        except CornerTilesError as exc:
+            raise CornerTilesError(f"probability image {exc}") from None
+        imgs.append(img[..., :3].mean(axis=2) if img.shape[2] >= 3 else img[..., 0])
     shapes = {im.shape for im in imgs}
     if len(shapes) > 1:
         raise CornerTilesError(

@@ -107,6 +107,8 @@ def read_image(path) -> np.ndarray:
     if path.suffix.lower() not in SUFFIXES:
         raise FormatError(f"{path}: unsupported image type {path.suffix!r} (use PNG, JPEG or TIFF)")
     try:
+        if path.stat().st_size == 0:
+            raise FormatError(f"{path}: the file is empty, not a readable image")
         hdr = _png_header(path)
     except OSError as exc:
         raise FormatError(f"{path}: cannot be read ({exc.strerror or exc})") from None
