@@ -305,549 +305,797 @@ def build_tileset(examples, colors: int | None = None, tile_size: int | None = N
     with stages "read", "corners", "edges", "tiles", "atlas", "write" and fractions in [0, 1].
     ``no_clobber``: refuse an existing ``out`` (checked before the build and again when writing).
     """
-    t0 = time.perf_counter()
+    started = time.perf_counter()
     report = progress or (lambda stage, fraction: None)
-    c = check_colors(DEFAULT_COLORS if colors is None else colors, 2, MAX_TEXTURE_COLORS)
+    n_colors = check_colors(DEFAULT_COLORS if colors is None else colors, 2, MAX_TEXTURE_COLORS)
     if tile_size is None:
-        if not examples:
-            raise CornerTilesError("at least one example image is needed")
-        examples = [e if isinstance(e, Example) else load_example(e) for e in examples]
+        examples = _as_examples(examples)
         tile_size = default_tile_size(examples)
+    plan = _check_parameters(n_colors, tile_size, gutter, seed, assign, overlap, margin, cut_band, candidates,
+                             corner_square, (("balance", balance), ("cover_weight", cover_weight),
+                                             ("coverage_bias", coverage_bias), ("structure_weight", structure_weight),
+                                             ("heal", heal)))
+    if out is not None:
+        check_output(out, no_clobber=no_clobber)
+
+    report("read", 0.0)
+    exs = _as_examples(examples)
+    names = _check_examples(exs, plan)
+    rng = np.random.default_rng(int(seed))
+    work, n_color = _work_images(exs, structure_weight)
+    report("read", 1.0)
+
+    # structure: with one example whose courses repeat every p px, and a tile size that is a
+    # multiple of p, every patch is taken at the same phase, so the courses continue across cuts
+    # and tile borders (the first corner patch sets the phase)
+    periods = structure_periods(exs[0]) if (len(exs) == 1 and structure) else (0, 0)
+    period = tuple(p if p and plan.tile % p == 0 else 0 for p in periods)
+
+    corner_src, phase = _choose_corner_patches(work, n_color, plan, rng, period, report)
+    seam_h, seam_v = _edge_seams(work, corner_src, plan, report)
+    example_of_color = np.arange(plan.colors) % len(exs)
+    layout = _edge_layout(plan, edge_patches, corner_square)
+    edge_src, edge_cut = _choose_edge_patches(work, corner_src, plan, layout, period, phase, example_of_color, report)
+    tile_maps, centre_src, base_region, centre_inside, search = _build_tiles(
+        work, n_color, plan, (seam_h, seam_v), corner_src, layout, edge_src, edge_cut, example_of_color, period,
+        phase, rng, (coverage_bias, cover_weight, balance), report)
+
+    packing = np.asarray(get_packing(plan.colors))
+    source_map = _lay_out(tile_maps, packing, plan.gutter)
+    report("atlas", 0.3)
+    images, channels = {}, []
+    heal_geo = _heal_geometry(centre_inside, heal) if heal > 0 else None
+    for k, name in enumerate(["color"] + names):
+        images[name], entry = _channel_image(name, exs, source_map, tile_maps, base_region, heal_geo, plan, packing,
+                                             heal)
+        channels.append(entry)
+        report("atlas", 0.3 + 0.7 * (k + 1) / (len(names) + 1))
+    n_cells = plan.colors * plan.colors
+    cell = plan.tile + 2 * plan.gutter
+    meta = {
+        "format": FORMAT, "version": VERSION, "colors": plan.colors, "tile_size": plan.tile, "gutter": plan.gutter,
+        "cell_size": cell, "packing": packing.tolist(), "atlas_size": [n_cells * cell, n_cells * cell],
+        "channels": channels,
+        "sources": [{"file": Path(e.name).name, "size": [int(e.size[0]), int(e.size[1])], "sha256": e.sha256}
+                    for e in exs],
+        "seed": int(seed),
+        "method": {
+            "name": "corner-patch quilting (Efros-Freeman min-error cuts)",
+            "overlap": plan.overlap, "margin": plan.margin, "corner_patch_size": plan.corner_size,
+            "centre_patch_size": plan.centre_size,
+            "coverage_bias": coverage_bias,
+            "structure_weight": structure_weight, "assign": assign,
+            "corner_patches": [{"color": k, "example": int(corner_src[k, 0]), "x": int(corner_src[k, 2]),
+                                "y": int(corner_src[k, 1])} for k in range(plan.colors)],
+            "centre_patches_per_example": search.counts.tolist(),
+            "cut_band": int(plan.cut_band), "candidates": plan.candidates, "balance": balance,
+            "cover_weight": cover_weight,
+            "edge_patches": ({"strip": layout.half_width, "corner": layout.corner, "overlap": layout.overlap}
+                             if layout.enabled else None),
+            "heal": float(heal),
+            "structure_period": [int(p) for p in periods], "structure_aligned": bool(any(period)),
+            "build_seconds": round(time.perf_counter() - started, 3),
+        },
+        "created_by": f"corner-tiles {_version()}",
+    }
+    ts = TileSet(meta=meta, images=images, source_map=source_map)
+    ts.tile_maps = tile_maps            # (C^4, T, T, 3) source map per tile (for tests / analysis)
+    ts.seams = {"h": seam_h, "v": seam_v, "corner_src": corner_src, "centre_src": centre_src,
+                "edge_src": edge_src if layout.enabled else None, "edge_cut": edge_cut if layout.enabled else None}
+    if out is not None:
+        report("write", 0.0)
+        write_tileset(ts, out, no_clobber=no_clobber)
+        report("write", 1.0)
+    return ts
+
+
+@dataclass(frozen=True)
+class _Plan:
+    """The checked build parameters and the tile geometry derived from them (all sizes in px)."""
+
+    colors: int
+    tile: int
+    gutter: int
+    overlap: int          # width of the band where two corner patches meet across a tile edge
+    margin: int           # border strip of the tile that the centre patch leaves alone
+    seam_band_start: int  # first column/row of the edge-seam band: tile / 2 - overlap / 2
+    corner_size: int      # side of a corner patch: tile + overlap
+    centre_size: int      # side of the centre patch: tile - 2 * margin
+    cut_band: int         # the centre patch's cuts run in a band this wide along its border
+    candidates: int
+    assign: str
+
+    @property
+    def centre(self) -> slice:
+        """The rows (and columns) of a tile that the centre patch covers."""
+        return slice(self.margin, self.tile - self.margin)
+
+
+def _check_parameters(colors, tile_size, gutter, seed, assign, overlap, margin, cut_band, candidates,
+                      corner_square, numbers) -> _Plan:
+    """The :class:`_Plan` of a build, or the :class:`CornerTilesError` that names the first bad
+    parameter (``colors`` already checked; ``numbers``: (name, value) pairs that must be >= 0)."""
     try:
-        T = int(tile_size)
+        tile = int(tile_size)
     except (TypeError, ValueError):
         raise CornerTilesError(f"the tile size must be a whole number of pixels, not {tile_size!r}") from None
-    if T != tile_size or T < MIN_TILE or T % 2:
+    if tile != tile_size or tile < MIN_TILE or tile % 2:
         raise CornerTilesError(f"the tile size must be an even number of pixels, at least {MIN_TILE}, not {tile_size}")
-    G = int(gutter)
-    if G != gutter or G < 0 or G > T:
-        raise CornerTilesError(f"the gutter must be between 0 and the tile size ({T} px), not {gutter}")
+    gutter_px = int(gutter)
+    if gutter_px != gutter or gutter_px < 0 or gutter_px > tile:
+        raise CornerTilesError(f"the gutter must be between 0 and the tile size ({tile} px), not {gutter}")
     if not 0 <= int(seed) < 2 ** 32:
         raise CornerTilesError(f"the seed must be a 32-bit unsigned integer, not {seed}")
     if assign not in ("balanced", "by-color"):
         raise CornerTilesError(f'assign must be "balanced" or "by-color", not {assign!r}')
-    ov = default_overlap(T) if overlap is None else int(overlap)
-    m = default_margin(T) if margin is None else int(margin)
-    if ov < 2 or ov % 2 or ov > T // 2:
-        raise CornerTilesError(f"the overlap must be even and between 2 and {T // 2} px, not {ov}")
-    b0 = T // 2 - ov // 2           # first column/row of the edge-seam band
-    w = b0 - m                      # width of the centre patch's cut ring
-    if m < 1 or w < 2:
-        raise CornerTilesError(f"the margin {m} px leaves no room for the centre patch cut in a {T} px tile")
-    S = T + ov                      # corner patch size
-    cut_band = default_cut_band(T) if cut_band is None else int(cut_band)
+    overlap = default_overlap(tile) if overlap is None else int(overlap)
+    margin = default_margin(tile) if margin is None else int(margin)
+    if overlap < 2 or overlap % 2 or overlap > tile // 2:
+        raise CornerTilesError(f"the overlap must be even and between 2 and {tile // 2} px, not {overlap}")
+    seam_band_start = tile // 2 - overlap // 2
+    ring_width = seam_band_start - margin     # room for the centre patch's cuts inside the margin
+    if margin < 1 or ring_width < 2:
+        raise CornerTilesError(f"the margin {margin} px leaves no room for the centre patch cut in a {tile} px tile")
+    cut_band = default_cut_band(tile) if cut_band is None else int(cut_band)
     if cut_band < 2:
         raise CornerTilesError(f"the cut band must be at least 2 px, not {cut_band}")
-    n_cand = int(candidates)
-    if n_cand != candidates or n_cand < 1:
+    n_candidates = int(candidates)
+    if n_candidates != candidates or n_candidates < 1:
         raise CornerTilesError(f"candidates must be a whole number of at least 1, not {candidates}")
     if corner_square is not None and (int(corner_square) != corner_square or corner_square < 0):
         raise CornerTilesError(f"the corner square must be a whole number of pixels >= 0, not {corner_square}")
-    for name, v in (("balance", balance), ("cover_weight", cover_weight), ("coverage_bias", coverage_bias),
-                    ("structure_weight", structure_weight), ("heal", heal)):
-        if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
-            raise CornerTilesError(f"{name} must be a number >= 0, not {v!r}")
-    L = T - 2 * m                   # centre patch size
+    for name, value in numbers:
+        if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0):
+            raise CornerTilesError(f"{name} must be a number >= 0, not {value!r}")
+    return _Plan(colors=colors, tile=tile, gutter=gutter_px, overlap=overlap, margin=margin,
+                 seam_band_start=seam_band_start, corner_size=tile + overlap, centre_size=tile - 2 * margin,
+                 cut_band=min(ring_width, cut_band), candidates=n_candidates, assign=assign)
 
-    if out is not None:
-        check_output(out, no_clobber=no_clobber)
-    report("read", 0.0)
+
+def _as_examples(examples) -> list[Example]:
     if not examples:
         raise CornerTilesError("at least one example image is needed")
-    exs = [e if isinstance(e, Example) else load_example(e) for e in examples]
+    return [e if isinstance(e, Example) else load_example(e) for e in examples]
+
+
+def _check_examples(exs: list[Example], plan: _Plan) -> list[str]:
+    """Refuse examples too small for the corner patches, with differing extra channels, or too
+    large for the memory available; returns the extra channels' names (sorted)."""
+    side = plan.corner_size
     for e in exs:
         h, wd = e.color.shape[:2]
-        if h < S or wd < S:
+        if h < side or wd < side:
             raise CornerTilesError(
-                f"{e.name}: the example is {wd}x{h} px, too small for {T} px tiles "
-                f"(needs at least {S}x{S} px: tile size + overlap {ov}); use a smaller --tile-size")
+                f"{e.name}: the example is {wd}x{h} px, too small for {plan.tile} px tiles "
+                f"(needs at least {side}x{side} px: tile size + overlap {plan.overlap}); use a smaller --tile-size")
     names = sorted(exs[0].channels)
     for e in exs[1:]:
         if sorted(e.channels) != names:
             raise CornerTilesError(
                 f"{e.name}: has channels {sorted(e.channels) or 'none'} but {exs[0].name} has "
                 f"{names or 'none'}; every example needs the same extra channels")
-    need = estimate_memory(c, T, G, exs)
+    need = estimate_memory(plan.colors, plan.tile, plan.gutter, exs)
     avail = _available_memory()
     if need > avail * 0.6:
         raise CornerTilesError(
-            f"{c} colors with {T} px tiles need about {need / 2**30:.1f} GiB of memory, "
+            f"{plan.colors} colors with {plan.tile} px tiles need about {need / 2**30:.1f} GiB of memory, "
             f"only {avail / 2**30:.1f} GiB are available; use a smaller tile size")
-    E = len(exs)
-    rng = np.random.default_rng(int(seed))
+    return names
+
+
+def _work_images(exs: list[Example], structure_weight: float) -> tuple[list[np.ndarray], int]:
+    """The float images the errors are measured on, and how many of their components are color
+    (the rest: the luminance gradient, weighted by ``structure_weight``, when it is > 0)."""
     work = [_work(e.color) for e in exs]
-    K = work[0].shape[2]
-    if any(wk.shape[2] != K for wk in work):  # mixed gray/RGB/RGBA: compare in RGBA
+    if any(wk.shape[2] != work[0].shape[2] for wk in work):  # mixed gray/RGB/RGBA: compare in RGBA
         work = [_promote(wk, 4) for wk in work]
-    k_color = work[0].shape[2]
+    n_color = work[0].shape[2]
     if structure_weight > 0:
         # add the luminance gradient as extra components of the error: cuts and patch choices then
         # also have to agree on edges (mortar lines, stone outlines), not just on intensities
         work = [np.concatenate([wk, structure_weight * np.stack(np.gradient(wk.mean(axis=2)), axis=-1)], axis=2)
                 for wk in work]
-    K = work[0].shape[2]
-    report("read", 1.0)
+    return work, n_color
 
-    # structure: with one example whose courses repeat every p px, and a tile size that is a
-    # multiple of p, every patch is taken at the same phase, so the courses continue across cuts
-    # and tile borders (the first corner patch sets the phase)
-    periods = structure_periods(exs[0]) if (E == 1 and structure) else (0, 0)
-    period = tuple(p if p and T % p == 0 else 0 for p in periods)
-    phase = None
 
-    # 1. corner patches -------------------------------------------------------------------------
-    corner_src = np.zeros((c, 3), np.int64)  # example, y0, x0 (top-left of the S x S patch)
-    # Content around a corner repeats wherever that color occurs, so a corner patch should be
-    # unremarkable: among random candidates (spread out in the example) take the one whose centre
-    # region has the example's own mean and contrast (no dark blotch or bright stone that would be
-    # seen repeating on the lattice).
-    used = {k: [] for k in range(E)}
-    q = max(8, T // 4)
+# 1. corner patches ------------------------------------------------------------------------------
+
+
+def _plainness(work: list[np.ndarray], n_color: int, tile: int) -> list[np.ndarray]:
+    """Per example and pixel: how far the local mean and contrast around it (a window of a quarter
+    tile) are from the example's own, in units of its standard deviation (0: unremarkable)."""
+    window = max(8, tile // 4)
     plain = []
     for wk in work:
-        g = wk[..., :k_color].mean(axis=2)
-        mu = ndimage.uniform_filter(g, q, mode="nearest")
-        sd = np.sqrt(np.maximum(ndimage.uniform_filter(g * g, q, mode="nearest") - mu * mu, 0))
-        gs = g.std() + 1e-9
-        plain.append(np.abs(mu - g.mean()) / gs + np.abs(sd - gs) / gs)
-    band = slice(ov // 2, ov // 2 + T)
+        gray = wk[..., :n_color].mean(axis=2)
+        local_mean = ndimage.uniform_filter(gray, window, mode="nearest")
+        local_sd = np.sqrt(np.maximum(ndimage.uniform_filter(gray * gray, window, mode="nearest")
+                                      - local_mean * local_mean, 0))
+        sd = gray.std() + 1e-9
+        plain.append(np.abs(local_mean - gray.mean()) / sd + np.abs(local_sd - sd) / sd)
+    return plain
 
-    def fit(pa, pb):
-        """Squared difference in the four overlap bands where P_a and P_b meet (a west of / north
-        of b and the other way round), in units of the bands' variance: how hard the seams will be."""
-        total = 0.0
-        for x, y in ((pa[band, T:], pb[band, :ov]), (pb[band, T:], pa[band, :ov]),
-                     (pa[T:, band], pb[:ov, band]), (pb[T:, band], pa[:ov, band])):
-            # relative to the bands' own variance: a flat, detail-poor region must not win just
-            # because everything matches there (it would show as a blurry spot at every corner)
-            total += float(((x - y) ** 2).mean() / (x.var() + y.var() + 1e-6))
-        return total
 
-    for col in range(c):
-        e = col % E
-        h, wd = exs[e].color.shape[:2]
-        cands = []
+def _seam_misfit(patch_a: np.ndarray, patch_b: np.ndarray, plan: _Plan) -> float:
+    """Squared difference in the four overlap bands where P_a and P_b meet (a west of / north of b
+    and the other way round), in units of the bands' variance: how hard the seams will be."""
+    tile, overlap = plan.tile, plan.overlap
+    band = slice(overlap // 2, overlap // 2 + tile)
+    total = 0.0
+    for x, y in ((patch_a[band, tile:], patch_b[band, :overlap]), (patch_b[band, tile:], patch_a[band, :overlap]),
+                 (patch_a[tile:, band], patch_b[:overlap, band]), (patch_b[tile:, band], patch_a[:overlap, band])):
+        # relative to the bands' own variance: a flat, detail-poor region must not win just
+        # because everything matches there (it would show as a blurry spot at every corner)
+        total += float(((x - y) ** 2).mean() / (x.var() + y.var() + 1e-6))
+    return total
+
+
+def _corner_patch(work: list[np.ndarray], corner_src: np.ndarray, color: int, size: int) -> np.ndarray:
+    e, y, x = corner_src[color]
+    return work[e][y : y + size, x : x + size]
+
+
+def _choose_corner_patches(work, n_color, plan: _Plan, rng, period, report):
+    """One corner patch per color: (example, y0, x0) of its top-left pixel per color, and the
+    structure phase (row, column) that the first patch's centre sets for all later patches.
+
+    Content around a corner repeats wherever that color occurs, so a corner patch should be
+    unremarkable: among random candidates (spread out in the example) take the one whose centre
+    region has the example's own mean and contrast (no dark blotch or bright stone that would be
+    seen repeating on the lattice), and whose overlap bands fit its own and the earlier patches'."""
+    n_examples = len(work)
+    size = plan.corner_size
+    half = size // 2
+    plain = _plainness(work, n_color, plan.tile)
+    corner_src = np.zeros((plan.colors, 3), np.int64)
+    used = {e: [] for e in range(n_examples)}
+    phase = None
+    for color in range(plan.colors):
+        e = color % n_examples
+        h, wd = work[e].shape[:2]
+        cands = []   # (distance from the patches used, plainness, seam misfit, y, x)
         for _ in range(64):
-            y, x = int(rng.integers(0, h - S + 1)), int(rng.integers(0, wd - S + 1))
+            y, x = int(rng.integers(0, h - size + 1)), int(rng.integers(0, wd - size + 1))
             if phase is not None:   # the lattice point (patch centre) on the structure's phase
-                y = _snap_to_phase(y, S // 2, phase[0], period[0], h - S)
-                x = _snap_to_phase(x, S // 2, phase[1], period[1], wd - S)
-            d = min((max(abs(y - py), abs(x - px)) for py, px in used[e]), default=1e9)
-            pc = work[e][y : y + S, x : x + S]
-            seam = fit(pc, pc) + sum(fit(pc, work[k_e][k_y : k_y + S, k_x : k_x + S])
-                                     for k_e, k_y, k_x in corner_src[:col])
-            cands.append((d, float(plain[e][y + S // 2, x + S // 2]), seam / (col + 1), y, x))
-        far = [cd for cd in cands if cd[0] >= S // 2] or [max(cands)]
+                y = _snap_to_phase(y, half, phase[0], period[0], h - size)
+                x = _snap_to_phase(x, half, phase[1], period[1], wd - size)
+            distance = min((max(abs(y - py), abs(x - px)) for py, px in used[e]), default=1e9)
+            patch = work[e][y : y + size, x : x + size]
+            misfit = _seam_misfit(patch, patch, plan) + sum(
+                _seam_misfit(patch, _corner_patch(work, corner_src, earlier, size), plan) for earlier in range(color))
+            cands.append((distance, float(plain[e][y + half, x + half]), misfit / (color + 1), y, x))
+        far = [cd for cd in cands if cd[0] >= half] or [max(cands)]
         # plainness and seam fit, each in units of its median over the candidates
-        mp = np.median([cd[1] for cd in far]) + 1e-12
-        ms = np.median([cd[2] for cd in far]) + 1e-12
-        _, _, _, y, x = min(far, key=lambda cd: cd[1] / mp + cd[2] / ms)
+        median_plain = np.median([cd[1] for cd in far]) + 1e-12
+        median_misfit = np.median([cd[2] for cd in far]) + 1e-12
+        _, _, _, y, x = min(far, key=lambda cd: cd[1] / median_plain + cd[2] / median_misfit)
         used[e].append((y, x))
-        corner_src[col] = (e, y, x)
+        corner_src[color] = (e, y, x)
         if phase is None:
-            phase = ((y + S // 2) % period[0] if period[0] else 0, (x + S // 2) % period[1] if period[1] else 0)
-        report("corners", (col + 1) / c)
+            phase = ((y + half) % period[0] if period[0] else 0, (x + half) % period[1] if period[1] else 0)
+        report("corners", (color + 1) / plan.colors)
+    return corner_src, phase
 
-    def patch(col):
-        e, y, x = corner_src[col]
-        return work[e][y : y + S, x : x + S]
 
-    # 2. edge seams ----------------------------------------------------------------------------
-    # seam_h[a, b]: cut between P_a (west) and P_b (east) across a horizontal tile edge; index
-    # k = rr + T/2 for rows rr in [-T/2, T/2) relative to the edge (positive = south of it); value =
-    # last column (within the band) taken from P_a.
-    # seam_v[a, b]: cut between P_a (north) and P_b (south) across a vertical edge; index k = qq + T/2
-    # for columns qq relative to the edge (positive = east of it); value = last band row from P_a.
-    seam_h = np.zeros((c, c, T), np.int64)
-    seam_v = np.zeros((c, c, T), np.int64)
-    rows = slice(ov // 2, ov // 2 + T)
-    n_pairs = 2 * c * c
+# 2. edge seams ----------------------------------------------------------------------------------
+
+
+def _edge_seams(work, corner_src, plan: _Plan, report):
+    """The minimum-error cuts between every two corner patches across a tile edge.
+
+    seam_h[a, b]: cut between P_a (west) and P_b (east) across a horizontal tile edge; index
+    k = row + T/2 for rows in [-T/2, T/2) relative to the edge (positive = south of it); value =
+    last column (within the band) taken from P_a.
+    seam_v[a, b]: cut between P_a (north) and P_b (south) across a vertical edge; index k = column + T/2
+    for columns relative to the edge (positive = east of it); value = last band row from P_a."""
+    colors, tile, overlap = plan.colors, plan.tile, plan.overlap
+    seam_h = np.zeros((colors, colors, tile), np.int64)
+    seam_v = np.zeros((colors, colors, tile), np.int64)
+    along = slice(overlap // 2, overlap // 2 + tile)
+    n_seams = 2 * colors * colors
     done = 0
-    for a in range(c):
-        for b in range(c):
-            pa, pb = patch(a), patch(b)
-            seam_h[a, b] = quilt.min_cut_path(quilt.seam_cost(pa[rows, T : T + ov], pb[rows, 0:ov]))   # (T, ov)
-            seam_v[a, b] = quilt.min_cut_path(quilt.seam_cost(pa[T : T + ov, rows].transpose(1, 0, 2),
-                                                              pb[0:ov, rows].transpose(1, 0, 2)))
+    for a in range(colors):
+        for b in range(colors):
+            pa = _corner_patch(work, corner_src, a, plan.corner_size)
+            pb = _corner_patch(work, corner_src, b, plan.corner_size)
+            seam_h[a, b] = quilt.min_cut_path(quilt.seam_cost(pa[along, tile : tile + overlap],
+                                                              pb[along, 0:overlap]))   # (T, overlap)
+            seam_v[a, b] = quilt.min_cut_path(quilt.seam_cost(pa[tile : tile + overlap, along].transpose(1, 0, 2),
+                                                              pb[0:overlap, along].transpose(1, 0, 2)))
             done += 2
-            report("edges", 0.5 * done / n_pairs)
+            report("edges", 0.5 * done / n_seams)
+    return seam_h, seam_v
 
-    example_of_color = np.arange(c) % E
-    # 2b. edge patches -------------------------------------------------------------------------
-    # Along each edge the border strip (the margin and the centre patch's cut band, on both sides
-    # of the edge) would otherwise show the two corner patches, one of only C contents at every
-    # in-tile position. An edge patch per edge color pair and direction (2 C^2 of them) covers the
-    # strip between the corners instead, cut into the two corner patches at its ends with two
-    # short minimum-error cuts. It depends only on the edge's two colors, so both tiles that share
-    # the edge show the same strip: borders stay continuous, and the strip content now varies
-    # with the pair of colors (C^2 contents) instead of with one color.
-    h_e = m + min(w, cut_band)      # strip half-width: margin + cut band, so the centre covers the rest
-    # corner squares left to the corner patches
-    q_e = min(h_e, max(m + 2, int(corner_square))) if corner_square else h_e
-    oe = max(2, ov // 2)            # overlap of an edge patch with a corner patch at each end
-    Lx = T - 2 * q_e                # edge patch length
-    use_edges = bool(edge_patches) and q_e + oe <= b0 and Lx >= 2 * oe + 4
-    Hh = 2 * h_e
-    edge_src = np.zeros((2, c, c, 3), np.int64)        # example, y0, x0 (x0/y0 swapped for d = 1)
-    edge_cut = np.zeros((2, c, c, 2, Hh), np.int64)     # last column from the corner patch, each end
-    if use_edges:
-        emask = np.zeros((Hh, Lx), bool)
-        emask[:, :oe] = True
-        emask[:, Lx - oe :] = True
-        ecorr = {}
-        kk = np.arange(-h_e, h_e)[:, None]
-        ends = np.concatenate([np.arange(q_e, q_e + oe), np.arange(T - q_e - oe, T - q_e)])[None, :]
 
-        def corner_content(col, dy, dx):
-            e, y, x = corner_src[col]
-            return work[e][y + S // 2 + dy, x + S // 2 + dx]
+# 2b. edge patches -------------------------------------------------------------------------------
+# Along each edge the border strip (the margin and the centre patch's cut band, on both sides of
+# the edge) would otherwise show the two corner patches, one of only C contents at every in-tile
+# position. An edge patch per edge color pair and direction (2 C^2 of them) covers the strip
+# between the corners instead, cut into the two corner patches at its ends with two short
+# minimum-error cuts. It depends only on the edge's two colors, so both tiles that share the edge
+# show the same strip: borders stay continuous, and the strip content now varies with the pair of
+# colors (C^2 contents) instead of with one color.
 
-        n_edges = 2 * c * c
-        edge_excl = [int(max(1, min(Lx // 2, 0.35 * math.sqrt((wk.shape[0] - Hh + 1) * (wk.shape[1] - Lx + 1)
-                                                                 / (n_edges + c))))) for wk in work]
-        edge_used = {(k, d): [] for k in range(E) for d in (0, 1)}
-        done_e = 0
-        for d in (0, 1):
-            for a in range(c):
-                for b in range(c):
-                    tmpl = np.zeros((Hh, Lx, K))
-                    ka, ta = np.broadcast_arrays(kk, ends[:, :oe])
-                    kb, tb = np.broadcast_arrays(kk, ends[:, oe:] - T)
-                    if d == 0:   # a west, b east of a horizontal edge; rows k across, columns along
-                        va, vb = corner_content(a, ka, ta), corner_content(b, kb, tb)
-                    else:        # a north, b south of a vertical edge; k across (columns), along rows
-                        va, vb = corner_content(a, ta, ka), corner_content(b, tb, kb)
-                    tmpl[:, :oe] = va
-                    tmpl[:, Lx - oe :] = vb
-                    allowed_e = (range(E) if assign == "balanced"
-                                 else sorted({int(example_of_color[a]), int(example_of_color[b])}))
-                    best = None
-                    for e in allowed_e:
-                        if (e, d) not in ecorr:
-                            ecorr[(e, d)] = quilt.Correlator(work[e] if d == 0 else work[e].transpose(1, 0, 2), emask)
-                        dmap = ecorr[(e, d)].relative_ssd(tmpl)
-                        if any(period):
-                            # example row/column of strip position (k, t): d = 0 (ey + k + h, ex + t),
-                            # tile (k, q_e + t); d = 1 transposed: (px + t, py + k + h), tile (q_e + t, k)
-                            want = ((phase[0] - h_e, phase[1] + q_e) if d == 0 else (phase[1] - h_e, phase[0] + q_e))
-                            per = period if d == 0 else period[::-1]
-                            dmap = np.where(_on_phase(*dmap.shape, per, want), dmap, np.inf)
-                        r = edge_excl[e]
-                        free = dmap.copy()
-                        for py, px in edge_used[(e, d)]:
-                            free[max(0, py - r) : py + r + 1, max(0, px - r) : px + r + 1] = np.inf
-                        if np.isfinite(free).any():
-                            dmap = free
-                        f = int(np.argmin(dmap))
-                        if best is None or dmap.flat[f] < best[0]:
-                            best = (float(dmap.flat[f]), e, *divmod(f, dmap.shape[1]))
-                    _, e, py, px = best
-                    edge_used[(e, d)].append((py, px))
-                    edge_src[d, a, b] = (e, py, px)
-                    src_img = work[e] if d == 0 else work[e].transpose(1, 0, 2)
-                    win = src_img[py : py + Hh, px : px + Lx]
-                    # corner patch kept before the cut, edge patch after it (at each end)
-                    edge_cut[d, a, b, 0] = quilt.min_cut_path(quilt.seam_cost(tmpl[:, :oe], win[:, :oe]))
-                    edge_cut[d, a, b, 1] = quilt.min_cut_path(
-                        quilt.seam_cost(tmpl[:, ::-1][:, :oe], win[:, ::-1][:, :oe]))
-                    done_e += 1
-                    report("edges", 0.5 + 0.5 * done_e / n_edges)
-    t_along = np.arange(Lx)
-    n_q = h_e - q_e                 # side of the squares where a horizontal and a vertical strip overlap
 
-    def strip_take(d, a, b, k_idx, lo):
-        """Where one edge patch covers the tile, and its source there: (slices, take, e, ys, xs)."""
-        e, py, px = edge_src[d, a, b]
-        pl = edge_cut[d, a, b, 0][k_idx][:, None]
-        pr = edge_cut[d, a, b, 1][k_idx][:, None]
-        take = (t_along[None, :] > pl) & ((Lx - 1 - t_along)[None, :] > pr)   # (h_e, Lx): k, along
-        ys = py + k_idx[:, None] + 0 * t_along[None, :]
-        xs = px + t_along[None, :] + 0 * k_idx[:, None]
-        if d == 0:
-            return (slice(lo, lo + h_e), slice(q_e, q_e + Lx)), take, e, ys, xs
-        # transposed source: example row = along, column = across
-        return (slice(q_e, q_e + Lx), slice(lo, lo + h_e)), take.T, e, xs.T, ys.T
+@dataclass(frozen=True)
+class _EdgeLayout:
+    """Where the edge patches go in a tile (px). An edge patch of direction 0 (a horizontal edge,
+    west color a, east color b) is ``2 * half_width`` rows across the edge by ``length`` columns
+    along it, starting ``corner`` px from the tile's west side; direction 1 is the same transposed."""
 
-    def apply(layer, st):
-        sl, tk, e, yy, xx = st
-        for arr, v in zip(layer, (e, yy, xx)):
-            sub = arr[sl]
-            sub[tk] = v if np.isscalar(v) or np.ndim(v) == 0 else v[tk]
+    half_width: int   # strip half-width: margin + cut band, so the centre covers the rest
+    corner: int       # side of the corner squares left to the corner patches
+    overlap: int      # overlap of an edge patch with a corner patch at each end
+    length: int       # edge patch length: tile - 2 * corner
+    enabled: bool
 
-    # the four corners in the frame of the NW one: (top strip index, side strip index, flip rows, flip cols)
-    corner_frames = ((0, 2, False, False), (0, 3, False, True), (1, 2, True, False), (1, 3, True, True))
+    @property
+    def square(self) -> int:
+        """Side of the squares where a horizontal and a vertical strip overlap (near the corners)."""
+        return self.half_width - self.corner
 
-    def overlay_edges(m_e, m_y, m_x, nw, sw, se, ne):
-        """Put the four edge patches of a tile over its corner-patch source map (in place). Where
-        a horizontal and a vertical strip overlap (near the corners) a staircase cut between
-        them decides, so each edge's pixels stay its own strip's."""
-        takes = [strip_take(0, nw, ne, np.arange(0, h_e) + h_e, 0),
-                 strip_take(0, sw, se, np.arange(T - h_e, T) - T + h_e, T - h_e),
-                 strip_take(1, nw, sw, np.arange(0, h_e) + h_e, 0),
-                 strip_take(1, ne, se, np.arange(T - h_e, T) - T + h_e, T - h_e)]
-        if n_q <= 0:
-            for st in takes:
-                apply((m_e, m_y, m_x), st)
-            return
-        layers = []
-        for st in takes:
-            lay = (m_e.copy(), m_y.copy(), m_x.copy())
-            apply(lay, st)
-            layers.append(lay)
-        for st in takes:
-            apply((m_e, m_y, m_x), st)          # horizontal first, vertical over them
-        ax = np.arange(q_e - 1, h_e + 1)          # the square and one pixel around it, NW frame
-        for top_i, side_i, fr, fc in corner_frames:
-            rows = T - 1 - ax if fr else ax
-            cols = T - 1 - ax if fc else ax
-            sv, tv = (_gather(work, *(arr[np.ix_(rows, cols)] for arr in lay))
-                      for lay in (layers[side_i], layers[top_i]))
-            b = quilt.staircase_cut(sv[1:-1, 1:-1], tv[1:-1, 1:-1], sv[1:-1, 0], tv[0, 1:-1],
-                                    sv[-1, 1:-1], tv[1:-1, -1])
-            pick_side = np.arange(n_q)[None, :] < b[:, None]                  # (n_q, n_q), NW frame
-            rr_q, cc_q = rows[1:-1], cols[1:-1]
-            for arr, s_arr, t_arr in zip((m_e, m_y, m_x), layers[side_i], layers[top_i]):
-                blk_s = s_arr[np.ix_(rr_q, cc_q)]
-                blk_t = t_arr[np.ix_(rr_q, cc_q)]
-                arr[np.ix_(rr_q, cc_q)] = np.where(pick_side, blk_s, blk_t)
 
-    # 3. tiles -----------------------------------------------------------------------------------
-    n_tiles = c ** 4
-    rr = np.arange(T)[:, None]
-    qq = np.arange(T)[None, :]
-    ridx = (np.arange(T) + T // 2) % T
-    north_half = np.arange(T) < T // 2
-    region = slice(m, T - m)
-    li = np.arange(L)
-    wb = min(w, cut_band)           # the centre patch's cuts run in a band this wide
-    ring = np.ones((L, L), bool)
-    ring[wb : L - wb, wb : L - wb] = False
-    corr = [quilt.Correlator(wk, ring) for wk in work]
+def _edge_layout(plan: _Plan, edge_patches: bool, corner_square) -> _EdgeLayout:
+    half_width = plan.margin + plan.cut_band
+    corner = min(half_width, max(plan.margin + 2, int(corner_square))) if corner_square else half_width
+    overlap = max(2, plan.overlap // 2)
+    length = plan.tile - 2 * corner
+    enabled = bool(edge_patches) and corner + overlap <= plan.seam_band_start and length >= 2 * overlap + 4
+    return _EdgeLayout(half_width=half_width, corner=corner, overlap=overlap, length=length, enabled=enabled)
+
+
+def _edge_template(work, corner_src, plan: _Plan, layout: _EdgeLayout, direction: int, a: int, b: int):
+    """The corner patches' content at both ends of the edge patch between colors a and b (zero
+    in between), in the edge patch's frame (rows across the edge, columns along it)."""
+    half, overlap, length = layout.half_width, layout.overlap, layout.length
+    across = np.arange(-half, half)[:, None]
+    ends = np.concatenate([np.arange(layout.corner, layout.corner + overlap),
+                           np.arange(plan.tile - layout.corner - overlap, plan.tile - layout.corner)])[None, :]
+
+    def corner_content(color, dy, dx):
+        e, y, x = corner_src[color]
+        return work[e][y + plan.corner_size // 2 + dy, x + plan.corner_size // 2 + dx]
+
+    template = np.zeros((2 * half, length, work[0].shape[2]))
+    across_a, along_a = np.broadcast_arrays(across, ends[:, :overlap])
+    across_b, along_b = np.broadcast_arrays(across, ends[:, overlap:] - plan.tile)
+    if direction == 0:   # a west, b east of a horizontal edge; rows across, columns along
+        content_a, content_b = corner_content(a, across_a, along_a), corner_content(b, across_b, along_b)
+    else:                # a north, b south of a vertical edge; across = columns, along rows
+        content_a, content_b = corner_content(a, along_a, across_a), corner_content(b, along_b, across_b)
+    template[:, :overlap] = content_a
+    template[:, length - overlap :] = content_b
+    return template
+
+
+def _choose_edge_patches(work, corner_src, plan: _Plan, layout: _EdgeLayout, period, phase, example_of_color,
+                         report):
+    """Per direction and edge color pair: the edge patch's source (example, y0, x0; x0/y0 swapped
+    for direction 1, whose source is the transposed example) and its two end cuts (last column
+    from the corner patch at each end, per row across the edge)."""
+    colors, n_examples = plan.colors, len(work)
+    half, overlap, length = layout.half_width, layout.overlap, layout.length
+    height = 2 * half
+    edge_src = np.zeros((2, colors, colors, 3), np.int64)
+    edge_cut = np.zeros((2, colors, colors, 2, height), np.int64)
+    if not layout.enabled:
+        return edge_src, edge_cut
+    ends_mask = np.zeros((height, length), bool)
+    ends_mask[:, :overlap] = True
+    ends_mask[:, length - overlap :] = True
+    correlators = {}
+    n_edges = 2 * colors * colors
+    # distinct edge patches: each keeps this (Chebyshev) distance from those used before
+    exclusion = [int(max(1, min(length // 2, 0.35 * math.sqrt((wk.shape[0] - height + 1) * (wk.shape[1] - length + 1)
+                                                                / (n_edges + colors))))) for wk in work]
+    used = {(e, d): [] for e in range(n_examples) for d in (0, 1)}
+    done = 0
+    for direction in (0, 1):
+        for a in range(colors):
+            for b in range(colors):
+                template = _edge_template(work, corner_src, plan, layout, direction, a, b)
+                allowed = (range(n_examples) if plan.assign == "balanced"
+                           else sorted({int(example_of_color[a]), int(example_of_color[b])}))
+                best = None
+                for e in allowed:
+                    if (e, direction) not in correlators:
+                        source = work[e] if direction == 0 else work[e].transpose(1, 0, 2)
+                        correlators[(e, direction)] = quilt.Correlator(source, ends_mask)
+                    fits = correlators[(e, direction)].relative_ssd(template)
+                    if any(period):
+                        # example row/column of strip position (k, t): direction 0 (ey + k + h, ex + t),
+                        # tile (k, corner + t); direction 1 transposed: (px + t, py + k + h), tile (corner + t, k)
+                        if direction == 0:
+                            want, per = (phase[0] - half, phase[1] + layout.corner), period
+                        else:
+                            want, per = (phase[1] - half, phase[0] + layout.corner), period[::-1]
+                        fits = np.where(_on_phase(*fits.shape, per, want), fits, np.inf)
+                    radius = exclusion[e]
+                    free = fits.copy()
+                    for py, px in used[(e, direction)]:
+                        free[max(0, py - radius) : py + radius + 1, max(0, px - radius) : px + radius + 1] = np.inf
+                    if np.isfinite(free).any():
+                        fits = free
+                    f = int(np.argmin(fits))
+                    if best is None or fits.flat[f] < best[0]:
+                        best = (float(fits.flat[f]), e, *divmod(f, fits.shape[1]))
+                _, e, py, px = best
+                used[(e, direction)].append((py, px))
+                edge_src[direction, a, b] = (e, py, px)
+                source = work[e] if direction == 0 else work[e].transpose(1, 0, 2)
+                window = source[py : py + height, px : px + length]
+                # corner patch kept before the cut, edge patch after it (at each end)
+                edge_cut[direction, a, b, 0] = quilt.min_cut_path(quilt.seam_cost(template[:, :overlap],
+                                                                                  window[:, :overlap]))
+                edge_cut[direction, a, b, 1] = quilt.min_cut_path(
+                    quilt.seam_cost(template[:, ::-1][:, :overlap], window[:, ::-1][:, :overlap]))
+                done += 1
+                report("edges", 0.5 + 0.5 * done / n_edges)
+    return edge_src, edge_cut
+
+
+# 3. tiles ---------------------------------------------------------------------------------------
+
+
+def _corner_source_map(corners, plan: _Plan, seam_h, seam_v, corner_src):
+    """A tile's source map (example, y, x arrays, T x T) from its four corner patches alone, split
+    by the edge seams: which corner patch each pixel shows, and where in the example."""
+    nw, sw, se, ne = corners
+    tile = plan.tile
+    rows = np.arange(tile)[:, None]
+    cols = np.arange(tile)[None, :]
+    seam_index = (np.arange(tile) + tile // 2) % tile     # seam index of a row / column of the tile
+    north_half = np.arange(tile) < tile // 2
+    cut_west_east = np.where(north_half, seam_h[nw, ne][seam_index], seam_h[sw, se][seam_index])[:, None]  # per row
+    cut_north_south = np.where(north_half, seam_v[nw, sw][seam_index], seam_v[ne, se][seam_index])[None, :]  # per col
+    west = cols <= plan.seam_band_start + cut_west_east
+    north = rows <= plan.seam_band_start + cut_north_south
+    corner = np.where(north, np.where(west, nw, ne), np.where(west, sw, se))
+    row0 = np.where(north, 0, tile)     # the tile row / column of the corner patch's centre
+    col0 = np.where(west, 0, tile)
+    src = corner_src[corner]                                        # (T, T, 3)
+    map_e = src[..., 0].copy()
+    map_y = src[..., 1] + rows - row0 + plan.corner_size // 2
+    map_x = src[..., 2] + cols - col0 + plan.corner_size // 2
+    return map_e, map_y, map_x
+
+
+def _edge_strip(edge_src, edge_cut, layout: _EdgeLayout, direction, a, b, across, start):
+    """Where one edge patch covers the tile, and its source there: (slices, take, e, ys, xs).
+    ``across``: the strip's rows (direction 0) or columns (1) in the edge patch's frame; ``start``:
+    the first of them in the tile."""
+    half, corner, length = layout.half_width, layout.corner, layout.length
+    along = np.arange(length)
+    e, py, px = edge_src[direction, a, b]
+    cut_start = edge_cut[direction, a, b, 0][across][:, None]
+    cut_end = edge_cut[direction, a, b, 1][across][:, None]
+    take = (along[None, :] > cut_start) & ((length - 1 - along)[None, :] > cut_end)   # (half, length)
+    ys = py + across[:, None] + 0 * along[None, :]
+    xs = px + along[None, :] + 0 * across[:, None]
+    if direction == 0:
+        return (slice(start, start + half), slice(corner, corner + length)), take, e, ys, xs
+    # transposed source: example row = along, column = across
+    return (slice(corner, corner + length), slice(start, start + half)), take.T, e, xs.T, ys.T
+
+
+def _paint_strip(maps, strip):
+    """Write an :func:`_edge_strip` into the source map arrays ``maps`` (example, y, x), in place."""
+    where, take, e, ys, xs = strip
+    for arr, value in zip(maps, (e, ys, xs)):
+        sub = arr[where]
+        sub[take] = value if np.isscalar(value) or np.ndim(value) == 0 else value[take]
+
+
+# the four corners in the frame of the NW one: (top strip index, side strip index, flip rows, flip cols)
+_CORNER_FRAMES = ((0, 2, False, False), (0, 3, False, True), (1, 2, True, False), (1, 3, True, True))
+
+
+def _overlay_edge_patches(maps, corners, work, tile: int, layout: _EdgeLayout, edge_src, edge_cut):
+    """Put the four edge patches of a tile over its corner-patch source map ``maps`` (in place).
+    Where a horizontal and a vertical strip overlap (near the corners) a staircase cut between
+    them decides, so each edge's pixels stay its own strip's."""
+    nw, sw, se, ne = corners
+    half = layout.half_width
+    north_rows = np.arange(0, half) + half
+    south_rows = np.arange(tile - half, tile) - tile + half
+    strips = [_edge_strip(edge_src, edge_cut, layout, 0, nw, ne, north_rows, 0),
+              _edge_strip(edge_src, edge_cut, layout, 0, sw, se, south_rows, tile - half),
+              _edge_strip(edge_src, edge_cut, layout, 1, nw, sw, north_rows, 0),
+              _edge_strip(edge_src, edge_cut, layout, 1, ne, se, south_rows, tile - half)]
+    square = layout.square
+    if square <= 0:
+        for strip in strips:
+            _paint_strip(maps, strip)
+        return
+    layers = []     # each strip alone over the corner patches
+    for strip in strips:
+        layer = tuple(arr.copy() for arr in maps)
+        _paint_strip(layer, strip)
+        layers.append(layer)
+    for strip in strips:
+        _paint_strip(maps, strip)          # horizontal first, vertical over them
+    span = np.arange(layout.corner - 1, half + 1)          # the square and one pixel around it, NW frame
+    for top_i, side_i, flip_rows, flip_cols in _CORNER_FRAMES:
+        rows = tile - 1 - span if flip_rows else span
+        cols = tile - 1 - span if flip_cols else span
+        side_px, top_px = (_gather(work, *(arr[np.ix_(rows, cols)] for arr in layer))
+                           for layer in (layers[side_i], layers[top_i]))
+        cut = quilt.staircase_cut(side_px[1:-1, 1:-1], top_px[1:-1, 1:-1], side_px[1:-1, 0], top_px[0, 1:-1],
+                                  side_px[-1, 1:-1], top_px[1:-1, -1])
+        pick_side = np.arange(square)[None, :] < cut[:, None]                  # (square, square), NW frame
+        in_square = np.ix_(rows[1:-1], cols[1:-1])
+        for arr, side_arr, top_arr in zip(maps, layers[side_i], layers[top_i]):
+            arr[in_square] = np.where(pick_side, side_arr[in_square], top_arr[in_square])
+
+
+@dataclass
+class _CentreSearch:
+    """What choosing the centre patches needs: fixed measures of the examples, and the running
+    state that each choice updates (patches used, per-example counts, low-frequency balance)."""
+
+    plan: _Plan
+    work: list
+    n_color: int
+    ring: np.ndarray            # (L, L): the cut band along the centre patch's border
+    correlators: list           # masked SSD on the ring, per example
+    exclusion: list             # per example: (Chebyshev) distance a centre keeps from used ones
+    spread: int                 # distance between the candidates of one tile
+    corner_places: dict         # per example: centre-patch positions the corner patches cover
+    neighbour_err: float        # what a cut is measured against: the example's neighbour differences
+    mean_color: np.ndarray
+    harmonics: np.ndarray       # (2 * BALANCE_HARMONICS + 1, T): lattice harmonics along one axis
+    harm_keep: np.ndarray       # one of each conjugate pair, per color component
+    harm_weight: np.ndarray
+    quota: np.ndarray
+    counts: np.ndarray
+    used: dict
+    balance_sum: np.ndarray
+    tile_energy: list
+
+
+def _centre_search(work, n_color, plan: _Plan, corner_src) -> _CentreSearch:
+    tile, size = plan.tile, plan.centre_size
+    n_examples, n_tiles = len(work), plan.colors ** 4
+    ring = np.ones((size, size), bool)
+    ring[plan.cut_band : size - plan.cut_band, plan.cut_band : size - plan.cut_band] = False
     # distinct centres: every centre keeps this (Chebyshev) distance from the centres used before
     # and from the corner patches, chosen so that all tiles' centres fit into the example
-    per_example = n_tiles / E if assign == "balanced" else n_tiles
-    excl = []
+    per_example = n_tiles / n_examples if plan.assign == "balanced" else n_tiles
+    exclusion = []
     for wk in work:
-        room = (wk.shape[0] - L + 1) * (wk.shape[1] - L + 1)
-        excl.append(int(max(1, min(L // 2, 0.35 * math.sqrt(room / (per_example + c))))))
-    spread = max(2, L // 16)        # distance between the candidates of one tile
-    corner_places = {k: [tuple(corner_src[col, 1:] + (S - L) // 2) for col in range(c) if corner_src[col, 0] == k]
-                     for k in range(E)}
-    # what a cut is measured against: the example's own neighbour differences
+        room = (wk.shape[0] - size + 1) * (wk.shape[1] - size + 1)
+        exclusion.append(int(max(1, min(size // 2, 0.35 * math.sqrt(room / (per_example + plan.colors))))))
+    corner_places = {e: [tuple(corner_src[color, 1:] + (plan.corner_size - size) // 2)
+                         for color in range(plan.colors) if corner_src[color, 0] == e]
+                     for e in range(n_examples)}
     neighbour_err = float(np.mean([0.5 * (((wk[1:] - wk[:-1]) ** 2).sum(axis=2).mean()
                                           + ((wk[:, 1:] - wk[:, :-1]) ** 2).sum(axis=2).mean())
                                    for wk in work])) + 1e-12
-    mean_color = np.mean([wk[..., :k_color].reshape(-1, k_color).mean(axis=0) for wk in work], axis=0)
-    fr = np.arange(-BALANCE_HARMONICS, BALANCE_HARMONICS + 1)
-    harm_y = np.exp(-2j * np.pi * fr[:, None] * (np.arange(T)[None, :] + 0.5) / T) / T
-    harm_x = harm_y
-    fy, fx = np.meshgrid(fr, fr, indexing="ij")
-    harm_keep = np.tile(((fy > 0) | ((fy == 0) & (fx > 0))).ravel(), k_color)   # one of each conjugate pair
+    mean_color = np.mean([wk[..., :n_color].reshape(-1, n_color).mean(axis=0) for wk in work], axis=0)
+    orders = np.arange(-BALANCE_HARMONICS, BALANCE_HARMONICS + 1)
+    harmonics = np.exp(-2j * np.pi * orders[:, None] * (np.arange(tile)[None, :] + 0.5) / tile) / tile
+    fy, fx = np.meshgrid(orders, orders, indexing="ij")
+    harm_keep = np.tile(((fy > 0) | ((fy == 0) & (fx > 0))).ravel(), n_color)   # one of each conjugate pair
     # lower harmonics weigh more (1 / order): they are what shows from farther away
-    harm_weight = np.tile((1.0 / np.maximum(np.maximum(abs(fy), abs(fx)), 1)).ravel(), k_color)[harm_keep]
-    balance_sum = np.zeros(int(harm_keep.sum()), complex)
-    tile_energy = []
-    if assign == "balanced":
-        quota = np.full(E, math.ceil(n_tiles / E))
-    else:
-        quota = np.full(E, n_tiles)
-    counts = np.zeros(E, np.int64)
-    centre_used = {k: [] for k in range(E)}
-    tile_maps = np.zeros((n_tiles, T, T, 3), np.int32)
+    harm_weight = np.tile((1.0 / np.maximum(np.maximum(abs(fy), abs(fx)), 1)).ravel(), n_color)[harm_keep]
+    quota = np.full(n_examples, math.ceil(n_tiles / n_examples) if plan.assign == "balanced" else n_tiles)
+    return _CentreSearch(
+        plan=plan, work=work, n_color=n_color, ring=ring, correlators=[quilt.Correlator(wk, ring) for wk in work],
+        exclusion=exclusion, spread=max(2, size // 16), corner_places=corner_places, neighbour_err=neighbour_err,
+        mean_color=mean_color, harmonics=harmonics, harm_keep=harm_keep, harm_weight=harm_weight, quota=quota,
+        counts=np.zeros(n_examples, np.int64), used={e: [] for e in range(n_examples)},
+        balance_sum=np.zeros(int(harm_keep.sum()), complex), tile_energy=[])
+
+
+def _centre_candidates(search: _CentreSearch, template, corners, example_of_color, period, phase) -> list:
+    """The best masked-SSD fits (ssd, example, y0, x0) of a tile's centre ``template`` on the cut
+    band, at most ``candidates`` of them: among positions that keep a distance from every centre
+    already used (so each in-tile position shows different content in different tiles) and from
+    the corner patches, each a local minimum at least ``spread`` px from the others (the best
+    positions of a smooth texture come in clusters of near-identical patches)."""
+    plan = search.plan
+    allowed = [e for e in range(len(search.work)) if search.counts[e] < search.quota[e]]
+    if plan.assign == "by-color":
+        allowed = sorted({int(example_of_color[color]) for color in corners})
+    cands = []
+    for e in allowed:
+        fits = search.correlators[e].relative_ssd(template)
+        if any(period):     # tile row m <-> centre row 0: py - m on the phase
+            fits = np.where(_on_phase(*fits.shape, period, (phase[0] + plan.margin, phase[1] + plan.margin)),
+                            fits, np.inf)
+        radius = search.exclusion[e]
+        free = fits.copy()
+        for py, px in search.used[e] + search.corner_places[e]:
+            free[max(0, py - radius) : py + radius + 1, max(0, px - radius) : px + radius + 1] = np.inf
+        if np.isfinite(free).any():  # else the example is too small to keep the distance: allow it
+            fits = free
+        spread = search.spread
+        for _ in range(plan.candidates):
+            f = int(np.argmin(fits))
+            value = float(fits.flat[f])
+            if not np.isfinite(value):
+                break
+            py, px = divmod(f, fits.shape[1])
+            cands.append((value, e, py, px))
+            fits[max(0, py - spread) : py + spread + 1, max(0, px - spread) : px + spread + 1] = np.inf
+    cands.sort()
+    return cands[: plan.candidates]
+
+
+def _side_cut_cost(err, outside, inside, norm, coverage_bias: float, band: int):
+    """Cut cost along one side of the centre patch. ``err`` (n, along, depth): per-pixel error;
+    ``outside``, ``inside`` (n, along, depth + 1, K): the base and candidate content. A cut after
+    depth p shows the pixel pair (outside[p], inside[p + 1]): its own squared difference counts,
+    plus both pixels' errors (Kwatra et al. 2003's seam cost), plus the bias outwards."""
+    shown = ((outside[:, :, :-1] - inside[:, :, 1:]) ** 2).sum(axis=3) / norm
+    return quilt.pair_cost(err) + shown + coverage_bias * np.arange(err.shape[-1]) / band
+
+
+def _cut_in_centres(search: _CentreSearch, base, template, cands, coverage_bias: float):
+    """Every candidate cut into the tile with four minimum-error cuts in the cut band: the
+    candidates' masks (n, L, L) of where they show, the composed tiles (n, T, T, K) and the masks
+    of where they show in the tile (n, T, T)."""
+    plan = search.plan
+    size, band, centre = plan.centre_size, plan.cut_band, plan.centre
+    n = len(cands)
+    patches = np.stack([search.work[e][py : py + size, px : px + size] for _, e, py, px in cands])   # (n, L, L, K)
+    err = ((template[None] - patches) ** 2).sum(axis=3)                                                # (n, L, L)
+    norm = err[:, search.ring].mean(axis=1)[:, None, None] + 1e-12
+    err = err / norm
+    outside = np.broadcast_to(template[None], patches.shape)
+    swap = (0, 2, 1, 3)
+
+    def cost(e, o, i):
+        return _side_cut_cost(e, o, i, norm, coverage_bias, band)
+
+    # the four sides' cuts in one batched DP: north and south (a row per column), west and east
+    # (a column per row), each side's depth counted from the centre patch's border
+    paths = quilt.min_cut_paths(np.concatenate([
+        cost(err[:, :band, :].transpose(0, 2, 1), outside[:, :band + 1].transpose(swap),
+             patches[:, :band + 1].transpose(swap)),
+        cost(err[:, ::-1][:, :band, :].transpose(0, 2, 1), outside[:, ::-1][:, :band + 1].transpose(swap),
+             patches[:, ::-1][:, :band + 1].transpose(swap)),
+        cost(err[:, :, :band], outside[:, :, :band + 1], patches[:, :, :band + 1]),
+        cost(err[:, :, ::-1][:, :, :band], outside[:, :, ::-1][:, :, :band + 1],
+             patches[:, :, ::-1][:, :, :band + 1])]))
+    cut_n, cut_s, cut_w, cut_e = paths.reshape(4, n, size)
+    depth = np.arange(size)
+    inside = np.ones((n, size, size), bool)
+    inside &= depth[None, :, None] > cut_n[:, None, :]
+    inside &= (size - 1 - depth)[None, :, None] > cut_s[:, None, :]
+    inside &= depth[None, None, :] > cut_w[:, :, None]
+    inside &= (size - 1 - depth)[None, None, :] > cut_e[:, :, None]
+    composed = np.repeat(base[None], n, axis=0)                                          # (n, T, T, K)
+    sub = composed[:, centre, centre]
+    sub[inside] = patches[inside]
+    own = np.zeros((n, plan.tile, plan.tile), bool)
+    own[:, centre, centre] = inside
+    return inside, composed, own
+
+
+def _cut_error(composed, own, neighbour_err: float) -> np.ndarray:
+    """Per candidate: the mean squared difference of the pixel pairs across its cuts, in units of
+    the example's own neighbour differences."""
+    n = len(composed)
+    total = np.zeros(n)
+    n_cross = np.zeros(n)
+    for axis in (1, 2):
+        before = [slice(None)] * 3
+        after = [slice(None)] * 3
+        before[axis], after[axis] = slice(None, -1), slice(1, None)
+        cross = own[tuple(before)] != own[tuple(after)]
+        diff = ((composed[tuple(before)] - composed[tuple(after)]) ** 2).sum(axis=3)
+        total += (diff * cross).sum(axis=(1, 2))
+        n_cross += cross.sum(axis=(1, 2))
+    return total / np.maximum(n_cross, 1) / neighbour_err
+
+
+def _lattice_harmonics(search: _CentreSearch, composed) -> np.ndarray:
+    """Per candidate: the weighted Fourier coefficients of its tile at the lowest lattice harmonics
+    (the mean tile of a tiling is the periodic part of the texture, and its low harmonics are the
+    lattice seen from afar)."""
+    deviation = composed[..., : search.n_color] - search.mean_color                   # (n, T, T, colors)
+    coefficients = search.harmonics @ deviation.transpose(0, 3, 1, 2) @ search.harmonics.T
+    return coefficients.reshape(len(composed), -1)[:, search.harm_keep] * search.harm_weight
+
+
+def _pick_centre(search: _CentreSearch, composed, own, rng, cover_weight: float, balance: float):
+    """The candidate a tile takes, scored by its cut error, the share of the tile the shared
+    corner/edge content still covers, and the growth of the low-frequency imbalance (greedy vector
+    balancing keeps the running sum of the harmonics small); returns (index, its harmonics)."""
+    cut_err = _cut_error(composed, own, search.neighbour_err)
+    cover = own.mean(axis=(1, 2))
+    harmonics = _lattice_harmonics(search, composed)
+    running = search.balance_sum
+    grow = (np.abs(running[None] + harmonics) ** 2).sum(axis=1) - float((np.abs(running) ** 2).sum())
+    energy = float(np.median((np.abs(harmonics) ** 2).sum(axis=1))) + 1e-12
+    search.tile_energy.append(energy)
+    score = cut_err + cover_weight * (1 - cover) + balance * grow / np.median(search.tile_energy)
+    score = score + 1e-9 * rng.random(len(composed))
+    best = int(np.argmin(score))
+    return best, harmonics[best]
+
+
+def _build_tiles(work, n_color, plan: _Plan, seams, corner_src, layout: _EdgeLayout, edge_src, edge_cut,
+                 example_of_color, period, phase, rng, weights, report):
+    """Every tile's source map (C^4, T, T, 3), in a random order: its corner patches split by the
+    edge seams, its edge patches, and its centre patch.
+
+    The centre patch's candidates are the best masked SSD fits on the cut band (where the cut will
+    run), among positions that keep a distance from every centre already used and from the corner
+    patches. Each candidate is cut in, and the tile's choice weighs what the result looks like:
+    the cut error across the cut (in units of the example's own neighbour differences), the share
+    of the tile the shared corner/edge content still covers, and the low-frequency balance of the
+    mean tile. Returns the tile maps, the centre patches' sources (C^4, 3), the base map under each
+    centre patch and where the centre patch shows (both (C^4, L, L...)), and the search state."""
+    coverage_bias, cover_weight, balance = weights
+    tile, size, centre = plan.tile, plan.centre_size, plan.centre
+    n_tiles = plan.colors ** 4
+    search = _centre_search(work, n_color, plan, corner_src)
+    tile_maps = np.zeros((n_tiles, tile, tile, 3), np.int32)
     centre_src = np.zeros((n_tiles, 3), np.int64)
     order = rng.permutation(n_tiles)
-    base_region = np.zeros((n_tiles, L, L, 3), np.int32)     # source map under each centre patch
-    centre_inside = np.zeros((n_tiles, L, L), bool)           # where the centre patch shows
+    base_region = np.zeros((n_tiles, size, size, 3), np.int32)     # source map under each centre patch
+    centre_inside = np.zeros((n_tiles, size, size), bool)           # where the centre patch shows
+    offsets = np.arange(size)
     for done, t in enumerate(order):
-        nw, sw, se, ne = (int(v) for v in tile_corners(t, c))
-        # base: which corner patch each pixel shows
-        cut_lr = np.where(north_half, seam_h[nw, ne][ridx], seam_h[sw, se][ridx])[:, None]   # per row
-        cut_tb = np.where(north_half, seam_v[nw, sw][ridx], seam_v[ne, se][ridx])[None, :]   # per column
-        left = qq <= b0 + cut_lr
-        top = rr <= b0 + cut_tb
-        corner = np.where(top, np.where(left, nw, ne), np.where(left, sw, se))
-        r0 = np.where(top, 0, T)
-        q0 = np.where(left, 0, T)
-        src = corner_src[corner]                                        # (T, T, 3)
-        m_e = src[..., 0]
-        m_y = src[..., 1] + rr - r0 + S // 2
-        m_x = src[..., 2] + qq - q0 + S // 2
-        m_e = m_e.copy()
-        if use_edges:
-            overlay_edges(m_e, m_y, m_x, nw, sw, se, ne)
-        base = _gather(work, m_e, m_y, m_x)
-        # centre patch -------------------------------------------------------------------------
-        # Candidates: the best masked SSD fits on the cut band (where the cut will run), among
-        # positions that keep a distance from every centre already used (so each in-tile position
-        # shows different content in different tiles) and from the corner patches. Each candidate is
-        # cut in, and the tile's choice weighs what the result looks like: the cut error across
-        # the cut (in units of the example's own neighbour differences), the share of the tile the
-        # shared corner/edge content still covers, and the low-frequency balance of the mean tile.
-        tmpl = base[region, region]
-        allowed = [e for e in range(E) if counts[e] < quota[e]]
-        if assign == "by-color":
-            allowed = sorted({int(example_of_color[k]) for k in (nw, sw, se, ne)})
-        cands = []
-        for e in allowed:
-            d = corr[e].relative_ssd(tmpl)
-            if any(period):     # tile row m <-> centre row 0: py - m on the phase
-                d = np.where(_on_phase(*d.shape, period, (phase[0] + m, phase[1] + m)), d, np.inf)
-            full_d = d.copy()
-            r = excl[e]
-            for py, px in centre_used[e] + corner_places[e]:
-                d[max(0, py - r) : py + r + 1, max(0, px - r) : px + r + 1] = np.inf
-            if not np.isfinite(d).any():  # example too small to keep the distance: allow it
-                d = full_d
-            # the best fits, each a local minimum at least `spread` px from the others (the best
-            # positions of a smooth texture come in clusters of near-identical patches)
-            d = d.copy()
-            for _ in range(n_cand):
-                f = int(np.argmin(d))
-                v = float(d.flat[f])
-                if not np.isfinite(v):
-                    break
-                py, px = divmod(f, d.shape[1])
-                cands.append((v, e, py, px))
-                d[max(0, py - spread) : py + spread + 1, max(0, px - spread) : px + spread + 1] = np.inf
-        cands.sort()
-        cands = cands[:n_cand]
-        nk = len(cands)
-        cand = np.stack([work[e][py : py + L, px : px + L] for _, e, py, px in cands])     # (nk, L, L, K)
-        d2 = ((tmpl[None] - cand) ** 2).sum(axis=3)                                      # (nk, L, L)
-        norm = d2[:, ring].mean(axis=1)[:, None, None] + 1e-12
-        d2 = d2 / norm
-
-        def side_cost(e, o, i):
-            # e (nk, along, depth): per-pixel error; o, i (nk, along, depth + 1, K): the outside
-            # (base) and inside (candidate) content. A cut after depth p shows the pixel pair
-            # (o[p], i[p + 1]): its own squared difference counts, plus both pixels' errors
-            # (Kwatra et al. 2003's seam cost), plus the bias outwards.
-            shown = ((o[:, :, :-1] - i[:, :, 1:]) ** 2).sum(axis=3) / norm
-            return quilt.pair_cost(e) + shown + coverage_bias * np.arange(e.shape[-1]) / wb
-
-        tb = np.broadcast_to(tmpl[None], cand.shape)
-        inside = np.ones((nk, L, L), bool)
-        tr = (0, 2, 1, 3)
-        # the four sides' cuts in one batched DP: north and south (a row per column), west and east
-        # (a column per row), each side's depth counted from the centre patch's border
-        paths = quilt.min_cut_paths(np.concatenate([
-            side_cost(d2[:, :wb, :].transpose(0, 2, 1), tb[:, :wb + 1].transpose(tr), cand[:, :wb + 1].transpose(tr)),
-            side_cost(d2[:, ::-1][:, :wb, :].transpose(0, 2, 1), tb[:, ::-1][:, :wb + 1].transpose(tr),
-                      cand[:, ::-1][:, :wb + 1].transpose(tr)),
-            side_cost(d2[:, :, :wb], tb[:, :, :wb + 1], cand[:, :, :wb + 1]),
-            side_cost(d2[:, :, ::-1][:, :, :wb], tb[:, :, ::-1][:, :, :wb + 1], cand[:, :, ::-1][:, :, :wb + 1])]))
-        p_n, p_s, p_w, p_e = paths.reshape(4, nk, L)
-        inside &= li[None, :, None] > p_n[:, None, :]
-        inside &= (L - 1 - li)[None, :, None] > p_s[:, None, :]
-        inside &= li[None, None, :] > p_w[:, :, None]
-        inside &= (L - 1 - li)[None, None, :] > p_e[:, :, None]
-        comp = np.repeat(base[None], nk, axis=0)                                          # (nk, T, T, K)
-        sub = comp[:, region, region]
-        sub[inside] = cand[inside]
-        own = np.zeros((nk, T, T), bool)
-        own[:, region, region] = inside
-        # cut error: squared differences of the pixel pairs across the new cuts
-        cut_err = np.zeros(nk)
-        n_cross = np.zeros(nk)
-        for ax in (1, 2):
-            a = [slice(None)] * 3
-            b = [slice(None)] * 3
-            a[ax], b[ax] = slice(None, -1), slice(1, None)
-            cross = own[tuple(a)] != own[tuple(b)]
-            dd = ((comp[tuple(a)] - comp[tuple(b)]) ** 2).sum(axis=3)
-            cut_err += (dd * cross).sum(axis=(1, 2))
-            n_cross += cross.sum(axis=(1, 2))
-        cut_err = cut_err / np.maximum(n_cross, 1) / neighbour_err
-        cover = own.mean(axis=(1, 2))
-        # low-frequency balance: Fourier coefficients of the tile at the lowest lattice harmonics;
-        # the mean tile of a tiling is the periodic part of the texture, and its low harmonics are
-        # the lattice seen from afar. Greedy vector balancing keeps their running sum small.
-        dev = comp[..., :k_color] - mean_color                                          # (nk, T, T, kc)
-        F = (harm_y @ dev.transpose(0, 3, 1, 2) @ harm_x.T).reshape(nk, -1)[:, harm_keep] * harm_weight  # (nk, k*f*g)
-        grow = (np.abs(balance_sum[None] + F) ** 2).sum(axis=1) - float((np.abs(balance_sum) ** 2).sum())
-        energy = float(np.median((np.abs(F) ** 2).sum(axis=1))) + 1e-12
-        tile_energy.append(energy)
-        score = cut_err + cover_weight * (1 - cover) + balance * grow / np.median(tile_energy)
-        score = score + 1e-9 * rng.random(nk)
-        k = int(np.argmin(score))
+        corners = tuple(int(v) for v in tile_corners(t, plan.colors))
+        maps = _corner_source_map(corners, plan, *seams, corner_src)
+        if layout.enabled:
+            _overlay_edge_patches(maps, corners, work, tile, layout, edge_src, edge_cut)
+        base = _gather(work, *maps)
+        template = base[centre, centre]
+        cands = _centre_candidates(search, template, corners, example_of_color, period, phase)
+        inside, composed, own = _cut_in_centres(search, base, template, cands, coverage_bias)
+        k, harmonics = _pick_centre(search, composed, own, rng, cover_weight, balance)
         _, e, py, px = cands[k]
-        balance_sum += F[k]
-        counts[e] += 1
-        centre_used[e].append((py, px))
+        search.balance_sum += harmonics
+        search.counts[e] += 1
+        search.used[e].append((py, px))
         centre_src[t] = (e, py, px)
-        tm = np.stack([m_e, m_y, m_x], axis=-1).astype(np.int32)
-        base_region[t] = tm[region, region]
+        tile_map = np.stack(maps, axis=-1).astype(np.int32)
+        base_region[t] = tile_map[centre, centre]
         centre_inside[t] = inside[k]
-        sub = tm[region, region]
-        ins = inside[k]
-        sub[ins, 0] = e
-        yy, xx = np.broadcast_arrays(py + li[:, None], px + li[None, :])
-        sub[ins, 1] = yy[ins]
-        sub[ins, 2] = xx[ins]
-        tile_maps[t] = tm
+        sub = tile_map[centre, centre]
+        shown = inside[k]
+        sub[shown, 0] = e
+        ys, xs = np.broadcast_arrays(py + offsets[:, None], px + offsets[None, :])
+        sub[shown, 1] = ys[shown]
+        sub[shown, 2] = xs[shown]
+        tile_maps[t] = tile_map
         report("tiles", (done + 1) / n_tiles)
+    return tile_maps, centre_src, base_region, centre_inside, search
 
-    # 4. atlas -----------------------------------------------------------------------------------
-    packing = np.asarray(get_packing(c))
-    M = c * c
-    full = tile_maps[packing].transpose(0, 2, 1, 3, 4).reshape(M * T, M * T, 3)
-    cell = T + 2 * G
-    idx = (np.arange(M)[:, None] * T + np.arange(-G, T + G)[None, :]).ravel() % (M * T)
-    amap = full[np.ix_(idx, idx)]
-    report("atlas", 0.3)
-    images, chans = {}, []
-    heal_geo = _heal_geometry(centre_inside, heal) if heal > 0 else None
-    for k, name in enumerate(["color"] + names):
-        srcs = [e.color if name == "color" else e.channels[name] for e in exs]
-        depth = 16 if any(s.dtype == np.uint16 for s in srcs) else 8
-        comps = max(s.shape[2] for s in srcs)
-        if comps == 2:
-            comps = 4
-        dt = np.uint16 if depth == 16 else np.uint8
-        srcs = [_promote_int(s, comps, depth) for s in srcs]
-        img = _gather(srcs, amap[..., 0], amap[..., 1], amap[..., 2], dt)
-        if heal > 0:
-            offs = _heal_offsets(srcs, tile_maps, base_region, heal_geo, m, heal)   # (tiles, T, T, comps)
-            off_full = offs[packing].transpose(0, 2, 1, 3, 4).reshape(M * T, M * T, comps)[np.ix_(idx, idx)]
-            top = 65535 if depth == 16 else 255
-            img = np.clip(np.rint(img + off_full), 0, top).astype(dt)
-        images[name] = img
-        chans.append({"name": name, "file": f"{name}.png", "colorspace": colorspace_for(name),
-                      "bit_depth": depth, "components": int(comps)})
-        report("atlas", 0.3 + 0.7 * (k + 1) / (len(names) + 1))
-    meta = {
-        "format": FORMAT, "version": VERSION, "colors": c, "tile_size": T, "gutter": G,
-        "cell_size": cell, "packing": packing.tolist(), "atlas_size": [M * cell, M * cell],
-        "channels": chans,
-        "sources": [{"file": Path(e.name).name, "size": [int(e.size[0]), int(e.size[1])], "sha256": e.sha256}
-                    for e in exs],
-        "seed": int(seed),
-        "method": {
-            "name": "corner-patch quilting (Efros-Freeman min-error cuts)",
-            "overlap": ov, "margin": m, "corner_patch_size": S, "centre_patch_size": L,
-            "coverage_bias": coverage_bias,
-            "structure_weight": structure_weight, "assign": assign,
-            "corner_patches": [{"color": k, "example": int(corner_src[k, 0]), "x": int(corner_src[k, 2]),
-                                "y": int(corner_src[k, 1])} for k in range(c)],
-            "centre_patches_per_example": counts.tolist(),
-            "cut_band": int(min(w, cut_band)), "candidates": n_cand, "balance": balance,
-            "cover_weight": cover_weight,
-            "edge_patches": ({"strip": h_e, "corner": q_e, "overlap": oe} if use_edges else None),
-            "heal": float(heal),
-            "structure_period": [int(p) for p in periods], "structure_aligned": bool(any(period)),
-            "build_seconds": round(time.perf_counter() - t0, 3),
-        },
-        "created_by": f"corner-tiles {_version()}",
-    }
-    ts = TileSet(meta=meta, images=images, source_map=amap)
-    ts.tile_maps = tile_maps            # (C^4, T, T, 3) source map per tile (for tests / analysis)
-    ts.seams = {"h": seam_h, "v": seam_v, "corner_src": corner_src, "centre_src": centre_src,
-                "edge_src": edge_src if use_edges else None, "edge_cut": edge_cut if use_edges else None}
-    if out is not None:
-        report("write", 0.0)
-        write_tileset(ts, out, no_clobber=no_clobber)
-        report("write", 1.0)
-    return ts
+
+# 4. atlas ---------------------------------------------------------------------------------------
+
+
+def _lay_out(per_tile: np.ndarray, packing: np.ndarray, gutter: int) -> np.ndarray:
+    """Per-tile arrays (tiles, T, T, K) laid out as the atlas: tiles in the packing's cells, each
+    with a gutter of the neighbouring content of the toroidal packing."""
+    n, tile = len(packing), per_tile.shape[1]
+    full = per_tile[packing].transpose(0, 2, 1, 3, 4).reshape(n * tile, n * tile, per_tile.shape[3])
+    idx = (np.arange(n)[:, None] * tile + np.arange(-gutter, tile + gutter)[None, :]).ravel() % (n * tile)
+    return full[np.ix_(idx, idx)]
+
+
+def _channel_image(name, exs, source_map, tile_maps, base_region, heal_geo, plan: _Plan, packing, heal: float):
+    """One channel's atlas image, read through the source map (and healed), and its channel entry."""
+    srcs = [e.color if name == "color" else e.channels[name] for e in exs]
+    depth = 16 if any(s.dtype == np.uint16 for s in srcs) else 8
+    comps = max(s.shape[2] for s in srcs)
+    if comps == 2:
+        comps = 4
+    dtype = np.uint16 if depth == 16 else np.uint8
+    srcs = [_promote_int(s, comps, depth) for s in srcs]
+    img = _gather(srcs, source_map[..., 0], source_map[..., 1], source_map[..., 2], dtype)
+    if heal > 0:
+        offsets = _heal_offsets(srcs, tile_maps, base_region, heal_geo, plan.margin, heal)   # (tiles, T, T, comps)
+        top = 65535 if depth == 16 else 255
+        img = np.clip(np.rint(img + _lay_out(offsets, packing, plan.gutter)), 0, top).astype(dtype)
+    entry = {"name": name, "file": f"{name}.png", "colorspace": colorspace_for(name),
+             "bit_depth": depth, "components": int(comps)}
+    return img, entry
 
 
 def _gather(sources, e, y, x, dtype=np.float64) -> np.ndarray:
