@@ -51,7 +51,6 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from scipy.spatial import cKDTree
 
 from ..errors import CornerTilesError
 from ..tiles import check_colors, tile_corners
@@ -488,6 +487,8 @@ REPAIR_BELOW = 0.6  # CCVT sites closer than this (x d_max) to a neighbour are r
 
 def _repair_close(points, fixed, allowed, lo, hi, d, rng, only=None):
     """Re-place points (where ``only``) closer than ``REPAIR_BELOW * d`` to any other point, by FPO."""
+    from scipy.spatial import cKDTree  # here, not at import: loading bundled sets needs no scipy
+
     p = np.asarray(points, float)
     allp = np.vstack([p, fixed])
     dist, _ = cKDTree(allp).query(p, k=2)
@@ -663,6 +664,8 @@ def open_mindist(points: np.ndarray, density: float, lo, hi, margin: float):
 
     Normalised by ``hex_spacing(density)`` (density = points per unit area). Returns (δX, δ̄X, count).
     """
+    from scipy.spatial import cKDTree
+
     p = np.asarray(points, float)[:, :2]
     tree = cKDTree(p)
     lo, hi = np.asarray(lo, float), np.asarray(hi, float)
@@ -699,6 +702,8 @@ def worst_case_mindist(pt: PointTiles) -> dict:
     neighbours; all compatible neighbour pairs are enumerated (C**6 per edge direction, C**7 per
     diagonal). Returns the minimum per kind and overall.
     """
+    from scipy.spatial import cKDTree
+
     c = pt.colors
     dm = hex_spacing(pt.mean_points)
     r = 2.5 * dm

@@ -11,9 +11,28 @@ Public API::
 See docs/texture.md for the method, the format and the sampling convention.
 """
 
-from .build import Example, build_tileset, load_example
-from .preview import render, render_tiles
-from .tileset_io import TileSet, read_tileset, write_tileset
+import importlib
+import importlib.util
 
-__all__ = ["Example", "TileSet", "build_tileset", "load_example", "read_tileset", "render",
-           "render_tiles", "write_tileset"]
+#: public name -> the module that defines it; imported on first use (PEP 562), so that importing a
+#: light module of this package (the CLI's argument parser, the tile-set reader) does not load the
+#: builder's scipy.signal and scikit-image
+_LAZY = {"Example": "build", "build_tileset": "build", "load_example": "build",
+         "render": "preview", "render_tiles": "preview",
+         "TileSet": "tileset_io", "read_tileset": "tileset_io", "write_tileset": "tileset_io"}
+
+__all__ = sorted(_LAZY)
+
+
+def __getattr__(name):
+    if name in _LAZY:
+        value = getattr(importlib.import_module(f".{_LAZY[name]}", __name__), name)
+        globals()[name] = value
+        return value
+    if importlib.util.find_spec(f"{__name__}.{name}") is not None:  # a submodule, as attribute
+        return importlib.import_module(f".{name}", __name__)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def __dir__():
+    return sorted(set(globals()) | set(_LAZY))
