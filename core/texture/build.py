@@ -41,6 +41,7 @@ in bench/texture.py):
 from __future__ import annotations
 
 import hashlib
+import itertools
 import math
 import os
 import time
@@ -58,7 +59,6 @@ from .imageio import read_image, to_float
 from .tileset_io import FORMAT, VERSION, TileSet, check_output, colorspace_for, write_tileset
 
 
-
 def _version() -> str:
     """The add-on version from blender_manifest.toml (for "created_by")."""
     try:
@@ -69,6 +69,7 @@ def _version() -> str:
     except OSError:
         pass
     return "unknown"
+
 
 MIN_TILE = 16
 MAX_TEXTURE_COLORS = 4  # corner colors a texture tile set may have (tilings and packings: core.tiles.MAX_COLORS = 8)
@@ -329,27 +330,20 @@ def build_tileset(examples, colors: int | None = None, tile_size: int | None = N
     # multiple of p, every patch is taken at the same phase, so the courses continue across cuts
     # and tile borders (the first corner patch sets the phase)
     periods = structure_periods(exs[0]) if (len(exs) == 1 and structure) else (0, 0)
-    period = tuple(p if p and plan.tile % p == 0 else 0 for p in periods)
+    period = tuple(p if p and plan.tile % p == 0 else 0 for p in periods)   # the ones patches align to (0: none)
 
     corner_src, phase = _choose_corner_patches(work, n_color, plan, rng, period, report)
     seam_h, seam_v = _edge_seams(work, corner_src, plan, report)
     example_of_color = np.arange(plan.colors) % len(exs)
     layout = _edge_layout(plan, edge_patches, corner_square)
     edge_src, edge_cut = _choose_edge_patches(work, corner_src, plan, layout, period, phase, example_of_color, report)
-    tile_maps, centre_src, base_region, centre_inside, search = _build_tiles(
-        work, n_color, plan, (seam_h, seam_v), corner_src, layout, edge_src, edge_cut, example_of_color, period,
-        phase, rng, (coverage_bias, cover_weight, balance), report)
+    search = _centre_search(work, n_color, plan, corner_src, example_of_color, period, phase, coverage_bias,
+                            cover_weight, balance)
+    tile_maps, centre_src, base_region, centre_inside = _build_tiles(search, (seam_h, seam_v), corner_src, layout,
+                                                                     edge_src, edge_cut, rng, report)
 
-    packing = np.asarray(get_packing(plan.colors))
-    source_map = _lay_out(tile_maps, packing, plan.gutter)
-    report("atlas", 0.3)
-    images, channels = {}, []
-    heal_geo = _heal_geometry(centre_inside, heal) if heal > 0 else None
-    for k, name in enumerate(["color"] + names):
-        images[name], entry = _channel_image(name, exs, source_map, tile_maps, base_region, heal_geo, plan, packing,
-                                             heal)
-        channels.append(entry)
-        report("atlas", 0.3 + 0.7 * (k + 1) / (len(names) + 1))
+    packing, source_map, images, channels = _atlas(exs, names, tile_maps, base_region, centre_inside, plan, heal,
+                                                   report)
     n_cells = plan.colors * plan.colors
     cell = plan.tile + 2 * plan.gutter
     meta = {
@@ -453,6 +447,7 @@ def _check_parameters(colors, tile_size, gutter, seed, assign, overlap, margin, 
 
 
 def _as_examples(examples) -> list[Example]:
+    """The examples as :class:`Example` objects (loaded where given as paths or arrays)."""
     if not examples:
         raise CornerTilesError("at least one example image is needed")
     return [e if isinstance(e, Example) else load_example(e) for e in examples]
@@ -636,6 +631,7 @@ class _EdgeLayout:
 
 
 def _edge_layout(plan: _Plan, edge_patches: bool, corner_square) -> _EdgeLayout:
+    """The edge patches' layout; not ``enabled`` when asked not to or when the tile leaves no room."""
     half_width = plan.margin + plan.cut_band
     corner = min(half_width, max(plan.margin + 2, int(corner_square))) if corner_square else half_width
     overlap = max(2, plan.overlap // 2)
@@ -668,14 +664,43 @@ def _edge_template(work, corner_src, plan: _Plan, layout: _EdgeLayout, direction
     return template
 
 
+def _rule_out(fits: np.ndarray, py: int, px: int, radius: int) -> None:
+    """Rule out (in place) the positions of a placement map within ``radius`` (Chebyshev) of (py, px)."""
+    fits[max(0, py - radius) : py + radius + 1, max(0, px - radius) : px + radius + 1] = np.inf
+
+
+def _away_from(fits: np.ndarray, places, radius: int) -> np.ndarray:
+    """A placement map with every position within ``radius`` of ``places`` ruled out, unless that
+    rules out all of them (an example too small to keep the distance: then ``fits`` as it was)."""
+    free = fits.copy()
+    for py, px in places:
+        _rule_out(free, py, px, radius)
+    return free if np.isfinite(free).any() else fits
+
+
+def _edge_source(work, e: int, direction: int) -> np.ndarray:
+    """The example as the edge patches of ``direction`` see it (transposed for vertical edges)."""
+    return work[e] if direction == 0 else work[e].transpose(1, 0, 2)
+
+
+def _edge_phase(direction: int, period, phase, layout: _EdgeLayout):
+    """The structure period and target phase (row, column) of an edge patch's placement map.
+    Example row/column of strip position (k, t): direction 0 (ey + k + h, ex + t), tile (k, corner + t);
+    direction 1 transposed: (px + t, py + k + h), tile (corner + t, k)."""
+    if direction == 0:
+        return period, (phase[0] - layout.half_width, phase[1] + layout.corner)
+    return period[::-1], (phase[1] - layout.half_width, phase[0] + layout.corner)
+
+
 def _choose_edge_patches(work, corner_src, plan: _Plan, layout: _EdgeLayout, period, phase, example_of_color,
                          report):
     """Per direction and edge color pair: the edge patch's source (example, y0, x0; x0/y0 swapped
     for direction 1, whose source is the transposed example) and its two end cuts (last column
-    from the corner patch at each end, per row across the edge)."""
+    from the corner patch at each end, per row across the edge). Each is the best masked-SSD fit
+    on the corner patches' content at its ends that keeps a distance from the edge patches used."""
     colors, n_examples = plan.colors, len(work)
-    half, overlap, length = layout.half_width, layout.overlap, layout.length
-    height = 2 * half
+    overlap, length = layout.overlap, layout.length
+    height = 2 * layout.half_width
     edge_src = np.zeros((2, colors, colors, 3), np.int64)
     edge_cut = np.zeros((2, colors, colors, 2, height), np.int64)
     if not layout.enabled:
@@ -689,48 +714,30 @@ def _choose_edge_patches(work, corner_src, plan: _Plan, layout: _EdgeLayout, per
     exclusion = [int(max(1, min(length // 2, 0.35 * math.sqrt((wk.shape[0] - height + 1) * (wk.shape[1] - length + 1)
                                                                 / (n_edges + colors))))) for wk in work]
     used = {(e, d): [] for e in range(n_examples) for d in (0, 1)}
-    done = 0
-    for direction in (0, 1):
-        for a in range(colors):
-            for b in range(colors):
-                template = _edge_template(work, corner_src, plan, layout, direction, a, b)
-                allowed = (range(n_examples) if plan.assign == "balanced"
-                           else sorted({int(example_of_color[a]), int(example_of_color[b])}))
-                best = None
-                for e in allowed:
-                    if (e, direction) not in correlators:
-                        source = work[e] if direction == 0 else work[e].transpose(1, 0, 2)
-                        correlators[(e, direction)] = quilt.Correlator(source, ends_mask)
-                    fits = correlators[(e, direction)].relative_ssd(template)
-                    if any(period):
-                        # example row/column of strip position (k, t): direction 0 (ey + k + h, ex + t),
-                        # tile (k, corner + t); direction 1 transposed: (px + t, py + k + h), tile (corner + t, k)
-                        if direction == 0:
-                            want, per = (phase[0] - half, phase[1] + layout.corner), period
-                        else:
-                            want, per = (phase[1] - half, phase[0] + layout.corner), period[::-1]
-                        fits = np.where(_on_phase(*fits.shape, per, want), fits, np.inf)
-                    radius = exclusion[e]
-                    free = fits.copy()
-                    for py, px in used[(e, direction)]:
-                        free[max(0, py - radius) : py + radius + 1, max(0, px - radius) : px + radius + 1] = np.inf
-                    if np.isfinite(free).any():
-                        fits = free
-                    f = int(np.argmin(fits))
-                    if best is None or fits.flat[f] < best[0]:
-                        best = (float(fits.flat[f]), e, *divmod(f, fits.shape[1]))
-                _, e, py, px = best
-                used[(e, direction)].append((py, px))
-                edge_src[direction, a, b] = (e, py, px)
-                source = work[e] if direction == 0 else work[e].transpose(1, 0, 2)
-                window = source[py : py + height, px : px + length]
-                # corner patch kept before the cut, edge patch after it (at each end)
-                edge_cut[direction, a, b, 0] = quilt.min_cut_path(quilt.seam_cost(template[:, :overlap],
-                                                                                  window[:, :overlap]))
-                edge_cut[direction, a, b, 1] = quilt.min_cut_path(
-                    quilt.seam_cost(template[:, ::-1][:, :overlap], window[:, ::-1][:, :overlap]))
-                done += 1
-                report("edges", 0.5 + 0.5 * done / n_edges)
+    for done, (direction, a, b) in enumerate(itertools.product((0, 1), range(colors), range(colors)), 1):
+        template = _edge_template(work, corner_src, plan, layout, direction, a, b)
+        allowed = (range(n_examples) if plan.assign == "balanced"
+                   else sorted({int(example_of_color[a]), int(example_of_color[b])}))
+        best = None     # (fit, example, y0, x0)
+        for e in allowed:
+            if (e, direction) not in correlators:
+                correlators[(e, direction)] = quilt.Correlator(_edge_source(work, e, direction), ends_mask)
+            fits = correlators[(e, direction)].relative_ssd(template)
+            if any(period):
+                fits = np.where(_on_phase(*fits.shape, *_edge_phase(direction, period, phase, layout)), fits, np.inf)
+            fits = _away_from(fits, used[(e, direction)], exclusion[e])
+            f = int(np.argmin(fits))
+            if best is None or fits.flat[f] < best[0]:
+                best = (float(fits.flat[f]), e, *divmod(f, fits.shape[1]))
+        _, e, py, px = best
+        used[(e, direction)].append((py, px))
+        edge_src[direction, a, b] = (e, py, px)
+        window = _edge_source(work, e, direction)[py : py + height, px : px + length]
+        # corner patch kept before the cut, edge patch after it (at each end)
+        edge_cut[direction, a, b, 0] = quilt.min_cut_path(quilt.seam_cost(template[:, :overlap], window[:, :overlap]))
+        edge_cut[direction, a, b, 1] = quilt.min_cut_path(
+            quilt.seam_cost(template[:, ::-1][:, :overlap], window[:, ::-1][:, :overlap]))
+        report("edges", 0.5 + 0.5 * done / n_edges)
     return edge_src, edge_cut
 
 
@@ -830,12 +837,18 @@ def _overlay_edge_patches(maps, corners, work, tile: int, layout: _EdgeLayout, e
 
 @dataclass
 class _CentreSearch:
-    """What choosing the centre patches needs: fixed measures of the examples, and the running
-    state that each choice updates (patches used, per-example counts, low-frequency balance)."""
+    """What choosing the centre patches needs: the settings, fixed measures of the examples, and
+    the running state that each choice updates (patches used, per-example counts, balance)."""
 
     plan: _Plan
     work: list
     n_color: int
+    example_of_color: np.ndarray
+    period: tuple               # structure period (rows, columns), 0: none
+    phase: tuple                # structure phase that the first corner patch set
+    coverage_bias: float
+    cover_weight: float
+    balance: float
     ring: np.ndarray            # (L, L): the cut band along the centre patch's border
     correlators: list           # masked SSD on the ring, per example
     exclusion: list             # per example: (Chebyshev) distance a centre keeps from used ones
@@ -853,7 +866,9 @@ class _CentreSearch:
     tile_energy: list
 
 
-def _centre_search(work, n_color, plan: _Plan, corner_src) -> _CentreSearch:
+def _centre_search(work, n_color, plan: _Plan, corner_src, example_of_color, period, phase, coverage_bias: float,
+                   cover_weight: float, balance: float) -> _CentreSearch:
+    """The centre patch search before the first tile: its measures of the examples, no patch used."""
     tile, size = plan.tile, plan.centre_size
     n_examples, n_tiles = len(work), plan.colors ** 4
     ring = np.ones((size, size), bool)
@@ -880,36 +895,32 @@ def _centre_search(work, n_color, plan: _Plan, corner_src) -> _CentreSearch:
     harm_weight = np.tile((1.0 / np.maximum(np.maximum(abs(fy), abs(fx)), 1)).ravel(), n_color)[harm_keep]
     quota = np.full(n_examples, math.ceil(n_tiles / n_examples) if plan.assign == "balanced" else n_tiles)
     return _CentreSearch(
-        plan=plan, work=work, n_color=n_color, ring=ring, correlators=[quilt.Correlator(wk, ring) for wk in work],
+        plan=plan, work=work, n_color=n_color, example_of_color=example_of_color, period=period, phase=phase,
+        coverage_bias=coverage_bias, cover_weight=cover_weight, balance=balance,
+        ring=ring, correlators=[quilt.Correlator(wk, ring) for wk in work],
         exclusion=exclusion, spread=max(2, size // 16), corner_places=corner_places, neighbour_err=neighbour_err,
         mean_color=mean_color, harmonics=harmonics, harm_keep=harm_keep, harm_weight=harm_weight, quota=quota,
         counts=np.zeros(n_examples, np.int64), used={e: [] for e in range(n_examples)},
         balance_sum=np.zeros(int(harm_keep.sum()), complex), tile_energy=[])
 
 
-def _centre_candidates(search: _CentreSearch, template, corners, example_of_color, period, phase) -> list:
+def _centre_candidates(search: _CentreSearch, template, corners) -> list:
     """The best masked-SSD fits (ssd, example, y0, x0) of a tile's centre ``template`` on the cut
     band, at most ``candidates`` of them: among positions that keep a distance from every centre
     already used (so each in-tile position shows different content in different tiles) and from
     the corner patches, each a local minimum at least ``spread`` px from the others (the best
     positions of a smooth texture come in clusters of near-identical patches)."""
-    plan = search.plan
+    plan, period, phase = search.plan, search.period, search.phase
     allowed = [e for e in range(len(search.work)) if search.counts[e] < search.quota[e]]
     if plan.assign == "by-color":
-        allowed = sorted({int(example_of_color[color]) for color in corners})
+        allowed = sorted({int(search.example_of_color[color]) for color in corners})
     cands = []
     for e in allowed:
         fits = search.correlators[e].relative_ssd(template)
         if any(period):     # tile row m <-> centre row 0: py - m on the phase
             fits = np.where(_on_phase(*fits.shape, period, (phase[0] + plan.margin, phase[1] + plan.margin)),
                             fits, np.inf)
-        radius = search.exclusion[e]
-        free = fits.copy()
-        for py, px in search.used[e] + search.corner_places[e]:
-            free[max(0, py - radius) : py + radius + 1, max(0, px - radius) : px + radius + 1] = np.inf
-        if np.isfinite(free).any():  # else the example is too small to keep the distance: allow it
-            fits = free
-        spread = search.spread
+        fits = _away_from(fits, search.used[e] + search.corner_places[e], search.exclusion[e])
         for _ in range(plan.candidates):
             f = int(np.argmin(fits))
             value = float(fits.flat[f])
@@ -917,7 +928,7 @@ def _centre_candidates(search: _CentreSearch, template, corners, example_of_colo
                 break
             py, px = divmod(f, fits.shape[1])
             cands.append((value, e, py, px))
-            fits[max(0, py - spread) : py + spread + 1, max(0, px - spread) : px + spread + 1] = np.inf
+            _rule_out(fits, py, px, search.spread)
     cands.sort()
     return cands[: plan.candidates]
 
@@ -931,7 +942,7 @@ def _side_cut_cost(err, outside, inside, norm, coverage_bias: float, band: int):
     return quilt.pair_cost(err) + shown + coverage_bias * np.arange(err.shape[-1]) / band
 
 
-def _cut_in_centres(search: _CentreSearch, base, template, cands, coverage_bias: float):
+def _cut_in_centres(search: _CentreSearch, base, template, cands):
     """Every candidate cut into the tile with four minimum-error cuts in the cut band: the
     candidates' masks (n, L, L) of where they show, the composed tiles (n, T, T, K) and the masks
     of where they show in the tile (n, T, T)."""
@@ -946,7 +957,7 @@ def _cut_in_centres(search: _CentreSearch, base, template, cands, coverage_bias:
     swap = (0, 2, 1, 3)
 
     def cost(e, o, i):
-        return _side_cut_cost(e, o, i, norm, coverage_bias, band)
+        return _side_cut_cost(e, o, i, norm, search.coverage_bias, band)
 
     # the four sides' cuts in one batched DP: north and south (a row per column), west and east
     # (a column per row), each side's depth counted from the centre patch's border
@@ -999,7 +1010,7 @@ def _lattice_harmonics(search: _CentreSearch, composed) -> np.ndarray:
     return coefficients.reshape(len(composed), -1)[:, search.harm_keep] * search.harm_weight
 
 
-def _pick_centre(search: _CentreSearch, composed, own, rng, cover_weight: float, balance: float):
+def _pick_centre(search: _CentreSearch, composed, own, rng):
     """The candidate a tile takes, scored by its cut error, the share of the tile the shared
     corner/edge content still covers, and the growth of the low-frequency imbalance (greedy vector
     balancing keeps the running sum of the harmonics small); returns (index, its harmonics)."""
@@ -1010,34 +1021,39 @@ def _pick_centre(search: _CentreSearch, composed, own, rng, cover_weight: float,
     grow = (np.abs(running[None] + harmonics) ** 2).sum(axis=1) - float((np.abs(running) ** 2).sum())
     energy = float(np.median((np.abs(harmonics) ** 2).sum(axis=1))) + 1e-12
     search.tile_energy.append(energy)
-    score = cut_err + cover_weight * (1 - cover) + balance * grow / np.median(search.tile_energy)
+    score = cut_err + search.cover_weight * (1 - cover) + search.balance * grow / np.median(search.tile_energy)
     score = score + 1e-9 * rng.random(len(composed))
     best = int(np.argmin(score))
     return best, harmonics[best]
 
 
-def _build_tiles(work, n_color, plan: _Plan, seams, corner_src, layout: _EdgeLayout, edge_src, edge_cut,
-                 example_of_color, period, phase, rng, weights, report):
-    """Every tile's source map (C^4, T, T, 3), in a random order: its corner patches split by the
-    edge seams, its edge patches, and its centre patch.
+def _take_centre(search: _CentreSearch, tile_map, shown, e: int, py: int, px: int, harmonics) -> None:
+    """Show the centre patch at (py, px) of example ``e`` where ``shown`` (L, L) in a tile's source
+    map (T, T, 3; in place), and count it in the search state."""
+    search.balance_sum += harmonics
+    search.counts[e] += 1
+    search.used[e].append((py, px))
+    offsets = np.arange(search.plan.centre_size)
+    sub = tile_map[search.plan.centre, search.plan.centre]
+    sub[shown, 0] = e
+    ys, xs = np.broadcast_arrays(py + offsets[:, None], px + offsets[None, :])
+    sub[shown, 1] = ys[shown]
+    sub[shown, 2] = xs[shown]
 
-    The centre patch's candidates are the best masked SSD fits on the cut band (where the cut will
-    run), among positions that keep a distance from every centre already used and from the corner
-    patches. Each candidate is cut in, and the tile's choice weighs what the result looks like:
-    the cut error across the cut (in units of the example's own neighbour differences), the share
-    of the tile the shared corner/edge content still covers, and the low-frequency balance of the
-    mean tile. Returns the tile maps, the centre patches' sources (C^4, 3), the base map under each
-    centre patch and where the centre patch shows (both (C^4, L, L...)), and the search state."""
-    coverage_bias, cover_weight, balance = weights
+
+def _build_tiles(search: _CentreSearch, seams, corner_src, layout: _EdgeLayout, edge_src, edge_cut, rng, report):
+    """Every tile's source map, in a random order: its corner patches split by the edge seams, its
+    edge patches, and the centre patch it picks (cut in, scored by what the tile then looks like).
+    Returns the tile maps (C^4, T, T, 3), the centre patches' sources (C^4, 3), and per tile the
+    base map under the centre patch (C^4, L, L, 3) and where the centre patch shows (C^4, L, L)."""
+    plan, work = search.plan, search.work
     tile, size, centre = plan.tile, plan.centre_size, plan.centre
     n_tiles = plan.colors ** 4
-    search = _centre_search(work, n_color, plan, corner_src)
     tile_maps = np.zeros((n_tiles, tile, tile, 3), np.int32)
     centre_src = np.zeros((n_tiles, 3), np.int64)
     order = rng.permutation(n_tiles)
-    base_region = np.zeros((n_tiles, size, size, 3), np.int32)     # source map under each centre patch
-    centre_inside = np.zeros((n_tiles, size, size), bool)           # where the centre patch shows
-    offsets = np.arange(size)
+    base_region = np.zeros((n_tiles, size, size, 3), np.int32)
+    centre_inside = np.zeros((n_tiles, size, size), bool)
     for done, t in enumerate(order):
         corners = tuple(int(v) for v in tile_corners(t, plan.colors))
         maps = _corner_source_map(corners, plan, *seams, corner_src)
@@ -1045,26 +1061,18 @@ def _build_tiles(work, n_color, plan: _Plan, seams, corner_src, layout: _EdgeLay
             _overlay_edge_patches(maps, corners, work, tile, layout, edge_src, edge_cut)
         base = _gather(work, *maps)
         template = base[centre, centre]
-        cands = _centre_candidates(search, template, corners, example_of_color, period, phase)
-        inside, composed, own = _cut_in_centres(search, base, template, cands, coverage_bias)
-        k, harmonics = _pick_centre(search, composed, own, rng, cover_weight, balance)
+        cands = _centre_candidates(search, template, corners)
+        inside, composed, own = _cut_in_centres(search, base, template, cands)
+        k, harmonics = _pick_centre(search, composed, own, rng)
         _, e, py, px = cands[k]
-        search.balance_sum += harmonics
-        search.counts[e] += 1
-        search.used[e].append((py, px))
         centre_src[t] = (e, py, px)
         tile_map = np.stack(maps, axis=-1).astype(np.int32)
         base_region[t] = tile_map[centre, centre]
         centre_inside[t] = inside[k]
-        sub = tile_map[centre, centre]
-        shown = inside[k]
-        sub[shown, 0] = e
-        ys, xs = np.broadcast_arrays(py + offsets[:, None], px + offsets[None, :])
-        sub[shown, 1] = ys[shown]
-        sub[shown, 2] = xs[shown]
+        _take_centre(search, tile_map, inside[k], e, py, px, harmonics)
         tile_maps[t] = tile_map
         report("tiles", (done + 1) / n_tiles)
-    return tile_maps, centre_src, base_region, centre_inside, search
+    return tile_maps, centre_src, base_region, centre_inside
 
 
 # 4. atlas ---------------------------------------------------------------------------------------
@@ -1077,6 +1085,21 @@ def _lay_out(per_tile: np.ndarray, packing: np.ndarray, gutter: int) -> np.ndarr
     full = per_tile[packing].transpose(0, 2, 1, 3, 4).reshape(n * tile, n * tile, per_tile.shape[3])
     idx = (np.arange(n)[:, None] * tile + np.arange(-gutter, tile + gutter)[None, :]).ravel() % (n * tile)
     return full[np.ix_(idx, idx)]
+
+
+def _atlas(exs, names, tile_maps, base_region, centre_inside, plan: _Plan, heal: float, report):
+    """The atlas: the packing, its source map, and per channel its image and its tileset.json entry."""
+    packing = np.asarray(get_packing(plan.colors))
+    source_map = _lay_out(tile_maps, packing, plan.gutter)
+    report("atlas", 0.3)
+    images, channels = {}, []
+    heal_geo = _heal_geometry(centre_inside, heal) if heal > 0 else None
+    for k, name in enumerate(["color"] + names):
+        images[name], entry = _channel_image(name, exs, source_map, tile_maps, base_region, heal_geo, plan, packing,
+                                             heal)
+        channels.append(entry)
+        report("atlas", 0.3 + 0.7 * (k + 1) / (len(names) + 1))
+    return packing, source_map, images, channels
 
 
 def _channel_image(name, exs, source_map, tile_maps, base_region, heal_geo, plan: _Plan, packing, heal: float):
