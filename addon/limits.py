@@ -9,7 +9,9 @@ the panel cannot hold is refused by the API too, with a :class:`CornerTilesError
 Each check refuses what is not a number of the right kind (None, booleans, NaN, the infinities,
 text that is not a number; a fraction where a whole number is needed) and what lies outside its
 range. The kind is checked by ``core.validate`` (the validators the CLI uses: a numeric string
-such as "4" counts, as on the command line); the ranges are the add-on's own.
+such as "4" counts, as on the command line); the ranges are the add-on's own. Seeds and spacings
+are checked by their ``core.validate`` validators themselves (``node_seed``, ``spacing``), so a
+seed or a spacing is refused in the same words by the CLI, the core and the add-on.
 
 This module imports no bpy (the limits are plain numbers).
 """
@@ -20,9 +22,9 @@ import math
 
 from ..core import validate
 from ..core.errors import CornerTilesError
-from ..core.formula import SEED_MAX_NODES
+from ..core.formula import SEED_MAX_NODES  # noqa: F401  (the seed fields' maximum, checked by node_seed)
 
-#: seeds (tile set build, tiling, scatter): node sockets carry whole numbers exactly up to here
+#: seeds (tile set build, tiling, scatter): 0 .. SEED_MAX_NODES, what node sockets carry exactly
 SEED_MIN = 0
 #: corner colors of a texture tile set: ``core.texture.build.MAX_TEXTURE_COLORS`` (not imported: the
 #: builder pulls in numpy/scipy; tests/test_fuzz_api.py checks they agree)
@@ -67,7 +69,8 @@ def real(what: str, value, lo: float, hi: float, *, lo_open: bool = False) -> fl
 
 
 def check_seed(seed, what: str = "the seed") -> int:
-    return whole(what, seed, SEED_MIN, SEED_MAX_NODES)
+    """A seed node trees evaluate exactly (``core.validate.node_seed``: 0 .. SEED_MAX_NODES)."""
+    return validate.node_seed(seed, what)
 
 
 def check_colors(colors):
@@ -106,9 +109,14 @@ def check_scale(scale) -> float:
     return real("the scale (tiles per UV unit)", scale, SCALE_MIN, SCALE_MAX)
 
 
-def check_spacing(spacing) -> float:
-    """Distance between neighbouring scatter instances."""
-    return real("the spacing", spacing, SPACING_MIN, SPACING_MAX)
+def check_spacing(spacing, what: str = "the spacing") -> float:
+    """Distance between neighbouring scatter instances: a spacing (``core.validate.spacing``) within
+    the range of the scatter's Spacing socket and the panel's field (:data:`SPACING_MIN` ..
+    :data:`SPACING_MAX`), refused in the validator's words."""
+    v = validate.spacing(spacing, what)
+    if not SPACING_MIN <= v <= SPACING_MAX:
+        raise CornerTilesError(f"{what} {v:g} is outside the supported range {SPACING_MIN:g} .. {SPACING_MAX:g}")
+    return v
 
 
 def check_fraction(what: str, value, hi: float = 1.0) -> float:

@@ -24,15 +24,18 @@ import contextlib
 import math
 import re
 import warnings
+from dataclasses import dataclass
+from typing import Any
 
 import bpy
 
+from ..core import validate
 from ..core.errors import CornerTilesError
-from ..core.formula import SEED_MAX_NODES
 from ..core.points.hexagonal import expected_points, tile_side_factor
 from ..shader_nodes.compat import evaluated_instance_count
 from ..shader_nodes.ops import nested_groups, remove_unused_groups
 from . import scatter_nodes as sn
+from .limits import check_spacing
 
 DEFAULT_LIMIT = 2_000_000  # refuse (unless force=True) above this many expected instances
 MODES = ("WORLD", "UV")
@@ -55,9 +58,7 @@ def _check_target(target):
 
 
 def _check_spacing(spacing) -> float:
-    from .limits import check_spacing  # the same range as the panel's Spacing field
-
-    return check_spacing(spacing)
+    return check_spacing(spacing)  # core.validate.spacing, within the range of the panel's Spacing field
 
 
 def _number(what, value, lo, hi) -> float:
@@ -134,6 +135,147 @@ def is_scatter_modifier(mod) -> bool:
     return getattr(mod, "type", "") == "NODES" and ng is not None and ng.name.startswith(sn.GROUP_PREFIX)
 
 
+# ----------------------------------------------------------------------------- the options object
+
+#: lattice color modes a scatter takes (semi-stochastic needs probability maps: tiling materials only)
+TILINGS = ("deterministic", "stochastic")
+#: where the density of a scatter comes from (the layer's ``density_source`` items)
+DENSITY_SOURCES = ("CONSTANT", "VERTEX_GROUP", "ATTRIBUTE", "IMAGE")
+
+
+@dataclass(frozen=True)
+class ScatterSettings:
+    """The checked arguments of one :func:`add_scatter` call, built once by :meth:`from_arguments`
+    and read by the steps that make the scatter (:func:`_make_scatter`, :func:`_add_layer`).
+
+    ``density`` is the argument as given; ``density_source`` says what it is (one of
+    :data:`DENSITY_SOURCES`), with the constant in ``density_value`` (1.0 unless CONSTANT), the
+    vertex group or attribute name in ``density_attribute`` and the image in ``density_image``.
+    ``pick_weights``: one weight per child in :func:`pick_order`, or None (even picks).
+    """
+
+    instance: Any  # bpy.types.Object or bpy.types.Collection
+    use_collection: bool
+    spacing: float
+    seed: int
+    mode: str  # one of MODES
+    tiling: str  # one of TILINGS
+    density: Any
+    density_source: str
+    density_value: float
+    density_attribute: str | None
+    density_image: Any
+    scale_min: float
+    scale_max: float
+    rotation: str  # one of ROTATIONS
+    align: float
+    viewport_percent: float
+    keep_surface: bool
+    pick_weights: tuple[float, ...] | None
+    name: str | None
+    pointtiles: Any
+    uv_map: str | None
+    max_instances: int | None
+    force: bool
+
+    @classmethod
+    def from_arguments(cls, target, instance, spacing=1.0, seed=0, mode="WORLD", density=None,
+                       scale_range=(1.0, 1.0), rotation="NORMAL", align=1.0, viewport_percent=100.0, name=None, *,
+                       tiling="deterministic", pointtiles=None, uv_map=None, keep_surface=True,
+                       max_instances=DEFAULT_LIMIT, force=False, weights=None) -> ScatterSettings:
+        """Check the arguments of :func:`add_scatter` (same names and defaults) in the order it
+        always did; the first bad one raises a :class:`CornerTilesError` naming it."""
+        _check_target(target)
+        s = _check_spacing(spacing)
+        seed_i = validate.node_seed(seed, "the scatter seed")
+        mode = str(mode).upper()
+        if mode not in MODES:
+            raise CornerTilesError(f"unknown scatter mode {mode!r}; use 'WORLD' or 'UV'")
+        rotation = str(rotation).upper()
+        if rotation not in ROTATIONS:
+            raise CornerTilesError(f"unknown rotation {rotation!r}; use one of {', '.join(ROTATIONS)}")
+        use_collection = _checked_instance(target, instance)
+        pick_weights = tuple(_pick_weights(instance, weights)) if weights is not None else None
+        smin, smax = _checked_scale_range(scale_range)
+        align = _number("align", align, 0.0, 1.0)
+        viewport_percent = _number("viewport_percent", viewport_percent, 0.0, 100.0)
+        source, value, attribute, image = _checked_density(target, density)
+        return cls(instance=instance, use_collection=use_collection, spacing=s, seed=seed_i, mode=mode,
+                   tiling=_checked_tiling(tiling), density=density, density_source=source, density_value=value,
+                   density_attribute=attribute, density_image=image, scale_min=smin, scale_max=smax,
+                   rotation=rotation, align=align, viewport_percent=viewport_percent, keep_surface=keep_surface,
+                   pick_weights=pick_weights, name=name, pointtiles=pointtiles, uv_map=uv_map,
+                   max_instances=max_instances, force=force)
+
+    @property
+    def constant_fraction(self) -> float:
+        """The share of the points kept everywhere (a vertex group, image or attribute counts as 1)."""
+        return self.density_value if self.density_source == "CONSTANT" else 1.0
+
+
+def _checked_instance(target, instance) -> bool:
+    """True when ``instance`` is a collection (its children are scattered), False for an object."""
+    if isinstance(instance, bpy.types.Object):
+        if instance == target:
+            raise CornerTilesError(f"{target.name!r} cannot scatter copies of itself")
+        return False
+    if isinstance(instance, bpy.types.Collection):
+        if len(instance.all_objects) == 0:
+            raise CornerTilesError(f"the collection {instance.name!r} is empty: nothing to scatter")
+        if target.name in instance.all_objects:
+            raise CornerTilesError(f"the collection {instance.name!r} holds the target {target.name!r} itself")
+        return True
+    raise CornerTilesError(f"the instance must be an object or a collection, not {instance!r}")
+
+
+def _checked_scale_range(scale_range) -> tuple[float, float]:
+    try:
+        smin, smax = (float(v) for v in scale_range)
+    except (TypeError, ValueError):
+        raise CornerTilesError(f"scale_range must be two numbers (min, max), not {scale_range!r}") from None
+    if not (0 <= smin <= smax) or not math.isfinite(smax):
+        raise CornerTilesError(f"scale_range must satisfy 0 <= min <= max, not {scale_range!r}")
+    return smin, smax
+
+
+def _checked_density(target, density) -> tuple[str, float, str | None, Any]:
+    """(source, constant value, vertex group or attribute name, image) of a ``density`` argument."""
+    if density is None:
+        return "CONSTANT", 1.0, None, None
+    if isinstance(density, bool):
+        raise CornerTilesError("density must be a number, a vertex group, an image or ('ATTRIBUTE', name), "
+                               f"not {density!r}")
+    if isinstance(density, (int, float)):
+        value = float(density)
+        if not 0.0 <= value <= 1.0:
+            raise CornerTilesError(f"a constant density must be from 0 to 1, not {density!r}")
+        return "CONSTANT", value, None, None
+    if isinstance(density, str):
+        if density not in target.vertex_groups:
+            raise CornerTilesError(f"{target.name!r} has no vertex group named {density!r}")
+        return "VERTEX_GROUP", 1.0, density, None
+    if isinstance(density, bpy.types.Image):
+        if density.size[0] == 0 or density.size[1] == 0:
+            raise CornerTilesError(f"the density image {density.name!r} has no pixels (missing file?)")
+        return "IMAGE", 1.0, None, density
+    if isinstance(density, (tuple, list)) and len(density) == 2 and str(density[0]).upper() == "ATTRIBUTE":
+        aname = str(density[1])
+        if target.data.attributes.get(aname) is None:
+            raise CornerTilesError(f"the mesh of {target.name!r} has no attribute named {aname!r}")
+        return "ATTRIBUTE", 1.0, aname, None
+    raise CornerTilesError(f"density must be None, a number, a vertex group name, an image or "
+                           f"('ATTRIBUTE', name), not {density!r}")
+
+
+def _checked_tiling(tiling) -> str:
+    """The one name of the lattice color mode (``core.validate.tiling_mode``), one of :data:`TILINGS`."""
+    t = validate.tiling_mode(tiling, "the scatter tiling")
+    if t not in TILINGS:
+        raise CornerTilesError(f"the scatter tiling must be {' or '.join(TILINGS)}, not {tiling!r}: a "
+                               f"{t} tiling needs probability maps, which only tiling materials take")
+    return t
+
+
 # ----------------------------------------------------------------------------- API
 
 def add_scatter(target, instance, spacing=1.0, seed=0, mode="WORLD", density=None, scale_range=(1.0, 1.0),
@@ -150,107 +292,68 @@ def add_scatter(target, instance, spacing=1.0, seed=0, mode="WORLD", density=Non
     raise unless ``force=True`` (then only a warning). ``weights`` (collections only): how often
     each child is picked, a mapping ``{object name: weight}`` (missing names: 1) or a sequence in
     :func:`pick_order`; at most 8 children. Returns the ``NodesModifier``.
+
+    The steps: check the arguments (:class:`ScatterSettings`), find the footprint, refuse a request
+    too large for the limit or the node group, then make the modifier and its layer, removing
+    everything made on any failure.
     """
-    _check_target(target)
-    s = _check_spacing(spacing)
-    try:
-        seed_i = int(seed)
-    except (TypeError, ValueError):
-        raise CornerTilesError(f"the seed must be a whole number, not {seed!r}") from None
-    if seed_i != seed or not 0 <= seed_i <= SEED_MAX_NODES:
-        raise CornerTilesError(f"the scatter seed must be a whole number from 0 to {SEED_MAX_NODES}, not {seed!r}")
-    mode = str(mode).upper()
-    if mode not in MODES:
-        raise CornerTilesError(f"unknown scatter mode {mode!r}; use 'WORLD' or 'UV'")
-    rotation = str(rotation).upper()
-    if rotation not in ROTATIONS:
-        raise CornerTilesError(f"unknown rotation {rotation!r}; use one of {', '.join(ROTATIONS)}")
-    if isinstance(instance, bpy.types.Object):
-        if instance == target:
-            raise CornerTilesError(f"{target.name!r} cannot scatter copies of itself")
-        use_collection = False
-    elif isinstance(instance, bpy.types.Collection):
-        if len(instance.all_objects) == 0:
-            raise CornerTilesError(f"the collection {instance.name!r} is empty: nothing to scatter")
-        if target.name in instance.all_objects:
-            raise CornerTilesError(f"the collection {instance.name!r} holds the target {target.name!r} itself")
-        use_collection = True
-    else:
-        raise CornerTilesError(f"the instance must be an object or a collection, not {instance!r}")
-    pick_weights = _pick_weights(instance, weights) if weights is not None else None
-    try:
-        smin, smax = (float(v) for v in scale_range)
-    except (TypeError, ValueError):
-        raise CornerTilesError(f"scale_range must be two numbers (min, max), not {scale_range!r}") from None
-    if not (0 <= smin <= smax) or not math.isfinite(smax):
-        raise CornerTilesError(f"scale_range must satisfy 0 <= min <= max, not {scale_range!r}")
-    align = _number("align", align, 0.0, 1.0)
-    viewport_percent = _number("viewport_percent", viewport_percent, 0.0, 100.0)
+    settings = ScatterSettings.from_arguments(
+        target, instance, spacing, seed, mode, density, scale_range, rotation, align, viewport_percent, name,
+        tiling=tiling, pointtiles=pointtiles, uv_map=uv_map, keep_surface=keep_surface,
+        max_instances=max_instances, force=force, weights=weights)
+    rect, uv_name = _scatter_footprint(target, settings)
+    _check_instance_limit(target, settings, rect)
+    pt = _resolve_pointtiles(settings.pointtiles)
+    _check_lattice_cells(target, settings, rect, pt)
+    with _nothing_left_on_failure(target):
+        return _make_scatter(target, settings, pt, uv_name)
 
-    # density source
-    dens_value, dens_attr, dens_image = 1.0, None, None
-    if density is None:
-        pass
-    elif isinstance(density, bool):
-        raise CornerTilesError("density must be a number, a vertex group, an image or ('ATTRIBUTE', name), "
-                               f"not {density!r}")
-    elif isinstance(density, (int, float)):
-        dens_value = float(density)
-        if not 0.0 <= dens_value <= 1.0:
-            raise CornerTilesError(f"a constant density must be from 0 to 1, not {density!r}")
-    elif isinstance(density, str):
-        if density not in target.vertex_groups:
-            raise CornerTilesError(f"{target.name!r} has no vertex group named {density!r}")
-        dens_attr = density
-    elif isinstance(density, bpy.types.Image):
-        if density.size[0] == 0 or density.size[1] == 0:
-            raise CornerTilesError(f"the density image {density.name!r} has no pixels (missing file?)")
-        dens_image = density
-    elif isinstance(density, (tuple, list)) and len(density) == 2 and str(density[0]).upper() == "ATTRIBUTE":
-        aname = str(density[1])
-        attr = target.data.attributes.get(aname)
-        if attr is None:
-            raise CornerTilesError(f"the mesh of {target.name!r} has no attribute named {aname!r}")
-        dens_attr = aname
-    else:
-        raise CornerTilesError(f"density must be None, a number, a vertex group name, an image or "
-                               f"('ATTRIBUTE', name), not {density!r}")
 
-    # footprint and size of the request
-    if mode == "WORLD":
+def _scatter_footprint(target, settings: ScatterSettings):
+    """((x0, y0, x1, y1), UV map name) the scatter covers: the world XY or the UV bounding box."""
+    if settings.mode == "WORLD":
         rect = world_footprint(target)
-        uv_name = uv_map or (target.data.uv_layers.active.name if target.data.uv_layers.active else "UVMap")
+        active = target.data.uv_layers.active
+        uv_name = settings.uv_map or (active.name if active else "UVMap")
         where = "XY footprint"
     else:
-        *rect, uv_name = uv_footprint(target, uv_map)
+        *rect, uv_name = uv_footprint(target, settings.uv_map)
         where = "UV bounding box"
     if not _area(rect) > 0:
         raise CornerTilesError(
             f"the {where} of {target.name!r} has zero area ({rect[0]:g}, {rect[1]:g}) - ({rect[2]:g}, {rect[3]:g}); "
             + ("world mode scatters over the XY extent: a vertical surface has none, use UV mode"
-               if mode == "WORLD" else "the UVs are degenerate"))
-    frac = dens_value if dens_attr is None and dens_image is None else 1.0
-    expected = expected_points(_area(rect), s) * frac
-    if max_instances is not None and expected > max_instances:
-        msg = (f"the scatter on {target.name!r} would make about {expected:,.0f} instances at spacing {s:g}, "
-               f"more than the limit of {int(max_instances):,}; use a larger spacing")
-        if not force:
-            raise CornerTilesError(msg + " (or pass force=True)")
-        warnings.warn(msg, RuntimeWarning, stacklevel=2)
+               if settings.mode == "WORLD" else "the UVs are degenerate"))
+    return rect, uv_name
 
-    pt = _resolve_pointtiles(pointtiles)
-    side = s * tile_side_factor(pt.mean_points)
-    cells = (math.floor(rect[2] / side) - math.floor(rect[0] / side) + 3) * \
+
+def _check_instance_limit(target, settings: ScatterSettings, rect) -> None:
+    """Refuse (or with ``force`` only warn about) more expected instances than ``max_instances``."""
+    s = settings.spacing
+    expected = expected_points(_area(rect), s) * settings.constant_fraction
+    if settings.max_instances is not None and expected > settings.max_instances:
+        msg = (f"the scatter on {target.name!r} would make about {expected:,.0f} instances at spacing {s:g}, "
+               f"more than the limit of {int(settings.max_instances):,}; use a larger spacing")
+        if not settings.force:
+            raise CornerTilesError(msg + " (or pass force=True)")
+        warnings.warn(msg, RuntimeWarning, stacklevel=3)  # the caller of add_scatter
+
+
+def lattice_cells(rect, side: float) -> int:
+    """Lattice cells the node group visits over ``rect`` with tiles of ``side`` (one ring around)."""
+    return (math.floor(rect[2] / side) - math.floor(rect[0] / side) + 3) * \
         (math.floor(rect[3] / side) - math.floor(rect[1] / side) + 3)
+
+
+def _check_lattice_cells(target, settings: ScatterSettings, rect, pt) -> None:
+    """Refuse more lattice cells than the node group handles (``scatter_nodes.MAX_CELLS``)."""
+    s = settings.spacing
+    cells = lattice_cells(rect, s * tile_side_factor(pt.mean_points))
     if cells > sn.MAX_CELLS:
         raise CornerTilesError(
             f"the scatter on {target.name!r} would need {cells:,} lattice cells at spacing {s:g}, more than "
             f"the node group handles ({sn.MAX_CELLS:,}, about {sn.MAX_CELLS * pt.mean_points:,.0f} instances); "
             "use a larger spacing or split the surface")
-    with _nothing_left_on_failure(target):
-        return _make_scatter(target, instance, pt, tiling, name, s, seed_i, mode, uv_name, density, dens_value,
-                             dens_attr, dens_image, use_collection, smin, smax, rotation, align,
-                             viewport_percent, keep_surface, pick_weights)
 
 
 # data-block collections a scatter creates in (the order matters for removal: users first)
@@ -279,46 +382,45 @@ def _nothing_left_on_failure(target):
         raise
 
 
-def _make_scatter(target, instance, pt, tiling, name, s, seed_i, mode, uv_name, density, dens_value, dens_attr,
-                  dens_image, use_collection, smin, smax, rotation, align, viewport_percent, keep_surface,
-                  pick_weights):
-    ng = sn.ensure_scatter_group(pt, tiling)
-    mod = target.modifiers.new(name or "Corner Tiles Scatter", "NODES")
+def _make_scatter(target, settings: ScatterSettings, pt, uv_name: str):
+    """The modifier with the shared node group and its inputs set from ``settings``, and its layer."""
+    ng = sn.ensure_scatter_group(pt, settings.tiling)
+    mod = target.modifiers.new(settings.name or "Corner Tiles Scatter", "NODES")
     mod.node_group = ng
-    ids = _inputs(ng)
+    _set_inputs(mod, settings, uv_name)
+    _add_layer(target, mod, settings)
+    target.update_tag()
+    return mod
+
+
+def _set_inputs(mod, settings: ScatterSettings, uv_name: str) -> None:
+    ids = _inputs(mod.node_group)
 
     def put(key, value):
         mod[ids[key]] = value
 
-    put("Spacing", s)
-    put("Seed", seed_i)
-    put("UV Mode", mode == "UV")
+    put("Spacing", settings.spacing)
+    put("Seed", settings.seed)
+    put("UV Mode", settings.mode == "UV")
     put("UV Map", uv_name)
-    put("Density", dens_value)
-    if dens_attr is not None:
+    put("Density", settings.density_value)
+    if settings.density_attribute is not None:
         mod[ids["Density"] + "_use_attribute"] = True
-        mod[ids["Density"] + "_attribute_name"] = dens_attr
-    put("Use Density Image", dens_image is not None)
-    if dens_image is not None:
-        put("Density Image", dens_image)
-    put("Use Collection", use_collection)
-    if use_collection:
-        put("Instance Collection", instance)
-    else:
-        put("Instance Object", instance)
-    put("Scale Min", smin)
-    put("Scale Max", smax)
-    put("Rotation Mode", sn.ROTATION_MODES[rotation])
-    put("Align to Normal", align)
-    put("Viewport Percent", viewport_percent)
-    put("Keep Surface", bool(keep_surface))
-    put("Use Weights", pick_weights is not None)
-    for k, w in enumerate(pick_weights or ()):
+        mod[ids["Density"] + "_attribute_name"] = settings.density_attribute
+    put("Use Density Image", settings.density_image is not None)
+    if settings.density_image is not None:
+        put("Density Image", settings.density_image)
+    put("Use Collection", settings.use_collection)
+    put("Instance Collection" if settings.use_collection else "Instance Object", settings.instance)
+    put("Scale Min", settings.scale_min)
+    put("Scale Max", settings.scale_max)
+    put("Rotation Mode", sn.ROTATION_MODES[settings.rotation])
+    put("Align to Normal", settings.align)
+    put("Viewport Percent", settings.viewport_percent)
+    put("Keep Surface", bool(settings.keep_surface))
+    put("Use Weights", settings.pick_weights is not None)
+    for k, w in enumerate(settings.pick_weights or ()):
         put(f"Weight {k + 1}", w)
-    _add_layer(target, mod, instance, mode, s, seed_i, density, dens_value, dens_attr, dens_image,
-               smin, smax, rotation, align, viewport_percent)
-    target.update_tag()
-    return mod
 
 
 def _natural_key(name: str):
@@ -359,41 +461,37 @@ def _pick_weights(instance, weights) -> list[float]:
     return ws
 
 
-def _add_layer(target, mod, instance, mode, spacing, seed, density, dens_value, dens_attr, dens_image,
-               smin, smax, rotation, align, viewport_percent):
+def _add_layer(target, mod, settings: ScatterSettings):
     """Record the scatter in the object's layer list when the add-on's properties are registered."""
-    settings = getattr(target, sn.schema.OBJECT_SCATTER, None)
-    if settings is None:
+    layers = getattr(target, sn.schema.OBJECT_SCATTER, None)
+    if layers is None:
         return
-    layer = settings.layers.add()
+    layer = layers.layers.add()
     layer.name = mod.name
-    if isinstance(instance, bpy.types.Collection):
+    if settings.use_collection:
         layer.instance_type = "COLLECTION"
-        layer.instance_collection = instance
+        layer.instance_collection = settings.instance
     else:
         layer.instance_type = "OBJECT"
-        layer.instance_object = instance
-    layer.mode = mode
-    layer.spacing = spacing
-    layer.seed = seed
-    if dens_image is not None:
-        layer.density_source = "IMAGE"
-        layer.density_image = dens_image
-    elif isinstance(density, str):
-        layer.density_source = "VERTEX_GROUP"
-        layer.density_vertex_group = dens_attr
-    elif dens_attr is not None:
-        layer.density_source = "ATTRIBUTE"
-        layer.density_attribute = dens_attr
+        layer.instance_object = settings.instance
+    layer.mode = settings.mode
+    layer.spacing = settings.spacing
+    layer.seed = settings.seed
+    layer.density_source = settings.density_source
+    if settings.density_source == "IMAGE":
+        layer.density_image = settings.density_image
+    elif settings.density_source == "VERTEX_GROUP":
+        layer.density_vertex_group = settings.density_attribute
+    elif settings.density_source == "ATTRIBUTE":
+        layer.density_attribute = settings.density_attribute
     else:
-        layer.density_source = "CONSTANT"
-        layer.density = dens_value
-    layer.scale_min, layer.scale_max = smin, smax
-    layer.rotation = rotation
-    layer.align_to_normal = align
-    layer.viewport_percentage = viewport_percent
+        layer.density = settings.density_value
+    layer.scale_min, layer.scale_max = settings.scale_min, settings.scale_max
+    layer.rotation = settings.rotation
+    layer.align_to_normal = settings.align
+    layer.viewport_percentage = settings.viewport_percent
     layer.modifier = mod.name  # last: the layer's update callbacks push settings once it names its modifier
-    settings.active_layer_index = len(settings.layers) - 1
+    layers.active_layer_index = len(layers.layers) - 1
 
 
 def _drop_layer(obj, mod_name):

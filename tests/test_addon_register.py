@@ -92,7 +92,7 @@ def test_property_groups_hold_values(bpy_clean):
 
         materials = importlib.import_module("corner_tiles.addon.materials")
         assert materials.check_seed(s.seed) == s.seed
-        with pytest.raises(Exception, match="seed must be a whole number"):
+        with pytest.raises(Exception, match="seed must be from 0 to 16,777,215, not 16777216"):
             materials.check_seed(s.seed + 1)
 
         ob = bpy.data.objects.new("ground", None)

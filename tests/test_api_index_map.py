@@ -143,7 +143,8 @@ def test_bad_seed_and_semi_stochastic(api, bpy_clean, tileset):
     assert materials.index_source("semi-stochastic") == "nodes"
     assert materials.index_source("deterministic") == "map" and materials.index_source("stochastic", True) == "nodes"
     mat = new_material("m")
-    for bad in (-1, 2 ** 24, 1.5, "x", True):
-        with pytest.raises(CornerTilesError, match="seed must be a whole number"):
+    for bad, why in ((-1, "from 0 to 16,777,215"), (2 ** 24, "from 0 to 16,777,215"), (1.5, "a whole number"),
+                     ("x", "a whole number"), (True, "a whole number")):  # core.validate.node_seed's words
+        with pytest.raises(CornerTilesError, match=f"seed must be {why}, not"):
             api.add_tiling_material(mat, tileset, seed=bad)
     assert len(bpy_clean.data.node_groups) == 0

@@ -162,11 +162,12 @@ SCATTER_BAD = [
     ({"spacing": -1}, "spacing"), ({"spacing": 1e-9}, "spacing"), ({"spacing": 1e7}, "spacing"),
     ({"spacing": "half"}, "spacing"), ({"spacing": None}, "spacing"), ({"spacing": True}, "spacing"),
     ({"spacing": 0.001}, "limit"), ({"seed": -1}, "seed"), ({"seed": 2 ** 24}, "seed"), ({"seed": NAN}, "seed"),
-    ({"seed": 0.5}, "seed"), ({"align": NAN}, "align"), ({"align": 2}, "align"),
+    ({"seed": 0.5}, "seed"), ({"seed": True}, "seed"), ({"align": NAN}, "align"), ({"align": 2}, "align"),
     ({"viewport_percent": INF}, "viewport"),
     ({"density": NAN}, "density"), ({"density": -0.1}, "density"), ({"density": True}, "density"),
     ({"scale_range": (NAN, 1)}, "scale_range"), ({"scale_range": (1, INF)}, "scale_range"),
     ({"scale_range": 3}, "scale_range"), ({"mode": "XY"}, "mode"), ({"rotation": 5}, "rotation"),
+    ({"tiling": "bogus"}, "tiling must be one of"), ({"tiling": "semi-stochastic"}, "deterministic or stochastic"),
 ]
 
 
