@@ -30,7 +30,7 @@ WRAPPER = r"""
 import json, resource, sys, time
 t0 = time.perf_counter()
 from core.cli import main
-import core.distribution, core.points.region, core.points.tiled, core.scatter_cli, scipy.spatial  # noqa
+import core.distribution.engine, core.points.region, core.points.tiled, core.distribution.cli, scipy.spatial  # noqa
 t1 = time.perf_counter()
 rc = main(sys.argv[1:])
 t2 = time.perf_counter()

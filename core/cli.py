@@ -30,7 +30,7 @@ SUBCOMMAND_MODULES = (
     "core.tiling_cli",
     "core.points.cli",
     "core.texture.cli",
-    "core.scatter_cli",
+    "core.distribution.cli",
 )
 
 

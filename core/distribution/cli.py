@@ -8,143 +8,27 @@
         [--mode deterministic|stochastic] [--scale-range MIN MAX] [--tiles SET.npz] [--method fpo|ccvt]
         [--format csv|npy|json] --out FILE|- [--no-clobber] [--max-points N | --force] [--quiet]
 
-Rows: x, y, rotation (radians about Z), scale, layer, id (see :mod:`core.distribution`). csv and
+Rows: x, y, rotation (radians about Z), scale, layer, id (see :mod:`core.distribution.engine`). csv and
 json give the layer's name, npy (a structured array with fields x, y, rotation, scale, layer, id)
 its 0-based index in the order of the ``--layer`` options. The output is written band by band
-(bounded memory) to a temporary file next to FILE, renamed when complete (:mod:`core.atomic`);
+(bounded memory, :mod:`core.distribution.writers`) to a temporary file next to FILE, renamed when
+complete (:mod:`core.atomic`);
 ``--out -`` streams csv (default) or json to stdout (npy only when stdout is a seekable file); a
 progress bar goes to stderr.
 """
 
 from __future__ import annotations
 
-import json
 import math
 import sys
 import time
 from pathlib import Path
 
-import numpy as np
+from .. import validate
+from ..errors import CornerTilesError
+from .writers import FORMATS, WRITERS
 
-from . import validate
-from .errors import CornerTilesError
-
-FORMATS = ("csv", "npy", "json")
 DEFAULT_MAX_POINTS = 200_000_000
-JSON_FORMAT = "corner-tiles-scatter"
-JSON_VERSION = 1
-
-
-# ----------------------------------------------------------------------------- writers
-
-class _Writer:
-    """Streams :data:`core.distribution.DTYPE` chunks to one output (temporary until :meth:`commit`;
-    :class:`core.atomic.AtomicFile`)."""
-
-    BINARY = False  # text formats may go to a terminal (--out -); npy may not
-
-    def __init__(self, target, layer_names: list[str], meta: dict) -> None:
-        from .atomic import AtomicFile
-        self.file = AtomicFile(target, binary=self.BINARY)
-        self.path = self.file.path
-        self.names = layer_names
-        self.meta = meta
-        self.count = 0
-        self.fh = self.file.fh
-        try:
-            self.start()
-        except BaseException:
-            self.file.abort()
-            raise
-
-    def start(self) -> None:
-        pass
-
-    def write(self, chunk: np.ndarray) -> None:
-        raise NotImplementedError
-
-    def finish(self) -> None:
-        pass
-
-    def commit(self) -> None:
-        self.finish()
-        self.file.commit()
-
-    def abort(self) -> None:
-        self.file.abort()
-
-
-class CsvWriter(_Writer):
-    def start(self) -> None:
-        self.fh.write((",".join(_fields()) + "\n").encode())
-
-    def write(self, chunk: np.ndarray) -> None:
-        if not len(chunk):
-            return
-        names = np.asarray(self.names, dtype=object)[chunk["layer"]]
-        rows = zip(chunk["x"].tolist(), chunk["y"].tolist(), chunk["rotation"].tolist(),
-                   chunk["scale"].tolist(), names.tolist(), chunk["id"].tolist())
-        self.fh.write("".join("%r,%r,%r,%r,%s,%d\n" % r for r in rows).encode())
-        self.count += len(chunk)
-
-
-class JsonWriter(_Writer):
-    def start(self) -> None:
-        head = dict(self.meta, format=JSON_FORMAT, version=JSON_VERSION, fields=list(_fields()))
-        text = json.dumps(head, indent=1)
-        self.fh.write((text[:-2] + ',\n "instances": [').encode())
-
-    def write(self, chunk: np.ndarray) -> None:
-        if not len(chunk):
-            return
-        names = np.asarray([json.dumps(n) for n in self.names], dtype=object)[chunk["layer"]]
-        rows = zip(chunk["x"].tolist(), chunk["y"].tolist(), chunk["rotation"].tolist(),
-                   chunk["scale"].tolist(), names.tolist(), chunk["id"].tolist())
-        sep = "\n  " if self.count == 0 else ",\n  "
-        self.fh.write((sep + ",\n  ".join("[%r, %r, %r, %r, %s, %d]" % r for r in rows)).encode())
-        self.count += len(chunk)
-
-    def finish(self) -> None:
-        self.fh.write(f'\n ],\n "count": {self.count}\n}}\n'.encode())
-
-
-class NpyWriter(_Writer):
-    """A ``.npy`` file (format 1.0) whose header is rewritten with the final count at the end."""
-
-    BINARY = True
-
-    def _header(self, n: int) -> bytes:
-        from .distribution import DTYPE
-        d = "{'descr': %r, 'fortran_order': False, 'shape': (%d,), }" % (np.lib.format.dtype_to_descr(DTYPE), n)
-        return d.encode("latin1")
-
-    def start(self) -> None:
-        # room for any count: pad to the length of the largest header, aligned to 64 bytes
-        longest = len(self._header(10 ** 18)) + 1
-        self.header_len = ((10 + longest + 63) // 64) * 64 - 10
-        self._write_header(0)
-
-    def _write_header(self, n: int) -> None:
-        h = self._header(n)
-        h = h + b" " * (self.header_len - len(h) - 1) + b"\n"
-        self.fh.write(b"\x93NUMPY\x01\x00" + np.uint16(self.header_len).tobytes() + h)
-
-    def write(self, chunk: np.ndarray) -> None:
-        if len(chunk):
-            self.fh.write(np.ascontiguousarray(chunk).tobytes())
-            self.count += len(chunk)
-
-    def finish(self) -> None:
-        self.fh.seek(0)
-        self._write_header(self.count)
-
-
-WRITERS = {"csv": CsvWriter, "npy": NpyWriter, "json": JsonWriter}
-
-
-def _fields():
-    from .distribution import FIELDS
-    return FIELDS
 
 
 class _Progress:
@@ -207,7 +91,7 @@ def add_parser(subparsers) -> None:
 
 
 def _layers(args):
-    from .distribution import Layer, check_layer, parse_layer
+    from .engine import Layer, check_layer, parse_layer
     if args.layer and args.spacing is not None:
         raise CornerTilesError("give either --spacing (one layer) or --layer options, not both")
     if args.layer:
@@ -220,10 +104,10 @@ def _layers(args):
 
 
 def run(args) -> int:
-    from .distribution import Distribution, shard
-    from .points.region import _check_query, read_density_image
-
-    from .atomic import STDOUT, check_output
+    from ..atomic import STDOUT, check_output
+    from ..points.region import _check_query, read_density_image
+    from .engine import Distribution
+    from .plan import shard
 
     target = check_output(args.out, no_clobber=args.no_clobber, allow_stdout=True)
     if args.out == STDOUT:
@@ -249,7 +133,7 @@ def run(args) -> int:
     dist = Distribution(layers, mode=args.mode, pointtiles=args.tiles if args.tiles else None,
                         density=density, density_rect=extent, scale_range=tuple(args.scale_range))
     if not args.tiles and args.method != "fpo":
-        from .points.region import resolve_pointtiles
+        from ..points.region import resolve_pointtiles
         dist.pointtiles = resolve_pointtiles(None, None, args.method)
     if not args.tile_of:  # before the band height, which a huge count makes tiny
         _check_count(args, dist.expected_count(x0, y0, x1, y1))
