@@ -30,6 +30,7 @@ from bpy.props import (
 from ..core.formula import SEED_MAX_NODES
 from ..shader_nodes import schema
 from . import limits, preferences
+from .layers import push_layer
 
 LIVE_SEED_TEXT = "Live seed (slower render)"
 LIVE_SEED_DESCRIPTION = ("Compute the tile index with nodes, so the node gets a Seed input you can edit or "
@@ -165,17 +166,13 @@ class CornerTilesTileSetSettings(bpy.types.PropertyGroup):
 
 def _layer_update(self, context):
     """A layer's setting changed in the UI: update its modifier (no-op while the layer is made)."""
-    from .operators_scatter import push_layer
-
     push_layer(self.id_data, self)
 
 
 def _layer_update_of(prop: str):
     """The update callback of a layer property that changes the number of instances: the edit is
-    checked against the Instance Limit first (``operators_scatter.push_layer``)."""
+    checked against the Instance Limit first (``addon.layers.push_layer``)."""
     def update(self, context):
-        from .operators_scatter import push_layer
-
         push_layer(self.id_data, self, changed=prop)
 
     return update

@@ -355,7 +355,7 @@ def test_scatter_panel_refuses_a_tiny_spacing_and_explains_an_empty_one(ui):
     layer = ground.corner_tiles_scatter.layers[0]
     ids = {it.name: it.identifier for it in mod.node_group.interface.items_tree
            if getattr(it, "item_type", "SOCKET") == "SOCKET" and it.in_out == "INPUT"}
-    ops = addon.operators_scatter
+    ops = addon.layers
     import time
 
     t0 = time.perf_counter()

@@ -190,7 +190,7 @@ def test_scatter_panel_draw_and_limit_warning(ui):
 
     # 100 m^2 at spacing 0.5: about 462 expected instances (2 / (sqrt 3 s^2) per unit area)
     layer.spacing = 0.5
-    expected = addon.operators_scatter.estimate(ground, layer)
+    expected = addon.layers.estimate(ground, layer)
     assert expected == round(100 * 2 / (3 ** 0.5 * 0.25))
     lay = _draw(bpy, P.CORNER_TILES_PT_scatter, ctx)
     assert f"Instances: about {expected:,}" in lay.texts()

@@ -86,7 +86,7 @@ def test_add_edit_count_undo_redo(scene):
     layer = layers[0]
     mod = ground.modifiers[layer.modifier]
     assert layer.instance_object == bpy.data.objects["rock"]
-    scatter = addon.operators_scatter._scatter()
+    scatter = addon.api
     n_dense = scatter.scatter_instance_count(ground, mod)
     assert n_dense > 0 and layer.instance_count == n_dense
     after_add = _state(bpy)
@@ -213,7 +213,7 @@ def test_panel_estimate_reads_the_mesh_once_and_follows_edits(scene, monkeypatch
     """The panel's estimated count (drawn on every redraw) equals scatter.estimate_count, reads the
     vertices once per mesh state, and follows an edit that moves them."""
     bpy, addon = scene
-    ops, sc = addon.operators_scatter, addon.scatter
+    ops, sc = addon.layers, addon.scatter
     assert bpy.ops.corner_tiles.scatter_add("EXEC_DEFAULT", True, instance="rock") == {"FINISHED"}
     ob = bpy.data.objects["ground"]
     layer = ob.corner_tiles_scatter.layers[0]
