@@ -36,8 +36,8 @@ import numpy as np
 from ..core.formula import SEED_MAX_NODES
 from ..core.points.hexagonal import tile_side_factor
 from ..shader_nodes import schema
+from ..shader_nodes.builders import NodeBuilder, by_id
 from ..shader_nodes.compat import set_transform_matrix_mode, stable_id
-from ..shader_nodes.ops import write_locations
 
 GROUP_PREFIX = schema.SCATTER_GROUP_PREFIX
 TILES_PREFIX = schema.POINT_TILES_PREFIX
@@ -73,128 +73,6 @@ INPUTS = (
 ) + tuple((f"Weight {k + 1}", "NodeSocketFloat", 1.0, {"min_value": 0.0}) for k in range(8))
 PICK_WEIGHTS = 8  # weighted picks for collections of up to this many children
 ROTATION_MODES = {"NONE": 0, "NORMAL": 1, "Z": 2}
-
-
-# ----------------------------------------------------------------------------- small helpers
-
-def _same_value(current, v) -> bool:
-    if isinstance(v, (tuple, list)):
-        return tuple(current) == tuple(v)
-    return current == v
-
-
-class _B:
-    """Node creation with automatic column layout.
-
-    Every RNA write updates the whole tree (the build cost grows with its size), so only values that
-    matter are written: none to an input the node does not use (``enabled`` is False: a Math node's
-    second value for Floor...) or that already holds it; locations go in one batch in :meth:`finish`.
-    """
-
-    def __init__(self, tree):
-        self.tree = tree
-        self.col = 0
-        self.row = 0
-        self._locations = {}
-
-    def node(self, idname, *inputs, col=None, **props):
-        n = self.tree.nodes.new(idname)
-        for k, v in props.items():
-            setattr(n, k, v)
-        if col is not None:
-            self.col = col
-            self.row = 0
-        self._locations[n.name] = (self.col * 220.0, -self.row * 160.0)
-        self.row += 1
-        for k, v in enumerate(inputs):
-            if v is None:
-                continue
-            self.set(n.inputs[k], v)
-        return n
-
-    def finish(self):
-        """Write the locations of the nodes made so far (one batch)."""
-        write_locations(self.tree.nodes, self._locations)
-        self._locations.clear()
-
-    def set(self, sock, v):
-        if v is None:
-            return
-        if hasattr(v, "is_linked") or hasattr(v, "links"):
-            self.tree.links.new(v, sock)
-        elif sock.enabled and not _same_value(sock.default_value, v):
-            sock.default_value = v
-
-    def link(self, a, b):
-        self.tree.links.new(a, b)
-
-    def math(self, op, a, b=0.0, c=0.0):
-        n = self.node("ShaderNodeMath", a, b, c, operation=op)
-        n.hide = True
-        return n.outputs[0]
-
-    def vmath(self, op, a, b=None, out=0):
-        n = self.node("ShaderNodeVectorMath", operation=op)
-        n.hide = True
-        self.set(n.inputs[0], a)
-        if b is not None:
-            self.set(n.inputs[1 if op != "SCALE" else 3], b)
-        return n.outputs[out]
-
-    def boolean(self, op, a, b=None):
-        n = self.node("FunctionNodeBooleanMath", operation=op)
-        self.set(n.inputs[0], a)
-        if b is not None:
-            self.set(n.inputs[1], b)
-        return n.outputs[0]
-
-    def compare(self, op, a, b, data_type="FLOAT"):
-        n = self.node("FunctionNodeCompare", data_type=data_type, operation=op)
-        ia, ib = {"FLOAT": ("A", "B"), "INT": ("A_INT", "B_INT")}[data_type]
-        self.set(_sock(n.inputs, ia), a)
-        self.set(_sock(n.inputs, ib), b)
-        return n.outputs[0]
-
-    def named(self, name, data_type="FLOAT"):
-        n = self.node("GeometryNodeInputNamedAttribute", data_type=data_type)
-        n.inputs["Name"].default_value = name
-        return n.outputs["Attribute"]
-
-    def xyz(self, vec):
-        n = self.node("ShaderNodeSeparateXYZ", vec)
-        return n.outputs[0], n.outputs[1], n.outputs[2]
-
-    def combine(self, x=0.0, y=0.0, z=0.0):
-        n = self.node("ShaderNodeCombineXYZ", x, y, z)
-        return n.outputs[0]
-
-    def store(self, geo, name, value, data_type="FLOAT", domain="POINT"):
-        n = self.node("GeometryNodeStoreNamedAttribute", data_type=data_type, domain=domain)
-        self.set(n.inputs["Geometry"], geo)
-        n.inputs["Name"].default_value = name
-        self.set(n.inputs["Value"], value)
-        return n.outputs[0]
-
-    def sample_index(self, geo, value, index, data_type="FLOAT"):
-        n = self.node("GeometryNodeSampleIndex", data_type=data_type, domain="POINT")
-        self.set(n.inputs["Geometry"], geo)
-        self.set(n.inputs["Value"], value)
-        self.set(n.inputs["Index"], index)
-        return n.outputs[0]
-
-    def switch(self, input_type, cond, false, true):
-        n = self.node("GeometryNodeSwitch", input_type=input_type)
-        self.set(n.inputs["Switch"], cond)
-        self.set(n.inputs["False"], false)
-        self.set(n.inputs["True"], true)
-        return n.outputs[0]
-
-
-def _sock(sockets, identifier):
-    for s in sockets:
-        if s.identifier == identifier:
-            return s
-    raise KeyError(identifier)
 
 
 # ----------------------------------------------------------------------------- point-tile data
@@ -340,7 +218,7 @@ def ensure_tile_index_group(colors: int, tiling: str):
 
 def _build(ng, pt, tiling, tiles_ob):
     _interface(ng)
-    b = _B(ng)
+    b = NodeBuilder(ng)
     gin = b.node("NodeGroupInput", col=0)
     I = {s.name: s for s in gin.outputs if s.name}
     gout = b.node("NodeGroupOutput", col=40)
@@ -361,14 +239,13 @@ def _build(ng, pt, tiling, tiles_ob):
     uvstat = b.node("GeometryNodeAttributeStatistic", data_type="FLOAT_VECTOR", domain="CORNER")
     b.link(target, uvstat.inputs["Geometry"])
     b.link(uvattr.outputs["Attribute"], uvstat.inputs["Attribute"])
-    lo = b.switch("VECTOR", I["UV Mode"], bbox.outputs["Min"], _sock(uvstat.outputs, "Min"))
-    hi = b.switch("VECTOR", I["UV Mode"], bbox.outputs["Max"], _sock(uvstat.outputs, "Max"))
+    lo = b.switch("VECTOR", I["UV Mode"], bbox.outputs["Min"], by_id(uvstat.outputs, "Min"))
+    hi = b.switch("VECTOR", I["UV Mode"], bbox.outputs["Max"], by_id(uvstat.outputs, "Max"))
     x0, y0, _ = b.xyz(lo)
     x1, y1, _ = b.xyz(hi)
 
     # --- tile side L and the cell grid
-    b.col = 5
-    b.row = 0
+    b.column(5)
     factor = tile_side_factor(pt.mean_points)
     L = b.math("MULTIPLY", I["Spacing"], factor)
     ci0 = b.math("SUBTRACT", b.math("FLOOR", b.math("DIVIDE", x0, L)), 1.0)
@@ -393,8 +270,7 @@ def _build(ng, pt, tiling, tiles_ob):
     b.link(cj, tidx.inputs["j"])
     b.link(I["Seed"], tidx.inputs["Seed"])
     tsock = tidx.outputs["Tile"]
-    b.col = 10
-    b.row = 0
+    b.column(10)
     tiles_info = b.node("GeometryNodeObjectInfo", transform_space="ORIGINAL")
     tiles_info.inputs["Object"].default_value = tiles_ob
     tiles_geo = tiles_info.outputs["Geometry"]
@@ -406,8 +282,7 @@ def _build(ng, pt, tiling, tiles_ob):
     dup = b.node("GeometryNodeDuplicateElements", c2, True, count, domain="POINT")
 
     # --- tile points of each cell
-    b.col += 1
-    b.row = 0
+    b.column()
     k = dup.outputs["Duplicate Index"]
     # offset + k as a float sum: exact below 2^24 (point tile sets hold far fewer points)
     q = b.math("ADD", b.named(ATTR_OFFSET, "INT"), k)
@@ -422,8 +297,7 @@ def _build(ng, pt, tiling, tiles_ob):
     setp = b.node("GeometryNodeSetPosition", g2, True, pw)
 
     # --- keep the points in the footprint
-    b.col += 1
-    b.row = 0
+    b.column()
     px, py, _ = b.xyz(b.node("GeometryNodeInputPosition").outputs[0])
     inside = b.boolean("AND",
                        b.boolean("AND", b.compare("GREATER_EQUAL", px, x0), b.compare("LESS_THAN", px, x1)),
@@ -432,8 +306,7 @@ def _build(ng, pt, tiling, tiles_ob):
     pts = clip.outputs[0]
 
     # --- world mode: raycast down onto the surface
-    b.col += 1
-    b.row = 0
+    b.column()
     zlo, zhi = b.xyz(bbox.outputs["Min"])[2], b.xyz(bbox.outputs["Max"])[2]
     ppos = b.node("GeometryNodeInputPosition").outputs[0]
     ppx, ppy, _ = b.xyz(ppos)
@@ -453,8 +326,7 @@ def _build(ng, pt, tiling, tiles_ob):
     w_geo = _place(b, pts, ray.outputs["Is Hit"], ray.outputs["Hit Position"], ray.outputs["Hit Normal"], w_dens)
 
     # --- UV mode: points over the UV box mapped with Sample UV Surface
-    b.col += 1
-    b.row = 0
+    b.column()
     uvpos = b.node("GeometryNodeInputPosition").outputs[0]
     uvmap = b.node("GeometryNodeInputNamedAttribute", data_type="FLOAT_VECTOR")
     b.link(I["UV Map"], uvmap.inputs["Name"])
@@ -463,7 +335,7 @@ def _build(ng, pt, tiling, tiles_ob):
         n = b.node("GeometryNodeSampleUVSurface", data_type=data_type)
         b.link(target, n.inputs["Mesh"])
         b.set(n.inputs["Value"], value)
-        b.link(uvmap.outputs["Attribute"], _sock(n.inputs, "Source UV Map"))
+        b.link(uvmap.outputs["Attribute"], by_id(n.inputs, "Source UV Map"))
         b.link(uvpos, n.inputs["Sample UV"])
         return n
 
@@ -478,34 +350,32 @@ def _build(ng, pt, tiling, tiles_ob):
     placed = b.switch("GEOMETRY", I["UV Mode"], w_geo, u_geo)
 
     # --- density by rank (the viewport fraction on top, in the viewport only)
-    b.col += 1
-    b.row = 0
+    b.column()
     vp = b.switch("FLOAT", b.node("GeometryNodeIsViewport").outputs[0], 1.0,
                   b.math("MULTIPLY", I["Viewport Percent"], 0.01))
     keep = b.compare("LESS_THAN", b.named(ATTR_RANK), b.math("MULTIPLY", b.named(schema.ATTR_DENSITY), vp))
     kept = b.node("GeometryNodeDeleteGeometry", placed, b.boolean("NOT", keep), domain="POINT").outputs[0]
 
     # --- instances
-    b.col += 1
-    b.row = 0
+    b.column()
     pid = b.named(ATTR_ID, "INT")
     obinfo = b.node("GeometryNodeObjectInfo", I["Instance Object"], True, transform_space="ORIGINAL")
     colinfo = b.node("GeometryNodeCollectionInfo", I["Instance Collection"], True, True,
                      transform_space="ORIGINAL")
     inst_geo = b.switch("GEOMETRY", I["Use Collection"], obinfo.outputs["Geometry"], colinfo.outputs[0])
     rnd_scale = b.node("FunctionNodeRandomValue", data_type="FLOAT")
-    b.link(I["Scale Min"], _sock(rnd_scale.inputs, "Min_001"))
-    b.link(I["Scale Max"], _sock(rnd_scale.inputs, "Max_001"))
+    b.link(I["Scale Min"], by_id(rnd_scale.inputs, "Min_001"))
+    b.link(I["Scale Max"], by_id(rnd_scale.inputs, "Max_001"))
     b.link(pid, rnd_scale.inputs["ID"])
     b.link(I["Seed"], rnd_scale.inputs["Seed"])
     rnd_angle = b.node("FunctionNodeRandomValue", data_type="FLOAT")
-    _sock(rnd_angle.inputs, "Min_001").default_value = 0.0
-    _sock(rnd_angle.inputs, "Max_001").default_value = 2.0 * math.pi
+    by_id(rnd_angle.inputs, "Min_001").default_value = 0.0
+    by_id(rnd_angle.inputs, "Max_001").default_value = 2.0 * math.pi
     b.link(pid, rnd_angle.inputs["ID"])
     b.link(b.math("ADD", I["Seed"], 1.0), rnd_angle.inputs["Seed"])
     rnd_pick = b.node("FunctionNodeRandomValue", data_type="INT")
-    _sock(rnd_pick.inputs, "Min_002").default_value = 0
-    _sock(rnd_pick.inputs, "Max_002").default_value = 1 << 30
+    by_id(rnd_pick.inputs, "Min_002").default_value = 0
+    by_id(rnd_pick.inputs, "Max_002").default_value = 1 << 30
     b.link(pid, rnd_pick.inputs["ID"])
     b.link(b.math("ADD", I["Seed"], 2.0), rnd_pick.inputs["Seed"])
 
@@ -574,8 +444,8 @@ def _weighted_pick(b, I, children, pid, uniform):
         total = w if k == 0 else b.math("ADD", total, w)
         cum.append(total)
     rnd = b.node("FunctionNodeRandomValue", data_type="FLOAT")
-    _sock(rnd.inputs, "Min_001").default_value = 0.0
-    b.link(total, _sock(rnd.inputs, "Max_001"))
+    by_id(rnd.inputs, "Min_001").default_value = 0.0
+    b.link(total, by_id(rnd.inputs, "Max_001"))
     b.link(pid, rnd.inputs["ID"])
     b.link(b.math("ADD", I["Seed"], 3.0), rnd.inputs["Seed"])
     r = _value_out(rnd, "FLOAT")

@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .builders import link, math, node
+from .builders import NodeBuilder
 
 LUT_ROLE = "packing-lut"
 
@@ -44,50 +44,45 @@ def make_lut_image(bpy, name: str, lut: np.ndarray):
     return img
 
 
-def build_packing_lookup(tree, t_socket, lut_image, tiles: int, location=(0.0, 0.0), parent=None):
+def build_packing_lookup(b: NodeBuilder, t_socket, lut_image, tiles: int, location=(0.0, 0.0), parent=None):
     """(row, col) sockets of tile index ``t_socket`` from the lookup image."""
     x, y = location
-    u = math(tree, "MULTIPLY_ADD", t_socket, 1.0 / tiles, 0.5 / tiles, (x, y), "LUT u", parent)
-    vec = node(tree, "ShaderNodeCombineXYZ", (x + 160, y), "LUT coord", parent, hide=True)
-    link(tree, u, vec.inputs[0])
-    vec.inputs[1].default_value = 0.5
-    tex = node(tree, "ShaderNodeTexImage", (x + 320, y), "packing LUT", parent,
-               interpolation="Closest", extension="EXTEND")
-    tex.image = lut_image
-    link(tree, vec.outputs[0], tex.inputs["Vector"])
-    sep = node(tree, "ShaderNodeSeparateColor", (x + 600, y), "row, col", parent, hide=True)
-    link(tree, tex.outputs["Color"], sep.inputs[0])
-    row = math(tree, "MULTIPLY", sep.outputs[0], 255.0, 0.0, (x + 760, y), "row*255", parent)
-    col = math(tree, "MULTIPLY", sep.outputs[1], 255.0, 0.0, (x + 760, y - 40), "col*255", parent)
-    row = math(tree, "ROUND", row, 0.0, 0.0, (x + 920, y), "row", parent)
-    col = math(tree, "ROUND", col, 0.0, 0.0, (x + 920, y - 40), "col", parent)
+    u = b.math("MULTIPLY_ADD", t_socket, 1.0 / tiles, 0.5 / tiles, (x, y), "LUT u", parent)
+    vec = b.node("ShaderNodeCombineXYZ", u, 0.5, location=(x + 160, y), label="LUT coord", parent=parent,
+                 hide=True)
+    tex = b.node("ShaderNodeTexImage", location=(x + 320, y), label="packing LUT", parent=parent,
+                 interpolation="Closest", extension="EXTEND", image=lut_image)
+    b.link(vec.outputs[0], tex.inputs["Vector"])
+    sep = b.node("ShaderNodeSeparateColor", tex.outputs["Color"], location=(x + 600, y), label="row, col",
+                 parent=parent, hide=True)
+    row = b.math("MULTIPLY", sep.outputs[0], 255.0, 0.0, (x + 760, y), "row*255", parent)
+    col = b.math("MULTIPLY", sep.outputs[1], 255.0, 0.0, (x + 760, y - 40), "col*255", parent)
+    row = b.math("ROUND", row, 0.0, 0.0, (x + 920, y), "row", parent)
+    col = b.math("ROUND", col, 0.0, 0.0, (x + 920, y - 40), "col", parent)
     return row, col
 
 
-def build_atlas_uv(tree, row, col, fx, fy, meta: dict, location=(0.0, 0.0), parent=None):
+def build_atlas_uv(b: NodeBuilder, row, col, fx, fy, meta: dict, location=(0.0, 0.0), parent=None):
     """Atlas UV vector socket for tile-local (fx, fy) inside the tile at packing (row, col)."""
     x, y = location
     w, h = (float(v) for v in meta["atlas_size"])
     px, g, cell = float(meta["tile_size"]), float(meta["gutter"]), float(meta["cell_size"])
-    u0 = math(tree, "MULTIPLY_ADD", col, cell / w, g / w, (x, y), "tile u0", parent)
-    v0 = math(tree, "MULTIPLY_ADD", row, -cell / h, (h - g - px) / h, (x, y - 40), "tile v0", parent)
-    u = math(tree, "MULTIPLY_ADD", fx, px / w, u0, (x + 160, y), "atlas u", parent)
-    v = math(tree, "MULTIPLY_ADD", fy, px / h, v0, (x + 160, y - 40), "atlas v", parent)
-    uv = node(tree, "ShaderNodeCombineXYZ", (x + 320, y), "atlas UV", parent, hide=True)
-    link(tree, u, uv.inputs[0])
-    link(tree, v, uv.inputs[1])
+    u0 = b.math("MULTIPLY_ADD", col, cell / w, g / w, (x, y), "tile u0", parent)
+    v0 = b.math("MULTIPLY_ADD", row, -cell / h, (h - g - px) / h, (x, y - 40), "tile v0", parent)
+    u = b.math("MULTIPLY_ADD", fx, px / w, u0, (x + 160, y), "atlas u", parent)
+    v = b.math("MULTIPLY_ADD", fy, px / h, v0, (x + 160, y - 40), "atlas v", parent)
+    uv = b.node("ShaderNodeCombineXYZ", u, v, location=(x + 320, y), label="atlas UV", parent=parent, hide=True)
     return uv.outputs[0]
 
 
-def build_atlas_lookups(tree, uv_socket, images: dict, location=(0.0, 0.0), parent=None,
+def build_atlas_lookups(b: NodeBuilder, uv_socket, images: dict, location=(0.0, 0.0), parent=None,
                         interpolation: str = "Linear"):
     """One Image Texture node per channel (``images``: name -> bpy image); returns name -> node."""
     x, y = location
     out = {}
     for k, (name, img) in enumerate(images.items()):
-        tex = node(tree, "ShaderNodeTexImage", (x, y - 280 * k), f"atlas {name}", parent,
-                   interpolation=interpolation, extension="REPEAT")
-        tex.image = img
-        link(tree, uv_socket, tex.inputs["Vector"])
+        tex = b.node("ShaderNodeTexImage", location=(x, y - 280 * k), label=f"atlas {name}", parent=parent,
+                     interpolation=interpolation, extension="REPEAT", image=img)
+        b.link(uv_socket, tex.inputs["Vector"])
         out[name] = tex
     return out

@@ -12,6 +12,7 @@ from __future__ import annotations
 from ..core import formula, validate
 from ..core.errors import CornerTilesError
 from ..core.tiles import check_colors
+from .builders import NodeBuilder
 from .ops import NodeOps, NodeValue
 from .schema import SCALE_KEY
 
@@ -209,43 +210,36 @@ def make_index_map_image(bpy, name: str, colors: int, mode: str, seed: int):
     return img
 
 
-def _closest_lookup(tree, image, si, sj, u_map, v_map, extension, location, label, parent):
+def _closest_lookup(b: NodeBuilder, image, si, sj, u_map, v_map, extension, location, label, parent):
     """Image Texture (Closest) read at (u, v) = (si*a + b, sj*c + d); returns (texture, separate).
 
     ``u_map = (a, b)``, ``v_map = (c, d)``: the affine maps from lattice coordinates to image UV.
     """
-    from .builders import link, math, node
-
     x, y = location
-    u = math(tree, "MULTIPLY_ADD", si, u_map[0], u_map[1], (x, y), f"{label} u", parent)
-    v = math(tree, "MULTIPLY_ADD", sj, v_map[0], v_map[1], (x, y - 40), f"{label} v", parent)
-    uv = node(tree, "ShaderNodeCombineXYZ", (x + 160, y), f"{label} coord", parent, hide=True)
-    link(tree, u, uv.inputs[0])
-    link(tree, v, uv.inputs[1])
-    tex = node(tree, "ShaderNodeTexImage", (x + 320, y), label, parent,
-               interpolation="Closest", extension=extension)
-    tex.image = image
-    link(tree, uv.outputs[0], tex.inputs["Vector"])
-    sep = node(tree, "ShaderNodeSeparateColor", (x + 600, y), parent=parent, hide=True)
-    link(tree, tex.outputs["Color"], sep.inputs[0])
+    u = b.math("MULTIPLY_ADD", si, u_map[0], u_map[1], (x, y), f"{label} u", parent)
+    v = b.math("MULTIPLY_ADD", sj, v_map[0], v_map[1], (x, y - 40), f"{label} v", parent)
+    uv = b.node("ShaderNodeCombineXYZ", u, v, location=(x + 160, y), label=f"{label} coord", parent=parent,
+                hide=True)
+    tex = b.node("ShaderNodeTexImage", location=(x + 320, y), label=label, parent=parent,
+                 interpolation="Closest", extension=extension, image=image)
+    b.link(uv.outputs[0], tex.inputs["Vector"])
+    sep = b.node("ShaderNodeSeparateColor", tex.outputs["Color"], location=(x + 600, y), parent=parent, hide=True)
     return tex, sep
 
 
-def build_tile_index_map_nodes(tree, i_socket, j_socket, image, location=(0.0, 0.0), parent=None):
+def build_tile_index_map_nodes(b: NodeBuilder, i_socket, j_socket, image, location=(0.0, 0.0), parent=None):
     """Tile index of cell (i, j) read from an index map image (one Closest lookup); returns socket."""
-    from .builders import math
-
     x, y = location
-    ops = NodeOps(tree, location=(x, y), parent=parent)
+    ops = NodeOps(b.tree, location=(x, y), parent=parent)
     p = formula.P
     im = ops.mod(ops.input(i_socket, -COORD_LIMIT_NODES, COORD_LIMIT_NODES), p)
     jm = ops.mod(ops.input(j_socket, -COORD_LIMIT_NODES, COORD_LIMIT_NODES), p)
     ops.finish()
-    tex, sep = _closest_lookup(tree, image, ops.socket(im), ops.socket(jm), (1.0 / p, 0.5 / p),
+    tex, sep = _closest_lookup(b, image, ops.socket(im), ops.socket(jm), (1.0 / p, 0.5 / p),
                                (1.0 / p, 0.5 / p), "REPEAT", (x + 200, y), "tile index map", parent)
     scale = float(image.get(SCALE_KEY, 255))
-    t = math(tree, "MULTIPLY", sep.outputs[0], scale, 0.0, (x + 960, y), "index", parent)
-    return math(tree, "ROUND", t, 0.0, 0.0, (x + 1120, y), "tile index", parent)
+    t = b.math("MULTIPLY", sep.outputs[0], scale, 0.0, (x + 960, y), "index", parent)
+    return b.math("ROUND", t, 0.0, 0.0, (x + 1120, y), "tile index", parent)
 
 
 # ----------------------------------------------------------------------------- semi-stochastic weights
@@ -290,15 +284,13 @@ def make_weights_image(bpy, name: str, weights):
     return img
 
 
-def weights_from_image(tree, image, extent, colors: int, location=(0.0, 0.0), parent=None):
+def weights_from_image(b: NodeBuilder, image, extent, colors: int, location=(0.0, 0.0), parent=None):
     """``weights_fn(ops, i, j)`` reading integer color weights of lattice point (i, j) from ``image``.
 
     Lattice point (i, j) reads the pixel containing ((i - i0)/(i1 - i0), (j - j0)/(j1 - j0)),
     clamped (``core.lattice.ProbabilityMap``). Every pixel covers whole lattice points, so sampling
     at i + 0.5 picks the same pixel with half a lattice step of margin: exact with Closest lookups.
     """
-    from .builders import math
-
     i0, j0, i1, j1 = extent
     cache = {}
     x0, y0 = location
@@ -308,15 +300,15 @@ def weights_from_image(tree, image, extent, colors: int, location=(0.0, 0.0), pa
         if key in cache:
             return cache[key]
         y = y0 - 300 * len(cache)
-        tex, sep = _closest_lookup(tree, image, ops.socket(i), ops.socket(j),
+        tex, sep = _closest_lookup(b, image, ops.socket(i), ops.socket(j),
                                    (1.0 / (i1 - i0), (0.5 - i0) / (i1 - i0)),
                                    (1.0 / (j1 - j0), (0.5 - j0) / (j1 - j0)), "EXTEND", (x0, y),
                                    "color weights", parent)
         chans = list(sep.outputs[:3]) + [tex.outputs["Alpha"]]
         out = []
         for k in range(colors):
-            w = math(tree, "MULTIPLY", chans[k], 255.0, 0.0, (x0 + 760, y - 40 * k), f"w{k}", parent)
-            w = math(tree, "ROUND", w, 0.0, 0.0, (x0 + 920, y - 40 * k), f"w{k}", parent)
+            w = b.math("MULTIPLY", chans[k], 255.0, 0.0, (x0 + 760, y - 40 * k), f"w{k}", parent)
+            w = b.math("ROUND", w, 0.0, 0.0, (x0 + 920, y - 40 * k), f"w{k}", parent)
             out.append(ops.input(w, 0, 255, depth=0))
         cache[key] = out
         return out

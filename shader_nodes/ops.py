@@ -60,6 +60,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from ..core.errors import CornerTilesError
+from .builders import NodeBuilder
 from .schema import SUBGROUP_INFO, SUBGROUP_KEY  # custom properties of the shared sub-formula groups
 
 EXACT_LIMIT = 2 ** 24  # float32 holds every integer below this
@@ -113,7 +114,7 @@ class NodeOps:
         self.notes: list[str] = []
         self.max_magnitude = 0
         self._rows: dict[int, int] = {}
-        self._locations: dict[str, tuple] = {}
+        self._builder = NodeBuilder(tree)
         self._cse: dict[tuple, NodeValue] = {}
         self._offsets: dict[int, tuple] = {}  # key of x + c -> (x, c), for folding constants
         self.groups: list = []  # Group nodes placed by group()
@@ -145,33 +146,22 @@ class NodeOps:
     # ------------------------------------------------------------------ node emission
 
     def _node(self, op: str, inputs: list, depth: int, text: str):
-        # Every RNA update of a node costs time proportional to the tree's size, so set only what
-        # differs from the defaults here; locations are written in one batch by finish().
-        node = self.tree.nodes.new("ShaderNodeMath")
-        if op != "ADD":
-            node.operation = op
-        for k, value in enumerate(inputs):
-            if isinstance(value, NodeValue):
-                self.tree.links.new(value.socket, node.inputs[k])
-            elif float(value) != 0.5:  # the Math node's default input value
-                node.inputs[k].default_value = float(value)
-        row = self._rows.get(depth, 0)
-        self._rows[depth] = row + 1
-        self._locations[node.name] = (self.x0 + depth * self.column_width, self.y0 - row * self.row_height)
-        node.hide = True
-        node.label = f"{self.label}{text}" if self.label else text
+        # the builder writes only what differs from a new node (see shader_nodes.builders)
+        values = [v.socket if isinstance(v, NodeValue) else float(v) for v in inputs]
+        node = self._builder.node("ShaderNodeMath", *values, location=self._next_location(depth),
+                                  label=f"{self.label}{text}" if self.label else text, parent=self.parent,
+                                  hide=True, operation=op)
         self.nodes.append(node)
         return node
 
+    def _next_location(self, depth: int) -> tuple:
+        row = self._rows.get(depth, 0)
+        self._rows[depth] = row + 1
+        return (self.x0 + depth * self.column_width, self.y0 - row * self.row_height)
+
     def finish(self):
         """Write the emitted nodes' locations (and frame) in one batch; call once after building."""
-        if not self._locations:
-            return
-        write_locations(self.tree.nodes, self._locations)
-        if self.parent is not None:
-            for n in self.nodes + self.groups:
-                n.parent = self.parent
-        self._locations.clear()
+        self._builder.finish()
 
     def _emit(self, op: str, inputs: list, lo: int, hi: int, text: str) -> NodeValue:
         bound = max(abs(lo), abs(hi))
@@ -324,17 +314,12 @@ class NodeOps:
         for text in info["notes"]:
             self._note(text)
         self.max_magnitude = max(self.max_magnitude, info["max_magnitude"])
-        node = self.tree.nodes.new(GROUP_NODE[self.tree.bl_idname])
-        node.node_tree = sub
-        for k, (_, v, _, _) in enumerate(inputs):
-            if isinstance(v, NodeValue):
-                self.tree.links.new(v.socket, node.inputs[k])
-            else:
-                node.inputs[k].default_value = float(v)
         depth = 1 + max((v.depth for _, v, _, _ in inputs if isinstance(v, NodeValue)), default=0)
-        row = self._rows.get(depth, 0)
-        self._rows[depth] = row + 1
-        self._locations[node.name] = (self.x0 + depth * self.column_width, self.y0 - row * self.row_height)
+        values = [v.socket if isinstance(v, NodeValue) else float(v) for _, v, _, _ in inputs]
+        node = self._builder.node(GROUP_NODE[self.tree.bl_idname], location=self._next_location(depth),
+                                  parent=self.parent, node_tree=sub)
+        for sock, value in zip(node.inputs, values):  # after node_tree: the group's inputs exist now
+            self._builder.set(sock, value)
         node.hide = True
         self.groups.append(node)
         out = [self._wrap(node.outputs[k], lo, hi, depth) for k, (lo, hi) in enumerate(info["ranges"])]
@@ -410,21 +395,6 @@ def shared_group(tree_type: str, name: str, fn, inputs: list, outputs: list):
     ng[SUBGROUP_KEY] = signature
     ng[SUBGROUP_INFO] = json.dumps(info)
     return ng, info
-
-
-def write_locations(nodes, locations: dict) -> None:
-    """Set the locations of ``nodes`` named in ``locations`` ({name: (x, y)}) in one batch: every
-    single RNA write would update the whole tree."""
-    import numpy as np
-
-    loc = np.zeros(2 * len(nodes), np.float32)
-    nodes.foreach_get("location", loc)
-    loc = loc.reshape(-1, 2)
-    for k, n in enumerate(nodes):
-        xy = locations.get(n.name)
-        if xy is not None:
-            loc[k] = xy
-    nodes.foreach_set("location", loc.ravel())
 
 
 def nested_groups(tree) -> list:

@@ -19,7 +19,7 @@ from pathlib import Path
 from ..core.errors import CornerTilesError
 from ..core.texture.tileset_io import read_tileset
 from .atlas_nodes import build_atlas_lookups, build_atlas_uv, build_packing_lookup, make_lut_image
-from .builders import UNLINKED_Z, build_lattice_cell, link, math, node, uv_or_default
+from .builders import UNLINKED_Z, NodeBuilder, build_lattice_cell, uv_or_default
 from .lattice_nodes import (COORD_LIMIT_NODES, SEED_MAX_NODES, build_tile_index_map_nodes, build_tile_index_nodes,
                             check_probability_map, color_function, make_index_map_image, make_weights_image,
                             normalize_mode, weights_from_image)
@@ -221,52 +221,54 @@ def build_tiling_group(tileset_dir, name: str | None = None, mode: str = "determ
 
 
 def _build_nodes(ng, meta, colors, mode, images, lut_img, interpolation, map_img, weights=None):
-    gin = node(ng, "NodeGroupInput", (-900, 0))
-    gout = node(ng, "NodeGroupOutput", (0, 0))  # placed at the end
+    b = NodeBuilder(ng)
+    gin = b.node("NodeGroupInput", location=(-900, 0))
+    gout = b.node("NodeGroupOutput", location=(0, 0))  # placed at the end
 
-    uv = uv_or_default(ng, gin.outputs["Vector"], (-700, 0))
-    i, j, fx, fy, tile_uv = build_lattice_cell(ng, uv, gin.outputs["Scale"], (-300, 0))
+    uv = uv_or_default(b, gin.outputs["Vector"], (-700, 0))
+    i, j, fx, fy, tile_uv = build_lattice_cell(b, uv, gin.outputs["Scale"], (-300, 0))
     # lattice coordinates clamped to the exact range of the node math
     lim = COORD_LIMIT_NODES
-    i = math(ng, "MINIMUM", math(ng, "MAXIMUM", i, -lim, 0, (100, 0)), lim, 0, (260, 0), "i")
-    j = math(ng, "MINIMUM", math(ng, "MAXIMUM", j, -lim, 0, (100, -40)), lim, 0, (260, -40), "j")
+    i = b.math("MINIMUM", b.math("MAXIMUM", i, -lim, 0, (100, 0), "maximum"), lim, 0, (260, 0), "i")
+    j = b.math("MINIMUM", b.math("MAXIMUM", j, -lim, 0, (100, -40), "maximum"), lim, 0, (260, -40), "j")
     if map_img is not None:
-        t = build_tile_index_map_nodes(ng, i, j, map_img, (450, 0))
+        t = build_tile_index_map_nodes(b, i, j, map_img, (450, 0))
         x = 450 + 1300
         notes = []
     else:
         # the seed: a whole number in 0..2**24-1 whatever is plugged in
-        seed = math(ng, "FLOOR", gin.outputs["Seed"], 0.0, 0.0, (-700, -300), "seed")
-        seed = math(ng, "MAXIMUM", seed, 0.0, 0.0, (-540, -300), "seed >= 0")
-        seed = math(ng, "MINIMUM", seed, float(SEED_MAX_NODES), 0.0, (-380, -300), "seed <= max")
-        frame = node(ng, "NodeFrame", (400, 100), "tile index (core.formula)")
+        seed = b.math("FLOOR", gin.outputs["Seed"], 0.0, 0.0, (-700, -300), "seed")
+        seed = b.math("MAXIMUM", seed, 0.0, 0.0, (-540, -300), "seed >= 0")
+        seed = b.math("MINIMUM", seed, float(SEED_MAX_NODES), 0.0, (-380, -300), "seed <= max")
+        frame = b.node("NodeFrame", location=(400, 100), label="tile index (core.formula)")
+        b.finish()  # the frame's location first: NodeOps puts its nodes into the frame
         ops = NodeOps(ng, location=(450, 0), parent=frame)
-        wfn = weights_from_image(ng, weights[0], weights[1], colors, (450, 400)) if weights else None
+        wfn = weights_from_image(b, weights[0], weights[1], colors, (450, 400)) if weights else None
         t, ops = build_tile_index_nodes(ng, i, j, colors, mode, seed, ops=ops, weights_fn=wfn)
         x = 450 + ops.width + 100
         notes = ops.notes
 
     tiles = colors ** 4
-    row, col = build_packing_lookup(ng, t, lut_img, tiles, (x, 0))
+    row, col = build_packing_lookup(b, t, lut_img, tiles, (x, 0))
     x += 1100
-    atlas_uv = build_atlas_uv(ng, row, col, fx, fy, meta, (x, 0))
+    atlas_uv = build_atlas_uv(b, row, col, fx, fy, meta, (x, 0))
     x += 500
-    texs = build_atlas_lookups(ng, atlas_uv, images, (x, 0), interpolation=interpolation)
+    texs = build_atlas_lookups(b, atlas_uv, images, (x, 0), interpolation=interpolation)
     x += 350
 
-    gout.location = (x, 0)
-    link(ng, texs["color"].outputs["Color"], gout.inputs["Color"])
-    link(ng, texs["color"].outputs["Alpha"], gout.inputs["Alpha"])
+    b.place(gout, (x, 0))
+    b.link(texs["color"].outputs["Color"], gout.inputs["Color"])
+    b.link(texs["color"].outputs["Alpha"], gout.inputs["Alpha"])
     for ch in meta["channels"][1:]:
         tex = texs[ch["name"]]
         sock_name = _channel_socket_name(ch["name"])
         if int(ch.get("components", 3)) == 1:
-            sep = node(ng, "ShaderNodeSeparateColor", (x - 170, -280), hide=True)
-            link(ng, tex.outputs["Color"], sep.inputs[0])
-            link(ng, sep.outputs[0], gout.inputs[sock_name])
+            sep = b.node("ShaderNodeSeparateColor", tex.outputs["Color"], location=(x - 170, -280), hide=True)
+            b.link(sep.outputs[0], gout.inputs[sock_name])
         else:
-            link(ng, tex.outputs["Color"], gout.inputs[sock_name])
-    link(ng, t, gout.inputs["Tile Index"])
-    link(ng, tile_uv, gout.inputs["Tile UV"])
-    link(ng, atlas_uv, gout.inputs["Atlas UV"])
+            b.link(tex.outputs["Color"], gout.inputs[sock_name])
+    b.link(t, gout.inputs["Tile Index"])
+    b.link(tile_uv, gout.inputs["Tile UV"])
+    b.link(atlas_uv, gout.inputs["Atlas UV"])
+    b.finish()
     ng[NOTES_KEY] = "; ".join(notes)
