@@ -21,7 +21,7 @@
 * ``corner_tiles.set_live_seed`` -- switches the active tiling node between the index map (fast
   render, seed baked in) and the node math with a live Seed input (slower render).
 
-These three go through :func:`addon.materials.update_tiling_node`: groups nothing uses any more
+These three go through :func:`addon.api.update_tiling_node`: groups nothing uses any more
 are removed with their images, so browsing seeds leaves no clutter in the file.
 
 Errors from the API are :class:`CornerTilesError` with a sentence for the artist: they are shown
@@ -257,16 +257,12 @@ def finish_build(context, tileset_dir) -> "bpy.types.NodeTree":
     """Main-thread part after a build: make (or update) the tiling group with packed images and
     remember the tile set in the scene settings."""
     s = context.scene.corner_tiles
-    from .materials import tileset_colors
-
-    s.tileset_colors = tileset_colors(Path(tileset_dir))
+    s.tileset_colors = _api().tileset_colors(Path(tileset_dir))
     if mode_name(s.material_mode) == "semi-stochastic":
         # its group needs the probability maps: Add to Material makes it
-        from .materials import remove_group_if_unused
-
         prev, s.node_group = s.node_group, None
         if prev is not None:
-            remove_group_if_unused(prev)  # an earlier build's group that no node shows
+            _api().remove_group_if_unused(prev)  # an earlier build's group that no node shows
         s.tileset_dir = str(tileset_dir)
         return None
     group = _api().tiling_group(tileset_dir, mode_name(s.material_mode), live_seed=s.material_live_seed,
@@ -577,9 +573,7 @@ class CORNER_TILES_OT_add_to_material(bpy.types.Operator):
                 raise CornerTilesError(f"{folder}: the tile set folder is gone; build the tile set again")
             semi = {}
             if mode_name(self.mode) == "semi-stochastic":
-                from .materials import tileset_colors
-
-                probability, extent = scene_probability(s, tileset_colors(folder), float(self.scale))
+                probability, extent = scene_probability(s, _api().tileset_colors(folder), float(self.scale))
                 semi = {"probability": probability, "extent": extent}
             node = _api().add_tiling_material(context.object, folder, mode=mode_name(self.mode),
                                               scale=float(self.scale), seed=int(self.seed),
@@ -589,8 +583,7 @@ class CORNER_TILES_OT_add_to_material(bpy.types.Operator):
         prev, s.node_group = s.node_group, node.node_tree
         if prev is not None and prev != node.node_tree:
             # e.g. the group the build made for another seed: dropped when no node shows it
-            from . import materials
-            materials.remove_group_if_unused(prev, replacement=node.node_tree)
+            _api().remove_group_if_unused(prev, replacement=node.node_tree)
         store_metadata(node.node_tree, folder)
         self.report({"INFO"}, f"Added {node.node_tree.name!r} to material {mat.name!r}")
         return {"FINISHED"}
@@ -639,13 +632,11 @@ class CORNER_TILES_OT_set_tiling_mode(_TilingNodeOperator, bpy.types.Operator):
             return {"FINISHED"}
         semi = {}
         if mode == "semi-stochastic":  # the probability maps of the Material panel
-            from .materials import tileset_colors
-
             try:
                 scale = node.inputs["Scale"].default_value
                 probability, extent = scene_probability(context.scene.corner_tiles,
-                                                        tileset_colors(Path(node.node_tree[GROUP_KEY]),
-                                                                        node.node_tree), scale)
+                                                        _api().tileset_colors(Path(node.node_tree[GROUP_KEY]),
+                                                                              node.node_tree), scale)
             except (CornerTilesError, OSError) as err:
                 return report_error(self, err)
             semi = {"probability": probability, "extent": extent}
@@ -654,15 +645,13 @@ class CORNER_TILES_OT_set_tiling_mode(_TilingNodeOperator, bpy.types.Operator):
 
 
 def _update_node(op, context, node, message: str, **changes):
-    """Apply ``changes`` to a tiling node (``materials.update_tiling_node``) and report."""
-    from . import materials
-
+    """Apply ``changes`` to a tiling node (``api.update_tiling_node``) and report."""
     wm = getattr(context, "window_manager", None)
     try:
         if wm is not None and hasattr(wm, "progress_begin"):
             wm.progress_begin(0, 1)  # a busy cursor while an index map or node math is built
         try:
-            group = materials.update_tiling_node(node, **changes)
+            group = _api().update_tiling_node(node, **changes)
         finally:
             if wm is not None and hasattr(wm, "progress_end"):
                 wm.progress_end()
@@ -682,9 +671,7 @@ def store_metadata_from_tree(group) -> None:
 
 def node_seed(node) -> int:
     """The seed the tiling node shows (its Seed input, else the seed of its index map)."""
-    from . import materials
-
-    return materials.tiling_node_settings(node)["seed"]
+    return _api().tiling_node_settings(node)["seed"]
 
 
 def node_is_live(node) -> bool:
