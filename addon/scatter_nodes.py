@@ -38,6 +38,7 @@ from ..core.points.hexagonal import tile_side_factor
 from ..shader_nodes import schema
 from ..shader_nodes.builders import NodeBuilder, by_id
 from ..shader_nodes.compat import set_transform_matrix_mode, stable_id
+from ..shader_nodes.ops import code_digest
 
 GROUP_PREFIX = schema.SCATTER_GROUP_PREFIX
 TILES_PREFIX = schema.POINT_TILES_PREFIX
@@ -46,7 +47,6 @@ ATTR_TILE = schema.ATTR_TILE
 ATTR_OFFSET = schema.ATTR_OFFSET
 ATTR_COUNT = schema.ATTR_COUNT
 ATTR_ID = schema.ATTR_ID
-BUILDER_VERSION = 5
 MAX_CELLS = 80_000  # clamp of the cell grid inside the tree (~10 M points), against runaway live edits
 
 # Interface of the scatter group: (name, socket type, default, extra settings)
@@ -130,6 +130,25 @@ def ensure_pointtiles_object(pt):
 
 # ----------------------------------------------------------------------------- the group
 
+def scatter_builder_key() -> str:
+    """The :data:`schema.BUILDER_KEY` of scatter groups: ``shader_nodes.ops.code_digest`` of the code
+    that builds them (this module, the node builder, the version differences of ``compat``, the
+    tile side, the schema names, and the tile-index builder of the nested group). A stored key that
+    differs (other code, or the int version numbers of files saved before) means: build the group
+    again, and with it the nested tile-index group."""
+    from ..shader_nodes import lattice_nodes
+
+    return code_digest(_build, set_transform_matrix_mode, tile_side_factor, schema, lattice_nodes)
+
+
+def tile_index_builder_key() -> str:
+    """The :data:`schema.BUILDER_KEY` of tile-index groups: the digest of this module's
+    :func:`ensure_tile_index_group` and the lattice builder it calls."""
+    from ..shader_nodes import lattice_nodes
+
+    return code_digest(ensure_tile_index_group, lattice_nodes)
+
+
 def group_name(pt, tiling: str) -> str:
     return f"{GROUP_PREFIX} {pointtiles_key(pt)} {tiling}"
 
@@ -140,7 +159,7 @@ def ensure_scatter_group(pt, tiling: str = "deterministic", rebuild: bool = Fals
 
     name = group_name(pt, tiling)
     ng = bpy.data.node_groups.get(name)
-    if ng is not None and not rebuild and ng.get(schema.BUILDER_KEY) == BUILDER_VERSION:
+    if ng is not None and not rebuild and ng.get(schema.BUILDER_KEY) == scatter_builder_key():
         return ng
     tiles_ob = ensure_pointtiles_object(pt)
     if ng is None:
@@ -153,7 +172,7 @@ def ensure_scatter_group(pt, tiling: str = "deterministic", rebuild: bool = Fals
     except Exception:
         bpy.data.node_groups.remove(ng)
         raise
-    ng[schema.BUILDER_KEY] = BUILDER_VERSION
+    ng[schema.BUILDER_KEY] = scatter_builder_key()
     ng[schema.POINTTILES_KEY] = pointtiles_key(pt)
     ng[schema.TILING_KEY] = tiling
     schema.stamp(ng)
@@ -188,7 +207,7 @@ def ensure_tile_index_group(colors: int, tiling: str):
 
     name = tile_index_group_name(colors, tiling)
     ng = bpy.data.node_groups.get(name)
-    if ng is not None and ng.get(schema.BUILDER_KEY) == BUILDER_VERSION:
+    if ng is not None and ng.get(schema.BUILDER_KEY) == tile_index_builder_key():
         return ng
     shared = []
     if ng is None:
@@ -212,7 +231,7 @@ def ensure_tile_index_group(colors: int, tiling: str):
     gout.location = (ops.width + 200.0, 0.0)
     ng.links.new(tsock, gout.inputs["Tile"])
     remove_unused_groups(shared)  # shared sub-formula groups of the old build, if unused now
-    ng[schema.BUILDER_KEY] = BUILDER_VERSION
+    ng[schema.BUILDER_KEY] = tile_index_builder_key()
     return ng
 
 

@@ -48,7 +48,8 @@ lattice point, the color from a field stencil) is therefore built once into a sm
 its own, by this same backend from the same core.formula functions, and placed as Group nodes:
 the same exact integer operations, so the same float32 values (Cycles, EEVEE and geometry nodes
 inline groups). The groups are stored in the .blend with the trees that use them and reused by
-every later build (looked up by a signature of their inputs and of this code).
+every later build (looked up by a signature of their inputs and the :func:`code_digest` of their
+builders).
 """
 
 from __future__ import annotations
@@ -56,6 +57,7 @@ from __future__ import annotations
 import hashlib
 import json
 import math
+import sys
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -339,11 +341,30 @@ class NodeOps:
 _CODE_DIGESTS: dict[str, str] = {}
 
 
-def _code_digest(fn) -> str:
-    """Digest of the code that decides what a shared group holds: core.formula, this file, ``fn``'s file."""
-    fn = getattr(fn, "func", fn)  # functools.partial
-    files = (Path(__file__).resolve().parent.parent / "core" / "formula.py", Path(__file__).resolve(),
-             Path(fn.__code__.co_filename).resolve())
+def _source_file(source) -> Path:
+    """The file defining ``source``: a function (or functools.partial of one), a class or a module."""
+    source = getattr(source, "func", source)  # functools.partial
+    code = getattr(source, "__code__", None)
+    if code is not None:
+        return Path(code.co_filename).resolve()
+    module = source if hasattr(source, "__file__") else sys.modules[source.__module__]
+    return Path(module.__file__).resolve()
+
+
+def code_digest(*sources) -> str:
+    """The builder key: a digest of the code that decides what a built node group holds.
+
+    Hashes ``core/formula.py``, this file, ``builders.py`` and the files defining ``sources``
+    (the functions, classes or modules that build the group). Every group the add-on builds once
+    and reuses (the shared sub-formula groups here, the scatter and tile-index groups of
+    ``addon.scatter_nodes``) stores it; a group whose stored key differs, from another version of
+    the code or with an older kind of key, is built again. Nothing to bump by hand.
+    """
+    here = Path(__file__).resolve()
+    files = [here.parent.parent / "core" / "formula.py", here, here.parent / "builders.py"]
+    for path in map(_source_file, sources):
+        if path not in files:
+            files.append(path)
     key = "|".join(map(str, files))
     if key not in _CODE_DIGESTS:
         h = hashlib.sha1()
@@ -362,7 +383,7 @@ def shared_group(tree_type: str, name: str, fn, inputs: list, outputs: list):
     """
     import bpy
 
-    signature = json.dumps([name, tree_type, inputs, outputs, _code_digest(fn)])
+    signature = json.dumps([name, tree_type, inputs, outputs, code_digest(fn)])
     full_name = f"{name} ({TREE_KIND[tree_type]})"
     found = [ng for ng in bpy.data.node_groups if ng.get(SUBGROUP_KEY) == signature and ng.bl_idname == tree_type]
     if found:  # the one of the plain name first (a user's duplicate carries the signature too)

@@ -15,7 +15,9 @@ Version history:
 
 * 1 -- this layout (tiling groups, index maps, semi-stochastic weights, scatter groups and point
   tiles). Files saved before the version was stamped have the same layout and no
-  :data:`SCHEMA_KEY`; :func:`schema_version` reads them as version 1.
+  :data:`SCHEMA_KEY`; :func:`schema_version` reads them as version 1. :data:`BUILDER_KEY` held a
+  hand-bumped int and now holds a code digest (str); both mean only "built by this code or not",
+  and any other value than the running code's makes the group be rebuilt, so the layout is the same.
 """
 
 from __future__ import annotations
@@ -78,7 +80,9 @@ SUBGROUP_INFO = "corner_tiles_subgroup_info"
 # ----------------------------------------------------------------------------- scatter
 # (addon.scatter_nodes: one GeometryNodeTree per point tile set and tiling, a hidden point-tile object)
 
-#: on scatter groups and tile-index groups: the builder version (int); another version is rebuilt
+#: on scatter groups and tile-index groups: the builder key, a digest of the code that built the
+#: group (12 hex digits, ``shader_nodes.ops.code_digest``; files saved before it hold an int
+#: builder version, 1..5). Only compared: a group whose key is not the running code's is rebuilt
 BUILDER_KEY = "corner_tiles_builder"
 #: on scatter groups and point-tile objects: "C<C> <method> <digest>", names the point tile set
 POINTTILES_KEY = "corner_tiles_pointtiles"
@@ -130,7 +134,7 @@ KEYS = {
     NODE_KEY: ("nodes in materials", "str"),
     SUBGROUP_KEY: ("shared sub-formula groups", "str"),
     SUBGROUP_INFO: ("shared sub-formula groups", "str"),
-    BUILDER_KEY: ("scatter groups, tile-index groups", "int"),
+    BUILDER_KEY: ("scatter groups, tile-index groups", "str (int in older files)"),
     POINTTILES_KEY: ("scatter groups, point-tile objects", "str"),
     TILING_KEY: ("scatter groups", "str"),
     TILE_SIDE_KEY: ("point-tile objects", "float"),

@@ -495,3 +495,30 @@ def test_rotated_scaled_object_world_space(scene):
     z = np.array([m[:3, 2] / np.linalg.norm(m[:3, 2]) for m in mats])
     assert (z @ normal).min() > 1 - 1e-5
     assert np.allclose([np.linalg.norm(m[:3, 0]) for m in mats], 1.0, atol=1e-5)
+
+
+def test_groups_with_another_builder_key_are_rebuilt(scene):
+    """Scatter and tile-index groups carry the digest of the code that built them (schema.BUILDER_KEY):
+    one with the running code's key is reused as it is; one with another key (an older file's int
+    builder version, or other code) is built again in place, under its name."""
+    bpy = scene
+    from corner_tiles.addon import scatter_nodes as sn
+    from corner_tiles.core.points.region import resolve_pointtiles
+    from corner_tiles.shader_nodes import schema
+
+    pt = resolve_pointtiles(None, None)
+    ng = sn.ensure_scatter_group(pt, "deterministic")
+    index_group = bpy.data.node_groups[sn.tile_index_group_name(pt.colors, "deterministic")]
+    assert ng[schema.BUILDER_KEY] == sn.scatter_builder_key() and len(sn.scatter_builder_key()) == 12
+    assert index_group[schema.BUILDER_KEY] == sn.tile_index_builder_key() != sn.scatter_builder_key()
+    built = len(ng.nodes)
+    marker = ng.nodes.new("NodeFrame").name
+    assert sn.ensure_scatter_group(pt, "deterministic") == ng and marker in ng.nodes  # reused
+    groups = sorted(g.name for g in bpy.data.node_groups)
+    ng[schema.BUILDER_KEY] = 5  # as files saved before the digest carry it
+    index_group[schema.BUILDER_KEY] = 5
+    assert sn.ensure_scatter_group(pt, "deterministic") == ng
+    assert marker not in ng.nodes and len(ng.nodes) == built
+    assert ng[schema.BUILDER_KEY] == sn.scatter_builder_key()
+    assert index_group[schema.BUILDER_KEY] == sn.tile_index_builder_key()
+    assert sorted(g.name for g in bpy.data.node_groups) == groups  # rebuilt in place, no .001 copies

@@ -112,3 +112,15 @@ def test_ops_fold_constants_and_share_subexpressions(bpy_clean):
     ops_used = {n.operation for n in o2.nodes}
     assert ops_used <= {"ADD", "SUBTRACT", "MULTIPLY", "MULTIPLY_ADD", "WRAP", "FLOORED_MODULO", "FLOOR",
                         "GREATER_THAN", "DIVIDE"}
+
+
+def test_code_digest_covers_the_building_code(bpy_clean):
+    """The builder key of every reused group: a digest of core.formula, ops, builders and the
+    files of the given building functions (same file, same key; another file, another key)."""
+    from corner_tiles.shader_nodes import lattice_nodes, ops, tiling_group
+
+    base = ops.code_digest()
+    assert len(base) == 12 and int(base, 16) >= 0 and ops.code_digest() == base
+    assert ops.code_digest(lattice_nodes) == ops.code_digest(lattice_nodes.build_tile_index_nodes) != base
+    assert ops.code_digest(lattice_nodes, tiling_group) not in (base, ops.code_digest(lattice_nodes))
+    assert ops.code_digest(ops.NodeOps) == ops.code_digest(ops.shared_group) == base  # ops.py is always in
