@@ -1,9 +1,10 @@
 # SPDX-License-Identifier: GPL-3.0-or-later
 """Scatter API: tiled blue-noise instances on a mesh as a live geometry-nodes modifier.
 
-Public functions (scripts, the UI operators and tests call these):
+Public functions (scripts and the UI operators call these through ``addon.api``; tests directly):
 
-* :func:`add_scatter` -- add a scatter modifier to a mesh object, returns the ``NodesModifier``;
+* :func:`add_scatter` -- add a scatter modifier to a mesh object, returns the ``NodesModifier``; its
+  arguments are checked once into a frozen :class:`ScatterSettings`, which the steps read;
 * :func:`remove_scatter` -- remove it again (and the shared data when nothing uses it any more);
 * :func:`apply_scatter` -- realize the instances into a new mesh object, remove the modifier;
 * :func:`scatter_instance_count` -- number of instances the modifier makes (evaluated);
