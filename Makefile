@@ -2,17 +2,18 @@
 PY_BOOT ?= python3.11
 VENV    := .venv
 PY      := $(VENV)/bin/python
-STAMP   := $(VENV)/.installed-$(shell sha1sum requirements.txt | cut -c1-12)
+STAMP   := $(VENV)/.installed-$(shell cat requirements.txt requirements-extras.txt | sha1sum | cut -c1-12)
 
 .PHONY: test test-core lint test-blender-matrix demo bench extension clean venv
 
 venv: $(STAMP)
 
-$(STAMP): requirements.txt
+$(STAMP): requirements.txt requirements-extras.txt
 	@command -v $(PY_BOOT) >/dev/null 2>&1 || { echo "error: $(PY_BOOT) not found (bpy 5.0.1 needs Python 3.11)"; exit 1; }
 	@[ -x $(PY) ] || $(PY_BOOT) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
 	$(PY) -m pip install --quiet -r requirements.txt
+	$(PY) -m pip install --quiet -r requirements-extras.txt
 	@rm -f $(VENV)/.installed-*
 	@touch $@
 

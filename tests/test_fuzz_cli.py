@@ -300,7 +300,8 @@ def test_existing_output_is_replaced_and_no_clobber_keeps_it(tmp_path, run, refu
     rc, _, err = run(build(out))
     assert rc == 0, err
     assert out.read_bytes() != b"earlier output"
-    assert sorted(p.name for p in tmp_path.iterdir()) == [name]
+    side = [name + ".json"] if name.endswith(".npy") and build(out)[0] == "scatter" else []  # the npy sidecar
+    assert sorted(p.name for p in tmp_path.iterdir()) == [name, *side]
     out.write_bytes(b"earlier output")
     refused(tmp_path, build(out) + ["--no-clobber"], str(out), "already exists", "--no-clobber")
     assert out.read_bytes() == b"earlier output"
@@ -621,9 +622,11 @@ def test_sweep_gives_success_or_one_clear_line(tmp_path, run, make):
         if rc == 2:
             assert err.strip().startswith("error: ") and "\n" not in err.strip(), (v, err)
             assert snapshot(tmp_path) == before, v
-        else:
-            assert [p.name for p in tmp_path.iterdir()] == ["o.npy"], v
-            out.unlink()
+        else:  # scatter's npy has its JSON sidecar beside it (docs/distribution.md)
+            side = ["o.npy.json"] if make(v)[0] == "scatter" else []
+            assert sorted(p.name for p in tmp_path.iterdir()) == ["o.npy", *side], v
+            for p in tmp_path.iterdir():
+                p.unlink()
 
 
 @pytest.mark.skipif(not POSIX, reason="needs a pseudo-terminal")

@@ -5,8 +5,10 @@ What lives where (README.md beside this file says more):
 
 * :mod:`.engine` -- layers, the per-id hash, avoidance between layers, :class:`Distribution`
   (query any rectangle, bit-identical to the crop of a larger query).
-* :mod:`.plan` -- splitting a region into parts whose outputs concatenate to the whole.
-* :mod:`.writers` -- streaming writers of the rows (csv, npy, json).
+* :mod:`.parts` -- the grid (bands x columns), :func:`plan` of N parts whose outputs concatenate to
+  the single-process output, :func:`shard` (``--tile-of`` of whole bands).
+* :mod:`.writers` -- the public streaming part writer (csv, npy + JSON sidecar, json, Parquet),
+  :func:`describe` (what an output holds), :func:`write_cells`.
 * :mod:`.cli` -- ``python -m core scatter``.
 
 The names below are imported lazily (``from core.distribution import Distribution`` loads the engine
@@ -20,8 +22,11 @@ import importlib
 _EXPORTS = {
     "DTYPE": "engine", "FIELDS": "engine", "DEFAULT_CHUNK_POINTS": "engine", "MAX_LAYERS": "engine",
     "MAX_MARGIN_POINTS": "engine", "Layer": "engine", "parse_layer": "engine", "check_layer": "engine",
-    "hash_unit": "engine", "near_any": "engine", "Distribution": "engine",
-    "shard": "plan",
+    "hash_unit": "engine", "near_any": "engine", "Distribution": "engine", "min_distance": "engine",
+    "spacing_for_min_distance": "engine",
+    "shard": "parts", "plan": "parts", "Plan": "parts", "Part": "parts", "Grid": "parts", "grid_for": "parts",
+    "part_of": "parts",
+    "open_writer": "writers", "describe": "writers", "write_cells": "writers", "FORMATS": "writers",
 }
 
 __all__ = sorted(_EXPORTS)

@@ -22,11 +22,10 @@ from __future__ import annotations
 import math
 import sys
 import time
-from pathlib import Path
 
 from .. import validate
 from ..errors import CornerTilesError
-from .writers import FORMATS, WRITERS
+from .writers import FORMATS
 
 DEFAULT_MAX_POINTS = 200_000_000
 
@@ -56,32 +55,54 @@ class _Progress:
 
 # ----------------------------------------------------------------------------- command
 
+SPACING_HELP = ("spacing is d_max, the distance of a hexagonal packing of the same density: the closest "
+                "pair of a layer is 0.8895 x spacing with the bundled FPO set (0.5961 with --method ccvt), "
+                "the mean nearest-neighbour distance about 0.92 x spacing")
+
+
 def add_parser(subparsers) -> None:
     p = subparsers.add_parser(
         "scatter", help="instance transforms of a multi-layer scatter for a world region",
         description="Write instance transforms (x, y, rotation, scale, layer, id) of tiled blue-noise "
-                    "scatter layers inside [X0,X1) x [Y0,Y1) of an unbounded world.")
+                    "scatter layers inside [X0,X1) x [Y0,Y1) of an unbounded world. " + SPACING_HELP + ".")
     p.add_argument("--region", type=float, nargs=4, required=True, metavar=("X0", "Y0", "X1", "Y1"))
-    p.add_argument("--spacing", type=float, help="spacing (d_max) of a single layer named 'default'")
+    p.add_argument("--spacing", type=float, help="spacing (d_max) of a single layer named 'default' (" + SPACING_HELP
+                   + ")")
+    p.add_argument("--min-distance", type=float, metavar="D",
+                   help="instead of --spacing: the closest two points of the single layer may be (spacing = "
+                        "D / 0.8895 with the FPO set)")
     p.add_argument("--seed", type=int, default=None, help="seed of the single --spacing layer (default 0)")
     p.add_argument("--layer", action="append", default=[], metavar="NAME:SPACING[:SEED[:RADIUS]]",
-                   help="a layer (repeatable); smaller layers avoid larger ones by the sum of the radii "
-                        "(radius default: spacing/4)")
+                   help="a layer (repeatable); SPACING is d_max, or min=D for a closest-pair distance D; "
+                        "smaller layers avoid larger ones by the sum of the radii (radius default: "
+                        "spacing/4); layers of EQUAL spacing share one set of sites, split between them "
+                        "by a hash of the id (the first one's seed places the sites)")
     p.add_argument("--density", metavar="IMG", help="grayscale density image (row 0 = north), all layers")
     p.add_argument("--density-extent", type=float, nargs=4, metavar=("X0", "Y0", "X1", "Y1"),
                    help="world rectangle the density image covers (default: --region)")
     p.add_argument("--tile-of", type=int, nargs=2, metavar=("K", "N"),
-                   help="write only part K (0-based) of N of the region (whole bands; the parts "
+                   help="write only part K (0-based) of N of the region (whole cells of the grid; the parts "
                         "concatenated in order equal the whole)")
     p.add_argument("--band", type=float, help="band height (world units; default: a power of two "
-                   "chosen from the region width); use the same value to concatenate separate runs")
+                   "chosen from the region width, or --column); use the same value to concatenate separate runs")
+    p.add_argument("--column", type=float, metavar="W",
+                   help="also cut bands into columns of width W (west to east inside a band): more parts than "
+                        "bands for --tile-of/--dask; changes the row order (the same W gives the same order)")
+    p.add_argument("--dask", metavar="ADDRESS",
+                   help="compute on Dask: local:N (a local cluster of N worker processes) or tcp://HOST:PORT "
+                        "(a running scheduler); --out names a folder that gets one file per part and "
+                        "manifest.json (needs dask and distributed)")
+    p.add_argument("--parts", type=int, metavar="N",
+                   help="with --dask: the number of parts (tasks); default: 4 per worker thread, at most one "
+                        "per cell")
     p.add_argument("--mode", default="deterministic", choices=("deterministic", "stochastic"))
     p.add_argument("--scale-range", type=float, nargs=2, default=(0.8, 1.2), metavar=("MIN", "MAX"))
     p.add_argument("--tiles", metavar="NPZ", help="point tile set (default: bundled FPO set)")
     p.add_argument("--method", default="fpo", choices=("fpo", "ccvt"), help="bundled point set to use")
-    p.add_argument("--format", choices=FORMATS, help="output format (default: from the file name)")
+    p.add_argument("--format", choices=FORMATS, help="output format (default: from the file name; npy with --dask)")
     p.add_argument("--out", required=True, metavar="FILE",
-                   help="output file; - for stdout (csv by default, or json; npy only into a file)")
+                   help="output file (npy: FILE.json beside it describes it); - for stdout (csv by default, "
+                        "or json; npy only into a file); with --dask a folder")
     p.add_argument("--no-clobber", action="store_true", help="refuse to replace an existing output")
     p.add_argument("--max-points", type=int, default=DEFAULT_MAX_POINTS,
                    help=f"refuse regions expected to hold more instances (default {DEFAULT_MAX_POINTS:,})")
@@ -90,38 +111,66 @@ def add_parser(subparsers) -> None:
     p.set_defaults(func=run)
 
 
-def _layers(args):
-    from .engine import Layer, check_layer, parse_layer
-    if args.layer and args.spacing is not None:
+def _layers(args, pointtiles):
+    from .engine import Layer, check_layer, parse_layer, spacing_for_min_distance
+    single = args.spacing is not None or args.min_distance is not None
+    if args.spacing is not None and args.min_distance is not None:
+        raise CornerTilesError("give either --spacing or --min-distance, not both")
+    if args.layer and single:
         raise CornerTilesError("give either --spacing (one layer) or --layer options, not both")
     if args.layer:
         if args.seed is not None:
             raise CornerTilesError("--seed belongs to --spacing; give each --layer its seed as NAME:SPACING:SEED")
-        return [parse_layer(t) for t in args.layer]
-    if args.spacing is None:
+        out = []
+        for t in args.layer:
+            fields = str(t).split(":")
+            if len(fields) >= 2 and fields[1].startswith("min="):
+                d = fields[1][4:]
+                try:
+                    d = float(d)
+                except ValueError:
+                    raise CornerTilesError(f"--layer {t!r}: the minimum distance {d!r} is not a number") from None
+                fields[1] = repr(spacing_for_min_distance(pointtiles, d, f"--layer {t!r}: min="))
+                t = ":".join(fields)
+            out.append(parse_layer(t))
+        return out
+    if not single:
         raise CornerTilesError("give --spacing D (one layer) or at least one --layer NAME:SPACING[:SEED]")
-    return [check_layer(Layer("default", validate.spacing(args.spacing, "--spacing"), int(args.seed or 0)))]
+    spacing = (validate.spacing(args.spacing, "--spacing") if args.spacing is not None
+               else spacing_for_min_distance(pointtiles, args.min_distance))
+    return [check_layer(Layer("default", spacing, int(args.seed or 0)))]
 
 
 def run(args) -> int:
-    from ..atomic import STDOUT, check_output
-    from ..points.region import _check_query, read_density_image
+    from ..atomic import check_output
+    from ..points.region import _check_query, read_density_image, resolve_pointtiles
     from .engine import Distribution
-    from .plan import shard
+    from .parts import grid_for, part_of
+    from .writers import describe, format_of, open_writer, write_cells
 
-    target = check_output(args.out, no_clobber=args.no_clobber, allow_stdout=True)
-    if args.out == STDOUT:
-        fmt = args.format or "csv"
+    if args.dask:
+        from .cluster import check_address
+        check_address(args.dask)
+        target = check_output(args.out, kind="dir", no_clobber=args.no_clobber)
+        fmt = args.format or "npy"
+        if fmt == "json":
+            raise CornerTilesError("--dask writes npy, parquet or csv parts, not json")
+        if args.tile_of:
+            raise CornerTilesError("--tile-of and --dask are two ways to split a run; give one")
     else:
-        fmt = args.format or Path(args.out).suffix.lower().lstrip(".")
-    if fmt not in FORMATS:
-        raise CornerTilesError(f"--out {args.out}: cannot tell the format from the file name; "
-                               "use --format csv|npy|json")
-    if target.stdout and fmt == "npy" and not _seekable_stdout():
-        raise CornerTilesError("--out - --format npy: an npy header holds the final count, so npy needs a "
-                               "file (or stdout redirected to a file); use --format csv or json for a pipe")
+        if args.parts is not None:
+            raise CornerTilesError("--parts belongs to --dask (one process writes one file; use --tile-of K N)")
+        target = check_output(args.out, no_clobber=args.no_clobber, allow_stdout=True)
+        fmt = format_of(args.out, args.format)
+        if target.stdout and fmt in ("npy", "parquet") and not _seekable_stdout():
+            raise CornerTilesError(f"--out - --format {fmt}: {fmt} needs a file (or stdout redirected to a file); "
+                                   "use --format csv or json for a pipe")
+    if fmt == "parquet":
+        from .writers import require_pyarrow
+        require_pyarrow()
     x0, y0, x1, y1 = validate.region(*args.region)
-    layers = _layers(args)
+    pointtiles = resolve_pointtiles(args.tiles, None) if args.tiles else resolve_pointtiles(None, None, args.method)
+    layers = _layers(args, pointtiles)
     density = None
     extent = None
     if args.density:
@@ -130,51 +179,36 @@ def run(args) -> int:
                   else (x0, y0, x1, y1))
     elif args.density_extent:
         raise CornerTilesError("--density-extent needs --density IMG")
-    dist = Distribution(layers, mode=args.mode, pointtiles=args.tiles if args.tiles else None,
+    dist = Distribution(layers, mode=args.mode, pointtiles=pointtiles,
                         density=density, density_rect=extent, scale_range=tuple(args.scale_range))
-    if not args.tiles and args.method != "fpo":
-        from ..points.region import resolve_pointtiles
-        dist.pointtiles = resolve_pointtiles(None, None, args.method)
     if not args.tile_of:  # before the band height, which a huge count makes tiny
         _check_count(args, dist.expected_count(x0, y0, x1, y1))
-    if args.band is not None:
-        band = validate.bands(args.band, y0, y1)
-    else:
-        band = validate.bands(dist.band_height(x0, x1), y0, y1, name="the automatic band height")
     region = (x0, y0, x1, y1)
+    grid = grid_for(dist, region, args.band, args.column)
+    dens_info = None if density is None else {"image": str(args.density), "extent": list(extent)}
+    if args.dask:
+        from .cluster import run_dask
+        return run_dask(args, dist, grid, target, fmt, density_info=dens_info)
+    part = None
     if args.tile_of:
         k, n = args.tile_of
         n = validate.whole(n, "--tile-of N", 1, validate.MAX_PARTS)
-        region = shard(region, k, n, band)
-        def count(h):
-            return math.ceil(y1 / h) - math.floor(y0 / h)
-
-        bands = count(band)
-        if bands < n:  # exact sharding cuts only at band boundaries: say why a part is empty
-            finer = band
-            while count(finer) < n and finer > 1e-6:
-                finer /= 2
-            print(f"note: --tile-of {k} {n}: the region has {bands} band(s) of height {band:g}, so "
-                  f"{n - bands} of the {n} parts are empty{' (this one is)' if region is None else ''}; "
-                  f"--band {finer:g} (same for every part) gives every part rows", file=sys.stderr)
-    est = dist.expected_count(*region) if region else 0.0
+        part = part_of(grid, k, n)
+        if grid.slots < n:  # exact sharding cuts only at cell boundaries: say why a part is empty
+            _note_empty(f"--tile-of {k} {n}", grid, n, part.empty)
+    cells = list(part.cells()) if part is not None else None
+    est = (sum(dist.expected_count(*c) for c in cells) if cells is not None else dist.expected_count(*region))
     _check_count(args, est)
-    meta = {"region": list(region) if region else None, "band": band,
-            "layers": [{"name": la.name, "spacing": la.spacing, "seed": la.seed, "radius": la.r}
-                       for la in layers],
-            "mode": args.mode, "scale_range": list(dist.scale_range)}
-    writer = WRITERS[fmt](target, [la.name for la in layers], meta)
+    header = describe(dist, grid, part, density=dens_info)
+    writer = open_writer(target, header, fmt)
     progress = _Progress(int(est), enabled=not args.quiet)
+    per_area = dist.density_per_area()
     try:
-        if region is not None:
-            _check_query(*region, 1.0)
-            rx0, ry0, rx1, ry1 = region
-            done_area = 0.0
-            for ya, yb in dist.bands(rx0, ry0, rx1, ry1, band):
-                chunk = dist.query_rect(rx0, ya, rx1, yb)
-                writer.write(chunk)
-                done_area += (yb - ya) * (rx1 - rx0)
-                progress.update(int(done_area * dist.density_per_area()), writer.count)
+        if part is None or not part.empty:
+            bounds = part.bounds if part is not None else region
+            _check_query(*bounds, 1.0)
+            write_cells(dist, part.cells() if part is not None else grid.cells(), writer,
+                        lambda area, count: progress.update(int(area * per_area), count))
         writer.commit()
     except BaseException:
         writer.abort()
@@ -184,6 +218,27 @@ def run(args) -> int:
         print(f"wrote {writer.count:,} instances ({fmt}) to {'stdout' if target.stdout else args.out}",
               file=sys.stderr)
     return 0
+
+
+def _note_empty(what: str, grid, n: int, this_empty: bool | None) -> None:
+    """One ``note:`` line: the grid has fewer cells than parts, so some parts are empty; names a
+    --band (one column) or --column (the same for every part) that gives every part rows."""
+    from .parts import suggest_column
+    cells = grid.slots
+    if grid.column is None:
+        def count(h):
+            return math.ceil(grid.region[3] / h) - math.floor(grid.region[1] / h)
+        finer = grid.band
+        while count(finer) < n and finer > 1e-6:
+            finer /= 2
+        hint = f"--band {finer:g}"
+        what_cells = f"{cells} band(s) of height {grid.band:g}"
+    else:
+        hint = f"--column {suggest_column(grid, n):g}"
+        what_cells = f"{cells} cell(s) (band {grid.band:g}, column {grid.column:g})"
+    this = " (this one is)" if this_empty else ""
+    print(f"note: {what}: the region has {what_cells}, so {n - cells} of the {n} parts are "
+          f"empty{this}; {hint} (same for every part) gives every part rows", file=sys.stderr)
 
 
 def _check_count(args, est: float) -> None:

@@ -52,6 +52,8 @@ DEFAULT_CHUNK_POINTS = 500_000
 MAX_LAYERS = 64
 #: At most this many extra points per layer query from the avoidance margin (see Distribution._check_margins).
 MAX_MARGIN_POINTS = 20_000_000
+#: Hash stream that assigns the shared sites of equal-spacing layers to their members.
+SPECIES_STREAM = 2
 _NAME_RE = re.compile(r"^[A-Za-z0-9_.-]{1,64}$")
 
 
@@ -96,6 +98,31 @@ def parse_layer(text: str) -> Layer:
         except ValueError:
             raise CornerTilesError(f"--layer {text!r}: the radius {parts[3]!r} is not a number") from None
     return check_layer(Layer(name, spacing, seed, radius))
+
+
+def worst_case_delta_x(pointtiles) -> float | None:
+    """The point set's closest pair over its spacing, as measured when it was built (δX of its worst
+    tiling; None when the set does not say)."""
+    q = getattr(pointtiles, "quality", None) or {}
+    v = q.get("worst_case_delta_x")
+    return float(v) if v is not None else None
+
+
+def min_distance(pointtiles, spacing: float) -> float | None:
+    """The closest distance between two points of a layer of ``spacing``: ``δX x spacing`` (0.8895 x
+    spacing for the bundled FPO set; a density image or larger layers only remove points)."""
+    d = worst_case_delta_x(pointtiles)
+    return None if d is None else d * float(spacing)
+
+
+def spacing_for_min_distance(pointtiles, distance: float, name: str = "--min-distance") -> float:
+    """The spacing whose closest pair is ``distance`` (:func:`min_distance` inverted)."""
+    d = worst_case_delta_x(pointtiles)
+    if d is None:
+        raise CornerTilesError(f"{name}: the point set does not record its closest-pair ratio "
+                               "(worst_case_delta_x); give the spacing instead")
+    v = validate.spacing(distance, name)
+    return v / d
 
 
 def check_layer(layer: Layer) -> Layer:
@@ -218,10 +245,16 @@ class Distribution:
         self._dens = self._density_fn(density, density_rect)
         # processing order: larger spacing first, then the given order
         self.order = sorted(range(len(layers)), key=lambda k: (-layers[k].spacing, k))
+        # layers of equal spacing share one set of sites (module docstring): members in given order
+        by_spacing: dict[float, list[int]] = {}
+        for k, la in enumerate(layers):
+            by_spacing.setdefault(la.spacing, []).append(k)
+        self.groups = {k: tuple(members) for members in by_spacing.values() for k in members}
         self.margins = [0.0] * len(layers)
-        for p in range(len(self.order) - 2, -1, -1):
+        for p in range(len(self.order) - 1, -1, -1):
             a = self.order[p]
-            self.margins[a] = max(self.margins[b] + layers[a].r + layers[b].r for b in self.order[p + 1:])
+            smaller = [b for b in self.order[p + 1:] if layers[b].spacing < layers[a].spacing]
+            self.margins[a] = max((self.margins[b] + layers[a].r + layers[b].r for b in smaller), default=0.0)
 
     @staticmethod
     def _density_fn(density, rect) -> Callable | None:
@@ -239,7 +272,7 @@ class Distribution:
     # ---- sizes
     def density_per_area(self) -> float:
         """Expected instances per unit area at full density (all layers, before avoidance)."""
-        return sum(expected_count(0.0, 0.0, 1.0, 1.0, la.spacing) for la in self.layers)
+        return sum(expected_count(0.0, 0.0, 1.0, 1.0, s) for s in {la.spacing for la in self.layers})
 
     def expected_count(self, x0: float, y0: float, x1: float, y1: float) -> float:
         """Upper estimate of the instance count in a rectangle (full density, no avoidance)."""
@@ -269,15 +302,28 @@ class Distribution:
         x0, y0, x1, y1, _ = _check_query(x0, y0, x1, y1, 1.0)
         self._check_margins(x1 - x0, y1 - y0)
         kept: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+        sites: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray | None]] = {}
+        crop: dict[int, bool] = {}
         for li in self.order:
-            la, m = self.layers[li], self.margins[li]
-            pts, ids = points_in_region(self.pointtiles, x0 - m, y0 - m, x1 + m, y1 + m, la.spacing,
-                                        la.seed, self.mode, self._dens, return_ids=True, max_points=None)
-            xy = pts[:, :2]
+            la, group = self.layers[li], self.groups[li]
+            m = max(self.margins[g] for g in group)
+            head = group[0]
+            if head not in sites:  # one region query per set of sites (a group of equal spacings)
+                pts, ids = points_in_region(self.pointtiles, x0 - m, y0 - m, x1 + m, y1 + m, la.spacing,
+                                            self.layers[head].seed, self.mode, self._dens, return_ids=True,
+                                            max_points=None)
+                species = (None if len(group) == 1 else
+                           np.floor(hash_unit(ids, self.layers[head].seed, SPECIES_STREAM) * len(group)))
+                sites[head] = (pts[:, :2], ids, species)
+            xy, ids, species = sites[head]
+            if species is not None:
+                mine = species == group.index(li)
+                xy, ids = xy[mine], ids[mine]
+            crop[li] = m > 0
             keep = np.ones(len(xy), bool)
             for lj, (oxy, _) in kept.items():
                 r = la.r + self.layers[lj].r
-                if r <= 0 or len(oxy) == 0 or not keep.any():
+                if lj in group or r <= 0 or len(oxy) == 0 or not keep.any():
                     continue
                 cand = np.nonzero(keep)[0]
                 keep[cand[near_any(xy[cand], oxy, r)]] = False
@@ -285,7 +331,7 @@ class Distribution:
         parts = []
         for li in range(len(self.layers)):
             xy, ids = kept[li]
-            if self.margins[li] > 0:  # queried with a margin: crop to the rectangle
+            if crop[li]:  # queried with a margin: crop to the rectangle
                 inside = (xy[:, 0] >= x0) & (xy[:, 0] < x1) & (xy[:, 1] >= y0) & (xy[:, 1] < y1)
                 xy, ids = xy[inside], ids[inside]
             out = np.empty(len(xy), DTYPE)
