@@ -30,6 +30,7 @@ Evaluation (world mode; everything in world space, results mapped back by the in
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 
@@ -235,244 +236,329 @@ def ensure_tile_index_group(colors: int, tiling: str):
     return ng
 
 
+class _Target(NamedTuple):
+    """The target surface in world space."""
+
+    geometry: object  # the target's geometry transformed to world space
+    bound_box: object  # its Bounding Box node (world XY footprint, Z range for the raycast)
+    to_object: object  # the inverse of the object's matrix (results go back into object space)
+
+
+class _Footprint(NamedTuple):
+    """The rectangle ``[west, east) x [south, north)`` scattered over (world XY or UV)."""
+
+    west: object
+    south: object
+    east: object
+    north: object
+
+
 def _build(ng, pt, tiling, tiles_ob):
+    """The nodes of a scatter group: the steps of the module docstring, one function each.
+
+    The steps run in this order, so every build makes (and names) the nodes in the same order.
+    """
     _interface(ng)
-    b = NodeBuilder(ng)
-    gin = b.node("NodeGroupInput", col=0)
-    I = {s.name: s for s in gin.outputs if s.name}
-    gout = b.node("NodeGroupOutput", col=40)
+    builder = NodeBuilder(ng)
+    group_in = builder.node("NodeGroupInput", col=0)
+    inputs = {s.name: s for s in group_in.outputs if s.name}
+    group_out = builder.node("NodeGroupOutput", col=40)
 
-    # --- world-space target
-    selfob = b.node("GeometryNodeSelfObject", col=1)
-    selfinfo = b.node("GeometryNodeObjectInfo", selfob.outputs[0], transform_space="ORIGINAL")
-    world = b.node("GeometryNodeTransform", I["Geometry"], col=2)
+    target = _world_target(builder, inputs)
+    footprint = _footprint(builder, inputs, target)
+    tile_side = _tile_side(builder, inputs, pt)
+    cells = _cell_grid(builder, footprint, tile_side)
+    duplicates, tiles_geometry = _cell_tiles(builder, inputs, cells, pt, tiling, tiles_ob)
+    tile_points = _tile_points(builder, duplicates, tiles_geometry, tile_side)
+    points = _clip_to_footprint(builder, tile_points, footprint)
+    on_surface = _project_down(builder, inputs, target, footprint, points)
+    by_uv = _map_by_uv(builder, inputs, target, points)
+    placed = builder.switch("GEOMETRY", inputs["UV Mode"], on_surface, by_uv)
+    kept = _thin_by_rank(builder, inputs, placed)
+    instances = _instances(builder, inputs, kept)
+    _output(builder, inputs, target, instances, group_out)
+    builder.finish()
+
+
+def _world_target(builder, inputs) -> _Target:
+    """The target's geometry in world space (and its bounding box), and the matrix back to object space."""
+    self_object = builder.node("GeometryNodeSelfObject", col=1)
+    self_info = builder.node("GeometryNodeObjectInfo", self_object.outputs[0], transform_space="ORIGINAL")
+    world = builder.node("GeometryNodeTransform", inputs["Geometry"], col=2)
     set_transform_matrix_mode(world)
-    b.link(selfinfo.outputs["Transform"], world.inputs["Transform"])
-    target = world.outputs[0]
-    inv = b.node("FunctionNodeInvertMatrix", selfinfo.outputs["Transform"])
+    builder.link(self_info.outputs["Transform"], world.inputs["Transform"])
+    inverse = builder.node("FunctionNodeInvertMatrix", self_info.outputs["Transform"])
+    bound_box = builder.node("GeometryNodeBoundBox", world.outputs[0], col=3)
+    return _Target(world.outputs[0], bound_box, inverse.outputs["Matrix"])
 
-    # --- footprint: world XY bounding box, or UV bounding box
-    bbox = b.node("GeometryNodeBoundBox", target, col=3)
-    uvattr = b.node("GeometryNodeInputNamedAttribute", data_type="FLOAT_VECTOR")
-    b.link(I["UV Map"], uvattr.inputs["Name"])
-    uvstat = b.node("GeometryNodeAttributeStatistic", data_type="FLOAT_VECTOR", domain="CORNER")
-    b.link(target, uvstat.inputs["Geometry"])
-    b.link(uvattr.outputs["Attribute"], uvstat.inputs["Attribute"])
-    lo = b.switch("VECTOR", I["UV Mode"], bbox.outputs["Min"], by_id(uvstat.outputs, "Min"))
-    hi = b.switch("VECTOR", I["UV Mode"], bbox.outputs["Max"], by_id(uvstat.outputs, "Max"))
-    x0, y0, _ = b.xyz(lo)
-    x1, y1, _ = b.xyz(hi)
 
-    # --- tile side L and the cell grid
-    b.column(5)
-    factor = tile_side_factor(pt.mean_points)
-    L = b.math("MULTIPLY", I["Spacing"], factor)
-    ci0 = b.math("SUBTRACT", b.math("FLOOR", b.math("DIVIDE", x0, L)), 1.0)
-    cj0 = b.math("SUBTRACT", b.math("FLOOR", b.math("DIVIDE", y0, L)), 1.0)
-    nx = b.math("SUBTRACT", b.math("ADD", b.math("FLOOR", b.math("DIVIDE", x1, L)), 2.0), ci0)
-    ny = b.math("SUBTRACT", b.math("ADD", b.math("FLOOR", b.math("DIVIDE", y1, L)), 2.0), cj0)
-    ncell = b.math("MINIMUM", b.math("MULTIPLY", nx, ny), float(MAX_CELLS))
-    idx = b.node("GeometryNodeInputIndex").outputs[0]
-    # (idx + 0.5) / nx is at least 0.5/nx away from a whole number: floor is exact in float32
-    row = b.math("FLOOR", b.math("DIVIDE", b.math("ADD", idx, 0.5), nx))
-    colm = b.math("SUBTRACT", idx, b.math("MULTIPLY", row, nx))
-    cells = b.node("GeometryNodePoints", col=7)
-    b.link(ncell, cells.inputs["Count"])
-    b.link(b.combine(b.math("ADD", colm, ci0), b.math("ADD", row, cj0), 0.0), cells.inputs["Position"])
+def _footprint(builder, inputs, target: _Target) -> _Footprint:
+    """Step 1: the world XY bounding box of the target, or (UV mode) the bounding box of its UVs."""
+    uv_attribute = builder.node("GeometryNodeInputNamedAttribute", data_type="FLOAT_VECTOR")
+    builder.link(inputs["UV Map"], uv_attribute.inputs["Name"])
+    uv_range = builder.node("GeometryNodeAttributeStatistic", data_type="FLOAT_VECTOR", domain="CORNER")
+    builder.link(target.geometry, uv_range.inputs["Geometry"])
+    builder.link(uv_attribute.outputs["Attribute"], uv_range.inputs["Attribute"])
+    low = builder.switch("VECTOR", inputs["UV Mode"], target.bound_box.outputs["Min"], by_id(uv_range.outputs, "Min"))
+    high = builder.switch("VECTOR", inputs["UV Mode"], target.bound_box.outputs["Max"],
+                          by_id(uv_range.outputs, "Max"))
+    west, south, _ = builder.xyz(low)
+    east, north, _ = builder.xyz(high)
+    return _Footprint(west, south, east, north)
 
-    # --- tile index per cell (the shared lattice builder: core.formula as Math nodes)
-    pos = b.node("GeometryNodeInputPosition", col=8).outputs[0]
-    ci, cj, _ = b.xyz(pos)
-    tidx = b.node("GeometryNodeGroup", col=9)
-    tidx.node_tree = ensure_tile_index_group(pt.colors, tiling)
-    b.link(ci, tidx.inputs["i"])
-    b.link(cj, tidx.inputs["j"])
-    b.link(I["Seed"], tidx.inputs["Seed"])
-    tsock = tidx.outputs["Tile"]
-    b.column(10)
-    tiles_info = b.node("GeometryNodeObjectInfo", transform_space="ORIGINAL")
+
+def _tile_side(builder, inputs, pt):
+    """Step 1, the tile side ``L = spacing * sqrt(sqrt(3) * n / 2)`` (``core.points.region.tile_side``)."""
+    builder.column(5)
+    return builder.math("MULTIPLY", inputs["Spacing"], tile_side_factor(pt.mean_points))
+
+
+def _cell_grid(builder, footprint: _Footprint, tile_side):
+    """Step 2: one point per lattice cell over the footprint (one cell of margin), at (i, j, 0)."""
+    def cell_of(coordinate):
+        return builder.math("FLOOR", builder.math("DIVIDE", coordinate, tile_side))
+
+    first_i = builder.math("SUBTRACT", cell_of(footprint.west), 1.0)
+    first_j = builder.math("SUBTRACT", cell_of(footprint.south), 1.0)
+    columns = builder.math("SUBTRACT", builder.math("ADD", cell_of(footprint.east), 2.0), first_i)
+    rows = builder.math("SUBTRACT", builder.math("ADD", cell_of(footprint.north), 2.0), first_j)
+    count = builder.math("MINIMUM", builder.math("MULTIPLY", columns, rows), float(MAX_CELLS))
+    index = builder.node("GeometryNodeInputIndex").outputs[0]
+    # (index + 0.5) / columns is at least 0.5/columns away from a whole number: floor is exact in float32
+    row = builder.math("FLOOR", builder.math("DIVIDE", builder.math("ADD", index, 0.5), columns))
+    column = builder.math("SUBTRACT", index, builder.math("MULTIPLY", row, columns))
+    cells = builder.node("GeometryNodePoints", col=7)
+    builder.link(count, cells.inputs["Count"])
+    builder.link(builder.combine(builder.math("ADD", column, first_i), builder.math("ADD", row, first_j), 0.0),
+                 cells.inputs["Position"])
+    return cells.outputs[0]
+
+
+def _cell_tiles(builder, inputs, cells, pt, tiling, tiles_ob):
+    """Step 3 and the start of 4: each cell's tile (the shared tile-index group, core.formula as Math
+    nodes), stored on the cell with the tile's first vertex, and the cell duplicated once per point
+    of its tile. Returns (the duplicated points, the point-tile geometry)."""
+    position = builder.node("GeometryNodeInputPosition", col=8).outputs[0]
+    cell_i, cell_j, _ = builder.xyz(position)
+    tile_index = builder.node("GeometryNodeGroup", col=9)
+    tile_index.node_tree = ensure_tile_index_group(pt.colors, tiling)
+    builder.link(cell_i, tile_index.inputs["i"])
+    builder.link(cell_j, tile_index.inputs["j"])
+    builder.link(inputs["Seed"], tile_index.inputs["Seed"])
+    builder.column(10)
+    tiles_info = builder.node("GeometryNodeObjectInfo", transform_space="ORIGINAL")
     tiles_info.inputs["Object"].default_value = tiles_ob
-    tiles_geo = tiles_info.outputs["Geometry"]
-    t_int = b.math("ROUND", tsock)
-    offset = b.sample_index(tiles_geo, b.named(ATTR_OFFSET, "INT"), t_int, "INT")
-    count = b.sample_index(tiles_geo, b.named(ATTR_COUNT, "INT"), t_int, "INT")
-    c1 = b.store(cells.outputs[0], ATTR_TILE, t_int, "INT")
-    c2 = b.store(c1, ATTR_OFFSET, offset, "INT")
-    dup = b.node("GeometryNodeDuplicateElements", c2, True, count, domain="POINT")
+    tiles_geometry = tiles_info.outputs["Geometry"]
+    tile = builder.math("ROUND", tile_index.outputs["Tile"])
+    offset = builder.sample_index(tiles_geometry, builder.named(ATTR_OFFSET, "INT"), tile, "INT")
+    count = builder.sample_index(tiles_geometry, builder.named(ATTR_COUNT, "INT"), tile, "INT")
+    with_tile = builder.store(cells, ATTR_TILE, tile, "INT")
+    with_offset = builder.store(with_tile, ATTR_OFFSET, offset, "INT")
+    duplicates = builder.node("GeometryNodeDuplicateElements", with_offset, True, count, domain="POINT")
+    return duplicates, tiles_geometry
 
-    # --- tile points of each cell
-    b.column()
-    k = dup.outputs["Duplicate Index"]
+
+def _tile_points(builder, duplicates, tiles_geometry, tile_side):
+    """Step 4: duplicate ``k`` of a cell takes vertex ``offset + k`` of the point-tile mesh, at world
+    position ``(i + x, j + y) * L``, with its rank and the stable id ``hash(i, j, k)``."""
+    builder.column()
+    duplicate = duplicates.outputs["Duplicate Index"]
     # offset + k as a float sum: exact below 2^24 (point tile sets hold far fewer points)
-    q = b.math("ADD", b.named(ATTR_OFFSET, "INT"), k)
-    local = b.sample_index(tiles_geo, b.node("GeometryNodeInputPosition").outputs[0], q, "FLOAT_VECTOR")
-    rank = b.sample_index(tiles_geo, b.named(ATTR_RANK, "FLOAT"), q, "FLOAT")
-    cellpos = b.node("GeometryNodeInputPosition").outputs[0]
-    pw = b.vmath("SCALE", b.vmath("ADD", cellpos, local), L)
-    # stable id: hash of (i, j, k)
-    cx, cy, _ = b.xyz(cellpos)
-    g1 = b.store(dup.outputs["Geometry"], ATTR_RANK, rank, "FLOAT")
-    g2 = b.store(g1, ATTR_ID, stable_id(b, cx, cy, k), "INT")
-    setp = b.node("GeometryNodeSetPosition", g2, True, pw)
+    vertex = builder.math("ADD", builder.named(ATTR_OFFSET, "INT"), duplicate)
+    local = builder.sample_index(tiles_geometry, builder.node("GeometryNodeInputPosition").outputs[0], vertex,
+                                 "FLOAT_VECTOR")
+    rank = builder.sample_index(tiles_geometry, builder.named(ATTR_RANK, "FLOAT"), vertex, "FLOAT")
+    cell_position = builder.node("GeometryNodeInputPosition").outputs[0]
+    world = builder.vmath("SCALE", builder.vmath("ADD", cell_position, local), tile_side)
+    cell_i, cell_j, _ = builder.xyz(cell_position)
+    with_rank = builder.store(duplicates.outputs["Geometry"], ATTR_RANK, rank, "FLOAT")
+    with_id = builder.store(with_rank, ATTR_ID, stable_id(builder, cell_i, cell_j, duplicate), "INT")
+    moved = builder.node("GeometryNodeSetPosition", with_id, True, world)
+    return moved.outputs[0]
 
-    # --- keep the points in the footprint
-    b.column()
-    px, py, _ = b.xyz(b.node("GeometryNodeInputPosition").outputs[0])
-    inside = b.boolean("AND",
-                       b.boolean("AND", b.compare("GREATER_EQUAL", px, x0), b.compare("LESS_THAN", px, x1)),
-                       b.boolean("AND", b.compare("GREATER_EQUAL", py, y0), b.compare("LESS_THAN", py, y1)))
-    clip = b.node("GeometryNodeDeleteGeometry", setp.outputs[0], b.boolean("NOT", inside), domain="POINT")
-    pts = clip.outputs[0]
 
-    # --- world mode: raycast down onto the surface
-    b.column()
-    zlo, zhi = b.xyz(bbox.outputs["Min"])[2], b.xyz(bbox.outputs["Max"])[2]
-    ppos = b.node("GeometryNodeInputPosition").outputs[0]
-    ppx, ppy, _ = b.xyz(ppos)
-    src = b.combine(ppx, ppy, b.math("ADD", zhi, 1.0))
-    ray = b.node("GeometryNodeRaycast", data_type="FLOAT")
-    b.link(target, ray.inputs["Target Geometry"])
-    b.link(I["Density"], ray.inputs["Attribute"])
-    b.link(src, ray.inputs["Source Position"])
+def _clip_to_footprint(builder, points, footprint: _Footprint):
+    """Step 5, first part: keep the points inside the footprint."""
+    builder.column()
+    x, y, _ = builder.xyz(builder.node("GeometryNodeInputPosition").outputs[0])
+    inside = builder.boolean(
+        "AND",
+        builder.boolean("AND", builder.compare("GREATER_EQUAL", x, footprint.west),
+                        builder.compare("LESS_THAN", x, footprint.east)),
+        builder.boolean("AND", builder.compare("GREATER_EQUAL", y, footprint.south),
+                        builder.compare("LESS_THAN", y, footprint.north)))
+    clip = builder.node("GeometryNodeDeleteGeometry", points, builder.boolean("NOT", inside), domain="POINT")
+    return clip.outputs[0]
+
+
+def _project_down(builder, inputs, target: _Target, footprint: _Footprint, points):
+    """Step 5, world mode: raycast each point down (-Z) onto the surface, density there (and from
+    the density image over the footprint rectangle, core's density_rect convention)."""
+    builder.column()
+    bottom = builder.xyz(target.bound_box.outputs["Min"])[2]
+    top = builder.xyz(target.bound_box.outputs["Max"])[2]
+    x, y, _ = builder.xyz(builder.node("GeometryNodeInputPosition").outputs[0])
+    source = builder.combine(x, y, builder.math("ADD", top, 1.0))
+    ray = builder.node("GeometryNodeRaycast", data_type="FLOAT")
+    builder.link(target.geometry, ray.inputs["Target Geometry"])
+    builder.link(inputs["Density"], ray.inputs["Attribute"])
+    builder.link(source, ray.inputs["Source Position"])
     ray.inputs["Ray Direction"].default_value = (0.0, 0.0, -1.0)
-    b.link(b.math("ADD", b.math("SUBTRACT", zhi, zlo), 2.0), ray.inputs["Ray Length"])
-    # density image over the footprint rectangle (core's density_rect convention)
-    u_w = b.math("DIVIDE", b.math("SUBTRACT", ppx, x0), b.math("SUBTRACT", x1, x0))
-    v_w = b.math("DIVIDE", b.math("SUBTRACT", ppy, y0), b.math("SUBTRACT", y1, y0))
-    w_img = _image_density(b, I, b.combine(u_w, v_w, 0.0))
-    w_dens = b.math("MULTIPLY", ray.outputs["Attribute"], w_img)
+    builder.link(builder.math("ADD", builder.math("SUBTRACT", top, bottom), 2.0), ray.inputs["Ray Length"])
+    u = builder.math("DIVIDE", builder.math("SUBTRACT", x, footprint.west),
+                     builder.math("SUBTRACT", footprint.east, footprint.west))
+    v = builder.math("DIVIDE", builder.math("SUBTRACT", y, footprint.south),
+                     builder.math("SUBTRACT", footprint.north, footprint.south))
+    image = _image_density(builder, inputs, builder.combine(u, v, 0.0))
+    density = builder.math("MULTIPLY", ray.outputs["Attribute"], image)
     # one raycast per point: capture everything it gives, then use the captured values
-    w_geo = _place(b, pts, ray.outputs["Is Hit"], ray.outputs["Hit Position"], ray.outputs["Hit Normal"], w_dens)
+    return _place(builder, points, ray.outputs["Is Hit"], ray.outputs["Hit Position"], ray.outputs["Hit Normal"],
+                  density)
 
-    # --- UV mode: points over the UV box mapped with Sample UV Surface
-    b.column()
-    uvpos = b.node("GeometryNodeInputPosition").outputs[0]
-    uvmap = b.node("GeometryNodeInputNamedAttribute", data_type="FLOAT_VECTOR")
-    b.link(I["UV Map"], uvmap.inputs["Name"])
+
+def _map_by_uv(builder, inputs, target: _Target, points):
+    """Step 5, UV mode: the points over the UV box mapped onto the surface with Sample UV Surface."""
+    builder.column()
+    uv = builder.node("GeometryNodeInputPosition").outputs[0]
+    uv_map = builder.node("GeometryNodeInputNamedAttribute", data_type="FLOAT_VECTOR")
+    builder.link(inputs["UV Map"], uv_map.inputs["Name"])
 
     def sample_uv(value, data_type):
-        n = b.node("GeometryNodeSampleUVSurface", data_type=data_type)
-        b.link(target, n.inputs["Mesh"])
-        b.set(n.inputs["Value"], value)
-        b.link(uvmap.outputs["Attribute"], by_id(n.inputs, "Source UV Map"))
-        b.link(uvpos, n.inputs["Sample UV"])
-        return n
+        sample = builder.node("GeometryNodeSampleUVSurface", data_type=data_type)
+        builder.link(target.geometry, sample.inputs["Mesh"])
+        builder.set(sample.inputs["Value"], value)
+        builder.link(uv_map.outputs["Attribute"], by_id(sample.inputs, "Source UV Map"))
+        builder.link(uv, sample.inputs["Sample UV"])
+        return sample
 
-    s_pos = sample_uv(b.node("GeometryNodeInputPosition").outputs[0], "FLOAT_VECTOR")
-    s_nrm = sample_uv(b.node("GeometryNodeInputNormal").outputs[0], "FLOAT_VECTOR")
-    s_den = sample_uv(I["Density"], "FLOAT")
-    u_img = _image_density(b, I, uvpos)
-    u_dens = b.math("MULTIPLY", s_den.outputs["Value"], u_img)
-    u_geo = _place(b, pts, s_pos.outputs["Is Valid"], s_pos.outputs["Value"],
-                   b.vmath("NORMALIZE", s_nrm.outputs["Value"]), u_dens)
+    position = sample_uv(builder.node("GeometryNodeInputPosition").outputs[0], "FLOAT_VECTOR")
+    normal = sample_uv(builder.node("GeometryNodeInputNormal").outputs[0], "FLOAT_VECTOR")
+    surface_density = sample_uv(inputs["Density"], "FLOAT")
+    image = _image_density(builder, inputs, uv)
+    density = builder.math("MULTIPLY", surface_density.outputs["Value"], image)
+    return _place(builder, points, position.outputs["Is Valid"], position.outputs["Value"],
+                  builder.vmath("NORMALIZE", normal.outputs["Value"]), density)
 
-    placed = b.switch("GEOMETRY", I["UV Mode"], w_geo, u_geo)
 
-    # --- density by rank (the viewport fraction on top, in the viewport only)
-    b.column()
-    vp = b.switch("FLOAT", b.node("GeometryNodeIsViewport").outputs[0], 1.0,
-                  b.math("MULTIPLY", I["Viewport Percent"], 0.01))
-    keep = b.compare("LESS_THAN", b.named(ATTR_RANK), b.math("MULTIPLY", b.named(schema.ATTR_DENSITY), vp))
-    kept = b.node("GeometryNodeDeleteGeometry", placed, b.boolean("NOT", keep), domain="POINT").outputs[0]
+def _thin_by_rank(builder, inputs, placed):
+    """Step 5, last part: keep ``rank < density`` (times the viewport fraction in the viewport)."""
+    builder.column()
+    viewport = builder.switch("FLOAT", builder.node("GeometryNodeIsViewport").outputs[0], 1.0,
+                              builder.math("MULTIPLY", inputs["Viewport Percent"], 0.01))
+    keep = builder.compare("LESS_THAN", builder.named(ATTR_RANK),
+                           builder.math("MULTIPLY", builder.named(schema.ATTR_DENSITY), viewport))
+    return builder.node("GeometryNodeDeleteGeometry", placed, builder.boolean("NOT", keep),
+                        domain="POINT").outputs[0]
 
-    # --- instances
-    b.column()
-    pid = b.named(ATTR_ID, "INT")
-    obinfo = b.node("GeometryNodeObjectInfo", I["Instance Object"], True, transform_space="ORIGINAL")
-    colinfo = b.node("GeometryNodeCollectionInfo", I["Instance Collection"], True, True,
-                     transform_space="ORIGINAL")
-    inst_geo = b.switch("GEOMETRY", I["Use Collection"], obinfo.outputs["Geometry"], colinfo.outputs[0])
-    rnd_scale = b.node("FunctionNodeRandomValue", data_type="FLOAT")
-    b.link(I["Scale Min"], by_id(rnd_scale.inputs, "Min_001"))
-    b.link(I["Scale Max"], by_id(rnd_scale.inputs, "Max_001"))
-    b.link(pid, rnd_scale.inputs["ID"])
-    b.link(I["Seed"], rnd_scale.inputs["Seed"])
-    rnd_angle = b.node("FunctionNodeRandomValue", data_type="FLOAT")
-    by_id(rnd_angle.inputs, "Min_001").default_value = 0.0
-    by_id(rnd_angle.inputs, "Max_001").default_value = 2.0 * math.pi
-    b.link(pid, rnd_angle.inputs["ID"])
-    b.link(b.math("ADD", I["Seed"], 1.0), rnd_angle.inputs["Seed"])
-    rnd_pick = b.node("FunctionNodeRandomValue", data_type="INT")
-    by_id(rnd_pick.inputs, "Min_002").default_value = 0
-    by_id(rnd_pick.inputs, "Max_002").default_value = 1 << 30
-    b.link(pid, rnd_pick.inputs["ID"])
-    b.link(b.math("ADD", I["Seed"], 2.0), rnd_pick.inputs["Seed"])
 
-    align = b.node("FunctionNodeAlignRotationToVector", None, I["Align to Normal"],
-                   b.named(schema.ATTR_NORMAL, "FLOAT_VECTOR"),
-                   axis="Z", pivot_axis="AUTO")
-    spin = b.node("FunctionNodeAxisAngleToRotation", (0.0, 0.0, 1.0), _value_out(rnd_angle, "FLOAT"))
-    about_n = b.node("FunctionNodeRotateRotation", align.outputs[0], spin.outputs[0], rotation_space="LOCAL")
-    about_z = b.node("FunctionNodeRotateRotation", align.outputs[0], spin.outputs[0], rotation_space="GLOBAL")
-    rsw = b.node("GeometryNodeIndexSwitch", data_type="ROTATION")
-    b.link(I["Rotation Mode"], rsw.inputs["Index"])
-    b.link(align.outputs[0], rsw.inputs[1])
-    b.link(about_n.outputs[0], rsw.inputs[2])
-    if len([s for s in rsw.inputs if s.name != "Index"]) < 3:
-        rsw.index_switch_items.new()
-    b.link(about_z.outputs[0], rsw.inputs[3])
+def _instances(builder, inputs, points):
+    """Step 6: Instance on Points (Pick Instance for collections), scale and rotation random per
+    stable id, aligned to the normal by a factor."""
+    builder.column()
+    point_id = builder.named(ATTR_ID, "INT")
+    object_info = builder.node("GeometryNodeObjectInfo", inputs["Instance Object"], True, transform_space="ORIGINAL")
+    collection_info = builder.node("GeometryNodeCollectionInfo", inputs["Instance Collection"], True, True,
+                                   transform_space="ORIGINAL")
+    instance = builder.switch("GEOMETRY", inputs["Use Collection"], object_info.outputs["Geometry"],
+                              collection_info.outputs[0])
+    random_scale = _random_value(builder, "FLOAT", point_id, inputs["Seed"], 0, inputs["Scale Min"],
+                                 inputs["Scale Max"])
+    random_angle = _random_value(builder, "FLOAT", point_id, inputs["Seed"], 1, 0.0, 2.0 * math.pi)
+    random_pick = _random_value(builder, "INT", point_id, inputs["Seed"], 2, 0, 1 << 30)
+    rotation = _rotation(builder, inputs, random_angle)
+    on_points = builder.node("GeometryNodeInstanceOnPoints", points, True, instance)
+    builder.link(inputs["Use Collection"], on_points.inputs["Pick Instance"])
+    builder.link(_weighted_pick(builder, inputs, collection_info.outputs[0], point_id,
+                                random_pick),
+                 on_points.inputs["Instance Index"])
+    builder.link(rotation, on_points.inputs["Rotation"])
+    builder.link(random_scale, on_points.inputs["Scale"])
+    return on_points.outputs[0]
 
-    iop = b.node("GeometryNodeInstanceOnPoints", kept, True, inst_geo)
-    b.link(I["Use Collection"], iop.inputs["Pick Instance"])
-    b.link(_weighted_pick(b, I, colinfo.outputs[0], pid, _value_out(rnd_pick, "INT")),
-           iop.inputs["Instance Index"])
-    b.link(rsw.outputs[0], iop.inputs["Rotation"])
-    b.link(_value_out(rnd_scale, "FLOAT"), iop.inputs["Scale"])
 
-    back = b.node("GeometryNodeTransform", iop.outputs[0])
+def _random_value(builder, data_type, point_id, seed, seed_offset, minimum, maximum):
+    """The output of a Random Value node of ``data_type`` in [minimum, maximum] (values or sockets),
+    keyed on the point id, with seed ``seed + seed_offset`` (a stream of its own per use)."""
+    node = builder.node("FunctionNodeRandomValue", data_type=data_type)
+    suffix = {"FLOAT": "_001", "INT": "_002"}[data_type]
+    builder.set(by_id(node.inputs, "Min" + suffix), minimum)
+    builder.set(by_id(node.inputs, "Max" + suffix), maximum)
+    builder.link(point_id, node.inputs["ID"])
+    builder.link(seed if seed_offset == 0 else builder.math("ADD", seed, float(seed_offset)), node.inputs["Seed"])
+    return _value_out(node, data_type)
+
+
+def _rotation(builder, inputs, angle):
+    """The instance rotation by Rotation Mode: aligned to the normal (by Align to Normal), turned by
+    ``angle`` about the normal, or about world Z."""
+    align = builder.node("FunctionNodeAlignRotationToVector", None, inputs["Align to Normal"],
+                         builder.named(schema.ATTR_NORMAL, "FLOAT_VECTOR"), axis="Z", pivot_axis="AUTO")
+    spin = builder.node("FunctionNodeAxisAngleToRotation", (0.0, 0.0, 1.0), angle)
+    about_normal = builder.node("FunctionNodeRotateRotation", align.outputs[0], spin.outputs[0],
+                                rotation_space="LOCAL")
+    about_z = builder.node("FunctionNodeRotateRotation", align.outputs[0], spin.outputs[0], rotation_space="GLOBAL")
+    by_mode = builder.node("GeometryNodeIndexSwitch", data_type="ROTATION")
+    builder.link(inputs["Rotation Mode"], by_mode.inputs["Index"])
+    builder.link(align.outputs[0], by_mode.inputs[1])
+    builder.link(about_normal.outputs[0], by_mode.inputs[2])
+    if len([s for s in by_mode.inputs if s.name != "Index"]) < 3:
+        by_mode.index_switch_items.new()
+    builder.link(about_z.outputs[0], by_mode.inputs[3])
+    return by_mode.outputs[0]
+
+
+def _output(builder, inputs, target: _Target, instances, group_out):
+    """The instances back in object space, joined with the surface (if Keep Surface)."""
+    back = builder.node("GeometryNodeTransform", instances)
     set_transform_matrix_mode(back)
-    b.link(inv.outputs["Matrix"], back.inputs["Transform"])
-    surface = b.switch("GEOMETRY", I["Keep Surface"], None, I["Geometry"])
-    join = b.node("GeometryNodeJoinGeometry")
-    b.link(back.outputs[0], join.inputs[0])
-    b.link(surface, join.inputs[0])
-    b.link(join.outputs[0], gout.inputs["Geometry"])
-    b.finish()
+    builder.link(target.to_object, back.inputs["Transform"])
+    surface = builder.switch("GEOMETRY", inputs["Keep Surface"], None, inputs["Geometry"])
+    join = builder.node("GeometryNodeJoinGeometry")
+    builder.link(back.outputs[0], join.inputs[0])
+    builder.link(surface, join.inputs[0])
+    builder.link(join.outputs[0], group_out.inputs["Geometry"])
 
 
-def _place(b, pts, valid, position, normal, density):
-    """Capture (valid, position, normal, density) on ``pts`` at once, drop the invalid, move the rest."""
-    cap = b.node("GeometryNodeCaptureAttribute", domain="POINT")
-    for typ, nm in (("BOOLEAN", "valid"), ("VECTOR", "position"), ("VECTOR", "normal"), ("FLOAT", "density")):
-        cap.capture_items.new(typ, nm)
-    b.link(pts, cap.inputs["Geometry"])
-    vals = [s for s in cap.inputs if s.type not in ("GEOMETRY", "CUSTOM")]
-    outs = [s for s in cap.outputs if s.type not in ("GEOMETRY", "CUSTOM")]
-    for sock, v in zip(vals, (valid, position, normal, density)):
-        b.link(v, sock)
-    g = b.node("GeometryNodeDeleteGeometry", cap.outputs["Geometry"], b.boolean("NOT", outs[0]),
-               domain="POINT").outputs[0]
-    g = b.store(g, schema.ATTR_DENSITY, outs[3], "FLOAT")
-    g = b.store(g, schema.ATTR_NORMAL, outs[2], "FLOAT_VECTOR")
-    return b.node("GeometryNodeSetPosition", g, True, outs[1]).outputs[0]
+def _place(builder, points, valid, position, normal, density):
+    """Capture (valid, position, normal, density) on ``points`` at once, drop the invalid, move the rest."""
+    capture = builder.node("GeometryNodeCaptureAttribute", domain="POINT")
+    for data_type, name in (("BOOLEAN", "valid"), ("VECTOR", "position"), ("VECTOR", "normal"),
+                            ("FLOAT", "density")):
+        capture.capture_items.new(data_type, name)
+    builder.link(points, capture.inputs["Geometry"])
+    values = [s for s in capture.inputs if s.type not in ("GEOMETRY", "CUSTOM")]
+    captured = [s for s in capture.outputs if s.type not in ("GEOMETRY", "CUSTOM")]
+    for socket, value in zip(values, (valid, position, normal, density)):
+        builder.link(value, socket)
+    geometry = builder.node("GeometryNodeDeleteGeometry", capture.outputs["Geometry"],
+                            builder.boolean("NOT", captured[0]), domain="POINT").outputs[0]
+    geometry = builder.store(geometry, schema.ATTR_DENSITY, captured[3], "FLOAT")
+    geometry = builder.store(geometry, schema.ATTR_NORMAL, captured[2], "FLOAT_VECTOR")
+    return builder.node("GeometryNodeSetPosition", geometry, True, captured[1]).outputs[0]
 
 
-def _weighted_pick(b, I, children, pid, uniform):
+def _weighted_pick(builder, inputs, children, point_id, uniform):
     """Instance index: uniform, or by the weights of the first children (Collection Info order).
 
-    ``r`` uniform in [0, W) (W = sum of the weights of the existing children); the index is the
-    number of cumulative weights at or below ``r``.
+    A draw uniform in [0, W) (W = sum of the weights of the existing children); the index is the
+    number of cumulative weights at or below the draw.
     """
-    size = b.node("GeometryNodeAttributeDomainSize", component="INSTANCES")
-    b.link(children, size.inputs[0])
-    n = size.outputs["Instance Count"]
-    cum = []
+    size = builder.node("GeometryNodeAttributeDomainSize", component="INSTANCES")
+    builder.link(children, size.inputs[0])
+    children_count = size.outputs["Instance Count"]
+    cumulative = []
     total = 0.0
-    for k in range(PICK_WEIGHTS):
-        w = b.math("MULTIPLY", I[f"Weight {k + 1}"], b.math("GREATER_THAN", n, k + 0.5))
-        total = w if k == 0 else b.math("ADD", total, w)
-        cum.append(total)
-    rnd = b.node("FunctionNodeRandomValue", data_type="FLOAT")
-    by_id(rnd.inputs, "Min_001").default_value = 0.0
-    b.link(total, by_id(rnd.inputs, "Max_001"))
-    b.link(pid, rnd.inputs["ID"])
-    b.link(b.math("ADD", I["Seed"], 3.0), rnd.inputs["Seed"])
-    r = _value_out(rnd, "FLOAT")
-    idx = None
-    for c in cum[:-1]:
-        step = b.math("GREATER_THAN", b.math("SUBTRACT", r, c), -1e-12)  # r >= c
-        idx = step if idx is None else b.math("ADD", idx, step)
-    return b.switch("INT", I["Use Weights"], uniform, idx)
+    for child in range(PICK_WEIGHTS):
+        weight = builder.math("MULTIPLY", inputs[f"Weight {child + 1}"],
+                              builder.math("GREATER_THAN", children_count, child + 0.5))
+        total = weight if child == 0 else builder.math("ADD", total, weight)
+        cumulative.append(total)
+    draw = _random_value(builder, "FLOAT", point_id, inputs["Seed"], 3, 0.0, total)
+    index = None
+    for threshold in cumulative[:-1]:
+        step = builder.math("GREATER_THAN", builder.math("SUBTRACT", draw, threshold), -1e-12)  # draw >= threshold
+        index = step if index is None else builder.math("ADD", index, step)
+    return builder.switch("INT", inputs["Use Weights"], uniform, index)
 
 
 def _value_out(random_node, data_type):
@@ -484,10 +570,10 @@ def _value_out(random_node, data_type):
     return random_node.outputs[0]
 
 
-def _image_density(b, I, uv):
+def _image_density(builder, inputs, uv):
     """Mean of the density image's RGB at ``uv`` (Closest, clamped), or 1 without an image."""
-    tex = b.node("GeometryNodeImageTexture", interpolation="Closest", extension="EXTEND")
-    b.link(I["Density Image"], tex.inputs["Image"])
-    b.link(uv, tex.inputs["Vector"])
-    mean = b.vmath("DOT_PRODUCT", tex.outputs["Color"], (1.0 / 3.0, 1.0 / 3.0, 1.0 / 3.0), out=1)
-    return b.switch("FLOAT", I["Use Density Image"], 1.0, mean)
+    texture = builder.node("GeometryNodeImageTexture", interpolation="Closest", extension="EXTEND")
+    builder.link(inputs["Density Image"], texture.inputs["Image"])
+    builder.link(uv, texture.inputs["Vector"])
+    mean = builder.vmath("DOT_PRODUCT", texture.outputs["Color"], (1.0 / 3.0, 1.0 / 3.0, 1.0 / 3.0), out=1)
+    return builder.switch("FLOAT", inputs["Use Density Image"], 1.0, mean)
