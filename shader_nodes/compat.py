@@ -60,7 +60,7 @@ def stable_id(b, i, j, k):
     nodes (integer mode) chained the same way; they hash their ID and Seed inputs too but map the
     hash through a float, so ids have 24 bits: among n instances about n^2 / 2^25 pairs share one
     (a shared id only means the same random scale and rotation for two far-apart instances).
-    ``b`` is a node builder with ``node`` / ``link`` (``addon.scatter_nodes``).
+    ``b`` is a :class:`shader_nodes.builders.NodeBuilder`.
     """
     if has_node_type("FunctionNodeHashValue"):
         out = None

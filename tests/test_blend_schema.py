@@ -77,7 +77,9 @@ def test_saved_file_loads_with_its_schema_and_renders(bpy_clean, tmp_path, blend
     assert len(scatter) == 1
     sg = scatter[0]
     assert schema.schema_version(sg) == expected["schema_version"]
-    assert sg[schema.TILING_KEY] == "stochastic" and isinstance(sg[schema.BUILDER_KEY], int)
+    # the builder key: an int in files of the hand-bumped BUILDER_VERSION era (schema_v1.blend), the code
+    # digest text since; either way it is only compared, never interpreted
+    assert sg[schema.TILING_KEY] == "stochastic" and isinstance(sg[schema.BUILDER_KEY], (int, str))
     tiles = [o for o in bpy.data.objects if o.name.startswith(schema.POINT_TILES_PREFIX)]
     assert len(tiles) == 1 and tiles[0][schema.POINTTILES_KEY] == sg[schema.POINTTILES_KEY]
     assert tiles[0][schema.TILE_SIDE_KEY] > 0
