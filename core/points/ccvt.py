@@ -38,30 +38,14 @@ def _sq_dist(x: np.ndarray, s: np.ndarray, torus: bool) -> np.ndarray:
     return (d * d).sum(axis=-1)
 
 
-def _gain(x: np.ndarray, si: np.ndarray, sj: np.ndarray, torus: bool) -> np.ndarray:
-    """``|x − s_i|² − |x − s_j|²`` for samples x (P, K, 2) of site pairs (P, 2).
-
-    With d = x − s_i and e = s_j − s_i (both wrapped on the torus) this is ``2 d·e − |e|²``, exact as
-    long as d − e needs no wrap (always for samples near their sites); otherwise computed directly.
-    """
-    d = x - si[:, None, :]
-    e = sj - si
-    if torus:
-        d -= np.round(d)
-        e -= np.round(e)
-    if torus and np.abs(d - e[:, None, :]).max() > 0.5:
-        return _sq_dist(x, si[:, None, :], torus) - _sq_dist(x, sj[:, None, :], torus)
-    return 2.0 * (d[..., 0] * e[:, None, 0] + d[..., 1] * e[:, None, 1]) - (e * e).sum(axis=1)[:, None]
-
-
 def _site_edges(sites: np.ndarray, torus: bool) -> np.ndarray:
     # periodic copies only within a margin of a few site spacings (sites are spread evenly)
     margin = min(1.0, 5.0 / math.sqrt(len(sites))) if torus else None
     tri = TorusDelaunay(sites, torus=torus, margin=margin)
     a, b = tri.edge_src, tri.nbr
-    e = np.stack([np.minimum(a, b), np.maximum(a, b)], axis=1)
-    e = e[e[:, 0] != e[:, 1]]
-    return np.unique(e, axis=0)
+    lo, hi = np.minimum(a, b), np.maximum(a, b)
+    key = np.unique(lo[lo != hi].astype(np.int64) * len(sites) + hi[lo != hi])
+    return np.stack([key // len(sites), key % len(sites)], axis=1).astype(np.intp)
 
 
 def _matchings_idx(edges: np.ndarray, active: np.ndarray, nsites: int, rng: np.random.Generator):
@@ -84,17 +68,26 @@ def _initial_assignment(samples: np.ndarray, sites: np.ndarray, m: int, torus: b
     ns = len(sites)
     tree = cKDTree(sites, boxsize=1.0 if torus else None)
     kk = min(k, ns)
-    dist, near = tree.query(samples, k=kk)
-    if kk == 1:
-        dist, near = dist[:, None], near[:, None]
     owner = np.full(len(samples), -1, dtype=np.intp)
     room = np.full(ns, m, dtype=np.intp)
+    # round r offers every sample still without a site its r-th nearest site; the first round needs
+    # only the nearest site, the later ones (a few percent of the samples) query k neighbours
+    dist, near = tree.query(samples, k=1)
+    sub = np.arange(len(samples))
     for r in range(kk):
-        un = np.flatnonzero(owner < 0)
+        if r == 1:
+            sub = np.flatnonzero(owner < 0)
+            if len(sub) == 0:
+                break
+            dist, near = tree.query(samples[sub], k=kk)
+        col = 0 if r == 0 else r
+        live = owner[sub] < 0
+        un = sub[live]
         if len(un) == 0:
             break
-        site = near[un, r]
-        o = np.lexsort((dist[un, r], site))
+        site = (near if r == 0 else near[:, col])[live]
+        dun = (dist if r == 0 else dist[:, col])[live]
+        o = np.lexsort((dun, site))
         un, site = un[o], site[o]
         # rank within each site's group of candidates
         start = np.searchsorted(site, site, side="left")
@@ -122,24 +115,104 @@ def _stratified_samples(count: int, rng: np.random.Generator) -> np.ndarray:
     return out
 
 
-def _centroids(samples: np.ndarray, members: np.ndarray, sites: np.ndarray, torus: bool):
-    x = samples[members]  # (ns, m, 2)
+def _centroids(x: np.ndarray, y: np.ndarray, sites: np.ndarray, torus: bool):
+    """Centroids of the sites' samples, coordinates ``x``, ``y`` (k, m) (toroidal: around each
+    site)."""
     if torus:
-        d = x - sites[:, None, :]
-        d -= np.round(d)
-        c = sites + d.mean(axis=1)
+        dx = x - sites[:, 0:1]
+        dy = y - sites[:, 1:2]
+        dx -= np.round(dx)
+        dy -= np.round(dy)
+        c = sites + np.stack([dx.mean(axis=1), dy.mean(axis=1)], axis=1)
         c = np.mod(c, 1.0)
         c[c >= 1.0] = 0.0
         return c
-    return x.mean(axis=1)
+    return np.stack([x.mean(axis=1), y.mean(axis=1)], axis=1)
+
+
+def _half_gain(x, y, si, e, ee, torus):
+    """``|p − s_i|² − |p − s_j|²`` for the samples (x, y) (P, K) of pairs with sites s_i (P, 2) and
+    e = s_j − s_i (wrapped), ee = |e|² (P, 1). With d = p − s_i (wrapped) this is 2 d·e − |e|², exact
+    as long as d − e needs no wrap (always for samples near their sites); otherwise computed
+    directly."""
+    dx = x - si[:, 0:1]
+    dy = y - si[:, 1:2]
+    if torus:
+        dx -= np.round(dx)
+        dy -= np.round(dy)
+        if max(np.abs(dx).max(), np.abs(dy).max()) + np.abs(e).max() > 0.5:
+            fx = dx - e[:, 0:1]
+            fy = dy - e[:, 1:2]
+            fx -= np.round(fx)
+            fy -= np.round(fy)
+            return dx * dx + dy * dy - (fx * fx + fy * fy)
+    return 2.0 * (dx * e[:, 0:1] + dy * e[:, 1:2]) - ee
+
+
+def _split_pairs(X, Y, members, sites, i, j, m, torus, chunk=64):
+    """Re-split the samples of the site pairs (i[k], j[k]) (a matching: no site twice): site i
+    keeps the m samples of the pair's 2m with the smallest ``|x − s_i|² − |x − s_j|²``, j the rest.
+
+    Pairs are taken ``chunk`` at a time (the temporaries stay small); a pair is re-split only if it
+    can improve (some sample of i gains more than one of j loses). ``members`` and the samples'
+    coordinates by site ``X``, ``Y`` (ns, m) are updated in place.
+    Returns ``(act, ia, ja, swaps)``: which pairs could improve, their sites, and how many samples
+    changed owner."""
+    act = np.zeros(len(i), dtype=bool)
+    swaps = 0
+    for s in range(0, len(i), chunk):
+        ii, jj = i[s:s + chunk], j[s:s + chunk]
+        si = sites[ii]
+        e = sites[jj] - si
+        if torus:
+            e -= np.round(e)
+        ee = (e * e).sum(axis=1)[:, None]
+        xi, yi, xj, yj = X[ii], Y[ii], X[jj], Y[jj]
+        gi = _half_gain(xi, yi, si, e, ee, torus)
+        gj = _half_gain(xj, yj, si, e, ee, torus)
+        a = gi.max(axis=1) > gj.min(axis=1) + 1e-15
+        act[s:s + chunk] = a
+        if not a.any():
+            continue
+        # the lowest-energy split keeps both capacities: exchange the t-th largest gain of i with
+        # the t-th smallest of j while the first exceeds the second (only samples beyond the other
+        # half's extreme can take part)
+        ai = np.flatnonzero(a)
+        gi, gj = gi[ai], gj[ai]
+        ri, ci = np.nonzero(gi > gj.min(axis=1)[:, None])
+        rj, cj = np.nonzero(gj < gi.max(axis=1)[:, None])
+        vi, vj = gi[ri, ci], gj[rj, cj]
+        oi = np.lexsort((-vi, ri))
+        oj = np.lexsort((vj, rj))
+        ri, ci, vi = ri[oi], ci[oi], vi[oi]
+        rj, cj, vj = rj[oj], cj[oj], vj[oj]
+        # rank within each pair, and the position of rank t of pair r in the other list
+        ti = np.arange(len(ri)) - np.searchsorted(ri, ri)
+        start_j = np.searchsorted(rj, np.arange(len(ai)))
+        count_j = np.searchsorted(rj, np.arange(len(ai)), side="right") - start_j
+        has = ti < count_j[ri]
+        ri, ci, vi, ti = ri[has], ci[has], vi[has], ti[has]
+        k = start_j[ri] + ti
+        go = vi > vj[k]
+        ri, ci, k = ri[go], ci[go], k[go]
+        cj = cj[k]
+        si_rows, sj_rows = ii[ai[ri]], jj[ai[ri]]
+        for arr in (members, X, Y):
+            tmp = arr[si_rows, ci]
+            arr[si_rows, ci] = arr[sj_rows, cj]
+            arr[sj_rows, cj] = tmp
+        swaps += len(ri)
+    return act, i[act], j[act], swaps
 
 
 def _solve(sites, n, ns, m, torus, rng, max_iterations, progress, done, total_budget, tolerance):
     """Run the swapping iterations at capacity m from the given sites; returns state."""
     samples = _stratified_samples(ns * m, rng)
     members = _initial_assignment(samples, sites, m, torus, rng)
+    # the samples' coordinates by site (kept in step with members): contiguous rows to read
+    X, Y = samples[members, 0], samples[members, 1]
     if n:
-        sites[:n] = _centroids(samples, members[:n], sites[:n], torus)
+        sites[:n] = _centroids(X[:n], Y[:n], sites[:n], torus)
     swaps_hist = []
     stopped = "max_iterations"
     it = 0
@@ -164,21 +237,11 @@ def _solve(sites, n, ns, m, torus, rng, max_iterations, progress, done, total_bu
         for match_idx in _matchings_idx(edges, active_edges, ns, rng):
             step += 1
             i, j = edges[match_idx, 0], edges[match_idx, 1]
-            pool = np.concatenate([members[i], members[j]], axis=1)  # (P, 2m)
-            x = samples[pool]
-            g = _gain(x, sites[i], sites[j], torus)
-            # only pairs that can improve: some sample of i gains more than one of j loses
-            act = g[:, :m].max(axis=1) > g[:, m:].min(axis=1) + 1e-15
+            act, ia, ja, nsw = _split_pairs(X, Y, members, sites, i, j, m, torus)
             edge_step[match_idx[~act]] = step
-            if not act.any():
+            if not len(ia):
                 continue
-            pool, g = pool[act], g[act]
-            part = np.argpartition(g, m - 1, axis=1)
-            newpool = np.take_along_axis(pool, part, axis=1)
-            swaps += int((part[:, :m] >= m).sum())
-            ia, ja = i[act], j[act]
-            members[ia] = newpool[:, :m]
-            members[ja] = newpool[:, m:]
+            swaps += nsw
             last_change[ia] = step
             last_change[ja] = step
             changed[ia] = True
@@ -186,7 +249,7 @@ def _solve(sites, n, ns, m, torus, rng, max_iterations, progress, done, total_bu
         step += 1
         mv = np.flatnonzero(changed[:n])
         if len(mv):
-            sites[mv] = _centroids(samples, members[mv], sites[mv], torus)
+            sites[mv] = _centroids(X[mv], Y[mv], sites[mv], torus)
             last_change[mv] = step
         ok = edge_step > 0
         o = np.argsort(keys[ok])
