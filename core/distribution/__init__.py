@@ -9,6 +9,7 @@ What lives where (README.md beside this file says more):
   the single-process output, :func:`shard` (``--tile-of`` of whole bands).
 * :mod:`.writers` -- the public streaming part writer (csv, npy + JSON sidecar, json, Parquet),
   :func:`describe` (what an output holds), :func:`write_cells`.
+* :mod:`.cluster` -- ``--dask``: one task per part on a Dask cluster, a manifest.
 * :mod:`.cli` -- ``python -m core scatter``.
 
 The names below are imported lazily (``from core.distribution import Distribution`` loads the engine

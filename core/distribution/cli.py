@@ -19,38 +19,15 @@ progress bar goes to stderr.
 
 from __future__ import annotations
 
-import math
 import sys
-import time
 
 from .. import validate
 from ..errors import CornerTilesError
+from .progress import Progress as _Progress
+from .progress import note_empty as _note_empty
 from .writers import FORMATS
 
 DEFAULT_MAX_POINTS = 200_000_000
-
-
-class _Progress:
-    """A one-line progress bar on stderr (redrawn at most 5 times a second)."""
-
-    def __init__(self, total: int, enabled: bool) -> None:
-        self.total, self.enabled = max(1, total), enabled
-        self.t0 = self.last = time.perf_counter()
-
-    def update(self, done: int, count: int, final: bool = False) -> None:
-        if not self.enabled:
-            return
-        now = time.perf_counter()
-        if not final and now - self.last < 0.2:
-            return
-        self.last = now
-        f = done / self.total
-        bar = "#" * int(30 * f) + "." * (30 - int(30 * f))
-        rate = count / max(now - self.t0, 1e-9)
-        sys.stderr.write(f"\rscatter [{bar}] {100 * f:5.1f}%  {count:,} instances  {rate:,.0f}/s")
-        if final:
-            sys.stderr.write("\n")
-        sys.stderr.flush()
 
 
 # ----------------------------------------------------------------------------- command
@@ -187,8 +164,9 @@ def run(args) -> int:
     grid = grid_for(dist, region, args.band, args.column)
     dens_info = None if density is None else {"image": str(args.density), "extent": list(extent)}
     if args.dask:
-        from .cluster import run_dask
-        return run_dask(args, dist, grid, target, fmt, density_info=dens_info)
+        from .cluster import job_of, run_dask
+        job = job_of(dist, args.tiles, args.method, density, extent)
+        return run_dask(args, dist, grid, target, fmt, density_info=dens_info, job=job)
     part = None
     if args.tile_of:
         k, n = args.tile_of
@@ -218,27 +196,6 @@ def run(args) -> int:
         print(f"wrote {writer.count:,} instances ({fmt}) to {'stdout' if target.stdout else args.out}",
               file=sys.stderr)
     return 0
-
-
-def _note_empty(what: str, grid, n: int, this_empty: bool | None) -> None:
-    """One ``note:`` line: the grid has fewer cells than parts, so some parts are empty; names a
-    --band (one column) or --column (the same for every part) that gives every part rows."""
-    from .parts import suggest_column
-    cells = grid.slots
-    if grid.column is None:
-        def count(h):
-            return math.ceil(grid.region[3] / h) - math.floor(grid.region[1] / h)
-        finer = grid.band
-        while count(finer) < n and finer > 1e-6:
-            finer /= 2
-        hint = f"--band {finer:g}"
-        what_cells = f"{cells} band(s) of height {grid.band:g}"
-    else:
-        hint = f"--column {suggest_column(grid, n):g}"
-        what_cells = f"{cells} cell(s) (band {grid.band:g}, column {grid.column:g})"
-    this = " (this one is)" if this_empty else ""
-    print(f"note: {what}: the region has {what_cells}, so {n - cells} of the {n} parts are "
-          f"empty{this}; {hint} (same for every part) gives every part rows", file=sys.stderr)
 
 
 def _check_count(args, est: float) -> None:
