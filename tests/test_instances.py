@@ -217,6 +217,14 @@ def test_streams_neighbours_and_seeds_are_independent():
         assert stats.kstest((v - u) % 1.0, "uniform").pvalue > 1e-4, name
 
 
+def test_seed_types_give_the_same_hash():
+    ids = point_ids([3, -9], [4, 1], [0, 7])
+    want = ins.rotations(ids, 12345)
+    for seed in (np.int64(12345), np.uint32(12345), np.int32(12345)):
+        assert np.array_equal(ins.rotations(ids, seed), want)
+    assert np.array_equal(ins.rotations(list(ids), 12345), want)
+
+
 def test_every_seed_digit_matters():
     _, ids = _region_ids(-10, -10, 10, 10)
     seeds = [0, 1, 1023, 1024, 2 ** 20, 2 ** 20 + 1, 2 ** 24 - 1, 2 ** 24, 2 ** 30, 2 ** 32 - 1]
@@ -457,6 +465,8 @@ def test_geometry_nodes_reproduce_the_instance_model(bpy_clean):
     lanes = ins.stream_lanes(ops, state, ins.STREAM_PICK)
     pick = ops.socket(ins.pick_from_lanes(ops, *lanes, ops.input(count_node.outputs[0], 1, ins.MAX_PICK)))
     ops.finish()
+    # the only remark NodeOps makes: mod 1024 of a seed >= 2**23 is a Floored Modulo (exact: 1024 = 2**10)
+    assert all(note.startswith("mod 1024 of values up to 16777215") for note in ops.notes), ops.notes
     rot = fmath("MULTIPLY", fmath("DIVIDE", h_rot, float(ins.HASH_RANGE)), 2 * math.pi)
     scale = fmath("ADD", fmath("MULTIPLY", fmath("DIVIDE", h_scale, float(ins.HASH_RANGE)),
                                fmath("SUBTRACT", hi, lo)), lo)
