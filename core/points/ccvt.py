@@ -14,11 +14,13 @@ all times. An iteration
    sum of their gains is positive), i.e. the lowest-energy split with both capacities kept;
 3. moves every movable site to the (toroidal) centroid of its samples.
 
-It stops when an iteration swaps nothing (the paper's "stable") or after ``max_iterations``.
+It stops when an iteration swaps nothing (the paper's "stable"), or at most ``tolerance`` of the
+samples ("tolerance"), or after ``max_iterations`` if one is given.
 """
 
 from __future__ import annotations
 
+import itertools
 import math
 import time
 
@@ -205,8 +207,9 @@ def _split_pairs(X, Y, members, sites, i, j, m, torus, chunk=64):
     return act, i[act], j[act], swaps
 
 
-def _solve(sites, n, ns, m, torus, rng, max_iterations, progress, done, total_budget, tolerance):
-    """Run the swapping iterations at capacity m from the given sites; returns state."""
+def _solve(sites, n, ns, m, torus, rng, max_iterations, report, tolerance):
+    """Run the swapping iterations at capacity m from the given sites (at most ``max_iterations``,
+    None: until the tolerance is met; ``report(iteration)`` after each); returns state."""
     samples = _stratified_samples(ns * m, rng)
     members = _initial_assignment(samples, sites, m, torus, rng)
     # the samples' coordinates by site (kept in step with members): contiguous rows to read
@@ -220,7 +223,7 @@ def _solve(sites, n, ns, m, torus, rng, max_iterations, progress, done, total_bu
     last_change = np.ones(ns, dtype=np.int64)  # step at which a site's samples (or place) changed
     cert_keys = np.zeros(0, dtype=np.int64)  # edges found stable, and the step they were checked
     cert_step = np.zeros(0, dtype=np.int64)
-    for it in range(1, max_iterations + 1):
+    for it in (range(1, max_iterations + 1) if max_iterations is not None else itertools.count(1)):
         edges = _site_edges(sites, torus)
         keys = edges[:, 0].astype(np.int64) * ns + edges[:, 1]
         # an edge found stable stays stable while neither site's samples change: skip those
@@ -255,8 +258,7 @@ def _solve(sites, n, ns, m, torus, rng, max_iterations, progress, done, total_bu
         o = np.argsort(keys[ok])
         cert_keys, cert_step = keys[ok][o], edge_step[ok][o]
         swaps_hist.append(swaps)
-        if progress is not None:
-            progress(min(1.0, (done + it) / max(1, total_budget)))
+        report(it)
         if swaps <= tolerance * ns * m:
             stopped = "stable" if swaps == 0 else "tolerance"
             break
@@ -266,8 +268,8 @@ def _solve(sites, n, ns, m, torus, rng, max_iterations, progress, done, total_bu
 
 
 def ccvt(points, *, fixed=None, torus: bool = True, points_per_site: int = 512,
-         max_iterations: int = 100, seed: int = 0, progress=None, d_max: float | None = None,
-        coarse_to_fine: bool = True, tolerance: float = 1e-5):
+         max_iterations: int | None = None, seed: int = 0, progress=None, d_max: float | None = None,
+        coarse_to_fine: bool = True, tolerance: float = 3e-4):
     """Capacity-constrained Voronoi tessellation of ``points`` (sites), discrete and vectorised.
 
     Parameters
@@ -284,14 +286,18 @@ def ccvt(points, *, fixed=None, torus: bool = True, points_per_site: int = 512,
         Capacity m: samples per site. The samples (``(n+m)·points_per_site`` of them, uniform
         jittered) represent the uniform density over the unit square. Higher gives smoother results
         and costs about linearly more; the reference implementation uses 1024.
-    max_iterations : int
+    max_iterations : int, optional
         Upper bound on iterations per level (each iteration visits every Delaunay edge once).
+        Default None: no bound, the tolerance ends each level (info ``stopped`` then says
+        "tolerance" or "stable"; "max_iterations" when a bound stopped the last level first).
     coarse_to_fine : bool
         Converge first with m/16 and m/4 samples per site (at least 16), then with m: the coarse
         levels do the long-range moves cheaply, the last one only polishes.
     tolerance : float
         A level ends when an iteration swaps at most ``tolerance`` of all samples (coarse levels:
-        10x that); 0 runs to the exact fixed point ("stable").
+        10x that, at most 1e-4); 0 runs to the exact fixed point ("stable"). The default 3e-4 ends
+        1024 sites at 1024 samples per site after about 100 iterations with δ̄X 0.86 (the reference,
+        run until nothing swaps: 0.856 after about 270).
     seed : int
         Seed for the samples and the matchings; deterministic for a given seed.
     progress : callable ``(fraction) -> None``, optional
@@ -321,17 +327,25 @@ def ccvt(points, *, fixed=None, torus: bool = True, points_per_site: int = 512,
     if ns * m > 50_000_000:
         raise CornerTilesError(
             f"{ns} sites x {m} samples per site is too many samples ({ns * m}); lower points_per_site.")
-    if max_iterations < 0:
-        raise CornerTilesError(f"max_iterations must be >= 0, got {max_iterations}.")
+    if max_iterations is not None and not max_iterations >= 0:
+        raise CornerTilesError(f"max_iterations must be >= 0 or None, got {max_iterations}.")
     rng = np.random.default_rng(seed)
     sites = np.vstack([mov, fix])
     levels = [m] if not coarse_to_fine else sorted({max(16, m // 16), max(16, m // 4), m})
     swaps_hist, it_total = [], 0
     stopped, members, samples = "max_iterations", None, None
-    for lvl in levels:
+    for k, lvl in enumerate(levels):
+        def report(it, k=k, done=it_total):
+            if progress is None:
+                return
+            if max_iterations is not None:
+                progress(min(1.0, (done + it) / max(1, max_iterations * len(levels))))
+            else:  # no cap: each level a share, approached as its iterations go on
+                progress(min(0.99, (k + it / (it + 20.0)) / len(levels)))
+        # coarse levels: 10x the tolerance, at most 1e-4 (they set up the long-range moves)
         sites, members, samples, sw, stopped, it = _solve(
-            sites, n, ns, lvl, torus, rng, max_iterations, progress, it_total,
-            max_iterations * len(levels), tolerance if lvl == levels[-1] else 10 * tolerance)
+            sites, n, ns, lvl, torus, rng, max_iterations, report,
+            tolerance if lvl == levels[-1] else min(10 * tolerance, 1e-4))
         swaps_hist += sw
         it_total += it
     m = levels[-1]
@@ -343,10 +357,10 @@ def ccvt(points, *, fixed=None, torus: bool = True, points_per_site: int = 512,
     owner = np.empty(ns * m, dtype=np.intp)
     owner[members.ravel()] = np.repeat(np.arange(ns), m)
     info = {
-        "iterations": it if max_iterations else 0,
+        "iterations": it if max_iterations != 0 else 0,
         "swaps": swaps_hist,
         "energy": float(_sq_dist(samples[members], sites[:, None, :], torus).mean()),
-        "stopped": stopped if max_iterations else "max_iterations",
+        "stopped": stopped if max_iterations != 0 else "max_iterations",
         "points_per_site": m,
         "capacities": np.bincount(owner, minlength=ns),
         "samples_assigned_once": bool(np.all(np.bincount(members.ravel(), minlength=ns * m) == 1)),
