@@ -2,6 +2,7 @@
 """Scene-distribution benchmark: ``python -m core scatter`` throughput and peak memory.
 
 Run: .venv/bin/python bench/distribution.py [--no-1e8]   (writes the "distribution" section of docs/benchmarks.md)
+     .venv/bin/python bench/distribution.py --only dask [--dask-n 1e7] [--reps 3]   (the "distribution-dask" section)
 
 Every case runs the real CLI in a fresh process (``python -c`` wrapper calling ``core.cli.main``)
 and reports its wall time around ``main`` (startup imports excluded; measured separately), the
@@ -32,10 +33,13 @@ t0 = time.perf_counter()
 from core.cli import main
 import core.distribution.engine, core.points.region, core.points.tiled, core.distribution.cli, scipy.spatial  # noqa
 t1 = time.perf_counter()
+r1 = resource.getrusage(resource.RUSAGE_SELF)
 rc = main(sys.argv[1:])
 t2 = time.perf_counter()
+r2 = resource.getrusage(resource.RUSAGE_SELF)
 print(json.dumps({"rc": rc, "import_s": t1 - t0, "run_s": t2 - t1,
-                  "maxrss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}))
+                  "cpu_s": (r2.ru_utime - r1.ru_utime) + (r2.ru_stime - r1.ru_stime),
+                  "maxrss_mb": r2.ru_maxrss / 1024}))
 """
 
 LAYERS3 = ["trees:6:1", "bushes:2:2", "grass:0.3:3"]
@@ -102,10 +106,128 @@ def run_parallel(args: list[str], tmp: Path, parts: int) -> dict:
             "run_s": max(r["run_s"] for r in results)}
 
 
+def _sha256(paths) -> str:
+    import hashlib
+
+    import numpy as np
+    h = hashlib.sha256()
+    for p in paths:
+        a = np.load(p, mmap_mode="r")
+        h.update(memoryview(np.ascontiguousarray(a)).cast("B"))
+    return h.hexdigest()
+
+
+def _run_cli(argv: list[str], env: dict | None = None) -> dict:
+    t = time.perf_counter()
+    r = subprocess.run([sys.executable, "-c", WRAPPER, *argv], cwd=ROOT, capture_output=True, text=True,
+                       env=env)
+    wall = time.perf_counter() - t
+    if r.returncode != 0:
+        raise SystemExit(f"bench case failed: {' '.join(argv)}\n{r.stderr}")
+    res = json.loads(r.stdout.strip().splitlines()[-1])
+    res["wall_s"] = wall
+    return res
+
+
+def _median(v):
+    v = sorted(v)
+    return v[len(v) // 2] if len(v) % 2 else 0.5 * (v[len(v) // 2 - 1] + v[len(v) // 2])
+
+
+def bench_dask(n: float, reps: int) -> None:
+    """Plain single process vs --dask local:1 and local:2 on the same region and grid (3 layers), and
+    the single process with Dask's MALLOC_TRIM_THRESHOLD_=65536 (what workers get without the fix).
+    Configurations interleaved, ``reps`` rounds, medians."""
+    s = side_for(n, [6, 2, 0.3])
+    column = 256.0
+    args = (["scatter", "--region", "0", "0", f"{s:.6f}", f"{s:.6f}"] + sum((["--layer", la] for la in LAYERS3), [])
+            + ["--column", str(column), "--quiet", "--force"])
+    env_trim = dict(os.environ, MALLOC_TRIM_THRESHOLD_="65536")
+    env_plain = {k: v for k, v in os.environ.items() if k != "MALLOC_TRIM_THRESHOLD_"}
+    configs = ["single", "single_trim", "dask1", "dask2"]
+    runs: dict[str, list[dict]] = {c: [] for c in configs}
+    load0 = os.getloadavg()[0]
+    digests = {}
+    with tempfile.TemporaryDirectory(prefix="ct_bench_dask_") as td:
+        tmp = Path(td)
+        for rep in range(reps):
+            for c in configs:
+                if c.startswith("single"):
+                    out = tmp / f"{c}.npy"
+                    res = _run_cli(args + ["--out", str(out)], env_trim if c == "single_trim" else env_plain)
+                    res["count"] = _count(out)
+                    res["workers"] = {"(the process)": {"maxrss_mb": res["maxrss_mb"], "cpu_s": res["cpu_s"]}}
+                    res["task_cpu_s"] = res["cpu_s"]
+                    if rep == 0:
+                        digests[c] = _sha256([out])
+                    out.unlink()
+                    out.with_name(out.name + ".json").unlink()
+                else:
+                    out = tmp / c
+                    res = _run_cli(args + ["--dask", f"local:{c[-1]}", "--out", str(out)], env_plain)
+                    doc = json.loads((out / "manifest.json").read_text())
+                    res["count"] = doc["count"]
+                    res["parts"] = len(doc["parts"])
+                    res["workers"] = doc["run"]["workers"]
+                    res["task_cpu_s"] = doc["run"]["cpu_s"]
+                    res["startup_s"] = doc["run"]["total_wall_s"] - doc["run"]["wall_s"]
+                    if rep == 0:
+                        digests[c] = _sha256([out / p["file"] for p in doc["parts"]])
+                    import shutil
+                    shutil.rmtree(out)
+                runs[c].append(res)
+                print(f"round {rep} {c:12s} wall {res['run_s']:6.2f} s  task CPU {res['task_cpu_s']:6.2f} s  "
+                      f"{res['count']:,} instances", flush=True)
+    load1 = os.getloadavg()[0]
+    same = len(set(digests.values())) == 1
+    count = runs["single"][0]["count"]
+    labels = {"single": "plain single process", "single_trim": "single process, MALLOC_TRIM_THRESHOLD_=65536",
+              "dask1": "--dask local:1", "dask2": "--dask local:2"}
+    base = _median([r["run_s"] for r in runs["single"]])
+    lines = [
+        f"Region {s:.0f} x {s:.0f} (3 layers 6 / 2 / 0.3 with avoidance, `--column {column:g}`, default band "
+        f"for that width), {count:,} instances, npy. Each configuration runs the real CLI in a fresh process; "
+        f"the four are interleaved, {reps} rounds, medians. *wall* is the time inside `core.cli.main` "
+        "(for Dask including starting the local cluster: *startup*); *task CPU* is the CPU time of the "
+        "computing processes (the tasks' `process_time` for Dask, the whole process otherwise); *peak RSS* "
+        "is per worker process (ru_maxrss). Load average (1 min) at start / end: "
+        f"{load0:.1f} / {load1:.1f} on {os.cpu_count()} cores (shared machine: wall times wander).",
+        "",
+        "| configuration | parts | wall (s) | vs plain | startup (s) | task CPU (s) | instances/s of CPU "
+        "| peak RSS per worker (MB) |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for c in configs:
+        rs = runs[c]
+        wall = _median([r["run_s"] for r in rs])
+        cpu = _median([r["task_cpu_s"] for r in rs])
+        rss = max(w["maxrss_mb"] for r in rs for w in r["workers"].values())
+        startup = _median([r.get("startup_s", 0.0) for r in rs])
+        lines.append(f"| {labels[c]} | {rs[0].get('parts', 1)} | {wall:.2f} | {wall / base:.2f}x | "
+                     f"{startup:.2f} | {cpu:.2f} | {count / cpu:,.0f} | {rss:.0f} |")
+    lines += [
+        "",
+        "Outputs identical: " + ("yes -- the concatenated parts of both Dask runs have the sha256 of the single "
+                                 "process's rows." if same else f"NO: {digests}"),
+        "",
+        "The MALLOC_TRIM_THRESHOLD_ row is the single process with the variable that Dask's nanny gives its "
+        "workers by default: that is the slowdown a worker would see without `tune_malloc` (the Dask rows "
+        "start their local cluster without the variable, and every task resets glibc's thresholds anyway).",
+    ]
+    write_section("distribution-dask", "Scene distribution on Dask (scatter --dask)",
+                  f"python bench/distribution.py --only dask --dask-n {n:g} --reps {reps}", "\n".join(lines))
+
+
 def main() -> int:
     ap = argparse.ArgumentParser()
     ap.add_argument("--no-1e8", action="store_true", help="skip the 10^8 case")
+    ap.add_argument("--only", choices=("dask",), help="run only the Dask comparison")
+    ap.add_argument("--dask-n", type=float, default=1e7, help="instances of the Dask comparison")
+    ap.add_argument("--reps", type=int, default=3, help="rounds of the Dask comparison")
     opts = ap.parse_args()
+    if opts.only == "dask":
+        bench_dask(opts.dask_n, opts.reps)
+        return 0
     rows = []
     load0 = os.getloadavg()[0]
     with tempfile.TemporaryDirectory(prefix="ct_bench_dist_") as td:

@@ -99,3 +99,25 @@ def test_missing_dask_is_one_line_naming_the_packages(tmp_path, capsys, monkeypa
     err = capsys.readouterr().err.strip()
     assert rc == 2 and "\n" not in err and "pip install dask" in err and "distributed" in err
     assert list(tmp_path.iterdir()) == []
+
+
+def test_a_running_scheduler_with_dasks_default_worker_environment(tmp_path, capsys):
+    """--dask tcp://HOST:PORT on a cluster started elsewhere with Dask's defaults (workers get
+    MALLOC_TRIM_THRESHOLD_=65536): the tasks say so and reset malloc themselves; same rows."""
+    import logging
+
+    from distributed import LocalCluster
+
+    single = tmp_path / "single.npy"
+    assert main(["scatter", *ARGS, "--out", str(single)]) == 0
+    with LocalCluster(n_workers=1, threads_per_worker=2, processes=True, dashboard_address=None,
+                      silence_logs=logging.ERROR) as cluster:
+        address = cluster.scheduler_address
+        assert address.startswith("tcp://127.0.0.1:")
+        argv = [a for a in ARGS if a != "--quiet"]
+        assert main(["scatter", *argv, "--dask", address, "--out", str(tmp_path / "w")]) == 0
+    err = capsys.readouterr().err
+    assert "MALLOC_TRIM_THRESHOLD_=65536" in err and "note:" in err
+    doc = read_manifest(tmp_path / "w")
+    assert [w["malloc_trim_threshold"] for w in doc["run"]["workers"].values()] == ["65536"]
+    assert concatenate_npy(tmp_path / "w").tobytes() == np.load(single).tobytes()

@@ -43,6 +43,7 @@ MANIFEST_FORMAT = "corner-tiles-scatter-manifest"
 MANIFEST_VERSION = 1
 DASK_PINS = "dask==2025.12.0 distributed==2025.12.0"
 MAX_LOCAL_WORKERS = 256
+WAIT_FOR_WORKERS_S = 60
 #: mallopt parameters (glibc malloc.h) and the values set in a worker (the dynamic default's ceiling).
 M_TRIM_THRESHOLD, M_MMAP_THRESHOLD = -1, -3
 MMAP_THRESHOLD = 32 << 20
@@ -172,10 +173,16 @@ def _connect(kind: str, value, dask, quiet: bool):
                     os.environ["MALLOC_TRIM_THRESHOLD_"] = saved
         return cluster, Client(cluster)
     try:
-        return None, Client(value, timeout="20s")
+        client = Client(value, timeout="20s")
     except (OSError, TimeoutError) as exc:
         raise CornerTilesError(f"--dask {value}: cannot reach the Dask scheduler ({exc.__class__.__name__}: "
                                f"{str(exc).splitlines()[0] if str(exc) else 'no answer'})") from None
+    try:
+        client.wait_for_workers(1, timeout=WAIT_FOR_WORKERS_S)
+    except (OSError, TimeoutError):
+        client.close()
+        raise CornerTilesError(f"--dask {value}: the scheduler has had no worker for {WAIT_FOR_WORKERS_S} s") from None
+    return None, client
 
 
 def run_dask(args, dist, grid, target, fmt: str, density_info=None, job=None) -> int:
@@ -214,7 +221,15 @@ def run_dask(args, dist, grid, target, fmt: str, density_info=None, job=None) ->
             done_area = 0.0
             try:
                 for fut in as_completed(futures):
-                    r = fut.result()
+                    try:
+                        r = fut.result()
+                    except RuntimeError as exc:
+                        if "deserializ" not in str(exc):
+                            raise
+                        raise CornerTilesError(
+                            f"--dask {args.dask}: the cluster cannot load the task; the scheduler and every worker "
+                            "need this project importable as core (the checkout on PYTHONPATH, or installed) and "
+                            f"the same dask and distributed ({DASK_PINS})") from None
                     results[r["index"]] = r
                     done_area += sum((c[2] - c[0]) * (c[3] - c[1]) for c in parts[r["index"]].cells())
                     progress.update(int(done_area * dist.density_per_area()), sum(x["count"] for x in results.values()))
