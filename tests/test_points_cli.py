@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from core.cli import main
+from core.points.cli import EXIT_CAPPED
 
 
 def test_measure_empty_and_non_numeric_files(tmp_path, cli_error):
@@ -42,9 +43,9 @@ def test_optimize_writes_real_npy_and_text(tmp_path, capsys):
     npy = tmp_path / "a.npy"
     txt = tmp_path / "a.txt"
     assert main(["points", "optimize", "--method", "fpo", "--n", "16", "--iterations", "3",
-                 "--out", str(npy)]) == 0
+                 "--out", str(npy)]) == EXIT_CAPPED  # 3 iterations stop 16 points short of the target
     assert main(["points", "optimize", "--method", "fpo", "--n", "16", "--iterations", "3",
-                 "--out", str(txt)]) == 0
+                 "--out", str(txt)]) == EXIT_CAPPED
     arr = np.load(npy, allow_pickle=False)
     assert arr.shape == (16, 2) and arr.dtype == np.float64
     np.testing.assert_array_equal(arr, np.loadtxt(txt))

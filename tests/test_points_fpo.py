@@ -156,7 +156,7 @@ def test_fpo_bad_seed_is_a_clear_error(seed):
         fpo(np.random.default_rng(0).random((32, 2)), seed=seed)
 
 
-@pytest.mark.parametrize("it", [None, "3", float("nan")])
+@pytest.mark.parametrize("it", ["3", float("nan"), -1, True])
 def test_fpo_bad_max_iterations_is_a_clear_error(it):
     with pytest.raises(CornerTilesError, match="max_iterations"):
         fpo(np.random.default_rng(0).random((32, 2)), max_iterations=it)

@@ -9,7 +9,9 @@
 - ``points optimize --method fpo|ccvt --n N --seed S --out FILE.txt``: optimises N uniform random
   points on the unit torus and writes them in [0,1), in progressive rank order (every prefix of the
   file is well spaced): a real (n, 2) ``.npy`` array for a ``.npy`` name, else one "x y" text line
-  per point.
+  per point. The method's target ends the run (FPO: δX 0.925, or δX stopped growing; CCVT: the
+  swap tolerance). ``--iterations N`` caps it; a run the cap stopped before its target is still
+  written, says so on stderr and exits with status 3 (:data:`EXIT_CAPPED`).
 
 Other point commands (``points region``) plug in through ``core.points.region.add_region_parser``.
 """
@@ -17,6 +19,7 @@ Other point commands (``points region``) plug in through ``core.points.region.ad
 from __future__ import annotations
 
 import os
+import sys
 import time
 
 import numpy as np
@@ -24,6 +27,7 @@ import numpy as np
 from ..errors import CornerTilesError
 
 METHODS = ("fpo", "ccvt")
+EXIT_CAPPED = 3  # points optimize: --iterations stopped the run before its target (output written)
 
 
 def load_points(path: str) -> np.ndarray:
@@ -119,7 +123,8 @@ def _cmd_measure(args) -> int:
 
 def optimize(method: str, n: int, seed: int, iterations: int | None = None,
              points_per_site: int | None = None):
-    """Optimise n uniform random points with ``method``; returns (points in rank order, info)."""
+    """Optimise n uniform random points with ``method``; returns (points in rank order, info).
+    ``iterations``: a cap (None: the method's target ends the run)."""
     from .ccvt import ccvt
     from .fpo import fpo
     from .progressive import progressive_rank
@@ -161,6 +166,11 @@ def _cmd_optimize(args) -> int:
     print(f"delta_X {m['delta_min']:.4f}  mean delta_X {m['delta_avg']:.4f}  "
           f"psi6 (thesis) {m['psi6_bond']:.4f}  psi6 (PSA) {m['psi6_psa']:.4f}", file=log)
     print(f"wrote {'stdout' if target.stdout else args.out} (rank order)", file=log)
+    if info["stopped"] == "max_iterations":
+        goal = "delta_X 0.925" if args.method == "fpo" else "the swap tolerance"
+        print(f"stopped by --iterations {args.iterations} before reaching {goal} "
+              f"(exit status {EXIT_CAPPED}); raise or drop --iterations", file=sys.stderr)
+        return EXIT_CAPPED
     return 0
 
 
@@ -186,7 +196,9 @@ def add_parser(subparsers):
     po.add_argument("--out", required=True, help='output: FILE.npy (an (n, 2) array) or a text file, one "x y" line '
                     'per point; - for stdout (text)')
     po.add_argument("--no-clobber", action="store_true", help="refuse to replace an existing output")
-    po.add_argument("--iterations", type=int, help="maximum iterations")
+    po.add_argument("--iterations", type=int,
+                    help="cap on iterations (CCVT: per coarse-to-fine level; default: none, the target ends "
+                    f"the run); a run the cap stopped before its target exits with status {EXIT_CAPPED}")
     po.add_argument("--points-per-site", type=int, help="CCVT samples per site (default 512)")
     po.set_defaults(func=_cmd_optimize)
 

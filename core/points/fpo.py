@@ -123,7 +123,7 @@ def _default_allowed(torus: bool):
 
 
 def fpo(points, *, fixed=None, allowed=None, torus: bool = True, target: float = 0.925,
-        max_iterations: int = 200, seed: int = 0, progress=None, d_max: float | None = None,
+        max_iterations: int | None = None, seed: int = 0, progress=None, d_max: float | None = None,
         mode: str = "hybrid", batch: float | None = None,
         hybrid_switch: float = 0.93, patience: int = 10, engine: str = "auto", neighbours: int = 6,
         worst_fraction: float = 0.02):
@@ -145,13 +145,15 @@ def fpo(points, *, fixed=None, allowed=None, torus: bool = True, target: float =
     target : float
         Stop as soon as δX (global mindist of the movable points against all points, relative to
         d_max) reaches this value.
-    max_iterations : int
-        Upper bound on full iterations (each movable point taken once per iteration).
+    max_iterations : int, optional
+        Upper bound on full iterations (each movable point taken once per iteration). Default None:
+        no bound; the target (or ``patience``) ends the run. A bound that ends it first gives
+        ``stopped == "max_iterations"``.
     seed : int
         Seed of the random order; the result is deterministic for a given seed.
     progress : callable ``(fraction) -> None``, optional
-        Called after every iteration with the fraction of ``max_iterations`` done, and with 1.0 at
-        the end.
+        Called after every iteration with the fraction done (of ``max_iterations``; without a bound,
+        δX / ``target``), and with 1.0 at the end.
     d_max : float, optional
         Normalisation of δX/δ̄X. Default ``sqrt(2 / (sqrt(3) (n + m)))``: the hexagonal spacing of the
         movable *plus fixed* points on the unit square. Give it explicitly when the fixed points
@@ -221,9 +223,10 @@ def _checked_arguments(points, fixed, allowed, torus, max_iterations, seed, d_ma
         raise CornerTilesError(f"unknown FPO mode {mode!r}; use 'hybrid', 'global' or 'local'.")
     if batch is not None and not 0.0 < batch <= 1.0:
         raise CornerTilesError(f"FPO batch must be in (0, 1], got {batch}.")
-    if isinstance(max_iterations, bool) or not isinstance(max_iterations, (int, float, np.integer, np.floating)) \
-            or not max_iterations >= 0:
-        raise CornerTilesError(f"max_iterations must be a number >= 0, got {max_iterations!r}.")
+    if max_iterations is not None and (
+            isinstance(max_iterations, bool)
+            or not isinstance(max_iterations, (int, float, np.integer, np.floating)) or not max_iterations >= 0):
+        raise CornerTilesError(f"max_iterations must be a number >= 0 or None, got {max_iterations!r}.")
     total = len(mov) + len(fix)
     if total < 4:
         raise CornerTilesError(f"FPO needs at least 4 points (movable + fixed), got {total}.")
@@ -324,7 +327,7 @@ def _global_holes(allp, torus, allow):
 class _Watch:
     """What both engines do after every iteration: history, progress, and when to stop ("target":
     δX reached ``target``; "converged": δX has not grown for ``patience`` iterations;
-    "max_iterations"). ``stopped`` is None while the optimisation goes on."""
+    "max_iterations", only with a bound). ``stopped`` is None while the optimisation goes on."""
 
     def __init__(self, own, info, dm, target, patience, max_iterations, progress):
         self.info, self.dm, self.target, self.patience = info, dm, target, patience
@@ -338,7 +341,8 @@ class _Watch:
         info["iterations"] += 1
         info["history"].append((float(own.min() / self.dm), float(own.mean() / self.dm)))
         if self.progress is not None:
-            self.progress(info["iterations"] / max(1, self.max_iterations))
+            self.progress(info["iterations"] / max(1, self.max_iterations) if self.max_iterations is not None
+                          else min(0.99, float(own.min() / self.dm / self.target)))
         if own.min() > self.best * (1.0 + 1e-9):
             self.best, self.stale = own.min(), 0
         else:
@@ -347,7 +351,7 @@ class _Watch:
             self.stopped = "target"
         elif self.stale >= self.patience:
             self.stopped = "converged"
-        elif info["iterations"] >= self.max_iterations:
+        elif self.max_iterations is not None and info["iterations"] >= self.max_iterations:
             self.stopped = "max_iterations"
 
 

@@ -236,7 +236,11 @@ def add_region_parser(sub):
         description="Write the tiled blue-noise points inside [X0,X1) x [Y0,Y1) (columns x, y, rank, tile id).")
     p.add_argument("--spacing", type=float, required=True, help="d_max of the point density (world units)")
     p.add_argument("--region", type=float, nargs=4, required=True, metavar=("X0", "Y0", "X1", "Y1"))
-    p.add_argument("--density", metavar="IMG", help="grayscale image stretched over the region (row 0 = north)")
+    p.add_argument("--density", metavar="IMG", help="grayscale density image (row 0 = north), stretched over "
+                   "--density-extent")
+    p.add_argument("--density-extent", type=float, nargs=4, metavar=("X0", "Y0", "X1", "Y1"),
+                   help="world rectangle the density image covers (default: --region); give the whole "
+                        "world's rectangle so that a sub-region's points are those of the larger query")
     p.add_argument("--mode", default="deterministic", choices=("deterministic", "stochastic"),
                    help="lattice color function (default: deterministic)")
     p.add_argument("--seed", type=int, default=0)
@@ -265,11 +269,16 @@ def _cmd_region(args) -> int:
     x0, y0, x1, y1 = args.region
     _check_query(x0, y0, x1, y1, args.spacing)
     density = read_density_image(args.density) if args.density else None
+    extent = None
+    if args.density_extent:  # the scatter CLI's convention (core/distribution/cli.py)
+        if density is None:
+            raise CornerTilesError("--density-extent needs --density IMG")
+        extent = validate.region(*args.density_extent, name="--density-extent")
     pt = (resolve_pointtiles(args.tiles, args.colors) if args.tiles
           else resolve_pointtiles(None, args.colors, args.method))
     try:
         pts = points_in_region(pt, x0, y0, x1, y1, args.spacing, args.seed, args.mode, density,
-                               max_points=None if args.force else args.max_points)
+                               density_rect=extent, max_points=None if args.force else args.max_points)
     except CornerTilesError as exc:
         if "limit" in str(exc) and not args.force:
             raise CornerTilesError(f"{exc}; --max-points N raises the limit, --force removes it") from None
