@@ -3,18 +3,21 @@
 
 ::
 
-    python -m core scatter --region X0 Y0 X1 Y1 (--spacing D [--seed S] | --layer NAME:SPACING[:SEED[:RADIUS]] ...)
-        [--density IMG [--density-extent X0 Y0 X1 Y1]] [--tile-of K N] [--band H]
+    python -m core scatter --region X0 Y0 X1 Y1 (--spacing D | --min-distance D) [--seed S]
+        | --layer NAME:SPACING[:SEED[:RADIUS]] ... (SPACING may be min=D)
+        [--density IMG [--density-extent X0 Y0 X1 Y1]] [--band H] [--column W] [--tile-of K N]
+        [--dask local:N | tcp://HOST:PORT [--parts N]]
         [--mode deterministic|stochastic] [--scale-range MIN MAX] [--tiles SET.npz] [--method fpo|ccvt]
-        [--format csv|npy|json] --out FILE|- [--no-clobber] [--max-points N | --force] [--quiet]
+        [--format csv|npy|json|parquet] --out FILE|-|DIR/ [--no-clobber] [--max-points N | --force] [--quiet]
 
 Rows: x, y, rotation (radians about Z), scale, layer, id (see :mod:`core.distribution.engine`). csv and
-json give the layer's name, npy (a structured array with fields x, y, rotation, scale, layer, id)
-its 0-based index in the order of the ``--layer`` options. The output is written band by band
-(bounded memory, :mod:`core.distribution.writers`) to a temporary file next to FILE, renamed when
-complete (:mod:`core.atomic`);
-``--out -`` streams csv (default) or json to stdout (npy only when stdout is a seekable file); a
-progress bar goes to stderr.
+json give the layer's name, npy (a structured array with fields x, y, rotation, scale, layer, id, and
+a JSON sidecar FILE.npy.json) and Parquet its 0-based index in the order of the ``--layer`` options.
+The output is written cell by cell of the grid (:mod:`core.distribution.parts`; bounded memory,
+:mod:`core.distribution.writers`) to a temporary file next to FILE, renamed when complete
+(:mod:`core.atomic`); ``--out -`` streams csv (default) or json to stdout (npy and Parquet only when
+stdout is a seekable file); a progress bar goes to stderr. ``--dask`` writes a folder of parts and a
+manifest (:mod:`core.distribution.cluster`). docs/distribution.md.
 """
 
 from __future__ import annotations
@@ -119,7 +122,7 @@ def _layers(args, pointtiles):
 
 
 def run(args) -> int:
-    from ..atomic import check_output
+    from ..atomic import STDOUT, check_output
     from ..points.region import _check_query, read_density_image, resolve_pointtiles
     from .engine import Distribution
     from .parts import grid_for, part_of
@@ -128,6 +131,8 @@ def run(args) -> int:
     if args.dask:
         from .cluster import check_address
         check_address(args.dask)
+        if args.out == STDOUT:
+            raise CornerTilesError("--dask writes a folder of parts and manifest.json; give --out DIR/")
         target = check_output(args.out, kind="dir", no_clobber=args.no_clobber)
         fmt = args.format or "npy"
         if fmt == "json":

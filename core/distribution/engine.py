@@ -2,12 +2,17 @@
 """Scene distribution: instance transforms of several scatter layers for any region of an unbounded world.
 
 A *layer* is one kind of object (trees, bushes, grass) with its own spacing (d_max of its tiled
-blue-noise points, :mod:`core.points.region`), seed and object radius. Layers interact in one way:
-**smaller objects avoid larger ones**. Layers are ranked by spacing (largest first; equal spacings
-keep their given order) and a point of layer b is dropped when it lies closer than
-``radius(a) + radius(b)`` to a *kept* point of any larger layer a (radius defaults to spacing / 4:
-discs of that radius cover about 23 % of the ground; with spacing / 2 they would touch and leave
-no room for anything smaller).
+blue-noise points, :mod:`core.points.region`; the closest pair is :func:`min_distance`, 0.8895 x
+spacing with the bundled FPO set), seed and object radius. Layers interact in one way:
+**smaller objects avoid larger ones**. Layers are ranked by spacing (largest first) and a point of
+layer b is dropped when it lies closer than ``radius(a) + radius(b)`` to a *kept* point of any
+larger layer a (radius defaults to spacing / 4: discs of that radius cover about 23 % of the
+ground; with spacing / 2 they would touch and leave no room for anything smaller).
+
+Layers of **equal spacing share one set of sites**: one region query with the seed of the first of
+them (in the given order), each site given to member ``floor(hash_unit(id, seed, SPECIES_STREAM) * k)``
+of the k members; members do not avoid each other, and each treats the other layers as above with
+its own radius (and uses its own seed for rotation and scale).
 
 Locality. Whether a point is kept depends only on the larger layers' points within a fixed
 distance, so each layer is queried over the requested rectangle grown by a margin
@@ -21,8 +26,10 @@ Order and streaming. Output rows come in *bands*: horizontal strips ``[k H, (k+1
 world height H (a power of two chosen from the region width so that a band holds about
 ``chunk_points`` instances, or given). Bands go south to north; inside a band, layers in their
 given order; inside a layer, the region query's own global order. One band is computed and written
-at a time (bounded memory), and splitting a region at band boundaries (what :func:`shard` does)
-and concatenating the parts gives exactly the rows of the whole, in order.
+at a time (bounded memory), and splitting a region at band boundaries (what
+:func:`core.distribution.parts.shard` does) and concatenating the parts gives exactly the rows of
+the whole, in order. Bands may be cut into columns too (:mod:`core.distribution.parts`: the grid,
+2-D parts, the row order of every output).
 
 Per-instance values: ``rotation`` about Z in [0, 2 pi) and ``scale`` in ``scale_range``, both from
 a 64-bit hash of the point's stable id and the layer's seed (:func:`hash_unit`), so they too do not
