@@ -270,7 +270,29 @@ def push_layer(ob, layer, changed: str | None = None) -> None:
         put("Density Image", layer.density_image)
     elif src != "IMAGE":
         put("Use Density Image", False)
+    _push_options(layer, put)
     ob.update_tag()
+
+
+def _push_options(layer, put) -> None:
+    """Write the layer's masks, culling and display into its modifier (``put(input, value)``)."""
+    from . import scatter_nodes as sn
+    from .scatter import LAYER_PROPS
+
+    for name, prop in LAYER_PROPS.items():
+        value = getattr(layer, prop)
+        if name == "Mask Attribute" and not value:
+            continue
+        put(name, tuple(value) if name == "Facing Direction" else value)
+    put("Use Attribute Mask", bool(layer.use_attribute_mask and layer.mask_attribute))
+    put("Mask Combine", sn.MASK_COMBINE[layer.mask_combine])
+    camera = layer.cull_camera if layer.cull_camera is not None and layer.cull_camera.type == "CAMERA" else None
+    put("Use Scene Camera", camera is None)
+    put("Camera", camera)
+    display = layer.display
+    if display == "PROXY" and layer.proxy_object is None:
+        display = "BOUNDS"  # a proxy display without a proxy object yet shows bounds
+    put("Display", sn.DISPLAY_MODES[display])
 
 
 def _revert(layer, mod, changed: str) -> None:

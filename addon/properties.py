@@ -15,6 +15,8 @@ Seeds are 32-bit unsigned in ``core``; the UI offers what live node math carries
 
 from __future__ import annotations
 
+import math
+
 import bpy
 from bpy.props import (
     BoolProperty,
@@ -244,6 +246,70 @@ class CornerTilesScatterLayer(bpy.types.PropertyGroup):
                            description="Why the last edit was not applied to the scatter (empty: it was)")
     viewport_percentage: FloatProperty(update=_layer_update, name="Viewport Display", default=100.0, min=0.0, max=100.0,
                                        subtype="PERCENTAGE")
+
+    # masks (issue #17): each thins by the progressive rank like density does; all off by default
+    mask_combine: EnumProperty(
+        update=_layer_update, name="Combine",
+        items=(("MULTIPLY", "Multiply", "The masks multiplied (every mask must allow a point)"),
+               ("MIN", "Minimum", "The smallest mask value"),
+               ("MAX", "Maximum", "The largest mask value (any mask allows a point)")),
+        default="MULTIPLY", description="How the layer's masks combine (the density multiplies the result)")
+    use_slope_mask: BoolProperty(update=_layer_update, name="Slope", default=False,
+                                 description="Keep instances where the surface slope lies in a range")
+    slope_min: FloatProperty(update=_layer_update, name="Min", default=0.0, min=0.0, max=math.pi, subtype="ANGLE")
+    slope_max: FloatProperty(update=_layer_update, name="Max", default=math.pi / 2, min=0.0, max=math.pi,
+                             subtype="ANGLE")
+    slope_falloff: FloatProperty(update=_layer_update, name="Falloff", default=0.0, min=0.0, max=math.pi,
+                                 subtype="ANGLE", description="Width of the gradient outside the range (0: hard)")
+    use_altitude_mask: BoolProperty(update=_layer_update, name="Altitude", default=False,
+                                    description="Keep instances where the world height lies in a range")
+    altitude_min: FloatProperty(update=_layer_update, name="Min", default=-1e4, subtype="DISTANCE")
+    altitude_max: FloatProperty(update=_layer_update, name="Max", default=1e4, subtype="DISTANCE")
+    altitude_falloff: FloatProperty(update=_layer_update, name="Falloff", default=0.0, min=0.0, subtype="DISTANCE")
+    use_facing_mask: BoolProperty(update=_layer_update, name="Facing", default=False,
+                                  description="Keep instances where the surface faces a direction")
+    facing_direction: FloatVectorProperty(update=_layer_update, name="Direction", size=3, default=(0.0, 0.0, 1.0),
+                                          subtype="DIRECTION")
+    facing_angle: FloatProperty(update=_layer_update, name="Angle", default=math.pi / 4, min=0.0, max=math.pi,
+                                subtype="ANGLE")
+    facing_falloff: FloatProperty(update=_layer_update, name="Falloff", default=0.0, min=0.0, max=math.pi,
+                                  subtype="ANGLE")
+    use_proximity_mask: BoolProperty(update=_layer_update, name="Distance to Objects", default=False,
+                                     description="Keep instances within a distance range of a collection's meshes "
+                                                 "and curves (paths, rivers)")
+    proximity_collection: PointerProperty(update=_layer_update, name="Objects", type=bpy.types.Collection)
+    proximity_min: FloatProperty(update=_layer_update, name="Min", default=0.0, min=0.0, subtype="DISTANCE")
+    proximity_max: FloatProperty(update=_layer_update, name="Max", default=10.0, min=0.0, subtype="DISTANCE")
+    proximity_falloff: FloatProperty(update=_layer_update, name="Falloff", default=0.0, min=0.0, subtype="DISTANCE")
+    use_attribute_mask: BoolProperty(update=_layer_update, name="Attribute", default=False,
+                                     description="A vertex group or float attribute of the surface as a mask")
+    mask_attribute: StringProperty(update=_layer_update, name="Attribute")
+    mask_to_scale: FloatProperty(update=_layer_update, name="Mask to Scale", default=0.0, min=0.0, max=1.0,
+                                 subtype="FACTOR", description="How much the mask value scales the instances")
+    # culling (viewport and render)
+    use_frustum_culling: BoolProperty(update=_layer_update, name="Camera Frustum", default=False,
+                                      description="Remove instances outside the camera's view (plus a margin)")
+    use_distance_culling: BoolProperty(update=_layer_update, name="Camera Distance", default=False,
+                                       description="Remove instances farther from the camera than a distance")
+    cull_camera: PointerProperty(update=_layer_update, name="Camera", type=bpy.types.Object,
+                                 poll=lambda self, ob: ob.type == "CAMERA",
+                                 description="The camera to cull by (empty: the scene camera, followed per frame)")
+    frustum_margin: FloatProperty(update=_layer_update, name="Margin", default=0.0, min=0.0, subtype="DISTANCE",
+                                  description="Keep instances this far outside the view (world units)")
+    frustum_margin_fraction: FloatProperty(update=_layer_update, name="Margin Fraction", default=0.0, min=0.0,
+                                           max=10.0, subtype="FACTOR",
+                                           description="Widen the view by this fraction of its size")
+    cull_distance: FloatProperty(update=_layer_update, name="Max Distance", default=1000.0, min=0.0,
+                                 subtype="DISTANCE")
+    # viewport display (renders always full)
+    display: EnumProperty(
+        update=_layer_update, name="Display",
+        items=(("FULL", "Full", "The instances themselves"),
+               ("BOUNDS", "Bounds", "Wire bounding boxes of the instances"),
+               ("POINTS", "Points", "Only the points"),
+               ("PROXY", "Proxy", "Another (lighter) object in their place")),
+        default="FULL", description="How the layer shows in the viewport (renders always show the instances)")
+    proxy_object: PointerProperty(update=_layer_update, name="Proxy", type=bpy.types.Object)
 
 
 class CornerTilesScatterSettings(bpy.types.PropertyGroup):

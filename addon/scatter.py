@@ -33,7 +33,7 @@ import bpy
 from ..core import validate
 from ..core.errors import CornerTilesError
 from ..core.points.hexagonal import expected_points, tile_side_factor
-from ..shader_nodes.compat import evaluated_instance_count
+from ..shader_nodes.compat import evaluated_instance_count, has_camera_info
 from ..shader_nodes.ops import nested_groups, remove_unused_groups
 from . import scatter_nodes as sn
 from .limits import check_spacing
@@ -282,7 +282,7 @@ def _checked_tiling(tiling) -> str:
 def add_scatter(target, instance, spacing=1.0, seed=0, mode="WORLD", density=None, scale_range=(1.0, 1.0),
                 rotation="NORMAL", align=1.0, viewport_percent=100.0, name=None, *,
                 tiling="deterministic", pointtiles=None, uv_map=None, keep_surface=True,
-                max_instances=DEFAULT_LIMIT, force=False, weights=None):
+                max_instances=DEFAULT_LIMIT, force=False, weights=None, masks=None, culling=None, display=None):
     """Add a tiled scatter of ``instance`` (object or collection) on mesh object ``target``.
 
     ``density``: None (all points), a float in [0, 1], a vertex-group name, a ``bpy.types.Image``
@@ -292,7 +292,9 @@ def add_scatter(target, instance, spacing=1.0, seed=0, mode="WORLD", density=Non
     set, a path or None (bundled C=2 FPO set). Requests above ``max_instances`` expected instances
     raise unless ``force=True`` (then only a warning). ``weights`` (collections only): how often
     each child is picked, a mapping ``{object name: weight}`` (missing names: 1) or a sequence in
-    :func:`pick_order`; at most 8 children. Returns the ``NodesModifier``.
+    :func:`pick_order`; at most 8 children. ``masks``, ``culling``, ``display``: keyword dicts of
+    :func:`set_layer_masks`, :func:`set_culling` and :func:`set_display` (None: off / FULL).
+    Returns the ``NodesModifier``.
 
     The steps: check the arguments (:class:`ScatterSettings`), find the footprint, refuse a request
     too large for the limit or the node group, then make the modifier and its layer, removing
@@ -302,12 +304,33 @@ def add_scatter(target, instance, spacing=1.0, seed=0, mode="WORLD", density=Non
         target, instance, spacing, seed, mode, density, scale_range, rotation, align, viewport_percent, name,
         tiling=tiling, pointtiles=pointtiles, uv_map=uv_map, keep_surface=keep_surface,
         max_instances=max_instances, force=force, weights=weights)
+    options = _options(target, masks, culling, display)
     rect, uv_name = _scatter_footprint(target, settings)
     _check_instance_limit(target, settings, rect)
     pt = _resolve_pointtiles(settings.pointtiles)
     _check_lattice_cells(target, settings, rect, pt)
     with _nothing_left_on_failure(target):
-        return _make_scatter(target, settings, pt, uv_name)
+        mod = _make_scatter(target, settings, pt, uv_name)
+        if options:
+            _write_options(target, mod, options)
+        return mod
+
+
+def _options(target, masks, culling, display) -> dict:
+    """The checked input values of add_scatter's ``masks``, ``culling`` and ``display`` dicts."""
+    out = {}
+    for what, value, fn in (("masks", masks, lambda kw: mask_inputs(target, **kw)),
+                            ("culling", culling, lambda kw: culling_inputs(**kw)),
+                            ("display", display, lambda kw: display_inputs(**kw))):
+        if value is None:
+            continue
+        if not isinstance(value, dict):
+            raise CornerTilesError(f"{what} must be a dict of keyword arguments, not {value!r}")
+        try:
+            out.update(fn(value))
+        except TypeError as exc:
+            raise CornerTilesError(f"{what}: {exc}") from None
+    return out
 
 
 def _scatter_footprint(target, settings: ScatterSettings):
@@ -619,4 +642,228 @@ def apply_scatter(obj, mod):
     for c in obj.users_collection or [bpy.context.scene.collection]:
         c.objects.link(out)
     remove_scatter(obj, mod)
+    return out
+
+
+# ----------------------------------------------------------------------------- masks, culling, display (#17)
+
+#: modifier input -> layer property (``addon.properties.CornerTilesScatterLayer``), for the inputs
+#: whose values the layer holds as they are (the enums and the camera are translated by ``layers``)
+LAYER_PROPS = {
+    "Use Slope Mask": "use_slope_mask", "Slope Min": "slope_min", "Slope Max": "slope_max",
+    "Slope Falloff": "slope_falloff",
+    "Use Altitude Mask": "use_altitude_mask", "Altitude Min": "altitude_min", "Altitude Max": "altitude_max",
+    "Altitude Falloff": "altitude_falloff",
+    "Use Facing Mask": "use_facing_mask", "Facing Direction": "facing_direction", "Facing Angle": "facing_angle",
+    "Facing Falloff": "facing_falloff",
+    "Use Proximity Mask": "use_proximity_mask", "Proximity Collection": "proximity_collection",
+    "Proximity Min": "proximity_min", "Proximity Max": "proximity_max", "Proximity Falloff": "proximity_falloff",
+    "Use Attribute Mask": "use_attribute_mask", "Mask Attribute": "mask_attribute",
+    "Mask to Scale": "mask_to_scale",
+    "Use Frustum Culling": "use_frustum_culling", "Use Distance Culling": "use_distance_culling",
+    "Frustum Margin": "frustum_margin", "Frustum Margin Fraction": "frustum_margin_fraction",
+    "Cull Distance": "cull_distance",
+    "Proxy Object": "proxy_object",
+}
+MASK_COMBINES = tuple(sn.MASK_COMBINE)
+DISPLAY_MODES = tuple(sn.DISPLAY_MODES)
+_BIG = 1e9  # the largest altitude / distance the API takes
+
+
+def _range(what, value, lo, hi, unit=""):
+    """(min, max, falloff) of a mask range given as (min, max) or (min, max, falloff)."""
+    try:
+        parts = [float(v) for v in value]
+    except (TypeError, ValueError):
+        raise CornerTilesError(f"{what} must be (min, max) or (min, max, falloff){unit}, not {value!r}") from None
+    if len(parts) == 2:
+        parts.append(0.0)
+    if len(parts) != 3 or not all(math.isfinite(v) for v in parts):
+        raise CornerTilesError(f"{what} must be (min, max) or (min, max, falloff){unit}, not {value!r}")
+    low, high, falloff = parts
+    if not (lo <= low <= high <= hi):
+        raise CornerTilesError(f"{what} must satisfy {lo:g} <= min <= max <= {hi:g}{unit}, not {value!r}")
+    if falloff < 0:
+        raise CornerTilesError(f"the falloff of {what} must be >= 0, not {falloff!r}")
+    return low, high, falloff
+
+
+def mask_inputs(target, *, combine="MULTIPLY", slope=None, altitude=None, facing=None, proximity=None,
+                attribute=None, scale=0.0) -> dict:
+    """The modifier input values of a layer's masks (checked; see :func:`set_layer_masks`)."""
+    combine = str(combine).upper()
+    if combine not in MASK_COMBINES:
+        raise CornerTilesError(f"unknown mask combine {combine!r}; use one of {', '.join(MASK_COMBINES)}")
+    out = {"Mask Combine": sn.MASK_COMBINE[combine], "Mask to Scale": _number("the mask scale", scale, 0.0, 1.0)}
+    out["Use Slope Mask"] = slope is not None
+    if slope is not None:
+        low, high, falloff = _range("the slope range (degrees)", slope, 0.0, 180.0, " in degrees")
+        out.update({"Slope Min": math.radians(low), "Slope Max": math.radians(high),
+                    "Slope Falloff": math.radians(min(falloff, 180.0))})
+    out["Use Altitude Mask"] = altitude is not None
+    if altitude is not None:
+        low, high, falloff = _range("the altitude range", altitude, -_BIG, _BIG, " (world Z)")
+        out.update({"Altitude Min": low, "Altitude Max": high, "Altitude Falloff": falloff})
+    out["Use Facing Mask"] = facing is not None
+    if facing is not None:
+        try:
+            direction, angle, *rest = facing
+            direction = tuple(float(v) for v in direction)
+            angle = float(angle)
+            falloff = float(rest[0]) if rest else 0.0
+        except (TypeError, ValueError):
+            raise CornerTilesError("facing must be (direction (x, y, z), angle in degrees[, falloff in degrees]), "
+                                   f"not {facing!r}") from None
+        if len(direction) != 3 or not math.hypot(*direction) > 0 or len(rest) > 1:
+            raise CornerTilesError(f"the facing direction must be a non-zero (x, y, z), not {facing!r}")
+        if not (0 <= angle <= 180) or not (0 <= falloff <= 180):
+            raise CornerTilesError(f"the facing angle and falloff must be from 0 to 180 degrees, not {facing!r}")
+        out.update({"Facing Direction": direction, "Facing Angle": math.radians(angle),
+                    "Facing Falloff": math.radians(falloff)})
+    out["Use Proximity Mask"] = proximity is not None
+    if proximity is not None:
+        try:
+            collection, *dist = proximity
+        except TypeError:
+            raise CornerTilesError(f"proximity must be (collection, min, max[, falloff]), not {proximity!r}") from None
+        if not isinstance(collection, bpy.types.Collection):
+            raise CornerTilesError(f"proximity needs a collection of objects or curves first, not {collection!r}")
+        low, high, falloff = _range("the proximity range", dist, 0.0, _BIG, " (world units)")
+        out.update({"Proximity Collection": collection, "Proximity Min": low, "Proximity Max": high,
+                    "Proximity Falloff": falloff})
+    out["Use Attribute Mask"] = attribute is not None
+    if attribute is not None:
+        name = str(attribute)
+        if name not in target.vertex_groups and target.data.attributes.get(name) is None:
+            raise CornerTilesError(f"the mesh of {target.name!r} has no vertex group or attribute named {name!r}")
+        out["Mask Attribute"] = name
+    return out
+
+
+def culling_inputs(*, frustum=False, distance=None, camera=None, margin=0.0, margin_fraction=0.0) -> dict:
+    """The modifier input values of a layer's camera culling (checked; see :func:`set_culling`)."""
+    if camera is not None and (not isinstance(camera, bpy.types.Object) or camera.type != "CAMERA"):
+        raise CornerTilesError(f"the culling camera must be a camera object or None (the scene camera), "
+                               f"not {getattr(camera, 'name', camera)!r}")
+    if not isinstance(frustum, bool):
+        raise CornerTilesError(f"frustum must be True or False, not {frustum!r}")
+    out = {"Use Frustum Culling": frustum, "Use Distance Culling": distance is not None,
+           "Use Scene Camera": camera is None, "Camera": camera,
+           "Frustum Margin": _number("the frustum margin", margin, 0.0, _BIG),
+           "Frustum Margin Fraction": _number("the frustum margin fraction", margin_fraction, 0.0, 10.0)}
+    if distance is not None:
+        out["Cull Distance"] = _number("the cull distance", distance, 0.0, _BIG)
+    return out
+
+
+def display_inputs(mode="FULL", proxy=None) -> dict:
+    """The modifier input values of a layer's viewport display (checked; see :func:`set_display`)."""
+    mode = str(mode).upper()
+    if mode not in DISPLAY_MODES:
+        raise CornerTilesError(f"unknown display {mode!r}; use one of {', '.join(DISPLAY_MODES)}")
+    if mode == "PROXY" and not isinstance(proxy, bpy.types.Object):
+        raise CornerTilesError(f"the PROXY display needs a proxy object, not {proxy!r}")
+    if proxy is not None and not isinstance(proxy, bpy.types.Object):
+        raise CornerTilesError(f"the proxy must be an object, not {proxy!r}")
+    return {"Display": sn.DISPLAY_MODES[mode], "Proxy Object": proxy}
+
+
+def _write_options(obj, mod, values: dict) -> None:
+    """Write checked input values into ``mod`` and (quietly) into its layer, if it has one."""
+    ids = _inputs(mod.node_group)
+    missing = [k for k in values if k not in ids]
+    if missing:
+        raise CornerTilesError(f"the scatter group of {mod.name!r} is from an older add-on and has no "
+                               f"{', '.join(missing)} input; re-add the scatter")
+    for key, value in values.items():
+        if value is None and key in ("Camera", "Proxy Object", "Proximity Collection"):
+            mod[ids[key]] = None
+        elif value is not None:
+            mod[ids[key]] = value
+    layer = next((ly for ly in getattr(getattr(obj, sn.schema.OBJECT_SCATTER, None), "layers", ())
+                  if ly.modifier == mod.name), None)
+    if layer is not None:
+        _store_options(layer, values)
+    obj.update_tag()
+
+
+def _store_options(layer, values: dict) -> None:
+    """Copy input values ``values`` ({input name: value}) into the layer's properties. The layer
+    names no modifier meanwhile, so its update callbacks push nothing (as in :func:`_add_layer`)."""
+    mod_name, layer.modifier = layer.modifier, ""
+    try:
+        for name, value in values.items():
+            prop = LAYER_PROPS.get(name)
+            if prop is not None:
+                setattr(layer, prop, value)
+        if "Mask Combine" in values:
+            layer.mask_combine = MASK_COMBINES[int(values["Mask Combine"])]
+        if "Display" in values:
+            layer.display = DISPLAY_MODES[int(values["Display"])]
+        if "Use Scene Camera" in values:
+            layer.cull_camera = None if values["Use Scene Camera"] else values.get("Camera")
+        layer.instance_count = -1
+    finally:
+        layer.modifier = mod_name
+
+
+def set_layer_masks(obj, mod, *, combine="MULTIPLY", slope=None, altitude=None, facing=None, proximity=None,
+                    attribute=None, scale=0.0):
+    """Set the masks of scatter ``mod`` on ``obj`` (every mask not given is switched off).
+
+    ``slope``: (min, max[, falloff]) in degrees from the surface normal to world +Z; ``altitude``:
+    (min, max[, falloff]) of world Z; ``facing``: ((x, y, z), angle[, falloff]) -- the normal
+    within ``angle`` degrees of the direction; ``proximity``: (collection, min, max[, falloff]),
+    the world distance to the nearest mesh or curve of the collection; ``attribute``: a vertex group
+    or float attribute of the target (clamped to 0..1). A range is 1 inside and falls linearly to 0
+    over ``falloff`` outside (0: a hard edge). ``combine`` ("MULTIPLY", "MIN", "MAX") joins the masks;
+    the result times the density is what a point's progressive rank must stay below, so a masked
+    region is thinned the way density thins it (still blue noise). ``scale`` in [0, 1] drives the
+    instance scale by the mask: scale x (1 + scale (mask - 1)). Returns ``mod``."""
+    _check_mod(obj, mod)
+    _write_options(obj, mod, mask_inputs(obj, combine=combine, slope=slope, altitude=altitude, facing=facing,
+                                         proximity=proximity, attribute=attribute, scale=scale))
+    return mod
+
+
+def set_culling(obj, mod, *, frustum=False, distance=None, camera=None, margin=0.0, margin_fraction=0.0):
+    """Set the camera culling of scatter ``mod`` on ``obj`` (viewport and render alike).
+
+    ``frustum``: delete the instances outside the camera's view, widened by ``margin`` world units
+    (measured sideways at the instance's depth; instances within ``margin`` of the camera stay) and
+    by ``margin_fraction`` of the view; ``distance``: delete those farther from the camera than this
+    (None: off). ``camera``: a camera object, or None for the scene camera (followed by the node
+    tree, also when it changes). The camera's projection (lens, sensor, shift, the scene's aspect)
+    is read by geometry nodes every frame, so animated cameras cull frame by frame and a saved file
+    culls the same without the add-on. A scene without camera culls nothing. Returns ``mod``."""
+    _check_mod(obj, mod)
+    values = culling_inputs(frustum=frustum, distance=distance, camera=camera, margin=margin,
+                            margin_fraction=margin_fraction)
+    if (frustum or distance is not None) and not has_camera_info():
+        warnings.warn("camera culling needs the Camera Info geometry node (Blender 5.0); this Blender keeps "
+                      "every instance", RuntimeWarning, stacklevel=2)
+    _write_options(obj, mod, values)
+    return mod
+
+
+def set_display(obj, mod, mode="FULL", proxy=None):
+    """Set how scatter ``mod`` shows in the viewport: "FULL", "BOUNDS" (the instance's bounding box
+    as wire edges; for a collection the box around all its children), "POINTS" (the points, radius
+    a tenth of the spacing) or "PROXY" (``proxy`` instanced instead). Renders always show FULL.
+    Returns ``mod``."""
+    _check_mod(obj, mod)
+    _write_options(obj, mod, display_inputs(mode, proxy))
+    return mod
+
+
+def scatter_options(obj, mod) -> dict:
+    """The masks, culling and display inputs of scatter ``mod`` as {input name: value}."""
+    _check_mod(obj, mod)
+    ids = _inputs(mod.node_group)
+    names = [n for n, *_ in sn.MASK_INPUTS + sn.CULL_INPUTS + sn.DISPLAY_INPUTS]
+    out = {}
+    for n in names:
+        if n in ids:
+            v = mod[ids[n]]
+            out[n] = tuple(v) if hasattr(v, "__len__") and not isinstance(v, str) else v
     return out

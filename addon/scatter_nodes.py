@@ -38,7 +38,7 @@ from ..core.formula import SEED_MAX_NODES
 from ..core.points.hexagonal import tile_side_factor
 from ..shader_nodes import schema
 from ..shader_nodes.builders import NodeBuilder, by_id
-from ..shader_nodes.compat import set_transform_matrix_mode, stable_id
+from ..shader_nodes.compat import active_camera, camera_nodes, set_transform_matrix_mode, stable_id
 from ..shader_nodes.ops import code_digest
 
 GROUP_PREFIX = schema.SCATTER_GROUP_PREFIX
@@ -74,6 +74,53 @@ INPUTS = (
 ) + tuple((f"Weight {k + 1}", "NodeSocketFloat", 1.0, {"min_value": 0.0}) for k in range(8))
 PICK_WEIGHTS = 8  # weighted picks for collections of up to this many children
 ROTATION_MODES = {"NONE": 0, "NORMAL": 1, "Z": 2}
+#: how the masks of a layer combine (the "Mask Combine" input)
+MASK_COMBINE = {"MULTIPLY": 0, "MIN": 1, "MAX": 2}
+#: viewport display of a layer (the "Display" input; renders always show FULL)
+DISPLAY_MODES = {"FULL": 0, "BOUNDS": 1, "POINTS": 2, "PROXY": 3}
+_ANGLE = {"subtype": "ANGLE"}
+_DIST = {"subtype": "DISTANCE"}
+# Masks, culling and display (issue #17), appended so the sockets above keep their identifiers.
+# Every default switches the feature off: a scatter without them evaluates as before.
+MASK_INPUTS = (
+    ("Mask Combine", "NodeSocketInt", 0, {"min_value": 0, "max_value": 2}),
+    ("Use Slope Mask", "NodeSocketBool", False, {}),
+    ("Slope Min", "NodeSocketFloat", 0.0, {"min_value": 0.0, "max_value": math.pi, **_ANGLE}),
+    ("Slope Max", "NodeSocketFloat", math.pi / 2, {"min_value": 0.0, "max_value": math.pi, **_ANGLE}),
+    ("Slope Falloff", "NodeSocketFloat", 0.0, {"min_value": 0.0, "max_value": math.pi, **_ANGLE}),
+    ("Use Altitude Mask", "NodeSocketBool", False, {}),
+    ("Altitude Min", "NodeSocketFloat", -1e4, _DIST),
+    ("Altitude Max", "NodeSocketFloat", 1e4, _DIST),
+    ("Altitude Falloff", "NodeSocketFloat", 0.0, {"min_value": 0.0, **_DIST}),
+    ("Use Facing Mask", "NodeSocketBool", False, {}),
+    ("Facing Direction", "NodeSocketVector", (0.0, 0.0, 1.0), {}),
+    ("Facing Angle", "NodeSocketFloat", math.pi / 4, {"min_value": 0.0, "max_value": math.pi, **_ANGLE}),
+    ("Facing Falloff", "NodeSocketFloat", 0.0, {"min_value": 0.0, "max_value": math.pi, **_ANGLE}),
+    ("Use Proximity Mask", "NodeSocketBool", False, {}),
+    ("Proximity Collection", "NodeSocketCollection", None, {}),
+    ("Proximity Min", "NodeSocketFloat", 0.0, {"min_value": 0.0, **_DIST}),
+    ("Proximity Max", "NodeSocketFloat", 10.0, {"min_value": 0.0, **_DIST}),
+    ("Proximity Falloff", "NodeSocketFloat", 0.0, {"min_value": 0.0, **_DIST}),
+    ("Use Attribute Mask", "NodeSocketBool", False, {}),
+    ("Mask Attribute", "NodeSocketString", "", {}),
+    ("Mask to Scale", "NodeSocketFloat", 0.0, {"min_value": 0.0, "max_value": 1.0, "subtype": "FACTOR"}),
+)
+CULL_INPUTS = (
+    ("Use Frustum Culling", "NodeSocketBool", False, {}),
+    ("Use Distance Culling", "NodeSocketBool", False, {}),
+    ("Use Scene Camera", "NodeSocketBool", True, {}),
+    ("Camera", "NodeSocketObject", None, {}),
+    ("Frustum Margin", "NodeSocketFloat", 0.0, {"min_value": 0.0, **_DIST}),
+    ("Frustum Margin Fraction", "NodeSocketFloat", 0.0, {"min_value": 0.0, "max_value": 10.0}),
+    ("Cull Distance", "NodeSocketFloat", 1000.0, {"min_value": 0.0, **_DIST}),
+)
+DISPLAY_INPUTS = (
+    ("Display", "NodeSocketInt", 0, {"min_value": 0, "max_value": 3}),
+    ("Proxy Object", "NodeSocketObject", None, {}),
+)
+INPUTS = INPUTS + MASK_INPUTS + CULL_INPUTS + DISPLAY_INPUTS
+#: the value a hard mask edge divides by (a falloff of 0 gives 0 or 1 but for 1e-9 of a unit)
+HARD_EDGE = 1e-9
 
 
 # ----------------------------------------------------------------------------- point-tile data
@@ -139,7 +186,8 @@ def scatter_builder_key() -> str:
     again, and with it the nested tile-index group."""
     from ..shader_nodes import lattice_nodes
 
-    return code_digest(_build, set_transform_matrix_mode, tile_side_factor, schema, lattice_nodes)
+    return code_digest(_build, set_transform_matrix_mode, camera_nodes, active_camera, tile_side_factor, schema,
+                       lattice_nodes)
 
 
 def tile_index_builder_key() -> str:
@@ -274,8 +322,10 @@ def _build(ng, pt, tiling, tiles_ob):
     on_surface = _project_down(builder, inputs, target, footprint, points)
     by_uv = _map_by_uv(builder, inputs, target, points)
     placed = builder.switch("GEOMETRY", inputs["UV Mode"], on_surface, by_uv)
-    kept = _thin_by_rank(builder, inputs, placed)
-    instances = _instances(builder, inputs, kept)
+    masked = _masks(builder, inputs, placed)
+    kept = _thin_by_rank(builder, inputs, masked)
+    visible = _cull(builder, inputs, kept)
+    instances = _instances(builder, inputs, visible)
     _output(builder, inputs, target, instances, group_out)
     builder.finish()
 
@@ -411,9 +461,17 @@ def _project_down(builder, inputs, target: _Target, footprint: _Footprint, point
                      builder.math("SUBTRACT", footprint.north, footprint.south))
     image = _image_density(builder, inputs, builder.combine(u, v, 0.0))
     density = builder.math("MULTIPLY", ray.outputs["Attribute"], image)
+    mask_ray = builder.node("GeometryNodeRaycast", data_type="FLOAT")
+    builder.link(target.geometry, mask_ray.inputs["Target Geometry"])
+    builder.link(_mask_attribute(builder, inputs), mask_ray.inputs["Attribute"])
+    builder.link(source, mask_ray.inputs["Source Position"])
+    mask_ray.inputs["Ray Direction"].default_value = (0.0, 0.0, -1.0)
+    builder.link(ray.inputs["Ray Length"].links[0].from_socket, mask_ray.inputs["Ray Length"])
+    # (a Switch: the second raycast runs only with an attribute mask)
+    attribute = builder.switch("FLOAT", inputs["Use Attribute Mask"], 1.0, mask_ray.outputs["Attribute"])
     # one raycast per point: capture everything it gives, then use the captured values
     return _place(builder, points, ray.outputs["Is Hit"], ray.outputs["Hit Position"], ray.outputs["Hit Normal"],
-                  density)
+                  density, attribute)
 
 
 def _map_by_uv(builder, inputs, target: _Target, points):
@@ -436,19 +494,165 @@ def _map_by_uv(builder, inputs, target: _Target, points):
     surface_density = sample_uv(inputs["Density"], "FLOAT")
     image = _image_density(builder, inputs, uv)
     density = builder.math("MULTIPLY", surface_density.outputs["Value"], image)
+    attribute = builder.switch("FLOAT", inputs["Use Attribute Mask"], 1.0,
+                               sample_uv(_mask_attribute(builder, inputs), "FLOAT").outputs["Value"])
     return _place(builder, points, position.outputs["Is Valid"], position.outputs["Value"],
-                  builder.vmath("NORMALIZE", normal.outputs["Value"]), density)
+                  builder.vmath("NORMALIZE", normal.outputs["Value"]), density, attribute)
+
+
+def _mask_attribute(builder, inputs):
+    """The target's attribute (or vertex group) named by the Mask Attribute input, as a float field."""
+    node = builder.node("GeometryNodeInputNamedAttribute", data_type="FLOAT")
+    builder.link(inputs["Mask Attribute"], node.inputs["Name"])
+    return node.outputs["Attribute"]
+
+
+def _clamp01(builder, value):
+    return builder.math("MINIMUM", builder.math("MAXIMUM", value, 0.0), 1.0)
+
+
+def _range_mask(builder, value, low, high, falloff):
+    """1 inside ``[low, high]``, falling linearly to 0 over ``falloff`` outside it (a hard 0/1 edge
+    for falloff 0): ``clamp(min(value - low, high - value) / falloff + 1, 0, 1)``."""
+    inside = builder.math("MINIMUM", builder.math("SUBTRACT", value, low), builder.math("SUBTRACT", high, value))
+    width = builder.math("MAXIMUM", falloff, HARD_EDGE)
+    return _clamp01(builder, builder.math("ADD", builder.math("DIVIDE", inside, width), 1.0))
+
+
+def _angle_to(builder, normal, direction):
+    """The angle (radians) between the unit ``normal`` and ``direction``."""
+    unit = builder.vmath("NORMALIZE", direction)
+    cosine = builder.math("MINIMUM", builder.math("MAXIMUM", builder.vmath("DOT_PRODUCT", normal, unit, out=1),
+                                                  -1.0), 1.0)
+    return builder.math("ARCCOSINE", cosine)
+
+
+def _proximity_distance(builder, inputs):
+    """Distance from the point to the nearest object of the Proximity Collection (world space):
+    faces of meshes, edges of meshes and of curves (converted to edges); 1e30 when there is none."""
+    collection = builder.node("GeometryNodeCollectionInfo", inputs["Proximity Collection"], False, False,
+                              transform_space="ORIGINAL")
+    real = builder.node("GeometryNodeRealizeInstances", collection.outputs[0])
+    curves = builder.node("GeometryNodeCurveToMesh", real.outputs[0])
+    join = builder.node("GeometryNodeJoinGeometry")
+    builder.link(curves.outputs[0], join.inputs[0])
+    builder.link(real.outputs[0], join.inputs[0])
+    position = builder.node("GeometryNodeInputPosition").outputs[0]
+    distances = []
+    for element, geometry in (("FACES", real.outputs[0]), ("EDGES", join.outputs[0]), ("POINTS", join.outputs[0])):
+        near = builder.node("GeometryNodeProximity", target_element=element)
+        builder.link(geometry, near.inputs[0])
+        builder.link(position, by_id(near.inputs, "Source Position") if _has_id(near.inputs, "Source Position")
+                     else near.inputs["Sample Position"])
+        valid = near.outputs.get("Is Valid")
+        distance = near.outputs["Distance"]
+        distances.append(distance if valid is None else builder.switch("FLOAT", valid, 1e30, distance))
+    return builder.math("MINIMUM", builder.math("MINIMUM", distances[0], distances[1]), distances[2])
+
+
+def _has_id(sockets, identifier):
+    return any(s.identifier == identifier for s in sockets)
+
+
+def _masks(builder, inputs, placed):
+    """Masks (issue #17): slope, altitude, facing, distance to objects, a named attribute, combined
+    by Mask Combine (multiply / min / max), times the density, stored as ``ct_mask``. Without any
+    mask ``ct_mask`` is the density itself (a Switch: the mask nodes are not evaluated)."""
+    builder.column()
+    normal = builder.named(schema.ATTR_NORMAL, "FLOAT_VECTOR")
+    position = builder.node("GeometryNodeInputPosition").outputs[0]
+    altitude = builder.xyz(position)[2]
+    slope = _range_mask(builder, _angle_to(builder, normal, (0.0, 0.0, 1.0)), inputs["Slope Min"],
+                        inputs["Slope Max"], inputs["Slope Falloff"])
+    height = _range_mask(builder, altitude, inputs["Altitude Min"], inputs["Altitude Max"],
+                         inputs["Altitude Falloff"])
+    facing = _range_mask(builder, _angle_to(builder, normal, inputs["Facing Direction"]), -1.0,
+                         inputs["Facing Angle"], inputs["Facing Falloff"])
+    near = _range_mask(builder, _proximity_distance(builder, inputs), inputs["Proximity Min"],
+                       inputs["Proximity Max"], inputs["Proximity Falloff"])
+    attribute = _clamp01(builder, builder.named(schema.ATTR_MASK_ATTRIBUTE))
+    masks = ((inputs["Use Slope Mask"], slope), (inputs["Use Altitude Mask"], height),
+             (inputs["Use Facing Mask"], facing), (inputs["Use Proximity Mask"], near),
+             (inputs["Use Attribute Mask"], attribute))
+    builder.column()
+    product = minimum = maximum = None
+    for use, value in masks:
+        one = builder.switch("FLOAT", use, 1.0, value)  # a mask that is off: 1 for multiply and min
+        zero = builder.switch("FLOAT", use, 0.0, value)  # and 0 for max
+        product = one if product is None else builder.math("MULTIPLY", product, one)
+        minimum = one if minimum is None else builder.math("MINIMUM", minimum, one)
+        maximum = zero if maximum is None else builder.math("MAXIMUM", maximum, zero)
+    combine = builder.node("GeometryNodeIndexSwitch", data_type="FLOAT")
+    builder.link(inputs["Mask Combine"], combine.inputs["Index"])
+    _index_items(combine, 3)
+    for k, value in enumerate((product, minimum, maximum)):
+        builder.link(value, combine.inputs[k + 1])
+    any_mask = None
+    for use, _ in masks:
+        any_mask = use if any_mask is None else builder.boolean("OR", any_mask, use)
+    density = builder.named(schema.ATTR_DENSITY)
+    value = builder.switch("FLOAT", any_mask, density, builder.math("MULTIPLY", density, combine.outputs[0]))
+    return builder.store(placed, schema.ATTR_MASK, value, "FLOAT")
 
 
 def _thin_by_rank(builder, inputs, placed):
-    """Step 5, last part: keep ``rank < density`` (times the viewport fraction in the viewport)."""
+    """Step 5, last part: keep ``rank < mask`` (the density times the masks; times the viewport
+    fraction in the viewport)."""
     builder.column()
     viewport = builder.switch("FLOAT", builder.node("GeometryNodeIsViewport").outputs[0], 1.0,
                               builder.math("MULTIPLY", inputs["Viewport Percent"], 0.01))
     keep = builder.compare("LESS_THAN", builder.named(ATTR_RANK),
-                           builder.math("MULTIPLY", builder.named(schema.ATTR_DENSITY), viewport))
+                           builder.math("MULTIPLY", builder.named(schema.ATTR_MASK), viewport))
     return builder.node("GeometryNodeDeleteGeometry", placed, builder.boolean("NOT", keep),
                         domain="POINT").outputs[0]
+
+
+def _cull(builder, inputs, points):
+    """Camera culling (issue #17), in the viewport and at render: delete the points outside the
+    camera's view (its frustum widened by Frustum Margin, in world units measured sideways at the
+    point's depth, and by Frustum Margin Fraction of the view) and those farther from the camera
+    than Cull Distance. The camera: the scene's active camera (Use Scene Camera), else the Camera
+    input; Object Info and Camera Info evaluate per frame, so an animated camera culls frame by
+    frame. Without a camera nothing is culled. Off (the default), the points pass untouched."""
+    builder.column()
+    chosen = camera_nodes(builder, inputs["Camera"])
+    active = camera_nodes(builder, active_camera(builder))
+    use_scene = inputs["Use Scene Camera"]
+    transform = builder.switch("MATRIX", use_scene, chosen.transform, active.transform)
+    location = builder.switch("VECTOR", use_scene, chosen.location, active.location)
+    projection = builder.switch("MATRIX", use_scene, chosen.projection, active.projection)
+    has_camera = builder.switch("BOOLEAN", use_scene, chosen.valid, active.valid)
+    position = builder.node("GeometryNodeInputPosition").outputs[0]
+    view = builder.node("FunctionNodeInvertMatrix", transform).outputs["Matrix"]
+    local = builder.node("FunctionNodeTransformPoint", position, view).outputs[0]
+    cx, cy, cz = builder.xyz(local)
+    p = builder.node("FunctionNodeSeparateMatrix", projection).outputs
+
+    def row(r):  # clip coordinate r = P[r] . (cx, cy, cz, 1)
+        terms = [builder.math("MULTIPLY", p[f"Column {c + 1} Row {r + 1}"], v) for c, v in enumerate((cx, cy, cz))]
+        return builder.math("ADD", builder.math("ADD", terms[0], terms[1]),
+                            builder.math("ADD", terms[2], p[f"Column 4 Row {r + 1}"]))
+
+    clip_x, clip_y, clip_w = row(0), row(1), row(3)
+    reach = builder.math("MULTIPLY", clip_w, builder.math("ADD", inputs["Frustum Margin Fraction"], 1.0))
+    margin = inputs["Frustum Margin"]
+
+    def within(clip, scale):  # |clip| <= (1 + f) w + margin * |P[r][r]|
+        limit = builder.math("ADD", reach, builder.math("MULTIPLY", margin, builder.math("ABSOLUTE", scale)))
+        return builder.compare("LESS_EQUAL", builder.math("ABSOLUTE", clip), limit)
+
+    distance = builder.vmath("DISTANCE", position, location, out=1)
+    in_view = builder.boolean("AND", builder.compare("GREATER_THAN", clip_w, 0.0),
+                              builder.boolean("AND", within(clip_x, p["Column 1 Row 1"]),
+                                              within(clip_y, p["Column 2 Row 2"])))
+    in_view = builder.boolean("OR", in_view, builder.compare("LESS_EQUAL", distance, margin))
+    out_of_view = builder.boolean("AND", inputs["Use Frustum Culling"], builder.boolean("NOT", in_view))
+    too_far = builder.boolean("AND", inputs["Use Distance Culling"],
+                              builder.compare("GREATER_THAN", distance, inputs["Cull Distance"]))
+    cull = builder.boolean("AND", has_camera, builder.boolean("OR", out_of_view, too_far))
+    culled = builder.node("GeometryNodeDeleteGeometry", points, cull, domain="POINT").outputs[0]
+    use = builder.boolean("OR", inputs["Use Frustum Culling"], inputs["Use Distance Culling"])
+    return builder.switch("GEOMETRY", use, points, culled)
 
 
 def _instances(builder, inputs, points):
@@ -466,14 +670,42 @@ def _instances(builder, inputs, points):
     random_angle = _random_value(builder, "FLOAT", point_id, inputs["Seed"], 1, 0.0, 2.0 * math.pi)
     random_pick = _random_value(builder, "INT", point_id, inputs["Seed"], 2, 0, 1 << 30)
     rotation = _rotation(builder, inputs, random_angle)
-    on_points = builder.node("GeometryNodeInstanceOnPoints", points, True, instance)
-    builder.link(inputs["Use Collection"], on_points.inputs["Pick Instance"])
+    display = _display(builder, inputs)
+    shown = builder.node("GeometryNodeIndexSwitch", data_type="GEOMETRY")
+    builder.link(display, shown.inputs["Index"])
+    _index_items(shown, 4)
+    bounds = builder.node("GeometryNodeBoundBox", instance)
+    proxy = builder.node("GeometryNodeObjectInfo", inputs["Proxy Object"], True, transform_space="ORIGINAL")
+    for k, geometry in enumerate((instance, builder.node("GeometryNodeMeshToCurve", bounds.outputs[0]).outputs[0],
+                                  None, proxy.outputs["Geometry"])):
+        if geometry is not None:
+            builder.link(geometry, shown.inputs[k + 1])
+    full = builder.compare("EQUAL", display, 0.0)
+    # mask to scale: the scale times 1 + s (mask - 1) (exactly 1 for s = 0)
+    by_mask = builder.math("ADD", builder.math("MULTIPLY", inputs["Mask to Scale"],
+                                               builder.math("SUBTRACT", builder.named(schema.ATTR_MASK), 1.0)), 1.0)
+    on_points = builder.node("GeometryNodeInstanceOnPoints", points, True, shown.outputs[0])
+    builder.link(builder.boolean("AND", inputs["Use Collection"], full), on_points.inputs["Pick Instance"])
     builder.link(_weighted_pick(builder, inputs, collection_info.outputs[0], point_id,
                                 random_pick),
                  on_points.inputs["Instance Index"])
     builder.link(rotation, on_points.inputs["Rotation"])
-    builder.link(random_scale, on_points.inputs["Scale"])
-    return on_points.outputs[0]
+    builder.link(builder.math("MULTIPLY", random_scale, by_mask), on_points.inputs["Scale"])
+    # points display: the points themselves, a tenth of the spacing in radius
+    dots = builder.node("GeometryNodeSetPointRadius", points, True, builder.math("MULTIPLY", inputs["Spacing"], 0.1))
+    return builder.switch("GEOMETRY", builder.compare("EQUAL", display, float(DISPLAY_MODES["POINTS"])),
+                          on_points.outputs[0], dots.outputs[0])
+
+
+def _index_items(node, count):
+    """Give an Index Switch ``count`` items (its inputs end with a virtual ``__extend__`` socket)."""
+    while len([s for s in node.inputs if s.name != "Index" and s.identifier != "__extend__"]) < count:
+        node.index_switch_items.new()
+
+
+def _display(builder, inputs):
+    """The display mode in effect: the Display input in the viewport, FULL (0) at render."""
+    return builder.switch("INT", builder.node("GeometryNodeIsViewport").outputs[0], 0, inputs["Display"])
 
 
 def _random_value(builder, data_type, point_id, seed, seed_offset, minimum, maximum):
@@ -519,20 +751,22 @@ def _output(builder, inputs, target: _Target, instances, group_out):
     builder.link(join.outputs[0], group_out.inputs["Geometry"])
 
 
-def _place(builder, points, valid, position, normal, density):
-    """Capture (valid, position, normal, density) on ``points`` at once, drop the invalid, move the rest."""
+def _place(builder, points, valid, position, normal, density, attribute):
+    """Capture (valid, position, normal, density, mask attribute) on ``points`` at once, drop the
+    invalid, move the rest."""
     capture = builder.node("GeometryNodeCaptureAttribute", domain="POINT")
     for data_type, name in (("BOOLEAN", "valid"), ("VECTOR", "position"), ("VECTOR", "normal"),
-                            ("FLOAT", "density")):
+                            ("FLOAT", "density"), ("FLOAT", "attribute")):
         capture.capture_items.new(data_type, name)
     builder.link(points, capture.inputs["Geometry"])
     values = [s for s in capture.inputs if s.type not in ("GEOMETRY", "CUSTOM")]
     captured = [s for s in capture.outputs if s.type not in ("GEOMETRY", "CUSTOM")]
-    for socket, value in zip(values, (valid, position, normal, density)):
+    for socket, value in zip(values, (valid, position, normal, density, attribute)):
         builder.link(value, socket)
     geometry = builder.node("GeometryNodeDeleteGeometry", capture.outputs["Geometry"],
                             builder.boolean("NOT", captured[0]), domain="POINT").outputs[0]
     geometry = builder.store(geometry, schema.ATTR_DENSITY, captured[3], "FLOAT")
+    geometry = builder.store(geometry, schema.ATTR_MASK_ATTRIBUTE, captured[4], "FLOAT")
     geometry = builder.store(geometry, schema.ATTR_NORMAL, captured[2], "FLOAT_VECTOR")
     return builder.node("GeometryNodeSetPosition", geometry, True, captured[1]).outputs[0]
 

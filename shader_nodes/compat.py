@@ -16,11 +16,17 @@ Differences handled here (found by building and evaluating every tree on 4.2.23,
 * **Integer Math** exists from 4.3 on: not used; exact integer sums are made with Math nodes.
 * **Evaluated geometry from Python** (``Object.evaluated_geometry()``, ``bpy.types.GeometrySet``)
   exists from 4.3 on; before, instances are read from the depsgraph's object instances.
+* **Camera Info** (``GeometryNodeCameraInfo``: projection matrix, focal length, orthographic) is
+  what camera culling reads (:func:`camera_nodes`); on a Blender without it the scatter's culling
+  keeps every point (``has_camera_info`` says which, the API warns). The **Active Camera** input
+  node (the scene camera, followed per frame) is used where it exists (:func:`active_camera`).
 * **Data-block names**: at most 63 bytes before 5.0 (255 from 5.0). Names are fitted to 63 bytes on
   every version (:mod:`shader_nodes.names`), so a file looks the same in each.
 """
 
 from __future__ import annotations
+
+from typing import NamedTuple
 
 ID_BITS_RANDOM_VALUE_MAX = (1 << 24) - 1  # the largest per-instance id on 4.2 (see stable_id)
 NAME_LIMIT_BYTES = 63  # the shortest data-block name limit of the supported versions (4.x)
@@ -84,6 +90,45 @@ def stable_id(b, i, j, k):
             b.link(out, r.inputs["Seed"])
         out = next(s for s in r.outputs if s.identifier == "Value_002")
     return out
+
+
+def has_camera_info() -> bool:
+    """Whether geometry nodes can read a camera's projection (the Camera Info node)."""
+    return has_node_type("GeometryNodeCameraInfo") and has_node_type("GeometryNodeInputActiveCamera")
+
+
+def active_camera(b):
+    """The scene's active camera as an Object socket (Active Camera node), or None where the node is
+    missing. ``b`` is a :class:`shader_nodes.builders.NodeBuilder`."""
+    if not has_node_type("GeometryNodeInputActiveCamera"):
+        return None
+    return b.node("GeometryNodeInputActiveCamera").outputs[0]
+
+
+class CameraSockets(NamedTuple):
+    """What culling reads of a camera: world transform and location, projection matrix (Blender's,
+    with the scene's aspect and the lens shift), and whether there is a camera at all."""
+
+    transform: object
+    location: object
+    projection: object
+    valid: object
+
+
+def camera_nodes(b, camera) -> CameraSockets:
+    """The :class:`CameraSockets` of the Object socket ``camera`` (None: no camera). An empty input
+    (or an object that is no camera) gives ``valid`` False: Camera Info then reports a focal length
+    and an orthographic scale of 0. Without Camera Info (older Blender) ``valid`` is False always."""
+    info = b.node("GeometryNodeObjectInfo", transform_space="ORIGINAL")
+    if camera is not None:
+        b.link(camera, info.inputs["Object"])
+    if camera is None or not has_camera_info():
+        identity = b.node("FunctionNodeCombineMatrix").outputs[0]
+        return CameraSockets(info.outputs["Transform"], info.outputs["Location"], identity, False)
+    data = b.node("GeometryNodeCameraInfo", camera)
+    lens = b.math("ADD", data.outputs["Focal Length"], data.outputs["Orthographic Scale"])
+    return CameraSockets(info.outputs["Transform"], info.outputs["Location"], data.outputs["Projection Matrix"],
+                         b.compare("GREATER_THAN", lens, 0.0))
 
 
 def has_evaluated_geometry(obj) -> bool:

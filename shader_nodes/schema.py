@@ -99,6 +99,8 @@ ATTR_COUNT = "ct_tile_count"     # int, vertex t < C^4: number of points of tile
 ATTR_ID = "id"                   # int on the instances: the stable id hash(i, j, k)
 ATTR_NORMAL = "ct_normal"        # float vector, stored while the group evaluates: the surface normal
 ATTR_DENSITY = "ct_density"      # float, stored while the group evaluates: the density at the point
+ATTR_MASK = "ct_mask"            # float on the instances: density x combined masks (what the rank is kept below)
+ATTR_MASK_ATTRIBUTE = "ct_mask_attribute"  # float, stored while the group evaluates: the Mask Attribute there
 #: shader_nodes.compat's instance probe: a temporary group and attribute, removed after each read
 PROBE_GROUP = "CT Instance Probe (temporary)"
 ATTR_PROBE_TRANSFORM = "ct_probe_transform"
