@@ -19,6 +19,9 @@
   source of a tiling node (a map-based node is switched to the group for the new seed);
 * :func:`add_scatter`, :func:`apply_scatter`, :func:`remove_scatter`, :func:`scatter_instance_count`
   -- the geometry-nodes scatter (``addon.scatter``, re-exported here);
+* :func:`set_layer_masks`, :func:`set_culling`, :func:`set_display`, :func:`scatter_options` -- a
+  scatter's masks (slope, altitude, facing, distance to objects, attribute), camera culling and
+  viewport display (also ``add_scatter(masks=..., culling=..., display=...)``);
 * :func:`export_scatter_transforms` -- the evaluated instances of an object as rows
   (x, y, z, rotation, scale, id);
 * :func:`image_to_array` -- a ``bpy`` image's pixels as the stored values (uint8 or uint16);
@@ -52,7 +55,8 @@ from .tilesets import (CancelFn, ProgressFn, build_tileset, default_tileset_dir,
 
 __all__ = ["CornerTilesError", "EXPORT_DTYPE", "add_scatter", "add_tiling_material", "apply_scatter",
            "build_tileset", "export_scatter_transforms", "image_to_array", "probability_map", "remove_scatter",
-           "scatter_instance_count", "tiling_group", "tiling_node_settings", "update_tiling_node"]
+           "scatter_instance_count", "scatter_options", "set_culling", "set_display", "set_layer_masks",
+           "tiling_group", "tiling_node_settings", "update_tiling_node"]
 
 
 # ----------------------------------------------------------------------------- scatter (re-exports)
@@ -87,3 +91,23 @@ def remove_scatter(obj: "bpy.types.Object", mod: Any = None, *args: Any, **kwarg
 def scatter_instance_count(obj: "bpy.types.Object", *args: Any, **kwargs: Any) -> int:
     """Number of instances a scatter on ``obj`` makes (see ``addon.scatter.scatter_instance_count``)."""
     return _scatter().scatter_instance_count(obj, *args, **kwargs)
+
+
+def set_layer_masks(obj: "bpy.types.Object", mod: "bpy.types.NodesModifier", **kwargs: Any) -> Any:
+    """Set the masks of a scatter (see ``addon.scatter.set_layer_masks``; masks not given are off)."""
+    return _scatter().set_layer_masks(obj, mod, **kwargs)
+
+
+def set_culling(obj: "bpy.types.Object", mod: "bpy.types.NodesModifier", **kwargs: Any) -> Any:
+    """Set the camera culling of a scatter (see ``addon.scatter.set_culling``)."""
+    return _scatter().set_culling(obj, mod, **kwargs)
+
+
+def set_display(obj: "bpy.types.Object", mod: "bpy.types.NodesModifier", *args: Any, **kwargs: Any) -> Any:
+    """Set the viewport display of a scatter (see ``addon.scatter.set_display``)."""
+    return _scatter().set_display(obj, mod, *args, **kwargs)
+
+
+def scatter_options(obj: "bpy.types.Object", mod: "bpy.types.NodesModifier") -> dict:
+    """The masks, culling and display inputs of a scatter (see ``addon.scatter.scatter_options``)."""
+    return _scatter().scatter_options(obj, mod)

@@ -132,6 +132,15 @@ def layer_count(ob, layer):
     return n, False, n is not None and n > limit
 
 
+_OPTION_TOGGLES = ("use_slope_mask", "use_altitude_mask", "use_facing_mask", "use_proximity_mask",
+                   "use_attribute_mask", "use_frustum_culling", "use_distance_culling")
+
+
+def has_masks_or_culling(layer) -> bool:
+    """Whether a mask or culling is on (the estimate then counts more than the scatter makes)."""
+    return any(getattr(layer, t) for t in _OPTION_TOGGLES)
+
+
 def count_layer(ob, layer) -> int | None:
     """Evaluate and store the layer's instance count (not from a draw callback)."""
     mod = layer_modifier(ob, layer)
@@ -189,6 +198,8 @@ def empty_reason(ob, layer) -> str:
         return "No instances: Density is 0"
     if layer.viewport_percentage <= 0.0:
         return "No instances in the viewport: Viewport Display is 0% (renders keep them)"
+    if has_masks_or_culling(layer):
+        return "No instances: the masks or the camera culling remove them all (check their ranges)"
     rect = _footprint(ob, layer)
     if rect is not None:
         w, h = rect[2] - rect[0], rect[3] - rect[1]

@@ -29,7 +29,7 @@ from ..core.errors import CornerTilesError
 from ..core.formula import mode_name
 from ..shader_nodes.schema import OBJECT_SCATTER
 from .layers import count_layer, layer_modifier, quiet
-from .layers import empty_reason, layer_count  # noqa: F401  (for the panels, which import operators only)
+from .layers import empty_reason, has_masks_or_culling, layer_count  # noqa: F401  (for the panels)
 from .messages import report_error
 
 

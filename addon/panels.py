@@ -277,6 +277,7 @@ class CORNER_TILES_PT_scatter(bpy.types.Panel):
         col.prop(layer, "rotation")
         col.prop(layer, "align_to_normal")
         col.prop(layer, "viewport_percentage")
+        _draw_layer_options(layout, context, ob, layer)
 
         count, exact, over = operators_scatter.layer_count(ob, layer)
         box = layout.box()
@@ -288,6 +289,8 @@ class CORNER_TILES_PT_scatter(bpy.types.Panel):
         else:
             row.label(text=f"Instances: about {count:,}", icon="OUTLINER_OB_POINTCLOUD")
         row.operator("corner_tiles.scatter_count", text="", icon="FILE_REFRESH")
+        if not exact and count is not None and operators_scatter.has_masks_or_culling(layer):
+            box.label(text="(estimate before masks and culling: refresh to count)", icon="INFO")
         if layer.status:  # the last edit was refused (too many instances): say why
             warn = box.row()
             warn.alert = True
@@ -299,6 +302,65 @@ class CORNER_TILES_PT_scatter(bpy.types.Panel):
             warn.alert = True
             warn.label(text=f"Above the limit of {st.instance_limit:,}: increase the spacing", icon="ERROR")
         box.prop(st, "instance_limit")
+
+
+def _sub_panel(layout, show: str, title: str, layer, toggles=()):
+    """A collapsible section (the layer's ``show`` property opens it, closed by default); its body,
+    or None when closed. The header says how many of ``toggles`` are on."""
+    box = layout.box()
+    on = sum(bool(getattr(layer, t)) for t in toggles)
+    opened = bool(getattr(layer, show))
+    box.prop(layer, show, text=f"{title} ({on} on)" if toggles else title, emboss=False,
+             icon="DOWNARROW_HLT" if opened else "RIGHTARROW")
+    return box if opened else None
+
+
+def _range_rows(col, layer, use: str, names, extra=()):
+    col.prop(layer, use)
+    sub = col.column(align=True)
+    sub.active = bool(getattr(layer, use))
+    for name in extra:
+        sub.prop(layer, name)
+    for name in names:
+        sub.prop(layer, name)
+
+
+def _draw_layer_options(layout, context, ob, layer):
+    """Masks, culling and display of the active layer (issue #17), each a closed section."""
+    body = _sub_panel(layout, "show_masks", "Masks", layer,
+                      ("use_slope_mask", "use_altitude_mask", "use_facing_mask", "use_proximity_mask",
+                       "use_attribute_mask"))
+    if body is not None:
+        col = _property_column(body)
+        col.prop(layer, "mask_combine")
+        _range_rows(col, layer, "use_slope_mask", ("slope_min", "slope_max", "slope_falloff"))
+        _range_rows(col, layer, "use_altitude_mask", ("altitude_min", "altitude_max", "altitude_falloff"))
+        _range_rows(col, layer, "use_facing_mask", ("facing_angle", "facing_falloff"), ("facing_direction",))
+        _range_rows(col, layer, "use_proximity_mask", ("proximity_min", "proximity_max", "proximity_falloff"),
+                    ("proximity_collection",))
+        col.prop(layer, "use_attribute_mask")
+        sub = col.column()
+        sub.active = layer.use_attribute_mask
+        sub.prop_search(layer, "mask_attribute", ob, "vertex_groups", text="Vertex Group")
+        col.prop(layer, "mask_to_scale")
+    body = _sub_panel(layout, "show_culling", "Camera Culling", layer,
+                      ("use_frustum_culling", "use_distance_culling"))
+    if body is not None:
+        col = _property_column(body)
+        col.prop(layer, "cull_camera", text="Camera")
+        if layer.cull_camera is None:
+            cam = context.scene.camera
+            col.label(text=f"Scene camera: {cam.name}" if cam else "The scene has no camera: nothing is culled",
+                      icon="CAMERA_DATA" if cam else "INFO")
+        _range_rows(col, layer, "use_frustum_culling", ("frustum_margin", "frustum_margin_fraction"))
+        _range_rows(col, layer, "use_distance_culling", ("cull_distance",))
+    body = _sub_panel(layout, "show_display", "Viewport Display", layer)
+    if body is not None:
+        col = _property_column(body)
+        col.prop(layer, "display")
+        if layer.display == "PROXY":
+            col.prop(layer, "proxy_object")
+        col.label(text="Renders always show the instances", icon="RENDER_STILL")
 
 
 CLASSES = (

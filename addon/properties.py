@@ -310,6 +310,10 @@ class CornerTilesScatterLayer(bpy.types.PropertyGroup):
                ("PROXY", "Proxy", "Another (lighter) object in their place")),
         default="FULL", description="How the layer shows in the viewport (renders always show the instances)")
     proxy_object: PointerProperty(update=_layer_update, name="Proxy", type=bpy.types.Object)
+    # which of the panel's sections are open (UI state only)
+    show_masks: BoolProperty(name="Masks", default=False, description="Show the layer's masks")
+    show_culling: BoolProperty(name="Camera Culling", default=False, description="Show the layer's camera culling")
+    show_display: BoolProperty(name="Viewport Display", default=False, description="Show the layer's viewport display")
 
 
 class CornerTilesScatterSettings(bpy.types.PropertyGroup):

@@ -33,7 +33,7 @@ import bpy
 from ..core import validate
 from ..core.errors import CornerTilesError
 from ..core.points.hexagonal import expected_points, tile_side_factor
-from ..shader_nodes.compat import evaluated_instance_count, has_camera_info
+from ..shader_nodes.compat import evaluated_instance_count, evaluated_point_count, has_camera_info
 from ..shader_nodes.ops import nested_groups, remove_unused_groups
 from . import scatter_nodes as sn
 from .limits import check_spacing
@@ -578,14 +578,22 @@ def _evaluated_instances(obj, mod):
         dg = bpy.context.evaluated_depsgraph_get()
         dg.update()
         n = evaluated_instance_count(obj, dg)
+        if _display_mode(mod) == "POINTS":  # the viewport shows the points, not instances
+            n += evaluated_point_count(obj, dg)
     finally:
         for m in muted:
             m.show_viewport = True
     return n
 
 
+def _display_mode(mod) -> str:
+    ident = _inputs(mod.node_group).get("Display")
+    return DISPLAY_MODES[int(mod[ident])] if ident is not None else "FULL"
+
+
 def scatter_instance_count(obj, mod) -> int:
-    """Number of instances scatter modifier ``mod`` makes on ``obj`` (evaluated in the viewport depsgraph)."""
+    """Number of instances scatter modifier ``mod`` makes on ``obj`` (evaluated in the viewport depsgraph;
+    with the POINTS display, the points it shows)."""
     _check_mod(obj, mod)
     if not mod.show_viewport:
         return 0

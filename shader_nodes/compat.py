@@ -148,6 +148,18 @@ def evaluated_instance_count(obj, depsgraph) -> int:
     return len(_probe_instances(obj, ())[0])
 
 
+def evaluated_point_count(obj, depsgraph) -> int:
+    """Number of points in the evaluated ``obj``'s own point cloud (4.3+; 0 before)."""
+    ev = obj.evaluated_get(depsgraph)
+    if not has_evaluated_geometry(ev):
+        return 0
+    gs = ev.evaluated_geometry()
+    pc = gs.pointcloud
+    n = 0 if pc is None else len(pc.points)
+    del pc, gs
+    return n
+
+
 PROBE_GROUP = "CT Instance Probe (temporary)"
 _PROBE_TRANSFORM = "ct_probe_transform"
 

@@ -231,3 +231,75 @@ def test_panel_estimate_reads_the_mesh_once_and_follows_edits(scene, monkeypatch
     again = ops.estimate(ob, layer)
     assert again == sc.estimate_count(ob, layer.spacing, layer.density)
     assert 3.5 * first < again < 4.5 * first
+
+
+def test_masks_culling_display_edit_the_modifier_with_undo(scene):
+    """The layer's mask, culling and display settings (all off by default) are pushed into the
+    modifier, undo restores both, and the panel draws every section."""
+    import math
+
+    bpy, addon = scene
+    assert bpy.ops.corner_tiles.scatter_add("EXEC_DEFAULT", True, tiling=FAST) == {"FINISHED"}
+    ground = bpy.data.objects["ground"]
+    layer = ground.corner_tiles_scatter.layers[0]
+    mod = ground.modifiers[layer.modifier]
+    n_full = layer.instance_count
+    assert not addon.layers.has_masks_or_culling(layer) and layer.display == "FULL"
+    for name in ("Use Slope Mask", "Use Altitude Mask", "Use Facing Mask", "Use Proximity Mask",
+                 "Use Attribute Mask", "Use Frustum Culling", "Use Distance Culling"):
+        assert _input(mod, name) is False or _input(mod, name) == 0, name
+    assert _input(mod, "Display") == 0 and _input(mod, "Use Scene Camera")
+    bpy.ops.ed.undo_push(message="before masks")
+    layer.use_altitude_mask = True
+    layer.altitude_min, layer.altitude_max = 1.0, 2.0  # the grid lies at z = 0: nothing is kept
+    layer.display = "POINTS"
+    assert _input(mod, "Use Altitude Mask") and _input(mod, "Altitude Max") == pytest.approx(2.0)
+    assert _input(mod, "Display") == 2
+    assert layer.instance_count == -1
+    assert bpy.ops.corner_tiles.scatter_count("EXEC_DEFAULT", True) == {"FINISHED"}
+    assert layer.instance_count == 0
+    assert "masks or the camera culling" in addon.layers.empty_reason(ground, layer)
+    layer.altitude_falloff = 2.0  # mask 0.5 at z = 0: about half, shown as points
+    layer.slope_max = math.radians(10)
+    assert bpy.ops.corner_tiles.scatter_count("EXEC_DEFAULT", True) == {"FINISHED"}
+    assert 0.35 * n_full < layer.instance_count < 0.65 * n_full
+    bpy.ops.ed.undo_push(message="masks set")
+
+    def current():
+        ob = bpy.data.objects["ground"]
+        return ob, ob.corner_tiles_scatter.layers[0], ob.modifiers[ob.corner_tiles_scatter.layers[0].modifier]
+
+    for _ in range(3):  # the two counts, then the edits themselves
+        bpy.ops.ed.undo()
+    ground, layer, mod = current()
+    assert not layer.use_altitude_mask and not _input(mod, "Use Altitude Mask") and _input(mod, "Display") == 0
+    for _ in range(3):
+        bpy.ops.ed.redo()
+    ground, layer, mod = current()
+    assert layer.use_altitude_mask and _input(mod, "Altitude Falloff") == pytest.approx(2.0)
+    assert layer.display == "POINTS" and _input(mod, "Display") == 2
+
+    # the API keeps the layer in step; the panel draws the open sections
+    cam = bpy.data.objects.new("cam", bpy.data.cameras.new("cam"))
+    bpy.context.scene.collection.objects.link(cam)
+    addon.api.set_culling(ground, mod, frustum=True, camera=cam, margin=1.5)
+    addon.api.set_layer_masks(ground, mod, slope=(0, 30, 5), combine="MAX")
+    addon.api.set_display(ground, mod, "BOUNDS")
+    assert layer.use_frustum_culling and layer.cull_camera == cam and layer.frustum_margin == pytest.approx(1.5)
+    assert layer.use_slope_mask and layer.slope_max == pytest.approx(math.radians(30)) and layer.mask_combine == "MAX"
+    assert layer.display == "BOUNDS"
+    layer.seed = 5  # a push from the layer keeps what the API set
+    assert _input(mod, "Camera") == cam and not _input(mod, "Use Scene Camera") and _input(mod, "Mask Combine") == 2
+
+    from test_ui_panels import _ctx, _draw
+
+    P = sys.modules["corner_tiles.addon.panels"]
+    layer.show_masks = layer.show_culling = layer.show_display = True
+    lay = _draw(bpy, P.CORNER_TILES_PT_scatter, _ctx(bpy, object=ground))
+    drawn = {entry[1] for entry in lay.log}
+    for prop in ("mask_combine", "slope_min", "altitude_falloff", "facing_direction", "proximity_collection",
+                 "mask_attribute", "mask_to_scale", "cull_camera", "frustum_margin", "cull_distance", "display"):
+        assert prop in drawn, prop
+    layer.show_masks = False
+    lay = _draw(bpy, P.CORNER_TILES_PT_scatter, _ctx(bpy, object=ground))
+    assert "slope_min" not in {entry[1] for entry in lay.log}
