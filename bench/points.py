@@ -1,36 +1,50 @@
 # SPDX-License-Identifier: GPL-3.0-or-later
-"""Point-set benchmark (issue #5): FPO, CCVT and baselines at n = 1024 and 4096.
+"""Point-set benchmark (issues #5, #18): FPO, CCVT and baselines at n = 1024 and 4096.
 
-Run: .venv/bin/python bench/points.py [--quick]   (writes the "points" section of docs/benchmarks.md)
+Run: .venv/bin/python bench/points.py [--quick] [--pairs K]
+         [--reference-fpo 'PATH ARGS'] [--reference-ccvt 'PATH ARGS']
+(writes the "points" section of docs/benchmarks.md)
 
-For each method: δX, δ̄X (relative to d_max), ψ6 in both conventions (thesis bond angles; PSA ring
-edges, the convention of docs/reference-figures.md), wall and CPU time, peak traced memory, iterations,
-and δX of the 1/4 and 1/2 prefixes of the progressive order. FPO: the default engine (locally
-updated Delaunay triangulation) for three seeds, the kNN engine for one. Baselines: uniform random, and scipy's
-``qmc.PoissonDisk`` (not periodic: measured as an open set, border points left out, as in
-docs/reference-figures.md).
+Without a reference: for each method δX, δ̄X (relative to d_max), ψ6 in both conventions (thesis
+bond angles; PSA ring edges, the convention of docs/reference-figures.md), wall and CPU time,
+peak traced memory, iterations and how the run ended, and δX of the 1/4 and 1/2 prefixes of the
+progressive order. FPO: the default engine (locally updated Delaunay triangulation) for three
+seeds, the kNN engine for one. Baselines: uniform random, and scipy's ``qmc.PoissonDisk`` (not
+periodic: measured as an open set, border points left out, as in docs/reference-figures.md).
+Absolute figures only: no ratio against figures measured elsewhere.
+
+Side by side (only with a reference the user built and names; the project never ships, builds or
+downloads one): ``--reference-fpo`` / ``--reference-ccvt`` take a command line, split like a shell
+would, with the placeholders ``{n}``, ``{seed}``, ``{init}`` (a text file of the n initial points,
+one "x y" line each, the same points the project starts from) and, for CCVT, ``{pps}`` (samples per
+site). The command must print the final points as "x y" lines on stdout (both sides are measured
+by ``core.points.measures``) and may print ``iterations N`` on stderr. Each pair runs the reference
+and the project (``bench/points.py --child``, the optimiser alone in a fresh interpreter) as
+separate processes, one after the other, alternating which goes first; the table gives medians
+over the pairs of the CPU time of the whole process (user + system, from ``wait4``: interpreter
+start and imports included), of the ratio within each pair, and of the peak resident memory.
 """
 
 from __future__ import annotations
 
+import argparse
+import os
+import re
+import shlex
+import statistics
+import subprocess
 import sys
+import tempfile
 import time
 import tracemalloc
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
 
 import numpy as np  # noqa: E402
-from scipy.stats import qmc  # noqa: E402
 
 from bench._report import write_section  # noqa: E402
-from core.points.ccvt import ccvt  # noqa: E402
-from core.points.fpo import fpo  # noqa: E402
-from core.points.measures import d_max, measure  # noqa: E402
-from core.points.progressive import prefix_quality, progressive_rank  # noqa: E402
-
-# reference C++ times on this kind of machine (docs/reference-figures.md)
-REF_TIME = {("FPO", 1024): 0.26, ("FPO", 4096): 2.5, ("CCVT", 1024): 4.7, ("CCVT", 4096): 27.0}
 
 
 def run(fn, mem_fn=None):
@@ -46,7 +60,10 @@ def run(fn, mem_fn=None):
     return out, wall, cpu, peak / 2 ** 20
 
 
-def row(name, n, pts, wall, cpu, mem, iters="–", torus=True, prefix=True, ref=None):
+def row(name, n, pts, wall, cpu, mem, iters="–", torus=True, prefix=True):
+    from core.points.measures import measure
+    from core.points.progressive import prefix_quality, progressive_rank
+
     if torus:
         m = measure(pts)
         psi_b, psi_p = f"{m['psi6_bond']:.3f}", f"{m['psi6_psa']:.3f}"
@@ -59,13 +76,162 @@ def row(name, n, pts, wall, cpu, mem, iters="–", torus=True, prefix=True, ref=
         r = prefix_quality(pts, progressive_rank(pts, method="greedy"), fractions=(0.25, 0.5))
         pq = (f"{q[0.25]['delta_min']:.3f} / {q[0.5]['delta_min']:.3f} "
               f"(greedy {r[0.25]['delta_min']:.3f} / {r[0.5]['delta_min']:.3f})")
-    ratio = f"{cpu / ref:.1f}x" if ref else "–"
     t = f"{wall:.2f} s / {cpu:.2f} s" if wall is not None else "–"
     return (f"| {name} | {len(pts)} | {m['delta_min']:.3f} | {m['delta_avg']:.3f} | {psi_b} | "
-            f"{psi_p} | {t} | {ratio} | {mem:.0f} MB | {iters} | {pq} |")
+            f"{psi_p} | {t} | {mem:.0f} MB | {iters} | {pq} |")
 
 
-def main(quick=False):
+# ---------------------------------------------------------------------------------------------------
+# side by side with a user-built reference: whole processes, interleaved pairs
+# ---------------------------------------------------------------------------------------------------
+def _child(argv):
+    """``--child fpo|ccvt N SEED INIT OUT [PPS]``: run the project's optimiser alone (defaults:
+    the target ends the run) on the points of INIT and write the result to OUT."""
+    method, n, seed, init, out = argv[:5]
+    pts0 = np.loadtxt(init).reshape(-1, 2)
+    assert len(pts0) == int(n)
+    if method == "fpo":
+        from core.points.fpo import fpo
+
+        pts, info = fpo(pts0, seed=int(seed))
+    else:
+        from core.points.ccvt import ccvt
+
+        pts, info = ccvt(pts0, seed=int(seed), points_per_site=int(argv[5]))
+    np.savetxt(out, pts, fmt="%.17g")
+    print(f"iterations {info['iterations']} stopped {info['stopped']}", file=sys.stderr)
+
+
+GNU_TIME = "/usr/bin/time"  # reports the peak RSS of the measured process itself (see _process)
+
+
+def _process(cmd, stdout_path):
+    """Run ``cmd``; returns (CPU seconds user + system, peak RSS in MiB or None, wall seconds, stderr).
+
+    CPU comes from ``wait4``. The peak RSS that ``wait4`` reports for a child forked from this
+    (large) interpreter includes this process's memory before the exec, so it is taken from GNU
+    time, whose own child starts small; without GNU time it is not reported."""
+    with open(stdout_path, "w") as out, tempfile.TemporaryFile("w+") as err, \
+            tempfile.NamedTemporaryFile("r", suffix=".rss") as rss_file:
+        timed = os.access(GNU_TIME, os.X_OK) and sys.platform.startswith("linux")
+        full = [GNU_TIME, "-f", "%M", "-o", rss_file.name, *cmd] if timed else cmd
+        w = time.perf_counter()
+        p = subprocess.Popen(full, stdout=out, stderr=err, cwd=ROOT)
+        _, status, ru = os.wait4(p.pid, 0)
+        wall = time.perf_counter() - w
+        p.returncode = os.waitstatus_to_exitcode(status)
+        err.seek(0)
+        text = err.read()
+        rss = None
+        if timed:
+            found = re.findall(r"^(\d+)\s*$", rss_file.read(), re.M)
+            rss = int(found[-1]) / 1024 if found else None
+    if p.returncode != 0:
+        raise SystemExit(f"{cmd[0]} failed (exit {p.returncode}): {text.strip()[-500:]}")
+    return ru.ru_utime + ru.ru_stime, rss, wall, text
+
+
+def _iterations(text):
+    m = re.search(r"iterations\s+(\d+)", text)
+    return int(m.group(1)) if m else None
+
+
+def side_by_side(method, template, n, seeds, pairs, pps=None):
+    """Interleaved pairs (reference, project) on the same initial points; returns table rows."""
+    from core.points.measures import measure
+
+    ref_cpu, our_cpu, ratios, ref_mem, our_mem, ref_it, our_it, ref_q, our_q = ([] for _ in range(9))
+    with tempfile.TemporaryDirectory() as tmp:
+        k = 0
+        for rep in range(pairs):
+            for seed in seeds:
+                init = os.path.join(tmp, f"init_{n}_{seed}.txt")
+                np.savetxt(init, np.random.default_rng(seed).random((n, 2)), fmt="%.17g")
+                fill = {"n": n, "seed": seed, "init": init, "pps": pps}
+                ref_cmd = [a.format(**fill) for a in shlex.split(template)]
+                our_cmd = [sys.executable, str(Path(__file__).resolve()), "--child", method, str(n), str(seed),
+                           init, os.path.join(tmp, "ours.txt")] + ([str(pps)] if pps else [])
+                order = [("ref", ref_cmd), ("ours", our_cmd)]
+                if k % 2:
+                    order.reverse()  # alternate which side runs first
+                k += 1
+                res = {}
+                for side, cmd in order:
+                    res[side] = _process(cmd, os.path.join(tmp, f"{side}_stdout.txt"))
+                rc, rm, _, rtext = res["ref"]
+                oc, om, _, otext = res["ours"]
+                ref_cpu.append(rc)
+                our_cpu.append(oc)
+                ratios.append(oc / rc)
+                ref_mem.append(rm)
+                our_mem.append(om)
+                if rep == 0:  # quality and iterations do not depend on the repetition
+                    rp = np.mod(np.loadtxt(os.path.join(tmp, "ref_stdout.txt")).reshape(-1, 2), 1.0)
+                    rp[rp >= 1.0] = 0.0
+                    ref_q.append(measure(rp))
+                    our_q.append(measure(np.loadtxt(os.path.join(tmp, "ours.txt")).reshape(-1, 2)))
+                    ref_it.append(_iterations(rtext))
+                    our_it.append(_iterations(otext))
+
+    def q(ms, key):
+        return f"{min(m[key] for m in ms):.3f}–{max(m[key] for m in ms):.3f}"
+
+    def its(v):
+        return ", ".join("?" if x is None else str(x) for x in v)
+
+    def med(v):
+        v = [x for x in v if x is not None]
+        return statistics.median(v) if v else float("nan")
+
+    what = f"{method.upper()} {n}" + (f", {pps} samples per site" if pps else "")
+    lo, hi = min(ratios), max(ratios)
+    return [
+        f"| {what} | reference | {med(ref_cpu):.2f} s | – | {med(ref_mem):.0f} MiB | {its(ref_it)} | "
+        f"{q(ref_q, 'delta_min')} | {q(ref_q, 'delta_avg')} |",
+        f"| {what} | this project | {med(our_cpu):.2f} s | {med(ratios):.1f}x ({lo:.1f}–{hi:.1f}) | "
+        f"{med(our_mem):.0f} MiB | {its(our_it)} | {q(our_q, 'delta_min')} | {q(our_q, 'delta_avg')} |",
+    ]
+
+
+def startup_rows(reps=5):
+    """CPU time of whole `python -m core` processes for small requests (median of ``reps``)."""
+    rows = []
+    with tempfile.TemporaryDirectory() as tmp:
+        pts = os.path.join(tmp, "p.txt")
+        np.savetxt(pts, np.random.default_rng(0).random((256, 2)))
+        for label, argv in (("`python -m core --help`", ["--help"]),
+                            ("`points measure` (256 points)", ["points", "measure", pts]),
+                            ("`points optimize --method fpo --n 64`",
+                             ["points", "optimize", "--method", "fpo", "--n", "64",
+                              "--out", os.path.join(tmp, "o.txt")])):
+            cpu = []
+            for _ in range(reps):
+                c, _, _, _ = _process([sys.executable, "-m", "core", *argv], os.path.join(tmp, "out.txt"))
+                cpu.append(c)
+            rows.append(f"| {label} | {statistics.median(cpu):.2f} s ({min(cpu):.2f}–{max(cpu):.2f}) |")
+    return rows
+
+
+# ---------------------------------------------------------------------------------------------------
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--quick", action="store_true", help="n = 1024 only, one seed per engine")
+    ap.add_argument("--reference-fpo", metavar="'PATH ARGS'",
+                    help="command of a reference FPO you built ({n} {seed} {init}); points on stdout")
+    ap.add_argument("--reference-ccvt", metavar="'PATH ARGS'",
+                    help="command of a reference CCVT you built ({n} {seed} {init} {pps}); points on stdout")
+    ap.add_argument("--pairs", type=int, default=1,
+                    help="side-by-side repetitions per seed (default 1: three pairs, seeds 1, 2, 3)")
+    ap.add_argument("--no-write", action="store_true", help="print only, leave docs/benchmarks.md alone")
+    args = ap.parse_args(argv)
+
+    from scipy.stats import qmc
+
+    from core.points.ccvt import ccvt
+    from core.points.fpo import fpo
+    from core.points.measures import d_max
+
+    quick = args.quick
     sizes = (1024,) if quick else (1024, 4096)
     rows = []
     for n in sizes:
@@ -79,49 +245,80 @@ def main(quick=False):
             for seed in seeds if not quick else seeds[:1]:
                 init = np.random.default_rng(1000 * n + seed).random((n, 2))
                 (res, wall, cpu, mem) = run(
-                    lambda: fpo(init, seed=seed, engine=engine, max_iterations=1000),
+                    lambda: fpo(init, seed=seed, engine=engine),
                     lambda: fpo(init, seed=seed, engine=engine, max_iterations=3))
                 pts, info = res
                 label = ("locally updated Delaunay (default)" if engine == "dynamic"
                          else "kNN engine (the plane's engine)")
                 rows.append(row(f"FPO (ours, {label}), seed {seed}", n, pts, wall, cpu, mem,
-                                f"{info['iterations']} ({info['stopped']})", ref=REF_TIME[("FPO", n)]))
-        pps_list = (256, 512)
-        for pps in pps_list:
+                                f"{info['iterations']} ({info['stopped']})"))
+        for pps in ((256, 512) if n > 1024 or quick else (256, 512, 1024)):
             init = np.random.default_rng(2000 * n).random((n, 2))
             (res, wall, cpu, mem) = run(lambda: ccvt(init, seed=0, points_per_site=pps),
-                                        lambda: ccvt(init, seed=0, points_per_site=pps,
-                                                     max_iterations=2))
+                                        lambda: ccvt(init, seed=0, points_per_site=pps, max_iterations=2))
             pts, info = res
             rows.append(row(f"CCVT (ours), {pps} samples per site", n, pts, wall, cpu, mem,
-                            f"{info['iterations']} ({info['stopped']})", ref=REF_TIME[("CCVT", n)]))
+                            f"{info['iterations']} ({info['stopped']})"))
     head = ("| method | n | δX | δ̄X | ψ6 thesis (bond) | ψ6 PSA (ring) | time wall / CPU | "
-            "CPU vs C++ ref | peak mem | iterations | prefix δX 1/4 / 1/2 |\n"
-            "|---|---|---|---|---|---|---|---|---|---|---|")
+            "peak traced mem | iterations (end) | prefix δX 1/4 / 1/2 |\n"
+            "|---|---|---|---|---|---|---|---|---|---|")
     body = (
         "All sets on the unit torus unless marked open; δX, δ̄X relative to d_max = "
         "sqrt(2/(sqrt(3) n)). ψ6 thesis = bond-angle form (eq. 4.3), ψ6 PSA = ring-edge form "
-        "(docs/reference-figures.md uses PSA's). Time: wall clock and CPU time of this process (the "
-        "machine is shared, so wall time can be inflated; the ratio uses CPU time against the "
-        "reference C++ figures 0.26 s / 2.5 s (FPO) and 4.7 s / 27 s (CCVT, 1024 samples per site)). "
-        "Peak memory: tracemalloc peak of a short run of the same call (2-3 iterations; the peak "
-        "is reached every round). Prefix: δX (relative to d_max of the prefix) of "
-        "the first 1/4 and 1/2 of the progressive order (`progressive_rank`, the ranks every "
-        "optimised set carries), and of the plain greedy farthest-point order "
-        "(`progressive_rank(..., method=\"greedy\")`). FPO stops at δX >= 0.925. Engines: the default "
+        "(docs/reference-figures.md uses PSA's). Time: wall clock and CPU time of the optimisation "
+        "in this process (the machine is shared, so wall time can be inflated). Peak memory: "
+        "tracemalloc peak of a short run of the same call (2-3 iterations; the peak is reached "
+        "every round), the arrays only. Iterations: how many, and what ended the run (FPO: the "
+        "target δX 0.925, or `converged`; CCVT: the swap tolerance; no iteration cap is set). "
+        "Prefix: δX (relative to d_max of the prefix) of the first 1/4 and 1/2 of the progressive "
+        "order (`progressive_rank`, the ranks every optimised set carries), and of the plain greedy "
+        "farthest-point order (`progressive_rank(..., method=\"greedy\")`). Engines: the default "
         "keeps one toroidal Delaunay triangulation updated locally (core/points/torus_dt.py); the "
         "kNN engine (used in the plane for tile windows) finds empty circles from nearest "
-        "neighbours. Iteration counts vary with the seed (the reference's 62/131 are one run each).\n\n"
-        + head + "\n" + "\n".join(rows) + "\n\n"
-        "Reference (docs/reference-figures.md, C++/PSA): FPO 1024: δX 0.925, δ̄X 0.933, ψ6 PSA 0.414, "
-        "0.26 s (62 it.); FPO 4096: 0.925 / 0.932 / 0.420, 2.5 s (131 it.); CCVT 1024 (1024 samples "
-        "per site): 0.710 / 0.856 / 0.404, 4.7 s; uniform random 1024: 0.009 / 0.457 / 0.367; "
-        "PoissonDisk fill_space 1033: 0.728 / 0.802."
+        "neighbours. Iteration counts vary with the seed.\n\n"
+        + head + "\n" + "\n".join(rows) + "\n"
+    )
+    refs = [(m, t) for m, t in (("fpo", args.reference_fpo), ("ccvt", args.reference_ccvt)) if t]
+    if refs:
+        side = []
+        for method, template in refs:
+            for n in ((1024,) if quick or method == "ccvt" else (1024, 4096)):
+                side += side_by_side(method, template, n, (1, 2, 3), max(1, args.pairs),
+                                     pps=1024 if method == "ccvt" else None)
+        pairs = 3 * max(1, args.pairs)
+        body += (
+            "\n### Side by side with the reference implementations\n\n"
+            f"Reference commands given to this run: {', '.join(f'`--reference-{m}`' for m, _ in refs)} "
+            "(built by the user outside the project, not part of it). Same initial points (seeds 1, 2, 3, "
+            f"`default_rng(seed).random((n, 2))`) on both sides; {pairs} interleaved pairs per row (one "
+            "process each, alternating which runs first); CPU = user + system time of the whole process "
+            "(from wait4: interpreter start, imports and file input/output included; the project side is "
+            "`bench/points.py --child`, the optimiser alone with its defaults), median over the pairs; "
+            "ratio = median of the per-pair ratios (range in brackets); memory = median peak resident "
+            "set (a Python process with numpy and scipy starts at about 70 MiB); iterations per seed "
+            "1, 2, 3; δX, δ̄X: range over the seeds, both measured by core.points.measures.\n\n"
+            "| case | side | CPU (median) | project / reference | peak RSS | iterations | δX | δ̄X |\n"
+            "|---|---|---|---|---|---|---|---|\n" + "\n".join(side) + "\n")
+    body += (
+        "\n### CLI start-up\n\nCPU time (user + system) of the whole `python -m core ...` process, median "
+        "of 5 (range):\n\n| request | CPU |\n|---|---|\n" + "\n".join(startup_rows()) + "\n\n"
+        "Reference figures quoted elsewhere (docs/reference-figures.md, C++/PSA, another day): FPO 1024: "
+        "δX 0.925, δ̄X 0.933, ψ6 PSA 0.414, 0.26 s (62 it.); FPO 4096: 0.925 / 0.932 / 0.420, 2.5 s (131 "
+        "it.); CCVT 1024 (1024 samples per site): 0.710 / 0.856 / 0.404, 4.7 s. They are not divided "
+        "into this run's times: ratios come only from the side-by-side table, when a reference is given."
     )
     cmd = ".venv/bin/python bench/points.py" + (" --quick" if quick else "")
-    write_section("points", "Point sets: FPO, CCVT, baselines (issue #5)", cmd, body)
+    for m, _ in refs:
+        cmd += f" --reference-{m} '...'"
+    if args.pairs != 1:
+        cmd += f" --pairs {args.pairs}"
+    if not args.no_write:
+        write_section("points", "Point sets: FPO, CCVT, baselines (issues #5, #18)", cmd, body)
     print(body)
 
 
 if __name__ == "__main__":
-    main(quick="--quick" in sys.argv)
+    if len(sys.argv) > 1 and sys.argv[1] == "--child":
+        _child(sys.argv[2:])
+    else:
+        main()
