@@ -319,12 +319,13 @@ def _build(ng, pt, tiling, tiles_ob):
     duplicates, tiles_geometry = _cell_tiles(builder, inputs, cells, pt, tiling, tiles_ob)
     tile_points = _tile_points(builder, duplicates, tiles_geometry, tile_side)
     points = _clip_to_footprint(builder, tile_points, footprint)
-    on_surface = _project_down(builder, inputs, target, footprint, points)
+    camera = _camera(builder, inputs)
+    on_surface = _project_down(builder, inputs, target, footprint, _pre_cull(builder, inputs, target, camera, points))
     by_uv = _map_by_uv(builder, inputs, target, points)
     placed = builder.switch("GEOMETRY", inputs["UV Mode"], on_surface, by_uv)
     masked = _masks(builder, inputs, placed)
     kept = _thin_by_rank(builder, inputs, masked)
-    visible = _cull(builder, inputs, kept)
+    visible = _cull(builder, inputs, camera, kept)
     instances = _instances(builder, inputs, visible)
     _output(builder, inputs, target, instances, group_out)
     builder.finish()
@@ -607,13 +608,18 @@ def _thin_by_rank(builder, inputs, placed):
                         domain="POINT").outputs[0]
 
 
-def _cull(builder, inputs, points):
-    """Camera culling (issue #17), in the viewport and at render: delete the points outside the
-    camera's view (its frustum widened by Frustum Margin, in world units measured sideways at the
-    point's depth, and by Frustum Margin Fraction of the view) and those farther from the camera
-    than Cull Distance. The camera: the scene's active camera (Use Scene Camera), else the Camera
-    input; Object Info and Camera Info evaluate per frame, so an animated camera culls frame by
-    frame. Without a camera nothing is culled. Off (the default), the points pass untouched."""
+class _Camera(NamedTuple):
+    """The culling camera's sockets: the world-to-camera matrix, the projection's 16 values, the
+    camera's location and whether there is one."""
+
+    view: object
+    projection: object  # the Separate Matrix outputs ("Column c Row r")
+    location: object
+    valid: object
+
+
+def _camera(builder, inputs) -> _Camera:
+    """The scene's active camera (Use Scene Camera) or the Camera input, for culling."""
     builder.column()
     chosen = camera_nodes(builder, inputs["Camera"])
     active = camera_nodes(builder, active_camera(builder))
@@ -621,12 +627,18 @@ def _cull(builder, inputs, points):
     transform = builder.switch("MATRIX", use_scene, chosen.transform, active.transform)
     location = builder.switch("VECTOR", use_scene, chosen.location, active.location)
     projection = builder.switch("MATRIX", use_scene, chosen.projection, active.projection)
-    has_camera = builder.switch("BOOLEAN", use_scene, chosen.valid, active.valid)
-    position = builder.node("GeometryNodeInputPosition").outputs[0]
+    valid = builder.switch("BOOLEAN", use_scene, chosen.valid, active.valid)
     view = builder.node("FunctionNodeInvertMatrix", transform).outputs["Matrix"]
-    local = builder.node("FunctionNodeTransformPoint", position, view).outputs[0]
-    cx, cy, cz = builder.xyz(local)
-    p = builder.node("FunctionNodeSeparateMatrix", projection).outputs
+    return _Camera(view, builder.node("FunctionNodeSeparateMatrix", projection).outputs, location, valid)
+
+
+def _outside(builder, inputs, camera: _Camera, position):
+    """Five values linear in ``position``, each > 0 where the point lies outside one side of the
+    widened view (right, left, top, bottom: ``|clip| <= (1 + f) w + margin |P[r][r]|``) and where
+    it lies behind the camera (``-w``, outside for >= 0). Linear: a segment whose two ends are
+    outside the same side lies outside it entirely."""
+    cx, cy, cz = builder.xyz(builder.node("FunctionNodeTransformPoint", position, camera.view).outputs[0])
+    p = camera.projection
 
     def row(r):  # clip coordinate r = P[r] . (cx, cy, cz, 1)
         terms = [builder.math("MULTIPLY", p[f"Column {c + 1} Row {r + 1}"], v) for c, v in enumerate((cx, cy, cz))]
@@ -635,24 +647,69 @@ def _cull(builder, inputs, points):
 
     clip_x, clip_y, clip_w = row(0), row(1), row(3)
     reach = builder.math("MULTIPLY", clip_w, builder.math("ADD", inputs["Frustum Margin Fraction"], 1.0))
-    margin = inputs["Frustum Margin"]
+    sides = []
+    for clip, scale in ((clip_x, p["Column 1 Row 1"]), (clip_y, p["Column 2 Row 2"])):
+        limit = builder.math("ADD", reach, builder.math("MULTIPLY", inputs["Frustum Margin"],
+                                                        builder.math("ABSOLUTE", scale)))
+        sides.append(builder.math("SUBTRACT", clip, limit))
+        sides.append(builder.math("SUBTRACT", builder.math("MULTIPLY", clip, -1.0), limit))
+    sides.append(builder.math("MULTIPLY", clip_w, -1.0))
+    return sides
 
-    def within(clip, scale):  # |clip| <= (1 + f) w + margin * |P[r][r]|
-        limit = builder.math("ADD", reach, builder.math("MULTIPLY", margin, builder.math("ABSOLUTE", scale)))
-        return builder.compare("LESS_EQUAL", builder.math("ABSOLUTE", clip), limit)
 
-    distance = builder.vmath("DISTANCE", position, location, out=1)
-    in_view = builder.boolean("AND", builder.compare("GREATER_THAN", clip_w, 0.0),
-                              builder.boolean("AND", within(clip_x, p["Column 1 Row 1"]),
-                                              within(clip_y, p["Column 2 Row 2"])))
-    in_view = builder.boolean("OR", in_view, builder.compare("LESS_EQUAL", distance, margin))
-    out_of_view = builder.boolean("AND", inputs["Use Frustum Culling"], builder.boolean("NOT", in_view))
-    too_far = builder.boolean("AND", inputs["Use Distance Culling"],
-                              builder.compare("GREATER_THAN", distance, inputs["Cull Distance"]))
-    cull = builder.boolean("AND", has_camera, builder.boolean("OR", out_of_view, too_far))
+def _culled_by(builder, inputs, camera: _Camera, out_of_view, too_far, points):
+    """Delete the points ``out_of_view`` (with frustum culling) or ``too_far`` (with distance
+    culling), when there is a camera; both off, the points pass untouched (a Switch)."""
+    out_of_view = builder.boolean("AND", inputs["Use Frustum Culling"], out_of_view)
+    too_far = builder.boolean("AND", inputs["Use Distance Culling"], too_far)
+    cull = builder.boolean("AND", camera.valid, builder.boolean("OR", out_of_view, too_far))
     culled = builder.node("GeometryNodeDeleteGeometry", points, cull, domain="POINT").outputs[0]
     use = builder.boolean("OR", inputs["Use Frustum Culling"], inputs["Use Distance Culling"])
     return builder.switch("GEOMETRY", use, points, culled)
+
+
+def _pre_cull(builder, inputs, target: _Target, camera: _Camera, points):
+    """World mode, before the raycast: drop the points that :func:`_cull` would drop wherever on
+    the surface they land (a point lands somewhere on its vertical segment between the bottom and
+    the top of the target): the segment is outside one side of the view at both ends, or its
+    horizontal distance to the camera is beyond Cull Distance (resp. beyond the margin that keeps
+    points near the camera). Only the cheap test runs on every point; :func:`_cull` decides after
+    placement, so the result is the same as without this step, with fewer raycasts."""
+    builder.column()
+    x, y, _ = builder.xyz(builder.node("GeometryNodeInputPosition").outputs[0])
+    bottom = builder.math("SUBTRACT", builder.xyz(target.bound_box.outputs["Min"])[2], 1.0)
+    top = builder.math("ADD", builder.xyz(target.bound_box.outputs["Max"])[2], 1.0)
+    low = _outside(builder, inputs, camera, builder.combine(x, y, bottom))
+    high = _outside(builder, inputs, camera, builder.combine(x, y, top))
+    outside = None
+    for a, b in zip(low, high):
+        side = builder.boolean("AND", builder.compare("GREATER_THAN", a, 0.0), builder.compare("GREATER_THAN", b, 0.0))
+        outside = side if outside is None else builder.boolean("OR", outside, side)
+    cam_x, cam_y, _ = builder.xyz(camera.location)
+    across = builder.vmath("LENGTH", builder.combine(builder.math("SUBTRACT", x, cam_x),
+                                                     builder.math("SUBTRACT", y, cam_y)), out=1)
+    out_of_view = builder.boolean("AND", outside, builder.compare("GREATER_THAN", across, inputs["Frustum Margin"]))
+    too_far = builder.compare("GREATER_THAN", across, inputs["Cull Distance"])
+    return _culled_by(builder, inputs, camera, out_of_view, too_far, points)
+
+
+def _cull(builder, inputs, camera: _Camera, points):
+    """Camera culling (issue #17), in the viewport and at render: delete the points outside the
+    camera's view (its frustum widened by Frustum Margin, in world units measured sideways at the
+    point's depth, and by Frustum Margin Fraction of the view) and those farther from the camera
+    than Cull Distance. The camera: the scene's active camera (Use Scene Camera), else the Camera
+    input; Object Info and Camera Info evaluate per frame, so an animated camera culls frame by
+    frame. Without a camera nothing is culled. Off (the default), the points pass untouched."""
+    builder.column()
+    position = builder.node("GeometryNodeInputPosition").outputs[0]
+    sides = _outside(builder, inputs, camera, position)
+    in_view = builder.compare("GREATER_THAN", builder.math("MULTIPLY", sides[-1], -1.0), 0.0)  # w > 0
+    for side in sides[:-1]:
+        in_view = builder.boolean("AND", in_view, builder.compare("LESS_EQUAL", side, 0.0))
+    distance = builder.vmath("DISTANCE", position, camera.location, out=1)
+    in_view = builder.boolean("OR", in_view, builder.compare("LESS_EQUAL", distance, inputs["Frustum Margin"]))
+    too_far = builder.compare("GREATER_THAN", distance, inputs["Cull Distance"])
+    return _culled_by(builder, inputs, camera, builder.boolean("NOT", in_view), too_far, points)
 
 
 def _instances(builder, inputs, points):

@@ -105,6 +105,12 @@ ATTR_MASK_ATTRIBUTE = "ct_mask_attribute"  # float, stored while the group evalu
 PROBE_GROUP = "CT Instance Probe (temporary)"
 ATTR_PROBE_TRANSFORM = "ct_probe_transform"
 
+#: the scatter group's inputs are saved as the modifiers' values, keyed by socket identifier (in
+#: creation order): inputs are only ever appended. Masks, culling and display (issue #17) came after
+#: "Weight 8", in ``addon.scatter_nodes.MASK_INPUTS`` / ``CULL_INPUTS`` / ``DISPLAY_INPUTS`` order,
+#: every default off ("Display" 0 = full, "Use Scene Camera" True); no custom-property keys, no drivers
+SCATTER_MASK_INPUTS_SINCE = "Mask Combine"
+
 #: data-block names (prefixes) the add-on recognises
 TILING_GROUP_PREFIX = "Corner Tiles"
 SCATTER_GROUP_PREFIX = "CT Scatter"
@@ -116,7 +122,10 @@ REALIZE_GROUP = "CT Realize Instances"
 # property groups saved with the file; read by name when the add-on is enabled again
 
 SCENE_SETTINGS = "corner_tiles"            # Scene -> tile set builder and Add to Material settings
-OBJECT_SCATTER = "corner_tiles_scatter"    # Object -> scatter layers
+OBJECT_SCATTER = "corner_tiles_scatter"    # Object -> scatter layers (each layer's masks, culling, display:
+#                                            use_*_mask, slope/altitude/facing/proximity_*, mask_attribute,
+#                                            mask_combine, mask_to_scale, use_*_culling, cull_camera, frustum_*,
+#                                            cull_distance, display, proxy_object, show_* -- addon.properties)
 WINDOW_JOB = "corner_tiles_job"            # WindowManager -> progress of a running build (not saved)
 
 #: every custom-property key: key -> (where it is written, value type)

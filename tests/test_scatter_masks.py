@@ -381,3 +381,83 @@ def test_option_errors_name_the_value(scene):
         with pytest.raises(CornerTilesError, match=pattern):
             fn()
     assert len(ob.modifiers) == n_mods
+
+
+def test_culled_render_equals_the_full_render_at_two_frames(scene, tmp_path):
+    """Frustum culling with a margin of the instance size removes only what the camera cannot see:
+    the render of an animated camera at two frames is the same pixels with and without culling,
+    while the culled scatter holds far fewer instances."""
+    bpy = scene
+    from corner_tiles.addon.scatter import add_scatter, set_culling
+    from corner_tiles.shader_nodes.compat import evaluated_instance_count, new_material
+
+    ob = _plane(bpy, size=80.0)
+    bpy.ops.mesh.primitive_cube_add(size=0.3, location=(0, 0, -100))
+    rock = bpy.context.active_object
+    mat = new_material("glow")
+    emit = mat.node_tree.nodes.new("ShaderNodeEmission")
+    mat.node_tree.links.new(emit.outputs[0], mat.node_tree.nodes["Material Output"].inputs[0])
+    rock.data.materials.append(mat)
+    mod = add_scatter(ob, rock, spacing=1.0, seed=8, keep_surface=False)
+    cam = _camera(bpy, {})
+    cam.rotation_euler = (0.6, 0.0, 0.4)  # an oblique view: the frustum is not a rectangle on the ground
+    for f, xyz in ((1, (-20.0, -10.0, 8.0)), (11, (20.0, 15.0, 8.0))):
+        cam.location = xyz
+        cam.keyframe_insert("location", frame=f)
+    sc = bpy.context.scene
+    sc.camera = cam
+    sc.render.engine = "CYCLES"
+    sc.cycles.device = "CPU"
+    sc.cycles.samples = 1
+    sc.cycles.use_denoising = False
+    sc.render.resolution_x, sc.render.resolution_y = 96, 64
+
+    def render(name):
+        sc.render.filepath = str(tmp_path / name)
+        bpy.ops.render.render(write_still=True)
+        img = bpy.data.images.load(str(tmp_path / name) + ".png")
+        px = np.array(img.pixels[:])
+        bpy.data.images.remove(img)
+        return px
+
+    dg = bpy.context.evaluated_depsgraph_get()
+    full = {}
+    n_full = evaluated_instance_count(ob, dg)
+    for f in (1, 11):
+        sc.frame_set(f)
+        full[f] = render(f"full{f}")
+    set_culling(ob, mod, frustum=True, margin=0.5)
+    for f in (1, 11):
+        sc.frame_set(f)
+        dg.update()
+        n = evaluated_instance_count(ob, dg)
+        assert 0 < n < 0.6 * n_full, (f, n, n_full)
+        culled = render(f"culled{f}")
+        assert full[f].mean() > 0.01 and np.array_equal(culled, full[f]), f
+    assert not np.array_equal(full[1], full[11])
+
+
+def test_culling_on_a_terrain_equals_the_projection_test(scene):
+    """On a terrain with relief (where the test before the raycast only sees a vertical segment per
+    point) the culled set is exactly the instances Blender's projection puts in view, plus those
+    within the margin, and distance culling is the 3-D distance."""
+    bpy = scene
+    from corner_tiles.addon.scatter import add_scatter, set_culling
+
+    ob = _trough(bpy)
+    mod = add_scatter(ob, _cube(bpy), spacing=0.5, seed=9)
+    pos, *_, attrs = _read(bpy, ob)
+    cam = _camera(bpy, {1: (-5.0, -30.0)})
+    cam.location.z = 6.0
+    cam.rotation_euler = (math.radians(70), 0.0, math.radians(-10))
+    bpy.context.scene.camera = cam
+    set_culling(ob, mod, frustum=True, distance=30.0)
+    p2, *_, a2 = _read(bpy, ob)
+    ndc = _ndc(bpy, cam, pos)
+    h = np.c_[pos, np.ones(len(pos))] @ np.linalg.inv(np.array(cam.matrix_world)).T
+    dist = np.linalg.norm(pos - np.array(cam.matrix_world.translation), axis=1)
+    want = (h[:, 2] < 0) & np.all(np.abs(ndc) <= 1.0, axis=1) & (dist <= 30.0)
+    edge = np.any(np.abs(np.abs(ndc) - 1.0) < 1e-4, axis=1) | (np.abs(dist - 30.0) < 1e-4)
+    got = np.isin(attrs["id"], a2["id"])
+    assert 100 < want.sum() < 0.5 * len(pos)
+    assert np.array_equal(got[~edge], want[~edge])
