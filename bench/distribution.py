@@ -6,7 +6,8 @@ Run: .venv/bin/python bench/distribution.py [--no-1e8]   (writes the "distributi
 
 Every case runs the real CLI in a fresh process (``python -c`` wrapper calling ``core.cli.main``)
 and reports its wall time around ``main`` (startup imports excluded; measured separately), the
-instances written, and the process's peak resident memory (``ru_maxrss``). The output goes to a
+instances written, and the process's peak resident memory (``VmHWM`` of /proc/self/status: unlike
+``ru_maxrss``, it does not carry over the size of the parent at fork). The output goes to a
 temporary folder and is deleted after each case.
 """
 
@@ -37,9 +38,10 @@ r1 = resource.getrusage(resource.RUSAGE_SELF)
 rc = main(sys.argv[1:])
 t2 = time.perf_counter()
 r2 = resource.getrusage(resource.RUSAGE_SELF)
+from core.distribution.cluster import peak_rss_mb  # VmHWM: ru_maxrss would include the parent's size at fork
 print(json.dumps({"rc": rc, "import_s": t1 - t0, "run_s": t2 - t1,
                   "cpu_s": (r2.ru_utime - r1.ru_utime) + (r2.ru_stime - r1.ru_stime),
-                  "maxrss_mb": r2.ru_maxrss / 1024}))
+                  "maxrss_mb": peak_rss_mb()}))
 """
 
 LAYERS3 = ["trees:6:1", "bushes:2:2", "grass:0.3:3"]
@@ -176,26 +178,28 @@ def bench_dask(n: float, reps: int) -> None:
                     import shutil
                     shutil.rmtree(out)
                 runs[c].append(res)
+                rss = max(w["maxrss_mb"] for w in res["workers"].values())
                 print(f"round {rep} {c:12s} wall {res['run_s']:6.2f} s  task CPU {res['task_cpu_s']:6.2f} s  "
-                      f"{res['count']:,} instances", flush=True)
+                      f"peak {rss:4.0f} MB  {res['count']:,} instances", flush=True)
     load1 = os.getloadavg()[0]
     same = len(set(digests.values())) == 1
     count = runs["single"][0]["count"]
     labels = {"single": "plain single process", "single_trim": "single process, MALLOC_TRIM_THRESHOLD_=65536",
               "dask1": "--dask local:1", "dask2": "--dask local:2"}
     base = _median([r["run_s"] for r in runs["single"]])
+    base_cpu = _median([r["task_cpu_s"] for r in runs["single"]])
     lines = [
         f"Region {s:.0f} x {s:.0f} (3 layers 6 / 2 / 0.3 with avoidance, `--column {column:g}`, default band "
         f"for that width), {count:,} instances, npy. Each configuration runs the real CLI in a fresh process; "
         f"the four are interleaved, {reps} rounds, medians. *wall* is the time inside `core.cli.main` "
         "(for Dask including starting the local cluster: *startup*); *task CPU* is the CPU time of the "
         "computing processes (the tasks' `process_time` for Dask, the whole process otherwise); *peak RSS* "
-        "is per worker process (ru_maxrss). Load average (1 min) at start / end: "
+        "is per worker process (VmHWM). Load average (1 min) at start / end: "
         f"{load0:.1f} / {load1:.1f} on {os.cpu_count()} cores (shared machine: wall times wander).",
         "",
-        "| configuration | parts | wall (s) | vs plain | startup (s) | task CPU (s) | instances/s of CPU "
-        "| peak RSS per worker (MB) |",
-        "|---|---|---|---|---|---|---|---|",
+        "| configuration | parts | wall (s) | wall vs plain | startup (s) | task CPU (s) | CPU vs plain "
+        "| busiest worker CPU (s) | instances/s of CPU | peak RSS per worker (MB) |",
+        "|---|---|---|---|---|---|---|---|---|---|",
     ]
     for c in configs:
         rs = runs[c]
@@ -203,9 +207,16 @@ def bench_dask(n: float, reps: int) -> None:
         cpu = _median([r["task_cpu_s"] for r in rs])
         rss = max(w["maxrss_mb"] for r in rs for w in r["workers"].values())
         startup = _median([r.get("startup_s", 0.0) for r in rs])
+        busiest = _median([max(w["cpu_s"] for w in r["workers"].values()) for r in rs])
         lines.append(f"| {labels[c]} | {rs[0].get('parts', 1)} | {wall:.2f} | {wall / base:.2f}x | "
-                     f"{startup:.2f} | {cpu:.2f} | {count / cpu:,.0f} | {rss:.0f} |")
+                     f"{startup:.2f} | {cpu:.2f} | {cpu / base_cpu:.2f}x | {busiest:.2f} | {count / cpu:,.0f} | "
+                     f"{rss:.0f} |")
     lines += [
+        "",
+        "*busiest worker CPU* is the CPU time of the worker that computed most: the wall time the tasks "
+        "would take on free cores (the parts split the work evenly between the workers). When the load "
+        "average is above the core count, the workers wait for CPU and the Dask wall times say more about "
+        "the other work on the machine than about Dask.",
         "",
         "Outputs identical: " + ("yes -- the concatenated parts of both Dask runs have the sha256 of the single "
                                  "process's rows." if same else f"NO: {digests}"),

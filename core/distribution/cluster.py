@@ -128,8 +128,6 @@ def compute_part(job: dict, part: dict, path: str, fmt: str, density_info=None) 
     """A Dask task: write part ``part`` (:meth:`Part.to_dict`) of the distribution of ``job``
     (:func:`job_of`) to ``path``; returns its count and what it cost (wall and CPU seconds, peak
     memory of the worker process). Arguments and result are plain data."""
-    import resource
-
     from .parts import Part
     from .writers import describe, open_writer, write_cells
 
@@ -141,7 +139,7 @@ def compute_part(job: dict, part: dict, path: str, fmt: str, density_info=None) 
         write_cells(dist, p.cells(), w)
     return {"index": p.index, "count": w.count, "bytes": os.path.getsize(path),
             "wall_s": time.perf_counter() - t0, "cpu_s": time.process_time() - c0,
-            "maxrss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
+            "maxrss_mb": peak_rss_mb(),
             "worker": f"{os.uname().nodename}:{os.getpid()}", "malloc_trim_threshold": malloc_env}
 
 
@@ -151,6 +149,22 @@ def compute_part(job: dict, part: dict, path: str, fmt: str, density_info=None) 
 _CANONICAL = "core.distribution.cluster"
 if __name__.endswith("." + _CANONICAL):
     compute_part.__module__ = _CANONICAL
+
+
+def peak_rss_mb() -> float:
+    """Peak resident memory of this process in MB: ``VmHWM`` from /proc/self/status where there is
+    one (``ru_maxrss`` also counts the size of the parent when this process was forked, e.g. the
+    Dask nanny's), else ``ru_maxrss``."""
+    try:
+        with open("/proc/self/status") as fh:
+            for line in fh:
+                if line.startswith("VmHWM:"):
+                    return int(line.split()[1]) / 1024
+    except OSError:
+        pass
+    import resource
+    r = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    return r / 2 ** 20 if sys.platform == "darwin" else r / 1024
 
 
 def part_name(k: int, n: int, fmt: str) -> str:
