@@ -136,19 +136,28 @@ def _half_gain(x, y, si, e, ee, torus):
     """``|p − s_i|² − |p − s_j|²`` for the samples (x, y) (P, K) of pairs with sites s_i (P, 2) and
     e = s_j − s_i (wrapped), ee = |e|² (P, 1). With d = p − s_i (wrapped) this is 2 d·e − |e|², exact
     as long as d − e needs no wrap (always for samples near their sites); otherwise computed
-    directly."""
-    dx = x - si[:, 0:1]
-    dy = y - si[:, 1:2]
+    directly. ``x`` and ``y`` are fresh copies and are overwritten (no temporaries of their size
+    beyond one)."""
+    dx, dy = x, y
+    dx -= si[:, 0:1]
+    dy -= si[:, 1:2]
     if torus:
-        dx -= np.round(dx)
-        dy -= np.round(dy)
-        if max(np.abs(dx).max(), np.abs(dy).max()) + np.abs(e).max() > 0.5:
+        r = np.rint(dx)  # np.round(d) for whole numbers
+        dx -= r
+        np.rint(dy, out=r)
+        dy -= r
+        if max(dx.max(), -dx.min(), dy.max(), -dy.min()) + np.abs(e).max() > 0.5:
             fx = dx - e[:, 0:1]
             fy = dy - e[:, 1:2]
             fx -= np.round(fx)
             fy -= np.round(fy)
             return dx * dx + dy * dy - (fx * fx + fy * fy)
-    return 2.0 * (dx * e[:, 0:1] + dy * e[:, 1:2]) - ee
+    dx *= e[:, 0:1]
+    dy *= e[:, 1:2]
+    dx += dy
+    dx *= 2.0
+    dx -= ee
+    return dx
 
 
 def _split_pairs(X, Y, members, sites, i, j, m, torus, chunk=64):
@@ -169,9 +178,8 @@ def _split_pairs(X, Y, members, sites, i, j, m, torus, chunk=64):
         if torus:
             e -= np.round(e)
         ee = (e * e).sum(axis=1)[:, None]
-        xi, yi, xj, yj = X[ii], Y[ii], X[jj], Y[jj]
-        gi = _half_gain(xi, yi, si, e, ee, torus)
-        gj = _half_gain(xj, yj, si, e, ee, torus)
+        gi = _half_gain(X[ii], Y[ii], si, e, ee, torus)
+        gj = _half_gain(X[jj], Y[jj], si, e, ee, torus)
         a = gi.max(axis=1) > gj.min(axis=1) + 1e-15
         act[s:s + chunk] = a
         if not a.any():
