@@ -42,6 +42,10 @@ def test_dask_parts_are_the_single_process_output(tmp_path, monkeypatch):
     assert side["part"]["index"] == 3 and side["part"]["count"] == 7
     assert sorted(p.name for p in out.iterdir()) == sorted(
         [MANIFEST] + [p["file"] for p in doc["parts"]] + [p["file"] + ".json" for p in doc["parts"]])
+    # an earlier --dask output is replaced as a whole (3 parts now: no stale part-00003..6 stays)
+    assert main(["scatter", *ARGS, "--dask", "local:2", "--parts", "3", "--out", str(out)]) == 0
+    assert len(read_manifest(out)["parts"]) == 3 and len(list(out.iterdir())) == 1 + 2 * 3
+    assert concatenate_npy(out).tobytes() == np.load(single).tobytes()
     # Parquet parts, row for row; the worker environment had no MALLOC_TRIM_THRESHOLD_
     pytest.importorskip("pyarrow", reason="pyarrow is an optional extra (requirements-extras.txt)")
     import pyarrow.parquet as pq
@@ -82,6 +86,12 @@ def test_dask_errors_are_one_line_and_leave_nothing(tmp_path, capsys):
     (tmp_path / "d").mkdir()
     assert main(["scatter", *ARGS, "--dask", "local:2", "--no-clobber", "--out", str(tmp_path / "d")]) == 2
     assert "already exists" in capsys.readouterr().err and list((tmp_path / "d").iterdir()) == []
+    # a folder of other files is never replaced (the whole folder would go)
+    (tmp_path / "d" / "notes.txt").write_text("mine")
+    assert main(["scatter", *ARGS, "--dask", "local:2", "--out", str(tmp_path / "d")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "not a scatter --dask output" in err and "\n" not in err
+    assert (tmp_path / "d" / "notes.txt").read_text() == "mine"
 
 
 def test_missing_dask_is_one_line_naming_the_packages(tmp_path, capsys, monkeypatch):

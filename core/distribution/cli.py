@@ -134,6 +134,8 @@ def run(args) -> int:
         if args.out == STDOUT:
             raise CornerTilesError("--dask writes a folder of parts and manifest.json; give --out DIR/")
         target = check_output(args.out, kind="dir", no_clobber=args.no_clobber)
+        from .cluster import check_replaceable
+        check_replaceable(target)
         fmt = args.format or "npy"
         if fmt == "json":
             raise CornerTilesError("--dask writes npy, parquet or csv parts, not json")

@@ -69,6 +69,28 @@ def check_address(address: str) -> tuple[str, object]:
                            "(a running Dask scheduler)")
 
 
+def check_replaceable(target) -> None:
+    """An existing ``--out`` folder is replaced as a whole, so it must be empty or an earlier
+    ``--dask`` output (its ``manifest.json`` says so): never a folder of other files."""
+    p = target.path
+    if p is None or not p.is_dir():
+        return
+    try:
+        names = [e.name for e in os.scandir(p)]
+    except OSError:
+        return  # check_output's probe names the problem
+    if not names:
+        return
+    try:
+        fmt = json.loads((p / MANIFEST).read_text()).get("format")
+    except (OSError, ValueError, AttributeError):
+        fmt = None
+    if fmt != MANIFEST_FORMAT:
+        raise CornerTilesError(f"--out {target.given}: the folder exists and holds files that are not a scatter "
+                               f"--dask output (no {MANIFEST}); --dask replaces the whole folder, so give a new "
+                               "or empty folder")
+
+
 def require_dask():
     """``(dask, distributed)``, or one line naming the packages to install."""
     try:
