@@ -89,9 +89,15 @@ def _initial_assignment(samples: np.ndarray, sites: np.ndarray, m: int, torus: b
             break
         site = (near if r == 0 else near[:, col])[live]
         dun = (dist if r == 0 else dist[:, col])[live]
+        # a site with room for all its candidates takes them all; the others take the nearest
+        # ones (rank within the site's candidates by distance, ties by sample index)
+        full = np.bincount(site, minlength=ns) > room
+        easy = ~full[site]
+        owner[un[easy]] = site[easy]
+        room -= np.bincount(site[easy], minlength=ns)
+        un, site, dun = un[~easy], site[~easy], dun[~easy]
         o = np.lexsort((dun, site))
         un, site = un[o], site[o]
-        # rank within each site's group of candidates
         start = np.searchsorted(site, site, side="left")
         rank = np.arange(len(site)) - start
         ok = rank < room[site]
@@ -101,7 +107,9 @@ def _initial_assignment(samples: np.ndarray, sites: np.ndarray, m: int, torus: b
     if len(un):
         slots = np.repeat(np.arange(ns), room)
         owner[un] = slots[rng.permutation(len(slots))[: len(un)]]
-    order = np.argsort(owner, kind="stable")
+    # stable argsort: each site's samples in index order (16-bit keys sort by radix, much faster)
+    key = owner.astype(np.int16) if ns <= np.iinfo(np.int16).max else owner
+    order = np.argsort(key, kind="stable")
     return order.reshape(ns, m)
 
 
