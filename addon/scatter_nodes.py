@@ -284,6 +284,88 @@ def ensure_tile_index_group(colors: int, tiling: str):
     return ng
 
 
+# ----------------------------------------------------------------------------- nested groups (masks, culling)
+# Built once per file and shared by every scatter group: node creation slows down with the size of
+# the tree, so three small trees build much faster than one large one (see ensure_tile_index_group).
+
+MASK_GROUP = schema.MASK_GROUP
+CULL_GROUP = schema.CULL_GROUP
+EARLY_CULL_GROUP = schema.EARLY_CULL_GROUP
+
+
+def _mask_step(builder, inputs, geometry):
+    return _masks(builder, inputs, geometry)
+
+
+def _cull_step(builder, inputs, geometry):
+    return _cull(builder, inputs, _camera(builder, inputs), geometry)
+
+
+def _early_cull_step(builder, inputs, geometry):
+    return _pre_cull(builder, inputs, inputs["Bottom"], inputs["Top"], _camera(builder, inputs), geometry)
+
+
+_MASK_SOCKETS = tuple((n, t) for n, t, *_ in MASK_INPUTS if n not in ("Mask to Scale", "Mask Attribute"))
+_CULL_SOCKETS = tuple((n, t) for n, t, *_ in CULL_INPUTS)
+#: group name -> (the group's inputs besides Geometry, the step that builds its nodes)
+NESTED_GROUPS = {
+    MASK_GROUP: (_MASK_SOCKETS, _mask_step),
+    CULL_GROUP: (_CULL_SOCKETS, _cull_step),
+    EARLY_CULL_GROUP: (_CULL_SOCKETS + (("Bottom", "NodeSocketFloat"), ("Top", "NodeSocketFloat")), _early_cull_step),
+}
+
+
+def nested_builder_key() -> str:
+    """The :data:`schema.BUILDER_KEY` of the masks and culling groups (this module, compat)."""
+    return code_digest(_masks, set_transform_matrix_mode, schema)
+
+
+def ensure_nested_group(name: str):
+    """The shared masks / culling group ``name`` of :data:`NESTED_GROUPS` (built once per file)."""
+    import bpy
+
+    ng = bpy.data.node_groups.get(name)
+    if ng is not None and ng.get(schema.BUILDER_KEY) == nested_builder_key():
+        return ng
+    if ng is None:
+        ng = bpy.data.node_groups.new(name, "GeometryNodeTree")
+    else:
+        ng.nodes.clear()
+        ng.interface.clear()
+    sockets, step = NESTED_GROUPS[name]
+    for nm, typ in (("Geometry", "NodeSocketGeometry"),) + sockets:
+        ng.interface.new_socket(name=nm, in_out="INPUT", socket_type=typ)
+    ng.interface.new_socket(name="Geometry", in_out="OUTPUT", socket_type="NodeSocketGeometry")
+    try:
+        builder = NodeBuilder(ng)
+        group_in = builder.node("NodeGroupInput", col=0)
+        inputs = {s.name: s for s in group_in.outputs if s.name}
+        out = step(builder, inputs, inputs["Geometry"])
+        group_out = builder.node("NodeGroupOutput", col=builder.col + 1)
+        builder.link(out, group_out.inputs["Geometry"])
+        builder.finish()
+    except Exception:
+        bpy.data.node_groups.remove(ng)
+        raise
+    ng[schema.BUILDER_KEY] = nested_builder_key()
+    schema.stamp(ng)
+    return ng
+
+
+def _call_group(builder, name, inputs, geometry, **extra):
+    """A Group node of the nested group ``name`` on ``geometry``: its inputs linked from the scatter
+    group's inputs of the same names, or from ``extra``. Returns its Geometry output."""
+    node = builder.node("GeometryNodeGroup")
+    node.node_tree = ensure_nested_group(name)
+    builder.link(geometry, node.inputs["Geometry"])
+    for socket in node.inputs:
+        if socket.name in extra:
+            builder.link(extra[socket.name], socket)
+        elif socket.name != "Geometry" and socket.name in inputs:
+            builder.link(inputs[socket.name], socket)
+    return node.outputs["Geometry"]
+
+
 class _Target(NamedTuple):
     """The target surface in world space."""
 
@@ -319,13 +401,15 @@ def _build(ng, pt, tiling, tiles_ob):
     duplicates, tiles_geometry = _cell_tiles(builder, inputs, cells, pt, tiling, tiles_ob)
     tile_points = _tile_points(builder, duplicates, tiles_geometry, tile_side)
     points = _clip_to_footprint(builder, tile_points, footprint)
-    camera = _camera(builder, inputs)
-    on_surface = _project_down(builder, inputs, target, footprint, _pre_cull(builder, inputs, target, camera, points))
+    bottom = builder.math("SUBTRACT", builder.xyz(target.bound_box.outputs["Min"])[2], 1.0)
+    top = builder.math("ADD", builder.xyz(target.bound_box.outputs["Max"])[2], 1.0)
+    early = _call_group(builder, EARLY_CULL_GROUP, inputs, points, Bottom=bottom, Top=top)
+    on_surface = _project_down(builder, inputs, target, footprint, early)
     by_uv = _map_by_uv(builder, inputs, target, points)
     placed = builder.switch("GEOMETRY", inputs["UV Mode"], on_surface, by_uv)
-    masked = _masks(builder, inputs, placed)
+    masked = _call_group(builder, MASK_GROUP, inputs, placed)
     kept = _thin_by_rank(builder, inputs, masked)
-    visible = _cull(builder, inputs, camera, kept)
+    visible = _call_group(builder, CULL_GROUP, inputs, kept)
     instances = _instances(builder, inputs, visible)
     _output(builder, inputs, target, instances, group_out)
     builder.finish()
@@ -668,17 +752,15 @@ def _culled_by(builder, inputs, camera: _Camera, out_of_view, too_far, points):
     return builder.switch("GEOMETRY", use, points, culled)
 
 
-def _pre_cull(builder, inputs, target: _Target, camera: _Camera, points):
+def _pre_cull(builder, inputs, bottom, top, camera: _Camera, points):
     """World mode, before the raycast: drop the points that :func:`_cull` would drop wherever on
-    the surface they land (a point lands somewhere on its vertical segment between the bottom and
-    the top of the target): the segment is outside one side of the view at both ends, or its
+    the surface they land (a point lands somewhere on its vertical segment from ``bottom`` to
+    ``top``, the target's Z range widened by 1): the segment is outside one side of the view at both ends, or its
     horizontal distance to the camera is beyond Cull Distance (resp. beyond the margin that keeps
     points near the camera). Only the cheap test runs on every point; :func:`_cull` decides after
     placement, so the result is the same as without this step, with fewer raycasts."""
     builder.column()
     x, y, _ = builder.xyz(builder.node("GeometryNodeInputPosition").outputs[0])
-    bottom = builder.math("SUBTRACT", builder.xyz(target.bound_box.outputs["Min"])[2], 1.0)
-    top = builder.math("ADD", builder.xyz(target.bound_box.outputs["Max"])[2], 1.0)
     low = _outside(builder, inputs, camera, builder.combine(x, y, bottom))
     high = _outside(builder, inputs, camera, builder.combine(x, y, top))
     outside = None

@@ -126,6 +126,10 @@ def camera_nodes(b, camera) -> CameraSockets:
         identity = b.node("FunctionNodeCombineMatrix").outputs[0]
         return CameraSockets(info.outputs["Transform"], info.outputs["Location"], identity, False)
     data = b.node("GeometryNodeCameraInfo", camera)
+    if not all(name in data.outputs for name in ("Projection Matrix", "Focal Length", "Orthographic Scale")):
+        b.tree.nodes.remove(data)  # a Camera Info of another make: no culling rather than a broken group
+        identity = b.node("FunctionNodeCombineMatrix").outputs[0]
+        return CameraSockets(info.outputs["Transform"], info.outputs["Location"], identity, False)
     lens = b.math("ADD", data.outputs["Focal Length"], data.outputs["Orthographic Scale"])
     return CameraSockets(info.outputs["Transform"], info.outputs["Location"], data.outputs["Projection Matrix"],
                          b.compare("GREATER_THAN", lens, 0.0))
@@ -149,10 +153,12 @@ def evaluated_instance_count(obj, depsgraph) -> int:
 
 
 def evaluated_point_count(obj, depsgraph) -> int:
-    """Number of points in the evaluated ``obj``'s own point cloud (4.3+; 0 before)."""
+    """Number of points in the evaluated ``obj``'s own point cloud. 4.3+: read from the evaluated
+    geometry set; 4.2: a temporary modifier turns the point cloud into vertices, counted and removed
+    again (as :func:`evaluated_instances` does for instances)."""
     ev = obj.evaluated_get(depsgraph)
     if not has_evaluated_geometry(ev):
-        return 0
+        return _probe_points(obj)
     gs = ev.evaluated_geometry()
     pc = gs.pointcloud
     n = 0 if pc is None else len(pc.points)
@@ -240,6 +246,35 @@ def _probe_group():
     links.new(to_pts.outputs[0], to_verts.inputs["Points"])
     links.new(to_verts.outputs[0], gout.inputs[0])
     return ng
+
+
+def _probe_points(obj) -> int:
+    bpy = _bpy()
+    ng = bpy.data.node_groups.new(PROBE_GROUP, "GeometryNodeTree")
+    ng.interface.new_socket(name="Geometry", in_out="INPUT", socket_type="NodeSocketGeometry")
+    ng.interface.new_socket(name="Geometry", in_out="OUTPUT", socket_type="NodeSocketGeometry")
+    gin, gout = ng.nodes.new("NodeGroupInput"), ng.nodes.new("NodeGroupOutput")
+    only = ng.nodes.new("GeometryNodeSeparateComponents")
+    ng.links.new(gin.outputs[0], only.inputs[0])
+    to_verts = ng.nodes.new("GeometryNodePointsToVertices")
+    ng.links.new(only.outputs["Point Cloud"], to_verts.inputs["Points"])
+    ng.links.new(to_verts.outputs[0], gout.inputs[0])
+    mod = obj.modifiers.new("CT point probe", "NODES")
+    try:
+        mod.node_group = ng
+        dg = bpy.context.evaluated_depsgraph_get()
+        dg.update()
+        ev = obj.evaluated_get(dg)
+        me = ev.to_mesh()
+        try:
+            n = len(me.vertices)
+        finally:
+            ev.to_mesh_clear()
+    finally:
+        obj.modifiers.remove(mod)
+        bpy.data.node_groups.remove(ng)
+        bpy.context.evaluated_depsgraph_get().update()
+    return n
 
 
 def _probe_instances(obj, names):

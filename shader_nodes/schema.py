@@ -117,6 +117,11 @@ SCATTER_GROUP_PREFIX = "CT Scatter"
 POINT_TILES_PREFIX = "CT Point Tiles"
 TILE_INDEX_GROUP = "CT Tile Index C{colors} {tiling}"
 REALIZE_GROUP = "CT Realize Instances"
+#: nested in every scatter group, shared (issue #17): the masks, the camera culling after placement
+#: and its conservative early test before the raycast; they carry BUILDER_KEY and SCHEMA_KEY
+MASK_GROUP = "CT Masks"
+CULL_GROUP = "CT Camera Cull"
+EARLY_CULL_GROUP = "CT Camera Cull Early"
 
 # ----------------------------------------------------------------------------- RNA properties (addon.properties)
 # property groups saved with the file; read by name when the add-on is enabled again
@@ -130,7 +135,7 @@ WINDOW_JOB = "corner_tiles_job"            # WindowManager -> progress of a runn
 
 #: every custom-property key: key -> (where it is written, value type)
 KEYS = {
-    SCHEMA_KEY: ("tiling groups, scatter groups", "int"),
+    SCHEMA_KEY: ("tiling groups, scatter groups, mask / camera-cull groups", "int"),
     GROUP_KEY: ("tiling groups", "str"),
     MODE_KEY: ("tiling groups", "str"),
     INDEX_SOURCE_KEY: ("tiling groups", "str"),
@@ -145,7 +150,7 @@ KEYS = {
     NODE_KEY: ("nodes in materials", "str"),
     SUBGROUP_KEY: ("shared sub-formula groups", "str"),
     SUBGROUP_INFO: ("shared sub-formula groups", "str"),
-    BUILDER_KEY: ("scatter groups, tile-index groups", "str (int in older files)"),
+    BUILDER_KEY: ("scatter groups, tile-index groups, mask / camera-cull groups", "str (int in older files)"),
     POINTTILES_KEY: ("scatter groups, point-tile objects", "str"),
     TILING_KEY: ("scatter groups", "str"),
     TILE_SIDE_KEY: ("point-tile objects", "float"),

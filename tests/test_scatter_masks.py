@@ -22,6 +22,15 @@ import pytest
 pytestmark = pytest.mark.blender
 
 
+def _needs_camera_info():
+    """Camera culling reads the Camera Info node (Blender 5.0 here; older Blenders keep every point)."""
+    from corner_tiles.shader_nodes.compat import has_camera_info
+
+    if not has_camera_info():
+        pytest.skip("this Blender has no Camera Info geometry node: culling keeps every point "
+                    "(test_culling_without_camera_info)")
+
+
 @pytest.fixture(scope="module")
 def template(bpy_module, tmp_path_factory):
     bpy = bpy_module
@@ -216,6 +225,7 @@ def _ndc(bpy, cam, points):
 
 
 def test_frustum_and_distance_culling_follow_an_animated_camera(scene):
+    _needs_camera_info()
     bpy = scene
     from corner_tiles.addon.scatter import add_scatter, set_culling
 
@@ -261,7 +271,7 @@ def test_frustum_and_distance_culling_follow_an_animated_camera(scene):
 def test_display_modes_viewport_and_render(scene, tmp_path):
     bpy = scene
     from corner_tiles.addon.scatter import add_scatter, set_display
-    from corner_tiles.shader_nodes.compat import evaluated_instance_count
+    from corner_tiles.shader_nodes.compat import evaluated_instance_count, evaluated_point_count
 
     ob = _plane(bpy, size=8.0)
     rock = _cube(bpy)
@@ -276,10 +286,8 @@ def test_display_modes_viewport_and_render(scene, tmp_path):
         assert evaluated_instance_count(ob, dg) == n, mode
     set_display(ob, mod, "POINTS")
     dg.update()
-    gs = ob.evaluated_get(dg).evaluated_geometry()
-    assert gs.instances_pointcloud() is None or len(gs.instances_pointcloud().points) == 0
-    assert len(gs.pointcloud.points) == n
-    del gs
+    assert evaluated_instance_count(ob, dg) == 0  # the points, no instances
+    assert evaluated_point_count(ob, dg) == n
     # render: a top view of emissive cubes; POINTS in the viewport renders exactly like FULL
     scene_ = bpy.context.scene
     data = bpy.data.cameras.new("top")
@@ -316,6 +324,7 @@ def test_display_modes_viewport_and_render(scene, tmp_path):
 
 
 def test_saved_file_evaluates_the_same_without_the_addon(scene, tmp_path):
+    _needs_camera_info()
     bpy = scene
     from corner_tiles.addon.scatter import add_scatter
 
@@ -387,6 +396,7 @@ def test_culled_render_equals_the_full_render_at_two_frames(scene, tmp_path):
     """Frustum culling with a margin of the instance size removes only what the camera cannot see:
     the render of an animated camera at two frames is the same pixels with and without culling,
     while the culled scatter holds far fewer instances."""
+    _needs_camera_info()
     bpy = scene
     from corner_tiles.addon.scatter import add_scatter, set_culling
     from corner_tiles.shader_nodes.compat import evaluated_instance_count, new_material
@@ -441,6 +451,7 @@ def test_culling_on_a_terrain_equals_the_projection_test(scene):
     """On a terrain with relief (where the test before the raycast only sees a vertical segment per
     point) the culled set is exactly the instances Blender's projection puts in view, plus those
     within the margin, and distance culling is the 3-D distance."""
+    _needs_camera_info()
     bpy = scene
     from corner_tiles.addon.scatter import add_scatter, set_culling
 
@@ -461,3 +472,20 @@ def test_culling_on_a_terrain_equals_the_projection_test(scene):
     got = np.isin(attrs["id"], a2["id"])
     assert 100 < want.sum() < 0.5 * len(pos)
     assert np.array_equal(got[~edge], want[~edge])
+
+
+def test_culling_without_camera_info(scene):
+    """On a Blender without the Camera Info node, set_culling warns and nothing is culled."""
+    bpy = scene
+    from corner_tiles.addon.scatter import add_scatter, scatter_instance_count, set_culling
+    from corner_tiles.shader_nodes.compat import has_camera_info
+
+    if has_camera_info():
+        pytest.skip("this Blender culls (Camera Info exists)")
+    ob = _plane(bpy)
+    mod = add_scatter(ob, _cube(bpy), spacing=1.0)
+    n = scatter_instance_count(ob, mod)
+    bpy.context.scene.camera = _camera(bpy, {1: (100.0, 100.0)})
+    with pytest.warns(RuntimeWarning, match="Camera Info"):
+        set_culling(ob, mod, frustum=True, distance=1.0)
+    assert scatter_instance_count(ob, mod) == n
