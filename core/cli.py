@@ -25,12 +25,13 @@ import sys
 
 from .errors import CornerTilesError
 
-# the modules that each add one sub-command (imported when the parser is built)
+# the modules that each add one sub-command (imported when the parser is built), relative to this
+# package: it is ``core`` in a checkout and ``corner_tiles.core`` installed or inside Blender
 SUBCOMMAND_MODULES = (
-    "core.tiling_cli",
-    "core.points.cli",
-    "core.texture.cli",
-    "core.distribution.cli",
+    ".tiling_cli",
+    ".points.cli",
+    ".texture.cli",
+    ".distribution.cli",
 )
 
 
@@ -52,7 +53,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="python -m core", description="Corner Tiles command line.")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     for name in SUBCOMMAND_MODULES:
-        importlib.import_module(name).add_parser(sub)
+        importlib.import_module(name, __package__).add_parser(sub)
     return parser
 
 

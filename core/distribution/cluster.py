@@ -165,12 +165,29 @@ def compute_part(job: dict, part: dict, path: str, fmt: str, density_info=None) 
             "worker": f"{os.uname().nodename}:{os.getpid()}", "malloc_trim_threshold": malloc_env}
 
 
-# Tasks are pickled by reference as core.distribution.cluster.compute_part, the name workers import
-# (a checkout on PYTHONPATH or the installed package), also when the driver imported this package under
-# another name (the tests and Blender import it as corner_tiles.core, the same modules).
+# Tasks are pickled by reference to compute_part under a module name the workers can import. A
+# checkout on the workers' PYTHONPATH imports this file as core.distribution.cluster, also when the
+# driver imported it under another name (the tests and Blender import it as corner_tiles.core, the
+# same modules); the installed package (pip install ., which leaves its dist-info) has only
+# corner_tiles.core, so its own name stays.
 _CANONICAL = "core.distribution.cluster"
-if __name__.endswith("." + _CANONICAL):
-    compute_part.__module__ = _CANONICAL
+
+
+def _importable_name() -> str:
+    if __name__ == _CANONICAL or not __name__.endswith("." + _CANONICAL):
+        return __name__
+    from importlib import metadata
+
+    try:
+        installed = metadata.distribution("corner-tiles").locate_file("corner_tiles/core/distribution/cluster.py")
+        if os.path.exists(installed) and os.path.samefile(installed, __file__):
+            return __name__
+    except (metadata.PackageNotFoundError, OSError, TypeError):
+        pass
+    return _CANONICAL
+
+
+compute_part.__module__ = _importable_name()
 
 
 def peak_rss_mb() -> float:
