@@ -848,7 +848,7 @@ def set_culling(obj, mod, *, frustum=False, distance=None, camera=None, margin=0
     values = culling_inputs(frustum=frustum, distance=distance, camera=camera, margin=margin,
                             margin_fraction=margin_fraction)
     if (frustum or distance is not None) and not has_camera_info():
-        warnings.warn("camera culling needs the Camera Info geometry node (Blender 5.0); this Blender keeps "
+        warnings.warn("camera culling needs the Camera Info geometry node (Blender 4.5 and later); this Blender keeps "
                       "every instance", RuntimeWarning, stacklevel=2)
     _write_options(obj, mod, values)
     return mod

@@ -17,8 +17,8 @@ Differences handled here (found by building and evaluating every tree on 4.2.23,
 * **Evaluated geometry from Python** (``Object.evaluated_geometry()``, ``bpy.types.GeometrySet``)
   exists from 4.3 on; before, instances are read from the depsgraph's object instances.
 * **Camera Info** (``GeometryNodeCameraInfo``: projection matrix, focal length, orthographic) is
-  what camera culling reads (:func:`camera_nodes`); on a Blender without it the scatter's culling
-  keeps every point (``has_camera_info`` says which, the API warns). The **Active Camera** input
+  what camera culling reads (:func:`camera_nodes`); 4.5 and 5.0 have it, 4.2 does not: there the
+  scatter's culling keeps every point (``has_camera_info`` says which, the API warns). The **Active Camera** input
   node (the scene camera, followed per frame) is used where it exists (:func:`active_camera`).
 * **Data-block names**: at most 63 bytes before 5.0 (255 from 5.0). Names are fitted to 63 bytes on
   every version (:mod:`shader_nodes.names`), so a file looks the same in each.

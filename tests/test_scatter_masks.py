@@ -23,7 +23,7 @@ pytestmark = pytest.mark.blender
 
 
 def _needs_camera_info():
-    """Camera culling reads the Camera Info node (Blender 5.0 here; older Blenders keep every point)."""
+    """Camera culling reads the Camera Info node (Blender 4.5+; 4.2 keeps every point)."""
     from corner_tiles.shader_nodes.compat import has_camera_info
 
     if not has_camera_info():
