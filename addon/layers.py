@@ -141,6 +141,58 @@ def has_masks_or_culling(layer) -> bool:
     return any(getattr(layer, t) for t in _OPTION_TOGGLES)
 
 
+#: the live count: after an edit, the layer is counted again once edits pause for this long (s) ...
+LIVE_COUNT_DELAY = 0.4
+#: ... if the object's scatters are expected to make at most this many instances in all (counting a
+#: layer evaluates the object once without its other scatters and once with them)
+LIVE_COUNT_MAX = 300_000
+_pending: dict = {}  # (object name, modifier name) -> time of the last edit
+
+
+def schedule_count(ob, layer) -> None:
+    """Count ``layer`` again shortly after the last edit (a timer: the panel's *Instances* becomes
+    exact without a click), when the object is small enough for that to stay cheap
+    (:data:`LIVE_COUNT_MAX`). Without a running event loop (background mode) nothing happens."""
+    import time
+
+    import bpy
+
+    if bpy.app.background:
+        return
+    key = (ob.name, layer.modifier)
+    first = key not in _pending
+    _pending[key] = time.monotonic()
+    if first:
+        bpy.app.timers.register(lambda: _live_count(key), first_interval=LIVE_COUNT_DELAY)
+
+
+def _live_count(key):
+    """Timer callback: count the layer if edits paused, else look again later (None: done)."""
+    import time
+
+    import bpy
+
+    last = _pending.get(key)
+    if last is None:
+        return None
+    wait = LIVE_COUNT_DELAY - (time.monotonic() - last)
+    if wait > 0:
+        return wait
+    del _pending[key]
+    ob = bpy.data.objects.get(key[0])
+    settings = getattr(ob, OBJECT_SCATTER, None) if ob is not None else None
+    layer = next((ly for ly in settings.layers if ly.modifier == key[1]), None) if settings else None
+    if layer is None or layer.instance_count >= 0 or not layer.enabled:
+        return None
+    total = sum(estimate(ob, ly) or 0 for ly in settings.layers if ly.enabled)
+    if total <= LIVE_COUNT_MAX:
+        try:
+            count_layer(ob, layer)
+        except CornerTilesError:
+            pass
+    return None
+
+
 def count_layer(ob, layer) -> int | None:
     """Evaluate and store the layer's instance count (not from a draw callback)."""
     mod = layer_modifier(ob, layer)
@@ -283,6 +335,7 @@ def push_layer(ob, layer, changed: str | None = None) -> None:
         put("Use Density Image", False)
     _push_options(layer, put)
     ob.update_tag()
+    schedule_count(ob, layer)
 
 
 def _push_options(layer, put) -> None:

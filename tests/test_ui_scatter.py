@@ -303,3 +303,28 @@ def test_masks_culling_display_edit_the_modifier_with_undo(scene):
     layer.show_masks = False
     lay = _draw(bpy, P.CORNER_TILES_PT_scatter, _ctx(bpy, object=ground))
     assert "slope_min" not in {entry[1] for entry in lay.log}
+
+
+def test_live_count_after_edits_pause(scene, monkeypatch):
+    """After an edit the layer is counted again once edits pause (a timer in the UI; background
+    mode runs no timers, so the callback is called here), unless the object is too large for it."""
+    import time
+
+    bpy, addon = scene
+    layers = addon.layers
+    assert bpy.ops.corner_tiles.scatter_add("EXEC_DEFAULT", True, tiling=FAST) == {"FINISHED"}
+    ground = bpy.data.objects["ground"]
+    layer = ground.corner_tiles_scatter.layers[0]
+    key = (ground.name, layer.modifier)
+    layer.spacing = 0.8
+    assert layer.instance_count == -1 and key not in layers._pending  # background: nothing scheduled
+    layers._pending[key] = time.monotonic()
+    assert 0 < layers._live_count(key) <= layers.LIVE_COUNT_DELAY  # edits have not paused yet: later
+    assert layer.instance_count == -1
+    layers._pending[key] = time.monotonic() - 1.0
+    assert layers._live_count(key) is None and key not in layers._pending
+    assert layer.instance_count == addon.api.scatter_instance_count(ground, ground.modifiers[layer.modifier]) > 0
+    layer.spacing = 0.6
+    monkeypatch.setattr(layers, "LIVE_COUNT_MAX", 10)  # a large object: no automatic count
+    layers._pending[key] = time.monotonic() - 1.0
+    assert layers._live_count(key) is None and layer.instance_count == -1
