@@ -359,6 +359,27 @@ def _push_options(layer, put) -> None:
     put("Display", sn.DISPLAY_MODES[display])
 
 
+def _option_props():
+    from .scatter import LAYER_PROPS
+
+    return (*LAYER_PROPS.values(), "mask_combine", "cull_camera", "display")
+
+
+def layer_options(layer) -> dict:
+    """The layer's masks, culling and display settings as {property: value} (read them before the
+    layer list grows: adding a layer moves the others in memory, older references then crash)."""
+    return {prop: (tuple(v) if prop == "facing_direction" else v)
+            for prop in _option_props() for v in (getattr(layer, prop),)}
+
+
+def copy_options(ob, options: dict, layer) -> None:
+    """Give ``layer`` the settings ``options`` (:func:`layer_options` of another layer) and push them."""
+    with quiet():
+        for prop, value in options.items():
+            setattr(layer, prop, value)
+    push_layer(ob, layer)
+
+
 def _revert(layer, mod, changed: str) -> None:
     """Put ``layer.<changed>`` back to the value its modifier still has (no update pushed)."""
     ids = _modifier_inputs(mod)

@@ -28,7 +28,7 @@ from bpy.props import EnumProperty, StringProperty
 from ..core.errors import CornerTilesError
 from ..core.formula import mode_name
 from ..shader_nodes.schema import OBJECT_SCATTER
-from .layers import count_layer, layer_modifier, quiet
+from .layers import copy_options, count_layer, layer_modifier, layer_options, quiet
 from .layers import empty_reason, has_masks_or_culling, layer_count  # noqa: F401  (for the panels)
 from .messages import report_error
 
@@ -164,8 +164,10 @@ class CORNER_TILES_OT_scatter_add(bpy.types.Operator):
         template = active_layer(ob)
         kwargs = {"spacing": 0.5, "seed": 0, "mode": "WORLD", "density": None, "scale_range": (1.0, 1.0),
                   "rotation": "NORMAL", "align": 1.0, "viewport_percent": 100.0}
+        options = None
         if template is not None:
             kwargs.update(layer_kwargs(ob, template, with_density=False))
+            options = layer_options(template)  # now: the new layer moves the others in memory
         try:
             with quiet():  # add_scatter fills in the new layer: no updates while it does
                 mod = _api().add_scatter(ob, instance, name=f"Scatter {instance.name}",
@@ -175,6 +177,8 @@ class CORNER_TILES_OT_scatter_add(bpy.types.Operator):
             return report_error(self, err)
         layer = next((la for la in st.layers if la.modifier == mod.name), None)
         if layer is not None:
+            if options is not None:
+                copy_options(ob, options, layer)  # masks, culling and display too
             st.active_layer_index = list(st.layers).index(layer)
             try:
                 count_layer(ob, layer)

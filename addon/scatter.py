@@ -620,7 +620,9 @@ def apply_scatter(obj, mod):
     """Realize the instances of ``mod`` into a new mesh object (same world matrix); remove ``mod``.
 
     Returns the new object (linked to the collections of ``obj``); its mesh holds the instance
-    geometry only (the target surface stays as it was).
+    geometry only (the target surface stays as it was). The instances are those the scatter makes
+    with its masks and culling (for the camera at the current frame), shown FULL whatever its
+    viewport display.
     """
     _check_mod(obj, mod)
     tmp = obj.copy()
@@ -629,7 +631,10 @@ def apply_scatter(obj, mod):
         if m.name != mod.name:
             tmp.modifiers.remove(m)
     tmod = tmp.modifiers[mod.name]
-    tmod[_inputs(tmod.node_group)["Keep Surface"]] = False
+    tmod_inputs = _inputs(tmod.node_group)
+    tmod[tmod_inputs["Keep Surface"]] = False
+    if "Display" in tmod_inputs:  # the instances themselves, whatever the viewport display (masks, culling stay)
+        tmod[tmod_inputs["Display"]] = sn.DISPLAY_MODES["FULL"]
     tmod.show_viewport = True
     real = tmp.modifiers.new("realize", "NODES")
     real.node_group = _realize_group()

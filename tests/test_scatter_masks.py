@@ -489,3 +489,15 @@ def test_culling_without_camera_info(scene):
     with pytest.warns(RuntimeWarning, match="Camera Info"):
         set_culling(ob, mod, frustum=True, distance=1.0)
     assert scatter_instance_count(ob, mod) == n
+
+
+def test_apply_realizes_full_instances_whatever_the_display(scene):
+    bpy = scene
+    from corner_tiles.addon.scatter import add_scatter, apply_scatter, scatter_instance_count, set_display
+
+    ob = _plane(bpy, size=6.0)
+    mod = add_scatter(ob, _cube(bpy), spacing=0.5, seed=1, masks={"altitude": (1.0, 2.0, 2.0)})
+    n = scatter_instance_count(ob, mod)
+    set_display(ob, mod, "POINTS")
+    out = apply_scatter(ob, mod)
+    assert 0 < n and len(out.data.vertices) == 8 * n  # one cube per (masked) instance

@@ -290,6 +290,14 @@ def test_masks_culling_display_edit_the_modifier_with_undo(scene):
     assert layer.display == "BOUNDS"
     layer.seed = 5  # a push from the layer keeps what the API set
     assert _input(mod, "Camera") == cam and not _input(mod, "Use Scene Camera") and _input(mod, "Mask Combine") == 2
+    # a new layer starts from the active one's masks, culling and display too
+    assert bpy.ops.corner_tiles.scatter_add("EXEC_DEFAULT", True, instance="rock", tiling=FAST) == {"FINISHED"}
+    second = ground.corner_tiles_scatter.layers[1]
+    mod2 = ground.modifiers[second.modifier]
+    assert second.use_slope_mask and second.cull_camera == cam and second.display == "BOUNDS"
+    assert _input(mod2, "Use Slope Mask") and _input(mod2, "Camera") == cam and _input(mod2, "Display") == 1
+    ground.corner_tiles_scatter.active_layer_index = 0
+    layer = ground.corner_tiles_scatter.layers[0]  # (adding a layer moved the first one in memory)
 
     from test_ui_panels import _ctx, _draw
 
