@@ -177,6 +177,21 @@ def test_falloff_thins_by_rank_and_stays_blue_noise(scene):
     assert full["delta_avg"] > 0.79
     # thinned by the mask through the rank: spaced like density thinning, better than a random half
     assert kept["delta_avg"] > random["delta_avg"] + 0.03 and kept["delta_min"] > 0.6
+    # in metres: the kept points' nearest-neighbour distances grow with the thinning (rank order),
+    # a random half keeps the unthinned ones (measured, kept / unthinned / random: mean 1.01 / 0.92 / 0.95
+    # spacings, min 0.91 / 0.89 / 0.89)
+    from scipy.spatial import cKDTree
+
+    def nn(p):
+        inner = np.all(np.abs(p[:, :2]) < 18.0, axis=1)
+        return cKDTree(p[:, :2]).query(p[inner, :2], k=2)[0][:, 1] / spacing
+
+    nn_full, nn_kept, nn_random = nn(pos), nn(p2), nn(pos[rnd])
+    print(f"nearest neighbour / spacing, mean and min: unthinned {nn_full.mean():.3f} {nn_full.min():.3f}, "
+          f"mask 0.5 {nn_kept.mean():.3f} {nn_kept.min():.3f}, "
+          f"random half {nn_random.mean():.3f} {nn_random.min():.3f}")
+    assert nn_kept.min() >= nn_full.min() and nn_kept.mean() > 1.05 * nn_full.mean()
+    assert nn_kept.mean() > 1.04 * nn_random.mean()
 
 
 def test_proximity_mask_to_a_curve(scene):
