@@ -334,6 +334,7 @@ def push_layer(ob, layer, changed: str | None = None) -> None:
     elif src != "IMAGE":
         put("Use Density Image", False)
     _push_options(layer, put)
+    _scatter().update_camera_drivers(ob, mod)  # Blender 4.2 only (no Camera Info node)
     ob.update_tag()
     schedule_count(ob, layer)
 

@@ -33,7 +33,8 @@ import bpy
 from ..core import validate
 from ..core.errors import CornerTilesError
 from ..core.points.hexagonal import expected_points, tile_side_factor
-from ..shader_nodes.compat import evaluated_instance_count, evaluated_point_count, has_camera_info
+from ..shader_nodes.compat import (clear_camera_drivers, drive_camera, evaluated_instance_count,
+                                   evaluated_point_count, has_camera_info)
 from ..shader_nodes.ops import nested_groups, remove_unused_groups
 from . import scatter_nodes as sn
 from .limits import check_spacing
@@ -797,7 +798,27 @@ def _write_options(obj, mod, values: dict) -> None:
                   if ly.modifier == mod.name), None)
     if layer is not None:
         _store_options(layer, values)
+    if "Use Frustum Culling" in values:
+        update_camera_drivers(obj, mod)
     obj.update_tag()
+
+
+def update_camera_drivers(obj, mod) -> None:
+    """Blender 4.2 (no Camera Info node): drivers give the culling group the camera's projection
+    (``compat.drive_camera``: simple expressions, evaluated without Python) while culling is on,
+    from the chosen camera or the scene's; removed when it is off. Elsewhere nothing to do."""
+    if has_camera_info():
+        return
+    ids = _inputs(mod.node_group)
+    if "Use Frustum Culling" not in ids:
+        return
+    on = bool(mod[ids["Use Frustum Culling"]]) or bool(mod[ids["Use Distance Culling"]])
+    if not on:
+        clear_camera_drivers(mod, ids)
+        return
+    camera = None if bool(mod[ids["Use Scene Camera"]]) else mod[ids["Camera"]]
+    scene = obj.users_scene[0] if obj.users_scene else bpy.context.scene
+    drive_camera(mod, ids, camera, scene)
 
 
 def _store_options(layer, values: dict) -> None:
@@ -852,9 +873,6 @@ def set_culling(obj, mod, *, frustum=False, distance=None, camera=None, margin=0
     _check_mod(obj, mod)
     values = culling_inputs(frustum=frustum, distance=distance, camera=camera, margin=margin,
                             margin_fraction=margin_fraction)
-    if (frustum or distance is not None) and not has_camera_info():
-        warnings.warn("camera culling needs the Camera Info geometry node (Blender 4.5 and later); this Blender keeps "
-                      "every instance", RuntimeWarning, stacklevel=2)
     _write_options(obj, mod, values)
     return mod
 

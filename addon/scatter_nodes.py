@@ -118,7 +118,18 @@ DISPLAY_INPUTS = (
     ("Display", "NodeSocketInt", 0, {"min_value": 0, "max_value": 3}),
     ("Proxy Object", "NodeSocketObject", None, {}),
 )
-INPUTS = INPUTS + MASK_INPUTS + CULL_INPUTS + DISPLAY_INPUTS
+#: the camera's projection for culling where geometry nodes cannot read it (Blender 4.2, no Camera
+#: Info node): written by drivers the add-on puts on these modifier inputs (``compat.drive_camera``,
+#: simple expressions: no Python at evaluation); unused where Camera Info exists (4.5+)
+DRIVEN_CAMERA_INPUTS = (
+    ("Driven Camera Scale X", "NodeSocketFloat", 0.0, {}),
+    ("Driven Camera Scale Y", "NodeSocketFloat", 0.0, {}),
+    ("Driven Camera Scale Fit", "NodeSocketFloat", 0.0, {}),
+    ("Driven Camera Shift X", "NodeSocketFloat", 0.0, {}),
+    ("Driven Camera Shift Y", "NodeSocketFloat", 0.0, {}),
+    ("Driven Camera Orthographic", "NodeSocketFloat", 0.0, {}),
+)
+INPUTS = INPUTS + MASK_INPUTS + CULL_INPUTS + DISPLAY_INPUTS + DRIVEN_CAMERA_INPUTS
 #: the value a hard mask edge divides by (a falloff of 0 gives 0 or 1 but for 1e-9 of a unit)
 HARD_EDGE = 1e-9
 
@@ -306,7 +317,7 @@ def _early_cull_step(builder, inputs, geometry):
 
 
 _MASK_SOCKETS = tuple((n, t) for n, t, *_ in MASK_INPUTS if n not in ("Mask to Scale", "Mask Attribute"))
-_CULL_SOCKETS = tuple((n, t) for n, t, *_ in CULL_INPUTS)
+_CULL_SOCKETS = tuple((n, t) for n, t, *_ in CULL_INPUTS + DRIVEN_CAMERA_INPUTS)
 #: group name -> (the group's inputs besides Geometry, the step that builds its nodes)
 NESTED_GROUPS = {
     MASK_GROUP: (_MASK_SOCKETS, _mask_step),
@@ -705,8 +716,9 @@ class _Camera(NamedTuple):
 def _camera(builder, inputs) -> _Camera:
     """The scene's active camera (Use Scene Camera) or the Camera input, for culling."""
     builder.column()
-    chosen = camera_nodes(builder, inputs["Camera"])
-    active = camera_nodes(builder, active_camera(builder))
+    driven = {n: inputs[n] for n, *_ in DRIVEN_CAMERA_INPUTS if n in inputs}
+    chosen = camera_nodes(builder, inputs["Camera"], driven)
+    active = camera_nodes(builder, active_camera(builder), driven)
     use_scene = inputs["Use Scene Camera"]
     transform = builder.switch("MATRIX", use_scene, chosen.transform, active.transform)
     location = builder.switch("VECTOR", use_scene, chosen.location, active.location)

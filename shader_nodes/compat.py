@@ -115,13 +115,18 @@ class CameraSockets(NamedTuple):
     valid: object
 
 
-def camera_nodes(b, camera) -> CameraSockets:
+def camera_nodes(b, camera, driven=None) -> CameraSockets:
     """The :class:`CameraSockets` of the Object socket ``camera`` (None: no camera). An empty input
     (or an object that is no camera) gives ``valid`` False: Camera Info then reports a focal length
-    and an orthographic scale of 0. Without Camera Info (older Blender) ``valid`` is False always."""
+    and an orthographic scale of 0. Without Camera Info (4.2) the projection is made from the
+    ``driven`` sockets ({"Driven Camera Scale X": socket, ...}, see :func:`drive_camera`), valid
+    where the driven scale is positive; without them ``valid`` is False."""
     info = b.node("GeometryNodeObjectInfo", transform_space="ORIGINAL")
     if camera is not None:
         b.link(camera, info.inputs["Object"])
+    if camera is not None and not has_camera_info() and driven and len(driven) == len(DRIVEN_CAMERA):
+        projection, valid = _driven_projection(b, driven)
+        return CameraSockets(info.outputs["Transform"], info.outputs["Location"], projection, valid)
     if camera is None or not has_camera_info():
         identity = b.node("FunctionNodeCombineMatrix").outputs[0]
         return CameraSockets(info.outputs["Transform"], info.outputs["Location"], identity, False)
@@ -133,6 +138,96 @@ def camera_nodes(b, camera) -> CameraSockets:
     lens = b.math("ADD", data.outputs["Focal Length"], data.outputs["Orthographic Scale"])
     return CameraSockets(info.outputs["Transform"], info.outputs["Location"], data.outputs["Projection Matrix"],
                          b.compare("GREATER_THAN", lens, 0.0))
+
+
+#: the driven inputs (scatter_nodes.DRIVEN_CAMERA_INPUTS) -> driver expression over the variables of
+#: :func:`drive_camera`: Blender's projection with sensor fit AUTO (0) / HORIZONTAL (1) / VERTICAL (2),
+#: for perspective and orthographic cameras (``Object.calc_matrix_camera`` gives the same)
+DRIVEN_CAMERA = {
+    "Driven Camera Scale X": "(2*lens/sw if fit < 0.5 else (2*lens/sw if fit < 1.5 else 2*lens/sh/asp))"
+                             " * (max(1, 1/asp) if fit < 0.5 else 1) if ortho < 0.5 else"
+                             " 2/os * (max(1, 1/asp) if fit < 0.5 else (1 if fit < 1.5 else 1/asp))",
+    "Driven Camera Scale Y": "(2*lens/sw * (max(1, asp) if fit < 0.5 else asp) if fit < 1.5 else 2*lens/sh)"
+                             " if ortho < 0.5 else 2/os * (max(1, asp) if fit < 0.5 else (asp if fit < 1.5 else 1))",
+    "Driven Camera Scale Fit": "(2*lens/sw if fit < 1.5 else 2*lens/sh) if ortho < 0.5 else 2/os",
+    "Driven Camera Shift X": "sx",
+    "Driven Camera Shift Y": "sy",
+    "Driven Camera Orthographic": "1 if ortho > 0.5 else 0",
+}
+
+
+def _driven_projection(b, driven):
+    """Projection matrix from the driven inputs: P00, P11 the scales, the shift terms
+    ``2 shift P_rr / scale_fit`` (perspective: column 3; orthographic: column 4, negated), w = -z
+    (perspective) or 1 (orthographic). Valid where the driven X scale is positive."""
+    ortho = driven["Driven Camera Orthographic"]
+    persp = b.math("SUBTRACT", 1.0, ortho)
+    fit = b.math("MAXIMUM", driven["Driven Camera Scale Fit"], 1e-12)
+    p00, p11 = driven["Driven Camera Scale X"], driven["Driven Camera Scale Y"]
+    shift_x = b.math("DIVIDE", b.math("MULTIPLY", b.math("MULTIPLY", driven["Driven Camera Shift X"], 2.0), p00), fit)
+    shift_y = b.math("DIVIDE", b.math("MULTIPLY", b.math("MULTIPLY", driven["Driven Camera Shift Y"], 2.0), p11), fit)
+    matrix = b.node("FunctionNodeCombineMatrix")
+    values = {"Column 1 Row 1": p00, "Column 2 Row 2": p11, "Column 3 Row 3": 1.0,
+              "Column 3 Row 1": b.math("MULTIPLY", shift_x, persp),
+              "Column 3 Row 2": b.math("MULTIPLY", shift_y, persp),
+              "Column 4 Row 1": b.math("MULTIPLY", shift_x, b.math("MULTIPLY", ortho, -1.0)),
+              "Column 4 Row 2": b.math("MULTIPLY", shift_y, b.math("MULTIPLY", ortho, -1.0)),
+              "Column 3 Row 4": b.math("MULTIPLY", persp, -1.0), "Column 4 Row 4": ortho}
+    for socket in matrix.inputs:
+        if socket.name in values:
+            b.set(socket, values[socket.name])
+        elif socket.type == "VALUE":
+            b.set(socket, 0.0)
+    return matrix.outputs[0], b.compare("GREATER_THAN", p00, 0.0)
+
+
+def drive_camera(mod, identifiers: dict, camera, scene) -> None:
+    """Blender without Camera Info: drive the modifier's ``Driven Camera ...`` inputs
+    (``identifiers``: input name -> identifier) from ``camera`` (an object), or from ``scene``'s
+    camera (``scene.camera.data...``: it follows the scene camera) when ``camera`` is None. Simple
+    expressions only, so they evaluate without Python (background renders, no add-on). Does
+    nothing where Camera Info exists."""
+    if has_camera_info():
+        return
+    target_id, prefix = (camera, "data.") if camera is not None else (scene, "camera.data.")
+    id_type = "OBJECT" if camera is not None else "SCENE"
+    variables = {"lens": prefix + "lens", "sw": prefix + "sensor_width", "sh": prefix + "sensor_height",
+                 "fit": prefix + "sensor_fit", "ortho": prefix + "type", "os": prefix + "ortho_scale",
+                 "sx": prefix + "shift_x", "sy": prefix + "shift_y"}
+    for name, expression in DRIVEN_CAMERA.items():
+        ident = identifiers.get(name)
+        if ident is None:
+            continue
+        path = f'["{ident}"]'
+        mod.id_data.driver_remove(f'modifiers["{mod.name}"]{path}')
+        driver = mod.id_data.driver_add(f'modifiers["{mod.name}"]{path}').driver
+        driver.type = "SCRIPTED"
+        for var_name, data_path in variables.items():
+            if var_name not in expression:
+                continue
+            var = driver.variables.new()
+            var.name, var.type = var_name, "SINGLE_PROP"
+            var.targets[0].id_type = id_type
+            var.targets[0].id = target_id
+            var.targets[0].data_path = data_path
+        if "asp" in expression:  # the render aspect: resolution times pixel aspect, from the scene
+            for var_name, data_path in (("rx", "render.resolution_x"), ("ry", "render.resolution_y"),
+                                        ("px", "render.pixel_aspect_x"), ("py", "render.pixel_aspect_y")):
+                var = driver.variables.new()
+                var.name, var.type = var_name, "SINGLE_PROP"
+                var.targets[0].id_type = "SCENE"
+                var.targets[0].id = scene
+                var.targets[0].data_path = data_path
+            expression = expression.replace("asp", "(rx*px/(ry*py))")
+        driver.expression = expression
+
+
+def clear_camera_drivers(mod, identifiers: dict) -> None:
+    """Remove the drivers :func:`drive_camera` put on ``mod`` (culling switched off)."""
+    for name in DRIVEN_CAMERA:
+        ident = identifiers.get(name)
+        if ident is not None:
+            mod.id_data.driver_remove(f'modifiers["{mod.name}"]["{ident}"]')
 
 
 def has_evaluated_geometry(obj) -> bool:

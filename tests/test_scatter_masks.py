@@ -22,15 +22,6 @@ import pytest
 pytestmark = pytest.mark.blender
 
 
-def _needs_camera_info():
-    """Camera culling reads the Camera Info node (Blender 4.5+; 4.2 keeps every point)."""
-    from corner_tiles.shader_nodes.compat import has_camera_info
-
-    if not has_camera_info():
-        pytest.skip("this Blender has no Camera Info geometry node: culling keeps every point "
-                    "(test_culling_without_camera_info)")
-
-
 @pytest.fixture(scope="module")
 def template(bpy_module, tmp_path_factory):
     bpy = bpy_module
@@ -85,6 +76,17 @@ def _read(bpy, ob):
     z = m[:, :3, 2]
     scale = np.linalg.norm(z, axis=1)
     return pos, z / np.maximum(scale, 1e-12)[:, None], scale, attrs
+
+
+def _kept(pos, kept_pos):
+    """Which of the instances at ``pos`` are among those at ``kept_pos`` (by position: on Blender
+    4.2 ids are 24-bit hashes, and a few of them repeat)."""
+    from scipy.spatial import cKDTree
+
+    if len(kept_pos) == 0:
+        return np.zeros(len(pos), bool)
+    d, _ = cKDTree(kept_pos).query(pos)
+    return d < 1e-4
 
 
 def _slope_deg(z_axes):
@@ -240,7 +242,6 @@ def _ndc(bpy, cam, points):
 
 
 def test_frustum_and_distance_culling_follow_an_animated_camera(scene):
-    _needs_camera_info()
     bpy = scene
     from corner_tiles.addon.scatter import add_scatter, set_culling
 
@@ -257,10 +258,10 @@ def test_frustum_and_distance_culling_follow_an_animated_camera(scene):
         ndc = _ndc(bpy, cam, pos)
         inside = np.all(np.abs(ndc) <= 1.0, axis=1)
         near_edge = np.any(np.abs(np.abs(ndc) - 1.0) < 1e-4, axis=1)
-        got = np.isin(attrs["id"], a2["id"])
+        got = _kept(pos, p2)
         assert np.array_equal(got[~near_edge], inside[~near_edge]), frame
         assert 0 < len(p2) < 0.5 * len(pos)
-        seen.append(set(a2["id"].tolist()))
+        seen.append(set(map(tuple, np.round(p2[:, :2], 3).tolist())))
     assert seen[0] != seen[1] and not (seen[0] & seen[1])  # the camera moved: other instances
     # a margin of 2 m keeps more, all within 2 m (sideways at their depth) of the view
     set_culling(ob, mod, frustum=True, margin=2.0)
@@ -339,7 +340,6 @@ def test_display_modes_viewport_and_render(scene, tmp_path):
 
 
 def test_saved_file_evaluates_the_same_without_the_addon(scene, tmp_path):
-    _needs_camera_info()
     bpy = scene
     from corner_tiles.addon.scatter import add_scatter
 
@@ -411,7 +411,6 @@ def test_culled_render_equals_the_full_render_at_two_frames(scene, tmp_path):
     """Frustum culling with a margin of the instance size removes only what the camera cannot see:
     the render of an animated camera at two frames is the same pixels with and without culling,
     while the culled scatter holds far fewer instances."""
-    _needs_camera_info()
     bpy = scene
     from corner_tiles.addon.scatter import add_scatter, set_culling
     from corner_tiles.shader_nodes.compat import evaluated_instance_count, new_material
@@ -466,7 +465,6 @@ def test_culling_on_a_terrain_equals_the_projection_test(scene):
     """On a terrain with relief (where the test before the raycast only sees a vertical segment per
     point) the culled set is exactly the instances Blender's projection puts in view, plus those
     within the margin, and distance culling is the 3-D distance."""
-    _needs_camera_info()
     bpy = scene
     from corner_tiles.addon.scatter import add_scatter, set_culling
 
@@ -484,26 +482,37 @@ def test_culling_on_a_terrain_equals_the_projection_test(scene):
     dist = np.linalg.norm(pos - np.array(cam.matrix_world.translation), axis=1)
     want = (h[:, 2] < 0) & np.all(np.abs(ndc) <= 1.0, axis=1) & (dist <= 30.0)
     edge = np.any(np.abs(np.abs(ndc) - 1.0) < 1e-4, axis=1) | (np.abs(dist - 30.0) < 1e-4)
-    got = np.isin(attrs["id"], a2["id"])
+    got = _kept(pos, p2)
     assert 100 < want.sum() < 0.5 * len(pos)
     assert np.array_equal(got[~edge], want[~edge])
 
 
-def test_culling_without_camera_info(scene):
-    """On a Blender without the Camera Info node, set_culling warns and nothing is culled."""
+def test_camera_drivers_only_where_geometry_nodes_cannot_read_the_camera(scene):
+    """Blender 4.5+: culling reads Camera Info, no drivers. 4.2 (no Camera Info node): six drivers
+    with simple expressions (evaluated without Python) feed the projection, removed with culling."""
     bpy = scene
-    from corner_tiles.addon.scatter import add_scatter, scatter_instance_count, set_culling
+    from corner_tiles.addon.scatter import add_scatter, set_culling
     from corner_tiles.shader_nodes.compat import has_camera_info
 
-    if has_camera_info():
-        pytest.skip("this Blender culls (Camera Info exists)")
     ob = _plane(bpy)
     mod = add_scatter(ob, _cube(bpy), spacing=1.0)
-    n = scatter_instance_count(ob, mod)
-    bpy.context.scene.camera = _camera(bpy, {1: (100.0, 100.0)})
-    with pytest.warns(RuntimeWarning, match="Camera Info"):
-        set_culling(ob, mod, frustum=True, distance=1.0)
-    assert scatter_instance_count(ob, mod) == n
+    cam = _camera(bpy, {1: (0.0, 0.0)})
+    bpy.context.scene.camera = cam
+
+    def drivers():
+        ad = ob.animation_data
+        return [] if ad is None else [d for d in ad.drivers if d.data_path.startswith(f'modifiers["{mod.name}"]')]
+
+    set_culling(ob, mod, frustum=True)
+    if has_camera_info():
+        assert drivers() == []
+    else:
+        ds = drivers()
+        assert len(ds) == 6 and all(d.driver.is_simple_expression and d.driver.is_valid for d in ds)
+    set_culling(ob, mod, frustum=True, camera=cam)
+    assert len(drivers()) == (0 if has_camera_info() else 6)
+    set_culling(ob, mod)
+    assert drivers() == []
 
 
 def test_apply_realizes_full_instances_whatever_the_display(scene):
