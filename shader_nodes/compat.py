@@ -18,7 +18,8 @@ Differences handled here (found by building and evaluating every tree on 4.2.23,
   exists from 4.3 on; before, instances are read from the depsgraph's object instances.
 * **Camera Info** (``GeometryNodeCameraInfo``: projection matrix, focal length, orthographic) is
   what camera culling reads (:func:`camera_nodes`); 4.5 and 5.0 have it, 4.2 does not: there the
-  scatter's culling keeps every point (``has_camera_info`` says which, the API warns). The **Active Camera** input
+  projection comes from modifier inputs driven by simple-expression drivers (:func:`drive_camera`,
+  :data:`DRIVEN_CAMERA`), which Blender evaluates without Python. The **Active Camera** input
   node (the scene camera, followed per frame) is used where it exists (:func:`active_camera`).
 * **Data-block names**: at most 63 bytes before 5.0 (255 from 5.0). Names are fitted to 63 bytes on
   every version (:mod:`shader_nodes.names`), so a file looks the same in each.

@@ -108,7 +108,9 @@ ATTR_PROBE_TRANSFORM = "ct_probe_transform"
 #: the scatter group's inputs are saved as the modifiers' values, keyed by socket identifier (in
 #: creation order): inputs are only ever appended. Masks, culling and display (issue #17) came after
 #: "Weight 8", in ``addon.scatter_nodes.MASK_INPUTS`` / ``CULL_INPUTS`` / ``DISPLAY_INPUTS`` order,
-#: every default off ("Display" 0 = full, "Use Scene Camera" True); no custom-property keys, no drivers
+#: every default off ("Display" 0 = full, "Use Scene Camera" True), then the six "Driven Camera ..."
+#: inputs (``scatter_nodes.DRIVEN_CAMERA_INPUTS``): on Blender 4.2 only, drivers on the modifier write
+#: them while culling is on (``compat.DRIVEN_CAMERA``); no custom-property keys
 SCATTER_MASK_INPUTS_SINCE = "Mask Combine"
 
 #: data-block names (prefixes) the add-on recognises
