@@ -248,6 +248,22 @@ def _interface(ng):
             setattr(s, k, v)
     # "Density" is a field input: the modifier can feed it a vertex group or attribute by name
     ng.interface.new_socket(name="Geometry", in_out="OUTPUT", socket_type="NodeSocketGeometry")
+    _interface_panels(ng)
+
+
+#: closed panels of the modifier's inputs (made after every socket, so the sockets keep their identifiers)
+INTERFACE_PANELS = (("Masks", MASK_INPUTS), ("Camera Culling", CULL_INPUTS), ("Viewport Display", DISPLAY_INPUTS),
+                    ("Driven Camera (Blender 4.2)", DRIVEN_CAMERA_INPUTS))
+
+
+def _interface_panels(ng):
+    """Group the masks, culling, display and driven-camera inputs into closed panels of the modifier."""
+    sockets = {it.name: it for it in ng.interface.items_tree
+               if getattr(it, "item_type", "SOCKET") == "SOCKET" and it.in_out == "INPUT"}
+    for title, members in INTERFACE_PANELS:
+        panel = ng.interface.new_panel(title, default_closed=True)
+        for k, (name, *_rest) in enumerate(members):
+            ng.interface.move_to_parent(sockets[name], panel, k)
 
 
 def tile_index_group_name(colors: int, tiling: str) -> str:
