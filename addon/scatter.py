@@ -563,6 +563,7 @@ def remove_scatter(obj, mod) -> None:
     _check_mod(obj, mod)
     ng = mod.node_group
     name = mod.name
+    clear_camera_drivers(mod, _inputs(ng))  # Blender 4.2 culling: no drivers left pointing at nothing
     obj.modifiers.remove(mod)
     _drop_layer(obj, name)
     _purge_unused(ng)

@@ -491,7 +491,7 @@ def test_camera_drivers_only_where_geometry_nodes_cannot_read_the_camera(scene):
     """Blender 4.5+: culling reads Camera Info, no drivers. 4.2 (no Camera Info node): six drivers
     with simple expressions (evaluated without Python) feed the projection, removed with culling."""
     bpy = scene
-    from corner_tiles.addon.scatter import add_scatter, set_culling
+    from corner_tiles.addon.scatter import add_scatter, remove_scatter, set_culling
     from corner_tiles.shader_nodes.compat import has_camera_info
 
     ob = _plane(bpy)
@@ -513,6 +513,11 @@ def test_camera_drivers_only_where_geometry_nodes_cannot_read_the_camera(scene):
     assert len(drivers()) == (0 if has_camera_info() else 6)
     set_culling(ob, mod)
     assert drivers() == []
+    set_culling(ob, mod, distance=10.0)
+    name = mod.name
+    remove_scatter(ob, mod)
+    ad = ob.animation_data
+    assert ad is None or not [d for d in ad.drivers if d.data_path.startswith(f'modifiers["{name}"]')]
 
 
 def test_apply_realizes_full_instances_whatever_the_display(scene):
