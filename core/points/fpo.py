@@ -48,7 +48,7 @@ from scipy.spatial import Delaunay, QhullError, cKDTree
 
 from ..errors import CornerTilesError
 from .measures import as_points, d_max as _d_max
-from .torus_dt import TorusTriangulation, circumcircles, wrap
+from .torus_dt import TorusTriangulation, circumcircles, kernel_module, wrap
 
 __all__ = ["fpo", "circumcircles", "empty_circles"]
 
@@ -126,7 +126,7 @@ def fpo(points, *, fixed=None, allowed=None, torus: bool = True, target: float =
         max_iterations: int | None = None, seed: int = 0, progress=None, d_max: float | None = None,
         mode: str = "hybrid", batch: float | None = None,
         hybrid_switch: float = 0.93, patience: int = 10, engine: str = "auto", neighbours: int = 6,
-        worst_fraction: float = 0.02):
+        worst_fraction: float = 0.02, kernel: str = "auto"):
     """Farthest-point optimisation of ``points`` (batched, see the module docstring).
 
     Parameters
@@ -172,6 +172,13 @@ def fpo(points, *, fixed=None, allowed=None, torus: bool = True, target: float =
         How empty circles are found (module docstring). "auto": dynamic on the torus (unless the set
         is too sparse for it: fewer than 16 points, or an empty circle of radius >= 1/4), kNN in the
         plane.
+    kernel : "auto" | "numba" | "numpy"
+        How the dynamic engine's triangulation updates run: "numba" compiles them
+        (``core/points/_torus_kernel.py``; needs the optional numba, ``pip install .[fast]``),
+        "numpy" runs the numpy methods of :class:`~core.points.torus_dt.TorusTriangulation` (the
+        reference implementation). Both give bit-identical results; numba is several times faster.
+        "auto": numba when it can be imported, else numpy; the environment variable
+        ``CORNER_TILES_FPO_KERNEL=numpy|numba`` overrides "auto". Ignored by the kNN engine.
     neighbours : int
         k of the kNN engine (candidate circles from all triples of the k nearest neighbours).
     worst_fraction : float
@@ -187,7 +194,7 @@ def fpo(points, *, fixed=None, allowed=None, torus: bool = True, target: float =
         (per iteration ``(delta_min, delta_avg)``), ``floor_breaks`` (dynamic engine: insertion
         passes that had to place a point closer than the iteration's mindist; 0 in practice),
         ``stopped`` ("target", "converged", "max_iterations",
-        "nothing to move") and ``seconds``.
+        "nothing to move"), ``kernel`` ("numba" or "numpy"; None for the kNN engine) and ``seconds``.
     """
     t0 = time.perf_counter()
     mov, fix, dm, allow, rng = _checked_arguments(points, fixed, allowed, torus, max_iterations, seed,
@@ -196,11 +203,13 @@ def fpo(points, *, fixed=None, allowed=None, torus: bool = True, target: float =
     allp = np.vstack([mov, fix])
     info = {"iterations": 0, "rounds": 0, "passes": 0, "floor_breaks": 0, "moves": 0, "proposed": 0,
             "d_max": dm, "history": [],
-            "engine": engine}
+            "engine": engine, "kernel": None}
     if n == 0:
         return _finished(allp, n, torus, dm, "nothing to move", info, progress, t0)
-    engine, tri = _chosen_engine(engine, torus, allp)
+    engine, tri = _chosen_engine(engine, torus, allp, kernel)
     info["engine"] = engine
+    if tri is not None:
+        info["kernel"] = "numpy" if tri.kernel is None else "numba"
     if engine == "dynamic":
         allp, stopped = _fpo_dynamic(tri, n, allow, dm, target, max_iterations, rng, mode,
                                      1.0 if batch is None else batch, hybrid_switch, patience,
@@ -260,19 +269,23 @@ def _finished(allp, n, torus, dm, stopped, info, progress, t0):
     return allp[:n].copy(), info
 
 
-def _chosen_engine(engine, torus, allp):
+def _chosen_engine(engine, torus, allp, kernel="auto"):
     """Resolve ``engine`` ("auto", "dynamic", "knn") for these points: ``(engine, triangulation)``,
-    the triangulation built for the dynamic engine (None for kNN)."""
+    the triangulation built for the dynamic engine (None for kNN), with the compiled kernels when
+    ``kernel`` asks for them (:func:`core.points.torus_dt.kernel_module`)."""
     if engine not in ("auto", "dynamic", "knn"):
         raise CornerTilesError(f"unknown FPO engine {engine!r}; use 'auto', 'dynamic' or 'knn'.")
+    if kernel not in ("auto", "numba", "numpy"):
+        kernel_module(kernel)  # raises: unknown kernel
     if engine == "knn":
         return "knn", None
     if not torus:
         if engine == "dynamic":
             raise CornerTilesError("the dynamic FPO engine works on the torus only; use engine='knn'.")
         return "knn", None
+    kmod = kernel_module(kernel)  # imports numba (when asked for and installed) only here
     try:
-        return "dynamic", TorusTriangulation(allp)  # too sparse / degenerate sets raise here
+        return "dynamic", TorusTriangulation(allp, kernel=kmod)  # too sparse / degenerate sets raise here
     except CornerTilesError:
         if engine == "dynamic":
             raise

@@ -40,11 +40,36 @@ counter-clockwise) are skipped, leaving that part of the triangulation as it was
 
 from __future__ import annotations
 
+import os
+
 import numpy as np
 from ..errors import CornerTilesError
 from .measures import TorusDelaunay, _wrap as wrap  # per-axis toroidal difference
 
-__all__ = ["TorusTriangulation", "circumcircles", "wrap"]
+__all__ = ["TorusTriangulation", "circumcircles", "kernel_module", "wrap"]
+
+KERNEL_ENV = "CORNER_TILES_FPO_KERNEL"
+
+
+def kernel_module(choice: str = "auto"):
+    """The compiled kernels (``core/points/_torus_kernel.py``, numba) for ``choice``: "numba" (an
+    error if numba is missing), "numpy" (None: the numpy methods) or "auto" (numba when it can be
+    imported; the environment variable ``CORNER_TILES_FPO_KERNEL=numpy|numba`` overrides "auto")."""
+    if choice == "auto":
+        choice = os.environ.get(KERNEL_ENV, "").strip().lower() or "auto"
+    if choice not in ("auto", "numba", "numpy"):
+        raise CornerTilesError(f"unknown FPO kernel {choice!r}; use 'auto', 'numba' or 'numpy' "
+                               f"(also in {KERNEL_ENV}).")
+    if choice == "numpy":
+        return None
+    try:
+        from . import _torus_kernel
+    except ImportError:
+        if choice == "numba":
+            raise CornerTilesError("the numba FPO kernel needs numba: pip install 'numba>=0.61' "
+                                   "(or kernel='numpy').") from None
+        return None
+    return _torus_kernel
 
 _NEXT = np.array([1, 2, 0])
 _PREV = np.array([2, 0, 1])
@@ -92,7 +117,8 @@ class TorusTriangulation:
     degenerate (duplicate points).
     """
 
-    def __init__(self, points):
+    def __init__(self, points, kernel=None):
+        self.kernel = kernel  # the module of compiled kernels (kernel_module), or None: numpy
         P = np.mod(np.asarray(points, dtype=np.float64), 1.0)
         n = len(P)
         if P.ndim != 2 or P.shape[1] != 2 or n < 16:
@@ -196,6 +222,8 @@ class TorusTriangulation:
 
     def nearest_distances(self) -> np.ndarray:
         """Distance from every vertex to its nearest neighbour (always a Delaunay neighbour)."""
+        if self.kernel is not None:
+            return self.kernel.nearest_distances(self.P, self.T, self.n)
         a, b, length = self.edges()
         out = np.full(self.n, np.inf)
         np.minimum.at(out, a, length)
@@ -207,6 +235,8 @@ class TorusTriangulation:
         non-adjacent; 2: no common neighbours either), taken greedily in the order of ``cand``
         (``sweeps`` rounds of Luby's rule: a vertex earlier than every other live one near it goes
         in, then the ones near it drop out)."""
+        if self.kernel is not None:
+            return self.kernel.independent(self.T, self.n, np.asarray(cand, dtype=np.intp), hops, sweeps)
         big = np.iinfo(np.int64).max
         T = self.T
         pr = np.full(self.n, big, dtype=np.int64)
@@ -281,6 +311,11 @@ class TorusTriangulation:
         (list of its new triangles' ids). The removed vertices' slots (2 triangles each) go to
         :attr:`free`."""
         S = np.asarray(S, dtype=np.intp)
+        if self.kernel is not None:
+            removed, own, near, cell, spare = self.kernel.remove(self.P, self.T, self.N, self.C, self.R,
+                                                                 self.VT, S, self.n)
+            self.free = np.concatenate([self.free, spare])
+            return removed, {"own": own, "old": self.P[removed].copy(), "near": near, "cell": cell}
         deg, link, star, outer = self.stars(S)
         B, D = link.shape
         valid = link >= 0
@@ -392,6 +427,13 @@ class TorusTriangulation:
     def locate(self, xy: np.ndarray, hint: np.ndarray) -> np.ndarray:
         """The triangles containing the points ``xy``: visibility walks from the triangles ``hint``
         (which should lie within a few triangles of the points)."""
+        if self.kernel is not None:
+            t, ok = self.kernel.locate(self.P, self.T, self.N, np.ascontiguousarray(xy, dtype=np.float64),
+                                       np.asarray(hint, dtype=np.intp), self.n)
+            if not ok:
+                raise CornerTilesError("internal error: point location did not terminate (torus "
+                                       "triangulation).")
+            return t
         t = np.asarray(hint, dtype=np.intp).copy()
         act = np.arange(len(xy))
         for _ in range(4 * self.n):
@@ -424,6 +466,15 @@ class TorusTriangulation:
         k = len(xy)
         if k == 0:
             return np.zeros(0, dtype=bool)
+        if self.kernel is not None:
+            acc, used, status = self.kernel.insert(
+                self.P, self.T, self.N, self.C, self.R, self.VT, self.free, xy,
+                np.asarray(seed, dtype=np.intp), np.asarray(vid, dtype=np.intp), bool(fill),
+                float(min_dist), self.n)
+            if status:
+                raise CornerTilesError("internal error: no free triangle slots (torus triangulation).")
+            self.free = self.free[used:]
+            return acc
         M = len(self.T)
         C, R, N, T = self.C, self.R, self.N, self.T
         # --- cavities by breadth-first search over triangles whose circumcircle contains the point
