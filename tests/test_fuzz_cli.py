@@ -87,7 +87,7 @@ def _writers(tset):
     return {
         "scatter": (lambda o: scatter(o), "s.npy"),
         "points region": (lambda o: ["points", "region", "--spacing", "1", *SMALL, "--out", o], "r.csv"),
-        "points optimize": (lambda o: ["points", "optimize", "--method", "fpo", "--n", "8", "--iterations", "2",
+        "points optimize": (lambda o: ["points", "optimize", "--method", "fpo", "--n", "8",
                                        "--out", o], "p.txt"),
         "tiling": (lambda o: ["tiling", "--colors", "2", "--size", "4", "3", "--out", o], "t.npy"),
         "packing": (lambda o: ["packing", "--colors", "2", "--out", o], "p.json"),
@@ -365,7 +365,7 @@ def test_stdout(tmp_path, run, refused):
     assert rc == 0 and '"format": "corner-tiles-scatter"' in out
     rc, out, err = run(["points", "region", "--spacing", "1", *SMALL, "--out", "-"])
     assert rc == 0 and out.startswith("x,y,rank,tile\n") and "wrote" in err
-    rc, out, err = run(["points", "optimize", "--method", "fpo", "--n", "8", "--iterations", "2", "--out", "-"])
+    rc, out, err = run(["points", "optimize", "--method", "fpo", "--n", "8", "--out", "-"])
     assert rc == 0 and len(out.splitlines()) == 8 and "wrote stdout" in err
     rc, out, err = run(["packing", "--colors", "2", "--out", "-"])
     assert rc == 0 and out.startswith('{"format": "corner-tiles-packing"') and out.count("\n") == 1
