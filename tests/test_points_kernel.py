@@ -137,7 +137,7 @@ def test_an_unwritable_cache_compiles_in_memory():
             "c._CacheLocator.ensure_cache_path = refuse\n"
             "import numpy as np\nfrom core.points.fpo import fpo\n"
             "p, i = fpo(np.random.default_rng(0).random((64, 2)), max_iterations=2, kernel='numba')\n"
-            "from core.points import _torus_kernel as k\nprint(i['kernel'], k._opts['cache'])")
+            "from core.points import _torus_kernel as k\nprint(i['kernel'], k._CACHE)")
     r = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, timeout=600)
     assert r.returncode == 0, r.stderr
     assert r.stdout.split() == ["numba", "False"]

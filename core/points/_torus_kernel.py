@@ -28,6 +28,7 @@ other; the results agree because:
 from __future__ import annotations
 
 import math
+import os
 import warnings
 
 import numpy as np
@@ -35,7 +36,7 @@ import numpy as np
 with warnings.catch_warnings():
     # numba warns (NumbaWarning) when the cache directory is not writable and then compiles in memory
     warnings.simplefilter("ignore")
-    from numba import njit
+    from numba import config as numba_config, njit
 
 _EPS = 1e-14
 _BIG = np.iinfo(np.int64).max
@@ -46,27 +47,66 @@ def _probe(x):
     return x
 
 
+def _alias_cache_dir():
+    """None when this file is imported under the name its path gives (``core.points._torus_kernel``
+    in a checkout, ``corner_tiles.core.points._torus_kernel`` installed); else (the tests import the
+    checkout under both names) a cache directory of this name's own: numba's cache is keyed by the
+    source file, and code cached under one module name does not load under the other."""
+    expected = os.sep + os.path.join(*__name__.split(".")) + ".py"
+    if os.path.abspath(__file__).endswith(expected):
+        return None
+    return os.path.join(os.path.dirname(os.path.abspath(__file__)), "__pycache__", "numba-" + __name__)
+
+
+def _decorate(fn, cache, **kw):
+    alias = _ALIAS_DIR if cache else None
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        if alias is None:
+            return njit(cache=cache, **kw)(fn)
+        old = numba_config.CACHE_DIR
+        numba_config.CACHE_DIR = alias
+        try:
+            return njit(cache=True, **kw)(fn)
+        finally:
+            numba_config.CACHE_DIR = old
+
+
 def _cache_usable():
     """Whether numba can cache here (a writable __pycache__ next to this file, NUMBA_CACHE_DIR, or
-    the user's cache directory); if not, compile in memory."""
+    the user's cache directory); if not, the kernels compile in memory at every start."""
+    if _ALIAS_DIR is not None:
+        try:
+            os.makedirs(_ALIAS_DIR, exist_ok=True)
+        except OSError:
+            return False
+        if not os.access(_ALIAS_DIR, os.W_OK):
+            return False
     try:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            njit(cache=True)(_probe)
+        _decorate(_probe, True)
         return True
     except (RuntimeError, OSError):
         return False
 
 
-_opts = {"cache": _cache_usable(), "error_model": "numpy", "nogil": True}
+_ALIAS_DIR = _alias_cache_dir()
+_CACHE = _cache_usable()
+_opts = {"cache": _CACHE, "error_model": "numpy", "nogil": True}
 
 
-@njit(inline="always", **_opts)
+def kernel(fn=None, **extra):
+    """``numba.njit`` with this module's options (cache where possible, numpy's error model)."""
+    if fn is None:
+        return lambda f: kernel(f, **extra)
+    return _decorate(fn, _CACHE, error_model="numpy", nogil=True, **extra)
+
+
+@kernel(inline="always")
 def _wrap(d):
     return d - np.rint(d)
 
 
-@njit(inline="always", **_opts)
+@kernel(inline="always")
 def _mod1(a):  # np.mod(a, 1.0) (numpy's npy_divmod)
     m = np.fmod(a, 1.0)
     if m != 0.0:
@@ -77,7 +117,7 @@ def _mod1(a):  # np.mod(a, 1.0) (numpy's npy_divmod)
     return m
 
 
-@njit(inline="always", **_opts)
+@kernel(inline="always")
 def _circle(ax, ay, bx_, by_, cx_, cy_):
     """torus_dt.circumcircles for one triangle: (centre x, centre y, radius)."""
     bx, by = bx_ - ax, by_ - ay
@@ -93,7 +133,7 @@ def _circle(ax, ay, bx_, by_, cx_, cy_):
     return ax + ux, ay + uy, r
 
 
-@njit(**_opts)
+@kernel
 def nearest_distances(P, T, n):
     out = np.full(n, np.inf)
     for t in range(T.shape[0]):
@@ -111,7 +151,7 @@ def nearest_distances(P, T, n):
     return out
 
 
-@njit(**_opts)
+@kernel
 def _spread(x, T, n, hops):
     M = T.shape[0]
     for _ in range(hops):
@@ -137,8 +177,8 @@ def _spread(x, T, n, hops):
     return x
 
 
-@njit(**_opts)
-def independent(T, n, cand, hops, sweeps):
+@kernel
+def _independent_triangles(T, n, cand, hops, sweeps):
     pr = np.full(n, _BIG, dtype=np.int64)
     for i in range(len(cand)):
         pr[cand[i]] = i
@@ -180,7 +220,104 @@ def independent(T, n, cand, hops, sweeps):
     return out
 
 
-@njit(**_opts)
+@kernel
+def _adjacency(T, n):
+    """Vertex adjacency (CSR: start (n+1), neighbours) of a triangulation without free slots."""
+    M = T.shape[0]
+    cnt = np.zeros(n + 1, dtype=np.intp)
+    for t in range(M):
+        for k in range(3):
+            cnt[T[t, k] + 1] += 1
+    for v in range(n):
+        cnt[v + 1] += cnt[v]
+    fill = cnt[:n].copy()
+    nb = np.empty(3 * M, dtype=np.intp)
+    for t in range(M):
+        for k in range(3):
+            a = T[t, k]
+            nb[fill[a]] = T[t, (k + 1) % 3]  # each directed edge a -> b once
+            fill[a] += 1
+    return cnt, nb
+
+
+@kernel
+def _spread_adj(x, start, nb, n, hops):
+    """_spread over the adjacency: the minimum of x within ``hops`` edges (vertices without
+    triangles get the maximum, as there)."""
+    for _ in range(hops):
+        y = np.full(n, _BIG, dtype=np.int64)
+        for v in range(n):
+            if start[v + 1] > start[v]:
+                m = x[v]
+                for i in range(start[v], start[v + 1]):
+                    m = min(m, x[nb[i]])
+                y[v] = m
+        x = y
+    return x
+
+
+@kernel
+def independent(T, n, cand, hops, sweeps):
+    for t in range(T.shape[0]):
+        if T[t, 0] < 0:  # free slots (between a removal and the insertion): the triangle version
+            return _independent_triangles(T, n, cand, hops, sweeps)
+    start, nb = _adjacency(T, n)
+    pr = np.full(n, _BIG, dtype=np.int64)
+    for i in range(len(cand)):
+        pr[cand[i]] = i
+    chosen = np.zeros(n, dtype=np.bool_)
+    ring = np.empty(64, dtype=np.intp)
+    for sweep in range(sweeps):
+        live = False
+        for v in range(n):
+            if pr[v] < _BIG:
+                live = True
+                break
+        if not live:
+            break
+        sp = _spread_adj(pr, start, nb, n, hops)
+        nwin = 0
+        win = np.empty(n, dtype=np.intp)
+        for v in range(n):
+            if pr[v] < _BIG and pr[v] <= sp[v]:
+                chosen[v] = True
+                win[nwin] = v
+                nwin += 1
+        if sweep == sweeps - 1:
+            break
+        # everything within `hops` edges of a winner drops out
+        for q in range(nwin):
+            ring[0] = win[q]
+            lo, hi = 0, 1
+            for _ in range(hops):
+                end = hi
+                for i in range(lo, end):
+                    u = ring[i]
+                    for j in range(start[u], start[u + 1]):
+                        w = nb[j]
+                        if hi == len(ring):
+                            grown = np.empty(2 * hi, dtype=np.intp)
+                            grown[:hi] = ring
+                            ring = grown
+                        ring[hi] = w
+                        hi += 1
+                lo = end
+            for i in range(hi):
+                pr[ring[i]] = _BIG
+    m = 0
+    for i in range(len(cand)):
+        if chosen[cand[i]]:
+            m += 1
+    out = np.empty(m, dtype=cand.dtype)
+    m = 0
+    for i in range(len(cand)):
+        if chosen[cand[i]]:
+            out[m] = cand[i]
+            m += 1
+    return out
+
+
+@kernel
 def locate(P, T, N, xy, hint, n):
     t_out = hint.copy()
     for p in range(len(xy)):
@@ -221,7 +358,7 @@ def locate(P, T, N, xy, hint, n):
     return t_out, True
 
 
-@njit(**_opts)
+@kernel
 def remove(P, T, N, C, R, VT, S, n):
     """TorusTriangulation.remove: returns (removed, own, near, cell, spare)."""
     B = len(S)
@@ -452,7 +589,7 @@ def remove(P, T, N, C, R, VT, S, n):
     return removed, own_out, near, cell_out, spare
 
 
-@njit(**_opts)
+@kernel
 def insert(P, T, N, C, R, VT, free, xy, seed, vid, fill, min_dist, n):
     """TorusTriangulation.insert (``xy`` already wrapped): returns (accepted mask, free slots used,
     status: 0 fine, 1 out of free slots)."""

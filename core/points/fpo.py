@@ -566,11 +566,15 @@ def _fpo_dynamic(tri, n, allow, dm, target, max_iterations, rng, mode, batch, hy
         # one iteration takes n points; points kept out of a round by an earlier neighbour stay at
         # the front of the queue
         fresh = rng.permutation(n)
-        queue = np.concatenate([queue, fresh[~np.isin(fresh, queue)]])
+        mark = np.zeros(n, dtype=bool)
+        mark[queue] = True
+        queue = np.concatenate([queue, fresh[~mark[fresh]]])
         taken = 0
         while taken < n:
             S = tri.independent(queue[:size], hops=2)
-            queue = queue[~np.isin(queue, S)]
+            mark[:] = False
+            mark[S] = True
+            queue = queue[~mark[queue]]
             taken += max(1, len(S))
             removed, rem = tri.remove(S)
             if len(removed):
@@ -579,6 +583,25 @@ def _fpo_dynamic(tri, n, allow, dm, target, max_iterations, rng, mode, batch, hy
         own = tri.nearest_distances()
         watch.done(own[:n])
     return tri.P.copy(), watch.stopped
+
+
+def _reinsert_compiled(tri, pending, old, own, near, t0, use_global, floor, info):
+    """:func:`_reinsert` in one call of the compiled kernel (core/points/_fpo_kernel.py; same
+    passes, same result)."""
+    from ._fpo_kernel import reinsert
+
+    moved, passes, breaks, used, status = reinsert(
+        tri.P, tri.T, tri.N, tri.C, tri.R, tri.VT, tri.free, pending, np.ascontiguousarray(old),
+        own, near, t0, bool(use_global), float(floor), _GAIN_EPS, tri.n)
+    tri.free = tri.free[used:]
+    info["passes"] += int(passes)
+    info["floor_breaks"] += int(breaks)
+    if status:
+        raise CornerTilesError({1: "internal error: no free triangle slots (torus triangulation).",
+                                2: "internal error: FPO could not re-insert a point.",
+                                3: "internal error: point location did not terminate (torus triangulation).",
+                                4: "internal error: FPO could not re-insert all points."}[int(status)])
+    return int(moved)
 
 
 # a move must gain more than rounding: a circumcentre recomputed for "the same" circle (a point held
@@ -605,6 +628,8 @@ def _reinsert(tri, removed, rem, use_global, allow, floor, info):
     many points went to a new place."""
     pending, old, own, near = removed, rem["old"], rem["own"], rem["near"]
     t0 = rem["cell"]  # the new triangles holding the old places (valid until the first insertion)
+    if allow is None and tri.kernel is not None:
+        return _reinsert_compiled(tri, pending, old, own, near, t0, use_global, floor, info)
     moved = 0
     strict = True
     for npass in range(64):
@@ -639,7 +664,7 @@ def _reinsert(tri, removed, rem, use_global, allow, floor, info):
             top = top[reff[top] > 0]
             if allow is not None:
                 top = top[_allowed_mask(allow, tri.C[top])]
-            top = top[np.argsort(-tri.R[top], kind="stable")][:k]
+            top = top[np.lexsort((top, -tri.R[top]))][:k]  # equal radii: lower id first
             worst = np.argsort(radius, kind="stable")[:len(top)]
             better = tri.R[top] > radius[worst] * (1.0 + _GAIN_EPS)
             w, g = worst[better], top[better]
