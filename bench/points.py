@@ -99,13 +99,14 @@ def _child(argv):
 
         pts, info = ccvt(pts0, seed=int(seed), points_per_site=int(argv[5]))
     np.savetxt(out, pts, fmt="%.17g")
-    print(f"iterations {info['iterations']} stopped {info['stopped']}", file=sys.stderr)
+    print(f"iterations {info['iterations']} stopped {info['stopped']} kernel {info.get('kernel')}",
+          file=sys.stderr)
 
 
 GNU_TIME = "/usr/bin/time"  # reports the peak RSS of the measured process itself (see _process)
 
 
-def _process(cmd, stdout_path):
+def _process(cmd, stdout_path, env=None):
     """Run ``cmd``; returns (CPU seconds user + system, peak RSS in MiB or None, wall seconds, stderr).
 
     CPU comes from ``wait4``. The peak RSS that ``wait4`` reports for a child forked from this
@@ -116,7 +117,7 @@ def _process(cmd, stdout_path):
         timed = os.access(GNU_TIME, os.X_OK) and sys.platform.startswith("linux")
         full = [GNU_TIME, "-f", "%M", "-o", rss_file.name, *cmd] if timed else cmd
         w = time.perf_counter()
-        p = subprocess.Popen(full, stdout=out, stderr=err, cwd=ROOT)
+        p = subprocess.Popen(full, stdout=out, stderr=err, cwd=ROOT, env=env)
         _, status, ru = os.wait4(p.pid, 0)
         wall = time.perf_counter() - w
         p.returncode = os.waitstatus_to_exitcode(status)
@@ -136,11 +137,42 @@ def _iterations(text):
     return int(m.group(1)) if m else None
 
 
-def side_by_side(method, template, n, seeds, pairs, pps=None):
+def _kernel(text):
+    m = re.search(r"kernel\s+(\S+)", text)
+    return m.group(1) if m else "?"
+
+
+def jit_rows(cache_dir, n=1024, seed=1, reps=3):
+    """FPO child processes with an empty numba cache (``NUMBA_CACHE_DIR`` = ``cache_dir``, the
+    first run compiles and stores the kernels) and then warm (loads them): rows of the table, and
+    the environment the side-by-side pairs then run in (warm cache)."""
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(cache_dir))
+    rows = []
+    with tempfile.TemporaryDirectory() as tmp:
+        init = os.path.join(tmp, "init.txt")
+        np.savetxt(init, np.random.default_rng(seed).random((n, 2)), fmt="%.17g")
+        cmd = [sys.executable, str(Path(__file__).resolve()), "--child", "fpo", str(n), str(seed), init,
+               os.path.join(tmp, "o.txt")]
+        cold, _, _, text = _process(cmd, os.path.join(tmp, "out.txt"), env)
+        kern = _kernel(text)
+        warm = [_process(cmd, os.path.join(tmp, "out.txt"), env)[0] for _ in range(reps)]
+        numpy_env = dict(env, CORNER_TILES_FPO_KERNEL="numpy")
+        plain = [_process(cmd, os.path.join(tmp, "out.txt"), numpy_env)[0] for _ in range(max(1, reps - 2))]
+    w = statistics.median(warm)
+    rows.append(f"| FPO {n}, seed {seed}, kernel {kern}, empty cache (compiles) | {cold:.2f} s | "
+                f"{cold - w:.2f} s |")
+    rows.append(f"| FPO {n}, seed {seed}, kernel {kern}, warm cache (median of {reps}) | {w:.2f} s | – |")
+    rows.append(f"| FPO {n}, seed {seed}, kernel numpy (median of {len(plain)}) | "
+                f"{statistics.median(plain):.2f} s | – |")
+    return rows, env
+
+
+def side_by_side(method, template, n, seeds, pairs, pps=None, env=None):
     """Interleaved pairs (reference, project) on the same initial points; returns table rows."""
     from core.points.measures import measure
 
     ref_cpu, our_cpu, ratios, ref_mem, our_mem, ref_it, our_it, ref_q, our_q = ([] for _ in range(9))
+    kernels = set()
     with tempfile.TemporaryDirectory() as tmp:
         k = 0
         for rep in range(pairs):
@@ -157,7 +189,8 @@ def side_by_side(method, template, n, seeds, pairs, pps=None):
                 k += 1
                 res = {}
                 for side, cmd in order:
-                    res[side] = _process(cmd, os.path.join(tmp, f"{side}_stdout.txt"))
+                    res[side] = _process(cmd, os.path.join(tmp, f"{side}_stdout.txt"),
+                                         env if side == "ours" else None)
                 rc, rm, _, rtext = res["ref"]
                 oc, om, _, otext = res["ours"]
                 ref_cpu.append(rc)
@@ -172,6 +205,7 @@ def side_by_side(method, template, n, seeds, pairs, pps=None):
                     our_q.append(measure(np.loadtxt(os.path.join(tmp, "ours.txt")).reshape(-1, 2)))
                     ref_it.append(_iterations(rtext))
                     our_it.append(_iterations(otext))
+                    kernels.add(_kernel(otext))
 
     def q(ms, key):
         return f"{min(m[key] for m in ms):.3f}–{max(m[key] for m in ms):.3f}"
@@ -188,12 +222,13 @@ def side_by_side(method, template, n, seeds, pairs, pps=None):
     return [
         f"| {what} | reference | {med(ref_cpu):.2f} s | – | {med(ref_mem):.0f} MiB | {its(ref_it)} | "
         f"{q(ref_q, 'delta_min')} | {q(ref_q, 'delta_avg')} |",
-        f"| {what} | this project | {med(our_cpu):.2f} s | {med(ratios):.1f}x ({lo:.1f}–{hi:.1f}) | "
+        f"| {what} | this project" + (f" (kernel {', '.join(sorted(kernels))})" if method == "fpo" else "")
+        + f" | {med(our_cpu):.2f} s | {med(ratios):.1f}x ({lo:.1f}–{hi:.1f}) | "
         f"{med(our_mem):.0f} MiB | {its(our_it)} | {q(our_q, 'delta_min')} | {q(our_q, 'delta_avg')} |",
     ]
 
 
-def startup_rows(reps=5):
+def startup_rows(env=None, reps=5):
     """CPU time of whole `python -m core` processes for small requests (median of ``reps``)."""
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
@@ -206,7 +241,7 @@ def startup_rows(reps=5):
                               "--out", os.path.join(tmp, "o.txt")])):
             cpu = []
             for _ in range(reps):
-                c, _, _, _ = _process([sys.executable, "-m", "core", *argv], os.path.join(tmp, "out.txt"))
+                c, _, _, _ = _process([sys.executable, "-m", "core", *argv], os.path.join(tmp, "out.txt"), env)
                 cpu.append(c)
             rows.append(f"| {label} | {statistics.median(cpu):.2f} s ({min(cpu):.2f}–{max(cpu):.2f}) |")
     return rows
@@ -241,14 +276,16 @@ def main(argv=None):
         (pd, wall, cpu, mem) = run(lambda: qmc.PoissonDisk(d=2, radius=r, seed=n).fill_space())
         rows.append(row("scipy qmc.PoissonDisk fill_space, r = 0.725 d_max (open square)", n, pd,
                         wall, cpu, mem, torus=False, prefix=False))
-        for engine, seeds in (("dynamic", (0, 1, 2)), ("knn", (0,))):
+        fpo(np.random.default_rng(0).random((64, 2)), max_iterations=1)  # load (or compile) the kernels
+        for engine, seeds, kernel in (("dynamic", (0, 1, 2), "auto"), ("dynamic", (0,), "numpy"),
+                                      ("knn", (0,), "auto")):
             for seed in seeds if not quick else seeds[:1]:
                 init = np.random.default_rng(1000 * n + seed).random((n, 2))
                 (res, wall, cpu, mem) = run(
-                    lambda: fpo(init, seed=seed, engine=engine),
-                    lambda: fpo(init, seed=seed, engine=engine, max_iterations=3))
+                    lambda: fpo(init, seed=seed, engine=engine, kernel=kernel),
+                    lambda: fpo(init, seed=seed, engine=engine, kernel=kernel, max_iterations=3))
                 pts, info = res
-                label = ("locally updated Delaunay (default)" if engine == "dynamic"
+                label = (f"locally updated Delaunay (default), kernel {info['kernel']}" if engine == "dynamic"
                          else "kNN engine (the plane's engine)")
                 rows.append(row(f"FPO (ours, {label}), seed {seed}", n, pts, wall, cpu, mem,
                                 f"{info['iterations']} ({info['stopped']})"))
@@ -279,12 +316,24 @@ def main(argv=None):
         + head + "\n" + "\n".join(rows) + "\n"
     )
     refs = [(m, t) for m, t in (("fpo", args.reference_fpo), ("ccvt", args.reference_ccvt)) if t]
+    cache = tempfile.TemporaryDirectory()
+    jit, env = jit_rows(cache.name)
+    body += (
+        "\n### FPO's compiled kernel: compile cost\n\n"
+        "`fpo()` runs the triangulation updates and re-insertion passes compiled with numba when numba is "
+        "installed (`kernel=\"auto\"`; optional, `requirements-extras.txt` / `pip install .[fast]`), else "
+        "the numpy methods; both give bit-identical points. numba stores the machine code (`cache=True`); "
+        "the first process on a machine compiles it. CPU = user + system of the whole `bench/points.py "
+        "--child` process (start-up, imports, numba import and cache load included), with a fresh "
+        "`NUMBA_CACHE_DIR`; compile cost = empty-cache run minus the warm median. The side-by-side "
+        "pairs below run with this warm cache.\n\n"
+        "| run | CPU, whole process | compile cost |\n|---|---|---|\n" + "\n".join(jit) + "\n")
     if refs:
         side = []
         for method, template in refs:
             for n in ((1024,) if quick or method == "ccvt" else (1024, 4096)):
                 side += side_by_side(method, template, n, (1, 2, 3), max(1, args.pairs),
-                                     pps=1024 if method == "ccvt" else None)
+                                     pps=1024 if method == "ccvt" else None, env=env)
         pairs = 3 * max(1, args.pairs)
         body += (
             "\n### Side by side with the reference implementations\n\n"
@@ -301,7 +350,7 @@ def main(argv=None):
             "|---|---|---|---|---|---|---|---|\n" + "\n".join(side) + "\n")
     body += (
         "\n### CLI start-up\n\nCPU time (user + system) of the whole `python -m core ...` process, median "
-        "of 5 (range):\n\n| request | CPU |\n|---|---|\n" + "\n".join(startup_rows()) + "\n\n"
+        "of 5 (range):\n\n| request | CPU |\n|---|---|\n" + "\n".join(startup_rows(env)) + "\n\n"
         "Reference figures quoted elsewhere (docs/reference-figures.md, C++/PSA, another day): FPO 1024: "
         "δX 0.925, δ̄X 0.933, ψ6 PSA 0.414, 0.26 s (62 it.); FPO 4096: 0.925 / 0.932 / 0.420, 2.5 s (131 "
         "it.); CCVT 1024 (1024 samples per site): 0.710 / 0.856 / 0.404, 4.7 s. They are not divided "

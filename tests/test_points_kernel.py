@@ -107,7 +107,11 @@ def test_fpo_with_the_kernel_gives_the_same_points(n, seed, kw):
 
 
 def test_kernel_choice_and_environment(monkeypatch):
-    pts = np.random.default_rng(0).random((64, 2))
+    pts = np.random.default_rng(0).random((300, 2))
+    monkeypatch.delenv("CORNER_TILES_FPO_KERNEL", raising=False)
+    assert fpo(pts[:200], max_iterations=1)[1]["kernel"] == "numpy"  # small: not worth loading numba
+    monkeypatch.setenv("CORNER_TILES_FPO_KERNEL", "numba")
+    assert fpo(pts[:200], max_iterations=1)[1]["kernel"] == "numba"
     monkeypatch.setenv("CORNER_TILES_FPO_KERNEL", "numpy")
     assert fpo(pts, max_iterations=1)[1]["kernel"] == "numpy"
     assert fpo(pts, max_iterations=1, kernel="numba")[1]["kernel"] == "numba"  # the argument wins

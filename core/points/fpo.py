@@ -41,6 +41,7 @@ neighbourhood), "hybrid" (global until δ̄X reaches ``hybrid_switch``, then loc
 from __future__ import annotations
 
 import math
+import os
 import time
 
 import numpy as np
@@ -48,9 +49,13 @@ from scipy.spatial import Delaunay, QhullError, cKDTree
 
 from ..errors import CornerTilesError
 from .measures import as_points, d_max as _d_max
-from .torus_dt import TorusTriangulation, circumcircles, kernel_module, wrap
+from .torus_dt import KERNEL_ENV, TorusTriangulation, circumcircles, kernel_module, wrap
 
 __all__ = ["fpo", "circumcircles", "empty_circles"]
+
+# kernel="auto" compiles only from this many points (movable + fixed) on: below it, importing numba
+# and loading the cached kernels (about 0.5 s of CPU) costs more than the numpy loop
+AUTO_KERNEL_MIN_POINTS = 256
 
 
 def empty_circles(pts: np.ndarray, torus: bool = True):
@@ -177,8 +182,9 @@ def fpo(points, *, fixed=None, allowed=None, torus: bool = True, target: float =
         (``core/points/_torus_kernel.py``; needs the optional numba, ``pip install .[fast]``),
         "numpy" runs the numpy methods of :class:`~core.points.torus_dt.TorusTriangulation` (the
         reference implementation). Both give bit-identical results; numba is several times faster.
-        "auto": numba when it can be imported, else numpy; the environment variable
-        ``CORNER_TILES_FPO_KERNEL=numpy|numba`` overrides "auto". Ignored by the kNN engine.
+        "auto": numba when it can be imported and the set has at least ``AUTO_KERNEL_MIN_POINTS``
+        (256) points, else numpy; the environment variable ``CORNER_TILES_FPO_KERNEL=numpy|numba``
+        overrides "auto". Ignored by the kNN engine.
     neighbours : int
         k of the kNN engine (candidate circles from all triples of the k nearest neighbours).
     worst_fraction : float
@@ -283,7 +289,10 @@ def _chosen_engine(engine, torus, allp, kernel="auto"):
         if engine == "dynamic":
             raise CornerTilesError("the dynamic FPO engine works on the torus only; use engine='knn'.")
         return "knn", None
-    kmod = kernel_module(kernel)  # imports numba (when asked for and installed) only here
+    if kernel == "auto" and len(allp) < AUTO_KERNEL_MIN_POINTS and not os.environ.get(KERNEL_ENV):
+        kmod = None  # importing numba and loading the kernels costs more than they save here
+    else:
+        kmod = kernel_module(kernel)  # imports numba (when asked for and installed) only here
     try:
         return "dynamic", TorusTriangulation(allp, kernel=kmod)  # too sparse / degenerate sets raise here
     except CornerTilesError:
