@@ -26,7 +26,7 @@
   (x, y, z, rotation, scale, id);
 * :func:`image_to_array` -- a ``bpy`` image's pixels as the stored values (uint8 or uint16);
 * :func:`probability_map` -- per-color weight images (``bpy`` images, files or arrays) and an extent
-  as the ``core.lattice.ProbabilityMap`` of a semi-stochastic tiling.
+  as the ``core.tiling.lattice.ProbabilityMap`` of a semi-stochastic tiling.
 
 Errors are :class:`CornerTilesError` with a sentence naming the problem. See docs/api.md.
 

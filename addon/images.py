@@ -1,6 +1,6 @@
 # SPDX-License-Identifier: GPL-3.0-or-later
 """Blender images and probability maps as the core reads them: pixels as stored values, the file
-behind an image, and per-color weight images as a ``core.lattice.ProbabilityMap``.
+behind an image, and per-color weight images as a ``core.tiling.lattice.ProbabilityMap``.
 
 Internal to the add-on; ``addon.api`` re-exports :func:`image_to_array` and :func:`probability_map`
 for scripts. Used by ``addon.api`` (tile-set builds), ``addon.materials`` (semi-stochastic tilings)
@@ -141,7 +141,7 @@ def _weight_pixels(x: Any, what: str) -> np.ndarray:
 
 def check_extent(extent: Any) -> tuple[float, float, float, float]:
     """``(x0, y0, x1, y1)`` in lattice cells as floats, or a :class:`CornerTilesError` saying what is wrong."""
-    from ..core.formula import COORD_LIMIT_NODES
+    from ..core.tiling.formula import COORD_LIMIT_NODES
 
     try:
         vals = tuple(float(v) for v in extent)
@@ -162,7 +162,7 @@ def check_extent(extent: Any) -> tuple[float, float, float, float]:
 
 
 def probability_map(probability: Any, colors: int, extent: Any = None):
-    """The :class:`core.lattice.ProbabilityMap` of a semi-stochastic tiling with ``colors`` colors.
+    """The :class:`core.tiling.lattice.ProbabilityMap` of a semi-stochastic tiling with ``colors`` colors.
 
     ``probability``: a ``ProbabilityMap`` (then ``extent`` must be None: it has its own); a list of
     one grayscale image per color (Blender images, file paths or arrays; of a color image the mean
@@ -173,8 +173,8 @@ def probability_map(probability: Any, colors: int, extent: Any = None):
     only the ratios between the colors at a point matter, and a point where every weight is zero
     gets equal odds. Must run in Blender's main thread when Blender images are given.
     """
-    from ..core import lattice
-    from ..core.tiles import check_colors
+    from ..core.tiling import lattice
+    from ..core.tiling.tiles import check_colors
 
     c = check_colors(colors)
     if isinstance(probability, lattice.ProbabilityMap):

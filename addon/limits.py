@@ -22,7 +22,7 @@ import math
 
 from ..core import validate
 from ..core.errors import CornerTilesError
-from ..core.formula import SEED_MAX_NODES  # noqa: F401  (the seed fields' maximum, checked by node_seed)
+from ..core.tiling.formula import SEED_MAX_NODES  # noqa: F401  (the seed fields' maximum, checked by node_seed)
 
 #: seeds (tile set build, tiling, scatter): 0 .. SEED_MAX_NODES, what node sockets carry exactly
 SEED_MIN = 0

@@ -21,7 +21,7 @@ freely (1.69x stochastic, 10.83x deterministic; docs/benchmarks.md "shader"). Se
 tilings are not periodic and always use the node math.
 
 **Semi-stochastic.** ``mode="semi-stochastic"`` draws each lattice point's color from weights
-read from a probability map (``probability``: a ``core.lattice.ProbabilityMap``, or weight images
+read from a probability map (``probability``: a ``core.tiling.lattice.ProbabilityMap``, or weight images
 and an ``extent``; :func:`addon.api.probability_map`). The map is resampled to one weight per
 lattice point when its pixels do not cover whole cells (``ProbabilityMap.on_lattice``: the same
 weights at every lattice point) and packed in the group as an RGBA image; the group remembers a
@@ -70,7 +70,7 @@ def _is_ours(ng) -> bool:
 
 
 def probability_digest(probability) -> str:
-    """Short hash of a ``core.lattice.ProbabilityMap`` as the shader uses it (its weights and extent
+    """Short hash of a ``core.tiling.lattice.ProbabilityMap`` as the shader uses it (its weights and extent
     at one weight per lattice point, so maps giving every lattice point the same weights match)."""
     import hashlib
 
@@ -136,7 +136,7 @@ def tiling_group(tileset_dir: str | Path, mode: str = "deterministic", name: str
     ``live_seed=False`` (default): the tile index comes from an index map built for ``seed``
     (fast to render; the group has no Seed input). ``live_seed=True``: Math nodes with a live
     ``Seed`` input (slower to render; ``seed`` is the input's default). Semi-stochastic: always
-    nodes, and ``probability`` (a ``core.lattice.ProbabilityMap``) is required.
+    nodes, and ``probability`` (a ``core.tiling.lattice.ProbabilityMap``) is required.
 
     With ``name``, the group of that name is reused when it matches (folder, mode, index source,
     seed of a map) and built, or rebuilt in place, otherwise. Without, a matching group is reused
@@ -389,7 +389,7 @@ def principled_bsdf(nt: "bpy.types.ShaderNodeTree", create: bool = True) -> "bpy
 
 
 def _is_probability_map(x) -> bool:
-    from ..core.lattice import ProbabilityMap
+    from ..core.tiling.lattice import ProbabilityMap
     return isinstance(x, ProbabilityMap)
 
 
@@ -423,7 +423,7 @@ def add_tiling_material(target: "bpy.types.Material | bpy.types.Object", tileset
     ``Seed`` input (slower render). ``name``: the node group's name (default: :func:`group_name`).
 
     ``mode="semi-stochastic"`` (always node math, live Seed input) needs ``probability``: a
-    ``core.lattice.ProbabilityMap``, or one grayscale weight image per color, or one RGB(A) image
+    ``core.tiling.lattice.ProbabilityMap``, or one grayscale weight image per color, or one RGB(A) image
     with a channel per color (C <= 4); images are Blender images, file paths or arrays
     (:func:`addon.api.probability_map`). ``extent``: ``(x0, y0, x1, y1)``, the lattice cells the
     images cover (default ``(0, 0, scale, scale)``: the UV square [0, 1]^2). The weights are

@@ -26,7 +26,7 @@ import bpy
 from bpy.props import EnumProperty, StringProperty
 
 from ..core.errors import CornerTilesError
-from ..core.formula import mode_name
+from ..core.tiling.formula import mode_name
 from ..shader_nodes.schema import OBJECT_SCATTER
 from .layers import copy_options, count_layer, layer_modifier, layer_options, quiet
 from .layers import empty_reason, has_masks_or_culling, layer_count  # noqa: F401  (for the panels)

@@ -38,7 +38,7 @@ import bpy
 from bpy.props import BoolProperty, EnumProperty, FloatProperty, IntProperty
 
 from ..core.errors import CornerTilesError
-from ..core.formula import SEED_MAX_NODES, mode_name
+from ..core.tiling.formula import SEED_MAX_NODES, mode_name
 from ..shader_nodes.schema import GROUP_KEY, META_KEY, index_source_of, is_tiling_group, mode_of
 from . import jobs, limits
 from .properties import LIVE_SEED_DESCRIPTION, LIVE_SEED_TEXT, TILING_MODE_ITEMS  # noqa: F401  (re-exported)

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import bpy
 
-from ..core.formula import SEED_MAX_NODES, mode_name
+from ..core.tiling.formula import SEED_MAX_NODES, mode_name
 from ..shader_nodes.schema import OBJECT_SCATTER, index_source_of, mode_of, seed_of
 from . import jobs, operators_scatter, operators_tileset, preferences
 

@@ -10,7 +10,7 @@ Attached in :func:`attach` (called by ``register``) and removed in :func:`detach
 
 Values are read and written as attributes (Blender 5.0 has no dict-style access to ``bpy.props``).
 Seeds are 32-bit unsigned in ``core``; the UI offers what live node math carries exactly,
-0 .. ``core.formula.SEED_MAX_NODES`` (2^24 - 1), for every seed field.
+0 .. ``core.tiling.formula.SEED_MAX_NODES`` (2^24 - 1), for every seed field.
 """
 
 from __future__ import annotations
@@ -29,7 +29,7 @@ from bpy.props import (
     StringProperty,
 )
 
-from ..core.formula import SEED_MAX_NODES
+from ..core.tiling.formula import SEED_MAX_NODES
 from ..shader_nodes import schema
 from . import limits, preferences
 from .layers import push_layer

@@ -15,7 +15,7 @@ Evaluation (world mode; everything in world space, results mapped back by the in
 1. footprint: the bounding box ``[x0, x1) x [y0, y1)`` of the target in world space, the tile side
    ``L = spacing * sqrt(sqrt(3) * n / 2)`` (``core.points.region.tile_side``);
 2. one point per lattice cell over the footprint (one cell of margin), at ``(i, j, 0)``;
-3. the cell's tile ``t`` from ``shader_nodes.build_tile_index_nodes`` (the ``core.formula`` math),
+3. the cell's tile ``t`` from ``shader_nodes.build_tile_index_nodes`` (the ``core.tiling.formula`` math),
    in a shared nested group ``CT Tile Index C<C> <tiling>`` (deterministic: Group nodes of the
    shared ``CT Lattice Field`` / ``CT Deterministic Color C<C>`` groups, see ``shader_nodes.ops``);
 4. **Duplicate Elements** with amount ``count[t]``: the duplicate ``k`` takes vertex ``offset[t] + k``
@@ -34,7 +34,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ..core.formula import SEED_MAX_NODES
+from ..core.tiling.formula import SEED_MAX_NODES
 from ..core.points.hexagonal import tile_side_factor
 from ..shader_nodes import schema
 from ..shader_nodes.builders import NodeBuilder, by_id
@@ -271,7 +271,7 @@ def tile_index_group_name(colors: int, tiling: str) -> str:
 
 
 def ensure_tile_index_group(colors: int, tiling: str):
-    """Node group (i, j, Seed) -> Tile: the lattice cell's tile index, ``core.formula`` as Math nodes.
+    """Node group (i, j, Seed) -> Tile: the lattice cell's tile index, ``core.tiling.formula`` as Math nodes.
 
     Built by ``shader_nodes.build_tile_index_nodes`` in a group of its own (node creation slows down
     with the size of the tree, so a small tree builds faster) and shared by every scatter group.
@@ -497,7 +497,7 @@ def _cell_grid(builder, footprint: _Footprint, tile_side):
 
 
 def _cell_tiles(builder, inputs, cells, pt, tiling, tiles_ob):
-    """Step 3 and the start of 4: each cell's tile (the shared tile-index group, core.formula as Math
+    """Step 3 and the start of 4: each cell's tile (the shared tile-index group, core.tiling.formula as Math
     nodes), stored on the cell with the tile's first vertex, and the cell duplicated once per point
     of its tile. Returns (the duplicated points, the point-tile geometry)."""
     position = builder.node("GeometryNodeInputPosition", col=8).outputs[0]

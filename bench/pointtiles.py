@@ -22,7 +22,7 @@ from bench._report import write_section  # noqa: E402
 from core.points import region, tiled  # noqa: E402
 from core.points.hexagonal import hex_spacing  # noqa: E402
 from core.points.progressive import prefix_quality, progressive_rank  # noqa: E402
-from core.tiles import tiles_from_corners  # noqa: E402
+from core.tiling.tiles import tiles_from_corners  # noqa: E402
 
 SIZE = 16
 
@@ -43,7 +43,7 @@ def single_tile(pt):
 
 def grids(c):
     yield "i.i.d. random corner colors", tiled.random_grid(SIZE, SIZE, c, seed=1)
-    from core.lattice import tile_grid
+    from core.tiling.lattice import tile_grid
     for mode in ("deterministic", "stochastic"):
         yield f"lattice `{mode}`, seed 0", tile_grid(0, 0, SIZE, SIZE, c, mode, 0)
     yield "constant color 0 (adversarial)", tiles_from_corners(np.zeros((SIZE + 1, SIZE + 1), int), c)

@@ -157,10 +157,10 @@ def build_times() -> str:
         "update the whole tree, so a tree of n nodes costs ~n^2 to build (a new Math node: 0.1-0.3 ms in a "
         "200-node tree, 4 ms at 1000 nodes). The deterministic lattice math (36 lattice-point fields: the "
         "4 corners' 5x5 stencils; 4 corner colors) is therefore built as Group nodes of two small shared "
-        "groups, `CT Lattice Field` and `CT Deterministic Color C<C>`, made once per file (same core.formula "
+        "groups, `CT Lattice Field` and `CT Deterministic Color C<C>`, made once per file (same core.tiling.formula "
         "functions, same values: tests/test_shader_build.py, the zero-mismatch bakes of "
         "tests/test_shader_group.py). The index-map "
-        "groups have 41 nodes; their time is the numpy tiling of one 2039x2039 period (core.lattice, "
+        "groups have 41 nodes; their time is the numpy tiling of one 2039x2039 period (core.tiling.lattice, "
         "computed in 64-row bands) and its PNG encoding.",
         "",
         "Before this (commit a2862dc, all Math nodes inline, index map in one block and PNG level 6; this "
@@ -272,11 +272,11 @@ def render_times() -> None:
                     f"{cratio:.2f}x | {build} |")
     body.append("")
     body.append("Aim: at most 1.3x. *index from map (default)*: one Closest lookup in a packed 2039x2039 "
-                "index image holding one full period of the tiling (computed by core.lattice; seed fixed at "
+                "index image holding one full period of the tiling (computed by core.tiling.lattice; seed fixed at "
                 "build time, so a new seed rebuilds the group: the build time column). This is what "
                 "`add_tiling_material` and the UI make by default, for the deterministic and stochastic "
                 "modes (both periodic with period 2039). *index from nodes (live seed)*: the tile index is "
-                "computed per shading point by the Math nodes built from core.formula, with a live Seed "
+                "computed per shading point by the Math nodes built from core.tiling.formula, with a live Seed "
                 "input (`live_seed=True`, the UI's \"Live seed (slower render)\"; left unconnected here, so "
                 "Cycles folds the seed schedule into constants at shader compile time). The two index-map "
                 "rows run the same 41 nodes and differ only in the map's contents, so the gap between "

@@ -60,7 +60,7 @@ if CORE_DIR:
     sys.path.insert(0, str(Path(CORE_DIR).resolve()))
 from core.texture import build_tileset, load_example, render  # noqa: E402
 from core.texture import measures as M  # noqa: E402
-from core.tiling_measures import cluster_stats  # noqa: E402
+from core.tiling.measures import cluster_stats  # noqa: E402
 from core.texture.imageio import from_float, write_png  # noqa: E402
 
 PREVIEWS = ROOT / "docs" / "previews"
@@ -358,7 +358,7 @@ def preview_sheet(name, tile, panels: dict, ex_f, path: Path) -> None:
 
 
 def run(args) -> str:
-    from core import lattice
+    from core.tiling import lattice
 
     exs = examples(args.examples)
     seeds = list(range(1, args.seeds + 1))

@@ -23,8 +23,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 import numpy as np  # noqa: E402
 
 from bench._report import write_section  # noqa: E402
-from core import formula, lattice  # noqa: E402
-from core.tiling_measures import local_report, tiling_report  # noqa: E402
+from core.tiling import formula, lattice
+from core.tiling.measures import local_report, tiling_report  # noqa: E402
 
 N = 1024  # window of N x N cells
 SEEDS = (0, 1, 2)
@@ -184,7 +184,7 @@ def main() -> None:
         "indices. Runs: longest line of one color along a row, column or diagonal. Axis/diagonal: "
         "P(c(p) = c(p+d)) for the 4 axis and the 4 diagonal neighbours, and their ratio (1 = isotropic). "
         "Tile frequencies: the rarest and the most frequent of the C^4 tiles relative to 1/C^4. "
-        "Functions: `core/tiling_measures.py` (`local_report`).\n\n"
+        "Functions: `core/tiling/measures.py` (`local_report`).\n\n"
         "| C | window | method | max cluster | mean cluster | checkerboard blocks | max checkerboard domain "
         "| max periodic region | max periodic region, tiles | longest run | equal axis | equal diagonal "
         "| diagonal / axis | tile frequencies x uniform |\n"

@@ -26,11 +26,11 @@ import numpy as np  # noqa: E402
 
 from bench._report import write_section  # noqa: E402
 from bench.tiling import old_deterministic  # noqa: E402
-from core import lattice  # noqa: E402
+from core.tiling import lattice
 from core.texture import measures  # noqa: E402
 from core.texture.build import build_tileset  # noqa: E402
 from core.texture.preview import render_tiles  # noqa: E402
-from core.tiles import tiles_from_corners  # noqa: E402
+from core.tiling.tiles import tiles_from_corners  # noqa: E402
 
 EXAMPLES = ("gravel", "grass")
 CONFIGS = ((2, 64), (3, 64), (4, 128))  # (C, tile size in px)

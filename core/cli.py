@@ -28,7 +28,7 @@ from .errors import CornerTilesError
 # the modules that each add one sub-command (imported when the parser is built), relative to this
 # package: it is ``core`` in a checkout and ``corner_tiles.core`` installed or inside Blender
 SUBCOMMAND_MODULES = (
-    ".tiling_cli",
+    ".tiling.cli",
     ".points.cli",
     ".texture.cli",
     ".distribution.cli",

@@ -18,8 +18,8 @@ the duplicate index it already has) and an exporter rebuilds the int64 id from t
 
 The hash (exact in float32 node math)
 -------------------------------------
-:func:`instance_hash` is written once over the primitives of :mod:`core.formula`'s ops backends
-(``add, sub, mul, mod, floordiv``): ``core.formula.NP`` evaluates it on int64 arrays and
+:func:`instance_hash` is written once over the primitives of :mod:`core.tiling.formula`'s ops backends
+(``add, sub, mul, mod, floordiv``): ``core.tiling.formula.NP`` evaluates it on int64 arrays and
 ``shader_nodes.ops.NodeOps`` emits the same operations as Math nodes (4.2 and later alike; no Hash
 Value, Integer Math or Random Value node is involved). Every value is an integer below 2**22 except
 the inputs themselves (``a, b < 2**23``; a node seed ``< 2**24``), and every division is by a power
@@ -29,7 +29,7 @@ numpy gives.
 * Digits: ``a`` and ``b`` each split into base-1024 digits (``a0, a1, a2 < 8``), ``k`` into
   ``k0, k1 < 64``; the seed (uint32) into four (``s3 < 4``; a node seed below 2**24 has ``s3 = 0``).
   The small digits are merged into one: ``a2 + 8 b2 < 64``. All digits are below ``P = 2039``
-  (``core.formula.P``), so the digits are an injective image of (id, seed).
+  (``core.tiling.formula.P``), so the digits are an injective image of (id, seed).
 * State: two lanes ``(x, y)`` in ``Z_P``. One *round* absorbing a digit ``d`` with round constants
   ``(c, e)`` is ``x <- F(x + y + d + c)``, ``y <- F(y + x + e)`` (mod P) with the permutation
   ``F(t) = t**3 mod P`` (``P % 3 == 2``). For a fixed digit a round is a bijection of the state.
@@ -84,7 +84,7 @@ import math
 
 import numpy as np
 
-from . import formula
+from .tiling import formula
 from .errors import CornerTilesError
 
 P = formula.P  # the hash modulus (prime, P % 3 == 2: cubing permutes Z_P)
@@ -203,7 +203,7 @@ def pick_from_lanes(ops, x, y, count):
 
 def instance_hash(ops, a, b, k, seed, stream: int):
     """The instance hash of id fields ``(a, b, k)``, ``seed`` and ``stream`` in any ops backend:
-    an integer in ``[0, P**2)`` (module docstring). ``core.formula.NP`` on int64 arrays, or
+    an integer in ``[0, P**2)`` (module docstring). ``core.tiling.formula.NP`` on int64 arrays, or
     ``shader_nodes.ops.NodeOps`` on sockets (``a``, ``b`` in [0, 2**23), ``k`` in [0, 2**16),
     ``seed`` in [0, 2**24))."""
     return stream_hash(ops, id_state(ops, seed_state(ops, seed), a, b, k), stream)

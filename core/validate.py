@@ -13,7 +13,7 @@ output as before; they refuse what used to crash, hang or overflow:
                        integers too large for a float (300 digits give 1e299, which is finite)
 :func:`whole`          integer within [lo, hi]; refuses 1.5, "x", bools
 :func:`seed`           32-bit unsigned seed (core); :func:`node_seed`: the seeds node trees hold exactly
-:func:`tiling_mode`    a corner-color mode, by any spelling ``core.formula.mode_name`` accepts
+:func:`tiling_mode`    a corner-color mode, by any spelling ``core.tiling.formula.mode_name`` accepts
 :func:`spacing`        point spacing: > 0 and within [SPACING_MIN, SPACING_MAX] (1e-200 and 1e200
                        used to divide by zero)
 :func:`coordinate`     a world coordinate: finite, ``|v| <= COORD_MAX``
@@ -30,7 +30,7 @@ import math
 import numbers
 
 from .errors import CornerTilesError
-from .formula import MODES, SEED_MAX_CORE, SEED_MAX_NODES, mode_name
+from .tiling.formula import MODES, SEED_MAX_CORE, SEED_MAX_NODES, mode_name
 
 #: Point spacings outside this range cannot be computed (spacing**2 under- or overflows).
 SPACING_MIN = 1e-100
@@ -90,17 +90,17 @@ def whole(value, name: str, lo: int | None = None, hi: int | None = None) -> int
 
 
 def seed(value, name: str = "--seed") -> int:
-    """A 32-bit unsigned seed (``core.formula.SEED_MAX_CORE``)."""
+    """A 32-bit unsigned seed (``core.tiling.formula.SEED_MAX_CORE``)."""
     return whole(value, name, 0, SEED_MAX_CORE)
 
 
 def node_seed(value, name: str = "seed") -> int:
-    """A seed that node trees evaluate exactly (``core.formula.SEED_MAX_NODES``: float32 sockets)."""
+    """A seed that node trees evaluate exactly (``core.tiling.formula.SEED_MAX_NODES``: float32 sockets)."""
     return whole(value, name, 0, SEED_MAX_NODES)
 
 
 def tiling_mode(value, name: str = "mode") -> str:
-    """The one name of a corner-color mode (``core.formula.MODES``)."""
+    """The one name of a corner-color mode (``core.tiling.formula.MODES``)."""
     m = mode_name(value)
     if m is None:
         raise CornerTilesError(f"{name} must be one of {', '.join(MODES)}, not {_show(repr(value))}")

@@ -38,8 +38,8 @@ def script_args(argv: list[str] | None = None) -> list[str]:
 class _CoreAlias(importlib.abc.MetaPathFinder, importlib.abc.Loader):
     """Makes ``core`` and ``core.X`` the very modules ``<package>.core`` and ``<package>.core.X``.
 
-    Without it, a process that imports both names (the tests: ``core.lattice`` directly,
-    ``corner_tiles.core.lattice`` through the add-on) holds two copies of every core module: two
+    Without it, a process that imports both names (the tests: ``core.tiling.lattice`` directly,
+    ``corner_tiles.core.tiling.lattice`` through the add-on) holds two copies of every core module: two
     ``CornerTilesError`` classes, and objects of one copy refused by code of the other.
     """
 

@@ -6,9 +6,9 @@ Public API (importing this package does not import bpy; the builders do when cal
 * :func:`build_tiling_group` -- shader node group mapping a texture tile set onto the UV grid.
 * :func:`build_tile_index_nodes` -- lattice cell (i, j) -> tile index, for any node tree
   (the geometry-nodes scatter reuses it).
-* :class:`NodeOps` -- the ``core.formula`` ops backend that emits Math nodes.
+* :class:`NodeOps` -- the ``core.tiling.formula`` ops backend that emits Math nodes.
 * :data:`MODES`, :func:`cell_tile_index` -- the corner-color modes; the same index on any
-  backend (``core.formula.NP`` for numpy).
+  backend (``core.tiling.formula.NP`` for numpy).
 """
 
 from .lattice_nodes import MODES, build_tile_index_nodes, cell_tile_index, color_function

@@ -1,7 +1,7 @@
 # SPDX-License-Identifier: GPL-3.0-or-later
-"""Lattice math as nodes: corner colors and tile index of a cell, built from ``core.formula``.
+"""Lattice math as nodes: corner colors and tile index of a cell, built from ``core.tiling.formula``.
 
-Nothing here re-states the math: the color functions of :mod:`core.formula` are called with a
+Nothing here re-states the math: the color functions of :mod:`core.tiling.formula` are called with a
 :class:`NodeOps` backend and so *build* the nodes. Works in shader trees and geometry-node trees
 (only ``ShaderNodeMath`` is used, and Group nodes of shared groups made of it: the deterministic
 mode, :func:`deterministic_color_nodes`), which is how the scatter reuses it.
@@ -9,14 +9,16 @@ mode, :func:`deterministic_color_nodes`), which is how the scatter reuses it.
 
 from __future__ import annotations
 
-from ..core import formula, validate
+from ..core import validate
+
+from ..core.tiling import formula
 from ..core.errors import CornerTilesError
-from ..core.tiles import check_colors
+from ..core.tiling.tiles import check_colors
 from .builders import NodeBuilder
 from .ops import NodeOps, NodeValue
 from .schema import SCALE_KEY
 
-COORD_LIMIT_NODES = formula.COORD_LIMIT_NODES  # |i|, |j| node math evaluates exactly (core.formula)
+COORD_LIMIT_NODES = formula.COORD_LIMIT_NODES  # |i|, |j| node math evaluates exactly (core.tiling.formula)
 SEED_MAX_NODES = formula.SEED_MAX_NODES
 
 MODES = formula.MODES
@@ -28,7 +30,7 @@ def normalize_mode(mode: str) -> str:
 
 
 def color_function(mode: str, colors: int, seed=0, weights_fn=None):
-    """``fn(ops) -> color_fn(i, j)``: the corner color function of ``core.formula`` for a backend.
+    """``fn(ops) -> color_fn(i, j)``: the corner color function of ``core.tiling.formula`` for a backend.
 
     ``weights_fn(ops, i, j)`` gives the semi-stochastic integer weights (0..255 per color) at a
     lattice point; the other modes take none.
@@ -47,7 +49,7 @@ def color_function(mode: str, colors: int, seed=0, weights_fn=None):
 
 
 def cell_tile_index(ops, i, j, colors: int, mode: str, seed, weights_fn=None):
-    """Tile index of cell (i, j) on any backend: ``core.formula.cell_tile_index``."""
+    """Tile index of cell (i, j) on any backend: ``core.tiling.formula.cell_tile_index``."""
     bind = color_function(mode, colors, seed, weights_fn)
     return formula.cell_tile_index(ops, i, j, colors, bind(ops))
 
@@ -72,7 +74,7 @@ def build_tile_index_nodes(tree, i_socket, j_socket, colors: int, mode: str = "s
     ``|i|, |j| <= coord_limit``; ``seed_socket`` is a socket carrying a whole seed in 0..2**24-1 or
     a Python int (then the seed math is folded into constants at build time). Works in
     ShaderNodeTree and GeometryNodeTree. The returned socket's value equals
-    ``cell_tile_index(core.formula.NP, i, j, colors, mode, seed)`` exactly.
+    ``cell_tile_index(core.tiling.formula.NP, i, j, colors, mode, seed)`` exactly.
     """
     ops = ops or NodeOps(tree, location=location, parent=parent, label="")
     i = ops.input(i_socket, -coord_limit, coord_limit)
@@ -104,7 +106,7 @@ def _color_from_field(colors, ops, i, j, *f):
 def deterministic_color_nodes(ops: NodeOps, colors: int, seed):
     """``color_fn(i, j)``: ``formula.deterministic_color`` as two shared node groups.
 
-    Composed as ``core.lattice``'s grid evaluation composes it: the seed offsets once, the field of
+    Composed as ``core.tiling.lattice``'s grid evaluation composes it: the seed offsets once, the field of
     each lattice point once (Group node ``CT Lattice Field``: the 36 points of the 4 corners' 5x5
     stencils ``formula.DET_NEIGHBOURS``, shared by CSE), the color of each corner from its field stencil
     (``CT Deterministic Color C<C>``). Both read the lattice point only through ``i mod P`` and
@@ -149,12 +151,12 @@ MAP_PNG_LEVEL = 1  # zlib level of the packed index map: 0.05 s instead of 0.35 
 def index_map(colors: int, mode: str, seed: int):
     """Tile indices of one full period of the tiling: (P, P) array, row = j mod P, column = i mod P.
 
-    The hash of ``core.formula`` reads the lattice only through ``i mod P`` and ``j mod P``
+    The hash of ``core.tiling.formula`` reads the lattice only through ``i mod P`` and ``j mod P``
     (P = 2039); when a color function keeps that period (checked by :func:`is_periodic`, else
     :class:`CornerTilesError`) this map holds the whole infinite tiling. Computed by
-    ``core.lattice.tile_grid`` (numpy, the same formula; it works in cache-sized bands).
+    ``core.tiling.lattice.tile_grid`` (numpy, the same formula; it works in cache-sized bands).
     """
-    from ..core import lattice
+    from ..core.tiling import lattice
 
     mode = normalize_mode(mode)
     if mode == "semi-stochastic":
@@ -163,7 +165,7 @@ def index_map(colors: int, mode: str, seed: int):
     c = check_colors(colors)
     seed = lattice.check_seed(seed)
     if not is_periodic(c, mode, seed):
-        raise CornerTilesError(f"the {mode} tiling of core.formula is not periodic with period {p}, so an "
+        raise CornerTilesError(f"the {mode} tiling of core.tiling.formula is not periodic with period {p}, so an "
                                "index map cannot hold it; use index_source='nodes'")
     return lattice.tile_grid(0, 0, p, p, c, mode, seed)
 
@@ -172,7 +174,7 @@ def is_periodic(colors: int, mode: str, seed: int, samples: int = 4096) -> bool:
     """Check on random lattice points that the tiling repeats with period P in i and in j."""
     import numpy as np
 
-    from ..core import lattice
+    from ..core.tiling import lattice
 
     rng = np.random.default_rng(12345)
     i, j = rng.integers(-COORD_LIMIT_NODES, COORD_LIMIT_NODES - formula.P, (2, samples))
@@ -245,11 +247,12 @@ def build_tile_index_map_nodes(b: NodeBuilder, i_socket, j_socket, image, locati
 # ----------------------------------------------------------------------------- semi-stochastic weights
 
 def check_probability_map(probability, colors: int):
-    """Validate a ``core.lattice.ProbabilityMap`` for node use; returns (weights (C,H,W), extent)."""
-    from ..core import lattice
+    """Validate a ``core.tiling.lattice.ProbabilityMap`` for node use; returns (weights (C,H,W), extent)."""
+    from ..core.tiling import lattice
 
     if not isinstance(probability, lattice.ProbabilityMap):
-        raise CornerTilesError("the semi-stochastic shader needs a core.lattice.ProbabilityMap (images + extent)")
+        raise CornerTilesError("the semi-stochastic shader needs a core.tiling.lattice.ProbabilityMap "
+                               "(images + extent)")
     w = probability.weights
     c, h, width = w.shape
     if c != colors:
@@ -288,7 +291,7 @@ def weights_from_image(b: NodeBuilder, image, extent, colors: int, location=(0.0
     """``weights_fn(ops, i, j)`` reading integer color weights of lattice point (i, j) from ``image``.
 
     Lattice point (i, j) reads the pixel containing ((i - i0)/(i1 - i0), (j - j0)/(j1 - j0)),
-    clamped (``core.lattice.ProbabilityMap``). Every pixel covers whole lattice points, so sampling
+    clamped (``core.tiling.lattice.ProbabilityMap``). Every pixel covers whole lattice points, so sampling
     at i + 0.5 picks the same pixel with half a lattice step of margin: exact with Closest lookups.
     """
     i0, j0, i1, j1 = extent

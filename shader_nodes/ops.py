@@ -1,7 +1,7 @@
 # SPDX-License-Identifier: GPL-3.0-or-later
-"""An ops backend for :mod:`core.formula` that *builds* Blender Math nodes instead of computing.
+"""An ops backend for :mod:`core.tiling.formula` that *builds* Blender Math nodes instead of computing.
 
-``core.formula`` writes every color function, the tile index and the packing lookup once, over the
+``core.tiling.formula`` writes every color function, the tile index and the packing lookup once, over the
 primitives ``const, add, sub, mul, mod, floordiv, greater``. :class:`NodeOps` has the same methods; a
 value is either a Python number (a constant, folded at build time) or a :class:`NodeValue` (an output
 socket of a node in the tree). Calling ``formula.stochastic_color(NodeOps(tree), i, j, C, seed)``
@@ -9,7 +9,7 @@ with socket values for ``i, j, seed`` therefore emits exactly the node math of t
 It works in any tree that has ``ShaderNodeMath`` (shader trees and geometry-node trees).
 
 Exactness. Each value carries an integer interval ``[lo, hi]`` that is propagated through every
-operation, so the backend *checks* the float32 contract of ``core.formula`` while it builds: every
+operation, so the backend *checks* the float32 contract of ``core.tiling.formula`` while it builds: every
 intermediate magnitude must stay below 2**24 (interval arithmetic is conservative: where it cannot
 show that, :attr:`NodeOps.notes` says so and the safest node variant is used). The implementations
 of the Blender operations it relies on (checked in Blender's source, Cycles SVM
@@ -45,7 +45,7 @@ Shared node groups (:meth:`NodeOps.group`). Blender's ``nodes.new`` / ``links.ne
 property write update the whole tree, so building a tree of n nodes costs ~n**2 (measured: 0.3 ms
 per node at 200 nodes, 4 ms at 1000). A sub-formula used many times (the deterministic field of a
 lattice point, the color from a field stencil) is therefore built once into a small node group of
-its own, by this same backend from the same core.formula functions, and placed as Group nodes:
+its own, by this same backend from the same core.tiling.formula functions, and placed as Group nodes:
 the same exact integer operations, so the same float32 values (Cycles, EEVEE and geometry nodes
 inline groups). The groups are stored in the .blend with the trees that use them and reused by
 every later build (looked up by a signature of their inputs and the :func:`code_digest` of their
@@ -169,7 +169,7 @@ class NodeOps:
         bound = max(abs(lo), abs(hi))
         if bound >= EXACT_LIMIT:
             # Interval arithmetic ignores correlations (x - d with d depending on x), so this is a
-            # worst case, not a proof of overflow; core.formula documents the true bounds and the
+            # worst case, not a proof of overflow; core.tiling.formula documents the true bounds and the
             # tests compare against numpy. Keep the conservative choices downstream.
             self._note(f"interval bound {bound} of '{text}' exceeds 2**24 (conservative estimate)")
             lo, hi = max(lo, -EXACT_LIMIT + 1), min(hi, EXACT_LIMIT - 1)
@@ -354,14 +354,14 @@ def _source_file(source) -> Path:
 def code_digest(*sources) -> str:
     """The builder key: a digest of the code that decides what a built node group holds.
 
-    Hashes ``core/formula.py``, this file, ``builders.py`` and the files defining ``sources``
+    Hashes ``core/tiling/formula.py``, this file, ``builders.py`` and the files defining ``sources``
     (the functions, classes or modules that build the group). Every group the add-on builds once
     and reuses (the shared sub-formula groups here, the scatter and tile-index groups of
     ``addon.scatter_nodes``) stores it; a group whose stored key differs, from another version of
     the code or with an older kind of key, is built again. Nothing to bump by hand.
     """
     here = Path(__file__).resolve()
-    files = [here.parent.parent / "core" / "formula.py", here, here.parent / "builders.py"]
+    files = [here.parent.parent / "core" / "tiling" / "formula.py", here, here.parent / "builders.py"]
     for path in map(_source_file, sources):
         if path not in files:
             files.append(path)

@@ -8,7 +8,7 @@ breaks files saved by earlier releases. Such a change bumps :data:`SCHEMA_VERSIO
 ``tests/data/make_schema_blend.py`` makes a new reference file; the old one keeps being tested).
 
 Writers and readers import the names from here (``shader_nodes`` and ``addon``; ``core`` writes no
-Blender data). This module imports no bpy, only ``core.formula`` (for the mode names), so any layer
+Blender data). This module imports no bpy, only ``core.tiling.formula`` (for the mode names), so any layer
 above core may use it.
 
 Version history:
@@ -22,7 +22,7 @@ Version history:
 
 from __future__ import annotations
 
-from ..core import formula
+from ..core.tiling import formula
 
 SCHEMA_VERSION = 1
 #: on tiling groups and scatter groups: the :data:`SCHEMA_VERSION` they were written with (int)
@@ -51,7 +51,7 @@ AUTO_KEY = "corner_tiles_auto_name"
 META_KEY = "corner_tiles_tileset_json"
 
 INDEX_SOURCES = ("nodes", "map")
-MODES = formula.MODES  # the one vocabulary (core.formula)
+MODES = formula.MODES  # the one vocabulary (core.tiling.formula)
 
 # ----------------------------------------------------------------------------- images of tiling groups
 

@@ -4,7 +4,7 @@
 ``build_tiling_group(tileset_dir)`` composes the builders, one per idea:
 
     UV (or the active UV map) -> lattice cell (builders) -> corner colors + tile index (lattice_nodes,
-    i.e. core.formula through NodeOps) -> packing position (atlas_nodes, lookup image) -> atlas UV
+    i.e. core.tiling.formula through NodeOps) -> packing position (atlas_nodes, lookup image) -> atlas UV
     with gutter -> one Image Texture per channel -> group outputs.
 
 Building again with the same name updates the group in place: the interface sockets are kept (so
@@ -134,14 +134,14 @@ def build_tiling_group(tileset_dir, name: str | None = None, mode: str = "determ
     Inputs: ``Vector`` (UV; active UV map when unconnected), ``Scale`` (tiles per UV unit), ``Seed``
     (whole number 0..2**24-1). Outputs: ``Color``, ``Alpha``, one per further channel (``Normal``
     as a color ready for a Normal Map node, ``Roughness``...), ``Tile Index``, ``Tile UV``,
-    ``Atlas UV``. ``mode`` picks the color distribution of ``core.formula`` at build time.
+    ``Atlas UV``. ``mode`` picks the color distribution of ``core.tiling.formula`` at build time.
 
-    ``index_source``: ``"nodes"`` computes the tile index with Math nodes built from core.formula
+    ``index_source``: ``"nodes"`` computes the tile index with Math nodes built from core.tiling.formula
     (live ``Seed`` input, default value ``seed``); ``"map"`` reads it from a packed 2039 x 2039
-    index image holding one full period of the tiling for ``seed`` (computed by core.lattice; much
+    index image holding one full period of the tiling for ``seed`` (computed by core.tiling.lattice; much
     faster to render, seed fixed at build time, no ``Seed`` input; any uint32 seed).
 
-    ``mode="semi-stochastic"`` needs ``probability``, a ``core.lattice.ProbabilityMap`` whose extent
+    ``mode="semi-stochastic"`` needs ``probability``, a ``core.tiling.lattice.ProbabilityMap`` whose extent
     spans whole lattice cells per pixel; its quantised weights are packed as an RGBA lookup image
     read at the four corners (C <= 4, index from nodes).
     """
@@ -240,7 +240,7 @@ def _build_nodes(ng, meta, colors, mode, images, lut_img, interpolation, map_img
         seed = b.math("FLOOR", gin.outputs["Seed"], 0.0, 0.0, (-700, -300), "seed")
         seed = b.math("MAXIMUM", seed, 0.0, 0.0, (-540, -300), "seed >= 0")
         seed = b.math("MINIMUM", seed, float(SEED_MAX_NODES), 0.0, (-380, -300), "seed <= max")
-        frame = b.node("NodeFrame", location=(400, 100), label="tile index (core.formula)")
+        frame = b.node("NodeFrame", location=(400, 100), label="tile index (core.tiling.formula)")
         b.finish()  # the frame's location first: NodeOps puts its nodes into the frame
         ops = NodeOps(ng, location=(450, 0), parent=frame)
         wfn = weights_from_image(b, weights[0], weights[1], colors, (450, 400)) if weights else None

@@ -1,6 +1,6 @@
 # SPDX-License-Identifier: GPL-3.0-or-later
 """Semi-stochastic materials from the scripting API: probability maps from Blender images, files or
-a ProbabilityMap; the baked tiling follows the map exactly (core.lattice is the oracle); bad
+a ProbabilityMap; the baked tiling follows the map exactly (core.tiling.lattice is the oracle); bad
 inputs raise and change nothing; the saved .blend renders the same without the add-on."""
 
 from __future__ import annotations
@@ -66,10 +66,10 @@ def _bake_tile_index(bpy, ob, gnode, cells):
 
 
 def _corner_mismatches(t, colors, pm, seed):
-    """Decode the four corners of each baked cell and compare them with core.lattice.corner_colors.
+    """Decode the four corners of each baked cell and compare them with core.tiling.lattice.corner_colors.
 
     Returns (mismatching corner readings, lattice points read, the corner colors per point)."""
-    from corner_tiles.core import lattice
+    from corner_tiles.core.tiling import lattice
 
     cells = t.shape[0] // K
     tc = t[K // 2 :: K, K // 2 :: K]  # one pixel per cell: row = j, column = i
@@ -93,7 +93,7 @@ def _state(bpy):
 def test_left_half_color_0_right_half_color_1(api, bpy_clean, tilesets):
     """Two grayscale Blender images (color 0 white on the left, color 1 on the right) over the UV
     square at scale 16: every baked corner equals core's, the left half is color 0 only."""
-    from corner_tiles.core import lattice
+    from corner_tiles.core.tiling import lattice
 
     bpy = bpy_clean
     cells, seed = 16, 5
@@ -130,7 +130,7 @@ def test_rgb_file_with_any_size_and_extent_matches_core(api, bpy_clean, tilesets
     """One RGB PNG (13 x 7 px, random weights, one channel per color, C = 3) over a fractional
     extent partly off the plane: resampled to one weight per lattice point, every corner of every
     baked cell equals core's colors from the ProbabilityMap of the same pixels and extent."""
-    from corner_tiles.core import lattice
+    from corner_tiles.core.tiling import lattice
     from corner_tiles.core.texture.imageio import write_png
 
     bpy = bpy_clean
@@ -189,7 +189,7 @@ def test_bad_probability_inputs_raise_and_change_nothing(api, bpy_clean, tileset
             api.add_tiling_material(ob, tilesets[2], mode="semi-stochastic", scale=4, **kwargs)
         assert _state(bpy) == before, kwargs
     # a ProbabilityMap made by hand gets the same extent check as images with an extent
-    from corner_tiles.core import lattice
+    from corner_tiles.core.tiling import lattice
     for ext in ((0, 0, 4e6, 4e6), (-1e30, 0, 1e30, 4)):
         with pytest.raises(CornerTilesError, match="within"):
             api.add_tiling_material(ob, tilesets[2], mode="semi-stochastic", scale=4,

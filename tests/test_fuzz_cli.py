@@ -469,7 +469,7 @@ def test_unexpected_errors_are_one_line_too(tmp_path, run, monkeypatch):
 # ----------------------------------------------------------------------------- API outputs
 
 def test_api_writers_raise_output_errors(tmp_path, tset):
-    from core.packing import get_packing, write_packing_file
+    from core.tiling.packing import get_packing, write_packing_file
     from core.points import pointtiles_io
     from core.points.tiled import load_bundled
     from core.texture.tileset_io import read_tileset, write_tileset

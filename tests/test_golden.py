@@ -2,7 +2,7 @@
 """Golden values: outputs pinned across versions ("same seed, same world").
 
 Every other exactness test compares two evaluations of the same code (numpy against the node
-trees, a sub-region against a larger query), so a changed hash constant in ``core/formula.py``
+trees, a sub-region against a larger query), so a changed hash constant in ``core/tiling/formula.py``
 would move every tiling and scatter while they all pass. These tests compare against values
 stored in ``tests/golden/golden.json``: tile indices of fixed lattice windows for each mode and
 C = 2..8 (stored as numbers, so a diff shows them), and sha256 digests of canonical bytes for
@@ -57,7 +57,7 @@ def probability_images(colors: int) -> np.ndarray:
 
 
 def tile_window(colors: int, mode: str, origin=(-5, 3), size=(8, 6), seed=7) -> np.ndarray:
-    from core.lattice import ProbabilityMap, tile_grid
+    from core.tiling.lattice import ProbabilityMap, tile_grid
 
     prob = None
     if mode == "semi":
@@ -190,7 +190,7 @@ def test_golden_file_is_small_and_its_version_is_in_the_changelog():
 
 def test_a_changed_value_is_reported_with_the_changelog_rule(tmp_path, monkeypatch):
     """The failure message says how to change golden values (guards the message itself)."""
-    import core.lattice as lattice
+    import core.tiling.lattice as lattice
 
     real = lattice.tile_grid
     monkeypatch.setattr(lattice, "tile_grid", lambda *a, **k: real(*a, **k) + 1)

@@ -15,7 +15,7 @@ import pytest
 from scipy import stats
 from scipy.spatial.transform import Rotation
 
-from core import formula
+from core.tiling import formula
 from core import instances as ins
 from core.errors import CornerTilesError
 from core.points.region import point_ids, points_in_region
@@ -75,7 +75,7 @@ def test_bad_ids_seeds_and_fields_are_refused():
 # ----------------------------------------------------------------------------- the hash: exactness
 
 class Float32NodeOps:
-    """core.formula's primitives as float32 node math, in *every* variant NodeOps may emit
+    """core.tiling.formula's primitives as float32 node math, in *every* variant NodeOps may emit
     (WRAP or Floored Modulo for mod; FLOOR of MULTIPLY by 2**-k, of MULTIPLY_ADD or of DIVIDE for
     floordiv); each variant must give the same integer, which is returned. Tracks the largest
     magnitude of any result."""

@@ -11,16 +11,16 @@ import pytest
 
 def test_core_and_corner_tiles_core_are_the_same_modules():
     import core.errors
-    import core.lattice
+    import core.tiling.lattice
     import corner_tiles.core.errors
-    import corner_tiles.core.lattice
+    import corner_tiles.core.tiling.lattice
 
-    assert core.lattice is corner_tiles.core.lattice
+    assert core.tiling.lattice is corner_tiles.core.tiling.lattice
     assert core.errors.CornerTilesError is corner_tiles.core.errors.CornerTilesError
 
 
 def test_shader_builder_takes_a_probability_map_made_through_core():
-    from core.lattice import ProbabilityMap
+    from core.tiling.lattice import ProbabilityMap
 
     from corner_tiles.core.errors import CornerTilesError
     from corner_tiles.shader_nodes.lattice_nodes import check_probability_map

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from core.errors import CornerTilesError
-from core.packing import (
+from core.tiling.packing import (
     explain_packing,
     get_packing,
     packing_lut,
@@ -15,7 +15,7 @@ from core.packing import (
     packing_to_torus,
     read_packing_file,
 )
-from core.packing_search import (
+from core.tiling.packing_search import (
     binary_torus,
     generate_packing,
     is_low_bit_array,
@@ -25,7 +25,7 @@ from core.packing_search import (
     search_low_bit,
     search_packing,
 )
-from core.tiles import tile_corners
+from core.tiling.tiles import tile_corners
 
 
 def windows_all_distinct(torus: np.ndarray, colors: int) -> bool:

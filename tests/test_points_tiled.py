@@ -11,7 +11,7 @@ import pytest
 from core.errors import FormatError
 from core.points import pointtiles_io as pio
 from core.points import tiled
-from core.tiles import tile_corners, tiles_from_corners
+from core.tiling.tiles import tile_corners, tiles_from_corners
 
 
 @pytest.fixture(scope="module")
@@ -117,7 +117,7 @@ def _grids(c, size=16):
     j, i = np.indices((size + 1, size + 1))
     yield "checker", tiles_from_corners((i + j) % 2, c)
     yield "stripes", tiles_from_corners(i % 2, c)
-    from core.lattice import tile_grid
+    from core.tiling.lattice import tile_grid
     for mode in ("deterministic", "stochastic"):
         yield mode, tile_grid(0, 0, size, size, c, mode, 5)
 

@@ -3,7 +3,7 @@
 
 The deterministic lattice math is built as Group nodes of two shared groups (``CT Lattice Field``,
 ``CT Deterministic Color C<C>``) instead of ~670 inline Math nodes. Checked here: the groups equal
-core.formula on numpy for every input (geometry-nodes evaluation over a grid of integers, offsets
+core.tiling.formula on numpy for every input (geometry-nodes evaluation over a grid of integers, offsets
 and fields varying per point), the trees are much smaller than the inline build, groups are
 reused and removed with their last user, and a saved .blend renders the same without the add-on.
 """
@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 
 import corner_tiles.shader_nodes as sn
-from corner_tiles.core import formula
+from corner_tiles.core.tiling import formula
 from corner_tiles.shader_nodes import lattice_nodes
 from corner_tiles.shader_nodes.ops import SUBGROUP_INFO, SUBGROUP_KEY, NodeOps, nested_groups
 
@@ -79,7 +79,7 @@ def _evaluate(bpy, ob, names, build, outputs):
 
 def test_shared_groups_equal_numpy_on_varying_inputs(bpy_clean):
     """The field group over lattice points up to the coordinate limit and any offsets, and the color
-    group over any field stencil, give exactly what core.formula gives on int64."""
+    group over any field stencil, give exactly what core.tiling.formula gives on int64."""
     bpy = bpy_clean
     rng = np.random.default_rng(5)
     n = 4096

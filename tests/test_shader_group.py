@@ -14,8 +14,8 @@ import numpy as np
 import pytest
 
 import corner_tiles.shader_nodes as sn
-from corner_tiles.core import formula
-from corner_tiles.core.packing import get_packing, packing_to_torus
+from corner_tiles.core.tiling import formula
+from corner_tiles.core.tiling.packing import get_packing, packing_to_torus
 from corner_tiles.core.texture.imageio import write_png
 from corner_tiles.shader_nodes.compat import eevee_engine_id, new_material  # noqa: E402  (4.x differences)
 
@@ -149,7 +149,7 @@ def bake(bpy, ob, mat, res: int) -> np.ndarray:
 
 
 def expected_tiles(colors, mode, seed, uv0, scale, cells, k):
-    """Tile index per bake pixel (row 0 = south) from core.formula on numpy."""
+    """Tile index per bake pixel (row 0 = south) from core.tiling.formula on numpy."""
     i0, j0 = int(round(uv0[0] * scale)), int(round(uv0[1] * scale))
     i = i0 + np.arange(cells * k) // k
     j = j0 + np.arange(cells * k) // k
@@ -478,7 +478,7 @@ def test_no_seams_at_grazing_angles(bpy_clean, tilesets, tmp_path):
 
 
 def test_semi_stochastic_bake_is_exact(bpy_clean, tilesets):
-    from corner_tiles.core import lattice
+    from corner_tiles.core.tiling import lattice
 
     bpy = bpy_clean
     colors, cells, k, seed = 3, 64, 4, 21

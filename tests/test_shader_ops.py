@@ -1,5 +1,5 @@
 # SPDX-License-Identifier: GPL-3.0-or-later
-"""NodeOps: core.formula built as Math nodes, evaluated by geometry nodes, equals numpy exactly."""
+"""NodeOps: core.tiling.formula built as Math nodes, evaluated by geometry nodes, equals numpy exactly."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 import corner_tiles.shader_nodes as sn
-from corner_tiles.core import formula
+from corner_tiles.core.tiling import formula
 from corner_tiles.shader_nodes.ops import NodeOps
 
 pytestmark = pytest.mark.blender
@@ -115,7 +115,7 @@ def test_ops_fold_constants_and_share_subexpressions(bpy_clean):
 
 
 def test_code_digest_covers_the_building_code(bpy_clean):
-    """The builder key of every reused group: a digest of core.formula, ops, builders and the
+    """The builder key of every reused group: a digest of core.tiling.formula, ops, builders and the
     files of the given building functions (same file, same key; another file, another key)."""
     from corner_tiles.shader_nodes import lattice_nodes, ops, tiling_group
 

@@ -9,11 +9,11 @@ import skimage.data
 from scipy import ndimage
 
 from core.errors import CornerTilesError
-from core.packing import get_packing
+from core.tiling.packing import get_packing
 from core.texture import build_tileset, load_example, read_tileset, render
 from core.texture import build as build_mod
 from core.texture.imageio import write_png
-from core.tiles import tile_corners
+from core.tiling.tiles import tile_corners
 
 T = 32
 

@@ -11,7 +11,7 @@ from core.cli import main
 from core.errors import CornerTilesError
 from core.texture import build_tileset, load_example, read_tileset, render, render_tiles
 from core.texture.imageio import read_image, write_png
-from core.tiles import tiles_from_corners
+from core.tiling.tiles import tiles_from_corners
 
 T = 32
 
@@ -90,7 +90,7 @@ def test_bad_arguments(sets):
 
 @pytest.mark.parametrize("mode", ["deterministic", "stochastic"])
 def test_render_follows_the_lattice(sets, mode):
-    from core.lattice import tile_grid
+    from core.tiling.lattice import tile_grid
 
     ts = sets[0]
     img = render(ts, cells=(4, 3), origin=(-2, 5), px_per_cell=T, mode=mode, seed=3)
@@ -132,7 +132,7 @@ def test_cli_errors_are_one_line(tmp_path, capsys):
 
 
 def test_cli_semi_preview_follows_the_probability_images(tmp_path):
-    from core.lattice import ProbabilityMap, tile_grid
+    from core.tiling.lattice import ProbabilityMap, tile_grid
     a = load_example(skimage.data.gravel()[:200, :200], name="gravel")
     b = load_example(skimage.data.grass()[:200, :200], name="grass")
     out = tmp_path / "set"

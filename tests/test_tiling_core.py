@@ -9,9 +9,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from core import formula, lattice, packing, tiles
+from core.tiling import formula, lattice, packing, tiles
 from core.errors import CornerTilesError
-from core.tiling_measures import cluster_stats, repetition, tiling_report
+from core.tiling.measures import cluster_stats, repetition, tiling_report
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -41,7 +41,7 @@ def test_shipped_packings_valid(c):
 
 @pytest.mark.parametrize("c", [3, 5, 7, 6])
 def test_constructed_packings_valid(c):
-    from core.packing_search import generate_packing
+    from core.tiling.packing_search import generate_packing
 
     rows, method = generate_packing(c)
     assert packing.explain_packing(rows, c) == [], method
@@ -155,7 +155,7 @@ def test_deterministic_is_isotropic_and_not_locally_periodic(c):
     1.9x at C = 2), and checkerboard domains and locally periodic regions not larger than with
     i.i.d. colors beyond noise (means of two seeds; these maxima are noisy, and they cannot be much
     smaller: docs/tiling.md)."""
-    from core.tiling_measures import equal_fraction, iid_reference, local_report
+    from core.tiling.measures import equal_fraction, iid_reference, local_report
 
     reps = [local_report(lattice.corner_grid(0, 0, 384, 384, c, "deterministic", s), c) for s in (1, 2)]
     ref = iid_reference((385, 385), c, seeds=(1, 2, 3))

@@ -1,10 +1,10 @@
 # SPDX-License-Identifier: GPL-3.0-or-later
-"""Local measures of corner tilings (core.tiling_measures, issue #12) on controlled inputs."""
+"""Local measures of corner tilings (core.tiling.measures, issue #12) on controlled inputs."""
 
 import numpy as np
 import pytest
 
-from core.tiling_measures import (checkerboard_domains, checkerboard_mask, direction_stats, equal_fraction,
+from core.tiling.measures import (checkerboard_domains, checkerboard_mask, direction_stats, equal_fraction,
                                   iid_reference, local_report, periodic_regions, runs, small_offsets,
                                   tile_frequency_range)
 

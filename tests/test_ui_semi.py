@@ -58,7 +58,7 @@ def _node(ob):
 
 
 def test_add_to_material_semi_from_the_panel_settings_with_undo(ui, tileset):
-    from corner_tiles.core import lattice
+    from corner_tiles.core.tiling import lattice
 
     bpy, addon = ui
     ob, s = _scene(bpy, tileset)

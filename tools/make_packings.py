@@ -4,7 +4,8 @@
 Run from the repository root:  .venv/bin/python tools/make_packings.py [--walk-limit SECONDS]
 
 C = 5, 7 come from the shift construction, C = 6 from the CRT product, C = 8 from the low-bit
-construction of core.packing_search (all through core.packing_search.generate_packing). C = 2, 3, 4 are the
+construction of core.tiling.packing_search (all through
+core.tiling.packing_search.generate_packing). C = 2, 3, 4 are the
 thesis' tables (appendix A) and are only validated. The tool also times the plain min-conflicts walk
 (search_packing(C, method="walk")) for comparison: C = 4 for a few seeds, C = 6 and 8 with a time
 limit. Every number in docs/packings.md is measured by this run.
@@ -22,13 +23,13 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 from core.errors import CornerTilesError  # noqa: E402
-from core.packing import (  # noqa: E402
+from core.tiling.packing import (  # noqa: E402
     explain_packing,
     packing_path,
     read_packing_file,
     write_packing_file,
 )
-from core.packing_search import generate_packing, search_packing  # noqa: E402
+from core.tiling.packing_search import generate_packing, search_packing  # noqa: E402
 
 SHIPPED_ONLY = (2, 3, 4)
 GENERATED = (5, 6, 7, 8)
@@ -106,9 +107,9 @@ def main(argv=None) -> int:
         "of vertex colors. The thesis calls C >= 5 open; every C from 2 to 8 is shipped in `core/data/`.",
         "",
         "Regenerate with `.venv/bin/python tools/make_packings.py` (rewrites `packing_c5.json` ..",
-        "`packing_c8.json` and this page, validates all shipped files with `core.packing.explain_packing`).",
+        "`packing_c8.json` and this page, validates all shipped files with `core.tiling.packing.explain_packing`).",
         f"Measured on {platform.machine()} / Python {platform.python_version()}; times are one run of",
-        "`core.packing_search.generate_packing(C)` (wall clock).",
+        "`core.tiling.packing_search.generate_packing(C)` (wall clock).",
         "",
         "| C | tiles | grid | method | time | validated |",
         "|---|------:|------|--------|-----:|-----------|",
@@ -120,11 +121,11 @@ def main(argv=None) -> int:
         "",
         "## The constructions",
         "",
-        "* **Odd C, shift construction** (`core.packing.shift_torus`): row r of the vertex torus is a",
+        "* **Odd C, shift construction** (`core.tiling.packing.shift_torus`): row r of the vertex torus is a",
         "  C-ary de Bruijn cycle of order 2 shifted by r(r-1)/2. Closed form, no search.",
-        "* **C = 6, CRT product** (`core.packing.product_torus`): color = a + 2b with a from the binary 4x4",
+        "* **C = 6, CRT product** (`core.tiling.packing.product_torus`): color = a + 2b with a from the binary 4x4",
         "  torus and b from the ternary 9x9 torus; 4 and 9 are coprime, so every window pair occurs once.",
-        "* **Even C = 2k, low-bit construction** (`core.packing_search`, used for C = 8; C = 4 is shipped from",
+        "* **Even C = 2k, low-bit construction** (`core.tiling.packing_search`, used for C = 8; C = 4 is shipped from",
         "  the thesis' table, appendix A). Color = 2H + L: H is a k-color torus of side m = k^2 repeated 4x4 times, so",
         "  the windows fall into m^2 classes of 16 translates each, and the packing is valid exactly when the",
         "  binary low bit L has 16 different 2x2 windows in every class. Call such an L an LB(m). Instead of",
@@ -138,7 +139,7 @@ def main(argv=None) -> int:
         "  L = the 8x8 seed array lifted to m = 16 (15 steps up, 1 down). `search_packing(C, seed)` is",
         "  deterministic for a seed; the seed only picks the 8x8 array.",
         "",
-        "Lift construction for every even C (`core.packing_search.search_packing(C)`, seed 0):",
+        "Lift construction for every even C (`core.tiling.packing_search.search_packing(C)`, seed 0):",
         "",
         "| C | time | valid |",
         "|---|-----:|-------|",

@@ -1,10 +1,10 @@
 # SPDX-License-Identifier: GPL-3.0-or-later
-"""Sector thresholds of the deterministic color function (core.formula.SECTOR_BOUNDS).
+"""Sector thresholds of the deterministic color function (core.tiling.formula.SECTOR_BOUNDS).
 
 Run: .venv/bin/python tools/sector_thresholds.py          (prints the table and the color frequencies)
 
 The deterministic color is the angular sector of the filtered vector (x, y) = 2*(kernel * (a, b)) + tie
-(core.formula.deterministic_from_field). This computes the *exact* joint distribution of (x, y):
+(core.tiling.formula.deterministic_from_field). This computes the *exact* joint distribution of (x, y):
 the pair (a, b) at one lattice point is uniform on [-22, 22]^2 with the 14 hash values above 45^2
 adding their mass to (0, 0); the kernel sums independent scaled copies of it, a 2-D convolution done
 with an FFT (float64; the probabilities are exact to ~1e-15); the tie is +-1 with probability 1/2
@@ -26,7 +26,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 import numpy as np  # noqa: E402
 
-from core import formula  # noqa: E402
+from core.tiling import formula
 
 
 def field_distribution():
@@ -113,7 +113,7 @@ def main() -> None:
         table[c] = b
         f = frequencies(c, x, y, p, b)
         print(f"    {c}: {b},  # frequencies x C: {np.round(f * c, 4).tolist()}")
-    print("current core.formula.SECTOR_BOUNDS equal:", table == formula.SECTOR_BOUNDS)
+    print("current core.tiling.formula.SECTOR_BOUNDS equal:", table == formula.SECTOR_BOUNDS)
 
 
 if __name__ == "__main__":

@@ -11,7 +11,7 @@ pickles) holding:
              well spaced subset of density ``rho`` over any tiling.
 ``region``   int8 ``(N,)``: which region of the tile the point comes from, see :data:`REGION_NAMES`.
 
-Tile index convention: ``t = NW + C*SW + C**2*SE + C**3*NE`` (``core.tiles``).
+Tile index convention: ``t = NW + C*SW + C**2*SE + C**3*NE`` (``core.tiling.tiles``).
 """
 
 from __future__ import annotations

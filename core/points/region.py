@@ -2,7 +2,7 @@
 """Region queries: the tiled blue-noise points inside a world rectangle (what the scatter computes).
 
 World layout: lattice cell (i, j) covers ``[i L, (i+1) L) x [j L, (j+1) L)`` and holds the points of
-tile ``core.lattice.tile_grid(...)[j - j0, i - i0]`` scaled by the tile side
+tile ``core.tiling.lattice.tile_grid(...)[j - j0, i - i0]`` scaled by the tile side
 
     L = spacing * sqrt(sqrt(3) * n / 2)        (n = mean points per tile of the set),
 
@@ -150,7 +150,7 @@ def points_in_region(pointtiles, x0, y0, x1, y1, spacing, seed=0, mode="determin
     sub-query come in the same order as in the larger query.
 
     ``pointtiles``: a :class:`PointTiles`, a path, or None (bundled set for ``colors``). ``seed`` and
-    ``mode`` (and ``probability`` for ``mode="semi"``) go to ``core.lattice.tile_grid``. ``max_points``:
+    ``mode`` (and ``probability`` for ``mode="semi"``) go to ``core.tiling.lattice.tile_grid``. ``max_points``:
     refuse requests whose expected count (at full density) exceeds it (None: no limit).
     """
     x0, y0, x1, y1, spacing = _check_query(x0, y0, x1, y1, spacing)
@@ -172,7 +172,7 @@ def points_in_region(pointtiles, x0, y0, x1, y1, spacing, seed=0, mode="determin
     L = tile_side(pt, spacing)
     i0, i1 = math.floor(x0 / L), math.floor(x1 / L)
     j0, j1 = math.floor(y0 / L), math.floor(y1 / L)
-    from ..lattice import tile_grid
+    from ..tiling.lattice import tile_grid
     # rows of cells at a time keep memory bounded for large regions
     rows_per_chunk = max(1, int(2_000_000 // max(1.0, (i1 - i0 + 1) * pt.mean_points)))
     pieces = []

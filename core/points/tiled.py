@@ -53,7 +53,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import CornerTilesError
-from ..tiles import check_colors, tile_corners
+from ..tiling.tiles import check_colors, tile_corners
 from .hexagonal import hex_spacing
 from .pointtiles_io import QUANTUM, PointTiles, load, save
 from .progressive import LEVELS, nested_levels
@@ -766,19 +766,20 @@ def load_bundled(colors: int = 2, method: str = "fpo") -> PointTiles:
 
 
 def random_grid(width, height, colors, seed=0):
-    """Tile grid from i.i.d. random corner colors (for validation; the lattice functions live in core.lattice)."""
-    from ..tiles import tiles_from_corners
+    """Tile grid from i.i.d. random corner colors (for validation; the lattice functions live in
+    core.tiling.lattice)."""
+    from ..tiling.tiles import tiles_from_corners
     rng = np.random.default_rng(seed)
     return tiles_from_corners(rng.integers(0, colors, (height + 1, width + 1)), colors)
 
 
 def quality_report(pt: PointTiles, size: int = 16, seed: int = 0) -> dict:
     """Figures stored in the header: single tile, random tiling, lattice tilings, worst case."""
-    from ..tiles import tiles_from_corners
+    from ..tiling.tiles import tiles_from_corners
     q = {"worst_case_delta_x": worst_case_mindist(pt)["overall"]}
     q["random_16x16"] = measure_tiling(pt, random_grid(size, size, pt.colors, seed))
     q["constant_16x16"] = measure_tiling(pt, tiles_from_corners(np.zeros((size + 1, size + 1), int), pt.colors))
-    from ..lattice import tile_grid
+    from ..tiling.lattice import tile_grid
     for mode in ("deterministic", "stochastic"):
         q[f"{mode}_16x16"] = measure_tiling(pt, tile_grid(0, 0, size, size, pt.colors, mode, seed))
     for rho in (0.5, 0.25, 0.125):

@@ -34,7 +34,7 @@ in bench/texture.py):
    every channel (color, normal, roughness, ...) is read through the same map, so all channels share
    the same cuts and offsets exactly (no blending anywhere: pixel copies, plus a smooth per-channel
    healing offset over each centre patch that takes up the mismatch along its cut; ``heal=0``: none).
-7. **Atlas.** Tiles are laid out in the packing (core.packing); the gutter copies the real
+7. **Atlas.** Tiles are laid out in the packing (core.tiling.packing); the gutter copies the real
    neighbouring content of the toroidal packing.
 """
 
@@ -52,8 +52,8 @@ import numpy as np
 from scipy import ndimage
 
 from ..errors import CornerTilesError
-from ..packing import get_packing
-from ..tiles import check_colors, tile_corners
+from ..tiling.packing import get_packing
+from ..tiling.tiles import check_colors, tile_corners
 from . import quilt
 from .imageio import read_image, to_float
 from .tileset_io import FORMAT, VERSION, TileSet, check_output, colorspace_for, write_tileset
@@ -72,7 +72,8 @@ def _version() -> str:
 
 
 MIN_TILE = 16
-MAX_TEXTURE_COLORS = 4  # corner colors a texture tile set may have (tilings and packings: core.tiles.MAX_COLORS = 8)
+# corner colors a texture tile set may have (tilings and packings: core.tiling.tiles.MAX_COLORS = 8)
+MAX_TEXTURE_COLORS = 4
 
 
 @dataclass

@@ -10,7 +10,7 @@ import sys
 from pathlib import Path
 
 from ..errors import CornerTilesError
-from ..tiling_cli import mode_argument
+from ..tiling.cli import mode_argument
 from .preview import MODES as PREVIEW_MODES, preview_mode
 
 
@@ -156,8 +156,8 @@ def _preview(args) -> int:
     ts = read_tileset(args.dir)
     prob = None
     if args.mode == "semi-stochastic":
-        from ..lattice import ProbabilityMap
-        from ..tiling_cli import load_probability_images
+        from ..tiling.lattice import ProbabilityMap
+        from ..tiling.cli import load_probability_images
 
         if not args.probability or len(args.probability) != ts.colors:
             raise CornerTilesError(f"--mode semi-stochastic needs --probability with one image per color "

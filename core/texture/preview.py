@@ -9,7 +9,7 @@ Sampling convention (exactly what a GPU / Cycles image lookup of the atlas does)
 * Output pixel (x, y) (y counted from the top) is sampled at its **centre**: lattice coordinates
   ``u = i0 + (x + 0.5) / K`` and ``v = j0 + H - (y + 0.5) / K`` (v grows north). Cell
   ``(i, j) = (floor u, floor v)``, tile-local ``fx = u - i``, ``fy = v - j`` in [0, 1).
-* Tile index from the lattice (``core.lattice.tile_grid``), packing position (row r from the north,
+* Tile index from the lattice (``core.tiling.lattice.tile_grid``), packing position (row r from the north,
   column c) from the tile set's packing.
 * Atlas texel space with v up (as a GPU texture / Blender image with origin bottom-left):
   ``X = c*cell + G + fx*T`` and ``V = (M - 1 - r)*cell + G + fy*T`` (M = C^2 cells per side,
@@ -24,7 +24,7 @@ Sampling convention (exactly what a GPU / Cycles image lookup of the atlas does)
   m >= 1 px at each border that depends only on the border's corner colors), so a bilinear tap half a
   texel outside the tile is exactly right.
 
-Modes: "stochastic", "deterministic" (and "semi" with a probability) from ``core.lattice``;
+Modes: "stochastic", "deterministic" (and "semi" with a probability) from ``core.tiling.lattice``;
 "periodic" colors every lattice point 0, so the single tile 0 (all corners color 0, which tiles with
 itself) repeats: a seamless periodic texture made from the same example at the same scale, the
 baseline for repetition.
@@ -35,15 +35,15 @@ from __future__ import annotations
 import numpy as np
 
 from ..errors import CornerTilesError
-from ..formula import mode_name
+from ..tiling.formula import mode_name
 from .tileset_io import TileSet, read_tileset
 
-#: The corner-color modes of ``core.formula`` and, for comparison, ``periodic`` (one tile everywhere).
+#: The corner-color modes of ``core.tiling.formula`` and, for comparison, ``periodic`` (one tile everywhere).
 MODES = ("deterministic", "stochastic", "semi-stochastic", "periodic")
 
 
 def preview_mode(mode) -> str | None:
-    """The one name of a preview mode (``core.formula.mode_name`` spellings, or ``periodic``), or None."""
+    """The one name of a preview mode (``core.tiling.formula.mode_name`` spellings, or ``periodic``), or None."""
     return "periodic" if isinstance(mode, str) and mode.strip().lower() == "periodic" else mode_name(mode)
 FILTERS = ("nearest", "bilinear")
 
@@ -62,7 +62,7 @@ def tile_grid_for(tileset: TileSet, cells, origin, mode: str, seed: int, probabi
     mode = name
     if mode == "periodic":
         return np.zeros((h, w), np.int64)
-    from ..lattice import tile_grid
+    from ..tiling.lattice import tile_grid
     if mode == "semi-stochastic":
         return np.asarray(tile_grid(i0, j0, w, h, tileset.colors, mode, seed, probability=probability), np.int64)
     return np.asarray(tile_grid(i0, j0, w, h, tileset.colors, mode, seed), np.int64)

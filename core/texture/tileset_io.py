@@ -24,7 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import CornerTilesError, FormatError
-from ..packing import explain_packing
+from ..tiling.packing import explain_packing
 from ..atomic import write_text
 from .imageio import read_image, write_png
 

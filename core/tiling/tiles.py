@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .errors import CornerTilesError
+from ..errors import CornerTilesError
 
 MIN_COLORS = 2
 MAX_COLORS = 8

@@ -41,7 +41,7 @@ import time
 
 import numpy as np
 
-from .errors import CornerTilesError
+from ..errors import CornerTilesError
 from .packing import (explain_packing, get_packing, packing_to_torus, product_torus, shift_torus,
                       torus_to_packing)
 from .tiles import check_colors
@@ -258,7 +258,7 @@ def search_packing(colors: int, seed: int = 0, time_limit: float | None = None, 
     """A valid packing for an even number of colors C, from the low-bit construction.
 
     Returns ``(rows, method_description)``: rows are the C^2 x C^2 tile indices, north to south,
-    checked with :func:`core.packing.explain_packing`. The result depends only on ``colors``,
+    checked with :func:`core.tiling.packing.explain_packing`. The result depends only on ``colors``,
     ``seed`` and ``method``: ``"lift"`` (default; milliseconds for every even C) or ``"walk"`` (the
     min-conflicts walk on the whole low bit; seconds for C = 4, impractical for C >= 6).
     ``progress(flips, collisions, seconds)`` is called now and then during walks; ``time_limit``

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import CornerTilesError
+from ..errors import CornerTilesError
 from .formula import MODES, mode_name
 from .tiles import check_colors
 
@@ -51,7 +51,7 @@ def add_parser(sub) -> None:
 def load_probability_images(paths, shape_hint=None) -> np.ndarray:
     """(C, H, W) float64 weights, one grayscale image per color (RGB: the mean of R, G, B; alpha is
     ignored), read by the one image reader :func:`core.texture.imageio.read_image`."""
-    from .texture.imageio import read_image
+    from ..texture.imageio import read_image
 
     imgs = []
     for path in paths:
@@ -72,7 +72,7 @@ def load_probability_images(paths, shape_hint=None) -> np.ndarray:
 
 
 def run_tiling(args) -> int:
-    from .atomic import check_output, info_stream
+    from ..atomic import check_output, info_stream
     from .lattice import ProbabilityMap, check_seed, corner_grid, tile_grid
 
     if args.out != "-" and Path(args.out).suffix.lower() != ".npy":
@@ -102,7 +102,7 @@ def run_tiling(args) -> int:
 
 
 def _save_npy(target, arr) -> None:
-    from .atomic import atomic_write
+    from ..atomic import atomic_write
 
     with atomic_write(target) as fh:
         np.save(fh, arr)
@@ -130,7 +130,7 @@ def run_packing(args) -> int:
     c = check_colors(args.colors)
     target = None
     if args.out is not None:
-        from .atomic import check_output
+        from ..atomic import check_output
         target = check_output(args.out, no_clobber=args.no_clobber, allow_stdout=True)
     elif args.no_clobber:
         raise CornerTilesError("--no-clobber needs --out FILE")

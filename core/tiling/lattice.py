@@ -3,7 +3,7 @@
 
 A color distribution function maps lattice point (i, j) to a corner color in 0..C-1; cell (i, j) is
 the corner tile with corners SW=(i,j), SE=(i+1,j), NW=(i,j+1), NE=(i+1,j+1) (docs/architecture.md). The math
-itself lives in :mod:`core.formula` and is shared with the shader and geometry nodes; this module
+itself lives in :mod:`core.tiling.formula` and is shared with the shader and geometry nodes; this module
 evaluates it on int64 arrays and adds the user-facing pieces (validation, probability maps, grids).
 
 Modes:
@@ -21,8 +21,10 @@ from typing import Callable
 
 import numpy as np
 
-from . import formula, validate
-from .errors import CornerTilesError
+from .. import validate
+
+from . import formula
+from ..errors import CornerTilesError
 from .tiles import check_colors, pruned_tile_set
 
 MODES = formula.MODES

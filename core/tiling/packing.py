@@ -13,10 +13,10 @@ Shipped packings (``core/data/packing_cN.json``) and how they were made:
   torus are a C-ary de Bruijn cycle shifted by triangular numbers; closed form, no search.
 * C = 4: the thesis' table (appendix A; found by annealing with the high bit a copy of the binary torus).
 * C = 6: the *CRT product* (:func:`product_torus`) of the binary 4x4 and ternary 9x9 tori.
-* C = 8: a search (:mod:`core.packing_search`), see docs/packings.md.
+* C = 8: a search (:mod:`core.tiling.packing_search`), see docs/packings.md.
 
 This module reads, checks and writes packings; the constructions that make them for any C
-(``generate_packing``, the even-C search) live in :mod:`core.packing_search`, which imports this
+(``generate_packing``, the even-C search) live in :mod:`core.tiling.packing_search`, which imports this
 one (never the other way).
 """
 
@@ -28,10 +28,10 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import CornerTilesError, FormatError
+from ..errors import CornerTilesError, FormatError
 from .tiles import check_colors, tile_corners, tile_index
 
-DATA = Path(__file__).resolve().parent / "data"
+DATA = Path(__file__).resolve().parents[1] / "data"
 FORMAT = "corner-tiles-packing"
 VERSION = 1
 
@@ -184,7 +184,7 @@ def read_packing_file(path) -> tuple[int, np.ndarray, dict]:
 
 def write_packing_file(path, rows: np.ndarray, colors: int, **meta) -> None:
     """Write a packing as JSON (atomically, :mod:`core.atomic`; ``path`` may be a checked target)."""
-    from .atomic import write_text
+    from ..atomic import write_text
 
     doc = {"format": FORMAT, "version": VERSION, "colors": int(colors), **meta,
            "rows": np.asarray(rows).astype(int).tolist()}
