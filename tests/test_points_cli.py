@@ -59,12 +59,15 @@ def test_bad_density_image_is_one_line(tmp_path, cli_error, content):
     out = tmp_path / "r.npy"
     err = cli_error(["points", "region", "--spacing", "0.2", "--region", "0", "0", "1", "1",
                         "--density", str(bad), "--out", str(out)])
-    assert err == f"error: {bad}: not a readable image"
+    # the one image reader's words (core.texture.imageio.read_image), one line, naming the file
+    assert err.startswith(f"error: density image {bad}: ") and "\n" not in err
+    assert "not a readable image" in err
     assert not out.exists()
+    first = err
     out = tmp_path / "s.npy"
     err = cli_error(["scatter", "--region", "0", "0", "1", "1", "--spacing", "0.2",
                         "--density", str(bad), "--out", str(out)])
-    assert err == f"error: {bad}: not a readable image"
+    assert err == first
     assert list(tmp_path.iterdir()) == [bad]
 
 

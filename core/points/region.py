@@ -213,16 +213,17 @@ def point_ids(i, j, k) -> np.ndarray:
 # ----------------------------------------------------------------------------- CLI
 
 def read_density_image(path) -> np.ndarray:
+    """A density image file as :func:`density_image_array` (read by the one image reader,
+    :func:`core.texture.imageio.read_image`: PNG 8/16 bit, JPEG, TIFF)."""
+    from ..texture.imageio import read_image
+
     path = Path(path)
     if not path.is_file():
         raise FormatError(f"density image {path}: no such file")
     try:
-        from skimage import io as skio
-        img = skio.imread(str(path))
-    except Exception:  # the reader's own message spans lines (plugin hints): keep one sentence
-        raise FormatError(f"{path}: not a readable image") from None
-    if getattr(img, "size", 0) == 0:
-        raise FormatError(f"{path}: not a readable image")
+        img = read_image(path)
+    except CornerTilesError as exc:
+        raise FormatError(f"density image {exc}") from None
     try:
         return density_image_array(img)
     except CornerTilesError as exc:

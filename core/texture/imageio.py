@@ -124,6 +124,9 @@ def read_image(path) -> np.ndarray:
         raise
     except Exception as exc:  # imageio/Pillow raise many kinds for broken files
         msg = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        if "can not handle the given uri" in msg or "cannot identify image file" in msg:
+            # the decoders found no image format they know in the bytes: say so, not their wording
+            raise FormatError(f"{path}: not a readable image (its contents are not PNG, JPEG or TIFF data)") from None
         raise FormatError(f"{path}: unreadable or truncated image ({msg})") from None
     if img.dtype == bool:
         img = img.astype(np.uint8) * 255
