@@ -487,3 +487,49 @@ def instances(ids, seed: int, x, y, z=None, *, scale_range=(1.0, 1.0), normals=N
     out["qw"], out["qx"], out["qy"], out["qz"] = q.T
     out["id"] = ids
     return out
+
+
+# ----------------------------------------------------------------------------- fast numpy path
+
+_CUBE_TABLE = None
+
+
+def _cube_table() -> np.ndarray:
+    """``(t mod P)**3 mod P`` for every ``t`` a round can form (below ``4 P + DIGIT``), int32."""
+    global _CUBE_TABLE
+    if _CUBE_TABLE is None:
+        t = np.arange(4 * P + DIGIT, dtype=np.int64) % P
+        _CUBE_TABLE = ((t * t % P) * t % P).astype(np.int32)
+    return _CUBE_TABLE
+
+
+def hashes_table(ids, seed: int, streams=(STREAM_ROTATION, STREAM_SCALE)) -> list[np.ndarray]:
+    """:func:`hashes` computed with a table of cubes on int32 lanes: the very same integers (tested
+    for every stream, tests/test_distribution_instances.py), 5-10x faster on large arrays. What the
+    scene distribution (``core.distribution``) uses."""
+    seed = _check_seed(seed)
+    a, b, k = id_fields(ids)
+    cube = _cube_table()
+    sx, sy = seed_state(formula.NP, np.int64(seed))
+    sx, sy = int(sx), int(sy)
+    digits = ((a & 1023), (a >> 10) & 1023, (b & 1023), (b >> 10) & 1023, k & 1023, k >> 10,
+              (a >> 20) + 8 * (b >> 20))
+    x = y = None
+    for r, (d, (c, e)) in enumerate(zip(digits, _ID_ROUNDS)):
+        d = d.astype(np.int32)
+        if r == 0:
+            x = cube[d + np.int32(sx + sy + c)]
+            y = cube[x + np.int32(sy + e)]
+        else:
+            x = cube[x + y + d + np.int32(c)]
+            y = cube[y + x + np.int32(e)]
+    out = []
+    for s in streams:
+        if not (isinstance(s, int) and 0 <= s < STREAMS):
+            raise CornerTilesError(f"the hash stream must be 0..{STREAMS - 1}, not {s!r}")
+        u, v = x, y
+        for c, e in _STREAM_ROUNDS[s]:
+            u = cube[u + v + np.int32(c)]
+            v = cube[v + u + np.int32(e)]
+        out.append(u.astype(np.int64) * P + v)
+    return out

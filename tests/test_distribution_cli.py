@@ -62,18 +62,21 @@ def test_csv_json_npy_hold_the_same_rows(tmp_path):
     assert tuple(rows[0]) == FIELDS
     rows = rows[1:]
     assert len(rows) == len(a)
-    assert [float(r[0]) for r in rows] == a["x"].tolist()  # exact round trip
-    assert [float(r[2]) for r in rows] == a["rotation"].tolist()
-    assert [r[4] for r in rows] == [names[k] for k in a["layer"]]
-    assert [int(r[5]) for r in rows] == a["id"].tolist()
+    col = {f: i for i, f in enumerate(FIELDS)}
+    for f in FIELDS:  # every column, floats an exact round trip
+        if f not in ("layer", "id"):
+            assert [float(r[col[f]]) for r in rows] == a[f].tolist(), f
+    assert [r[col["layer"]] for r in rows] == [names[k] for k in a["layer"]]
+    assert [int(r[col["id"]]) for r in rows] == a["id"].tolist()
     doc = json.loads(run(tmp_path, "--region", *map(str, region), *sum((["--layer", t] for t in LAYERS), []),
                          "--format", "json", name="out.txt").read_text())
     assert doc["format"] == "corner-tiles-scatter" and doc["fields"] == list(FIELDS)
     assert doc["count"] == len(a) == len(doc["instances"])
     assert [la["name"] for la in doc["layers"]] == names
-    assert [r[1] for r in doc["instances"]] == a["y"].tolist()
-    assert [r[3] for r in doc["instances"]] == a["scale"].tolist()
-    assert [r[4] for r in doc["instances"]] == [names[k] for k in a["layer"]]
+    for f in FIELDS:
+        if f != "layer":
+            assert [r[col[f]] for r in doc["instances"]] == a[f].tolist(), f
+    assert [r[col["layer"]] for r in doc["instances"]] == [names[k] for k in a["layer"]]
 
 
 def test_layers_keep_their_distance_and_own_spacing(tmp_path):

@@ -97,7 +97,7 @@ def test_npy_sidecar_describes_the_file(tmp_path):
     out = run(tmp_path, *base(), "--band", "8", "--tile-of", "1", "3")
     side = json.loads(sidecar_path(out).read_text())
     a = np.load(out)
-    assert side["format"] == "corner-tiles-scatter-sidecar" and side["version"] == 1
+    assert side["format"] == "corner-tiles-scatter-sidecar" and side["version"] == 2
     assert side["count"] == len(a) and side["file"] == out.name
     assert [la["name"] for la in side["layers"]] == ["trees", "bushes", "grass"]
     assert [la["seed"] for la in side["layers"]] == [1, 2, 3]

@@ -357,7 +357,7 @@ def test_dangling_symlink_creates_its_target(tmp_path, run):
 
 def test_stdout(tmp_path, run, refused):
     rc, out, err = run(scatter("-"))
-    assert rc == 0 and out.startswith("x,y,rotation,scale,layer,id\n") and err == ""
+    assert rc == 0 and out.startswith("x,y,z,qw,qx,qy,qz,rotation,scale,layer,id\n") and err == ""
     ref = tmp_path / "ref.csv"
     assert run(scatter(ref))[0] == 0
     assert out == ref.read_text()
@@ -654,7 +654,7 @@ def test_stdout_on_a_terminal_takes_text_but_not_binary():
             os.close(master)
 
     rc, shown, _ = on_tty(["scatter", "--region", "0", "0", "2", "2", "--spacing", "1", "--quiet", "--out", "-"])
-    assert rc == 0 and shown.startswith("x,y,rotation")
+    assert rc == 0 and shown.startswith("x,y,z,qw")
     rc, shown, err = on_tty(["tiling", "--colors", "2", "--size", "2", "2", "--out", "-"])
     assert rc == 2 and shown == "" and err.startswith("error: --out -: will not write binary data to a terminal")
 

@@ -4,14 +4,17 @@
 ::
 
     python -m core scatter --region X0 Y0 X1 Y1 (--spacing D | --min-distance D) [--seed S]
-        | --layer NAME:SPACING[:SEED[:RADIUS]] ... (SPACING may be min=D)
-        [--density IMG [--density-extent X0 Y0 X1 Y1]] [--band H] [--column W] [--tile-of K N]
+        | --layer NAME:SPACING[:SEED[:RADIUS]][:slope<=DEG][:alt=LO..HI][:align=F] ... (SPACING may be min=D)
+        [--density IMG [--density-extent X0 Y0 X1 Y1]]
+        [--terrain IMG --terrain-extent X0 Y0 X1 Y1 --terrain-height LO HI [--terrain-registration area|point]
+         [--align F]] [--band H] [--column W] [--tile-of K N]
         [--dask local:N | tcp://HOST:PORT [--parts N]]
         [--mode deterministic|stochastic] [--scale-range MIN MAX] [--tiles SET.npz] [--method fpo|ccvt]
         [--format csv|npy|json|parquet] --out FILE|-|DIR/ [--no-clobber] [--max-points N | --force] [--quiet]
 
-Rows: x, y, rotation (radians about Z), scale, layer, id (see :mod:`core.distribution.engine`). csv and
-json give the layer's name, npy (a structured array with fields x, y, rotation, scale, layer, id, and
+Rows: x, y, z, qw, qx, qy, qz (orientation quaternion), rotation (radians about Z), scale, layer, id
+(the instance model of :mod:`core.instances`; :mod:`core.distribution.engine`). csv and json give the
+layer's name, npy (a structured array with those fields, and
 a JSON sidecar FILE.npy.json) and Parquet its 0-based index in the order of the ``--layer`` options.
 The output is written cell by cell of the grid (:mod:`core.distribution.parts`; bounded memory,
 :mod:`core.distribution.writers`) to a temporary file next to FILE, renamed when complete
@@ -43,7 +46,8 @@ SPACING_HELP = ("spacing is d_max, the distance of a hexagonal packing of the sa
 def add_parser(subparsers) -> None:
     p = subparsers.add_parser(
         "scatter", help="instance transforms of a multi-layer scatter for a world region",
-        description="Write instance transforms (x, y, rotation, scale, layer, id) of tiled blue-noise "
+        description="Write instance transforms (x, y, z, orientation quaternion qw qx qy qz, rotation, scale, "
+                    "layer, id) of tiled blue-noise "
                     "scatter layers inside [X0,X1) x [Y0,Y1) of an unbounded world. " + SPACING_HELP + ".")
     p.add_argument("--region", type=float, nargs=4, required=True, metavar=("X0", "Y0", "X1", "Y1"))
     p.add_argument("--spacing", type=float, help="spacing (d_max) of a single layer named 'default' (" + SPACING_HELP
@@ -52,14 +56,29 @@ def add_parser(subparsers) -> None:
                    help="instead of --spacing: the closest two points of the single layer may be (spacing = "
                         "D / 0.8895 with the FPO set)")
     p.add_argument("--seed", type=int, default=None, help="seed of the single --spacing layer (default 0)")
-    p.add_argument("--layer", action="append", default=[], metavar="NAME:SPACING[:SEED[:RADIUS]]",
+    p.add_argument("--layer", action="append", default=[], metavar="NAME:SPACING[:SEED[:RADIUS]][:OPTION...]",
                    help="a layer (repeatable); SPACING is d_max, or min=D for a closest-pair distance D; "
                         "smaller layers avoid larger ones by the sum of the radii (radius default: "
                         "spacing/4); layers of EQUAL spacing share one set of sites, split between them "
-                        "by a hash of the id (the first one's seed places the sites)")
+                        "by a hash of the id (the first one's seed places the sites). Options with --terrain: "
+                        "slope<=DEG or slope=LO..HI (degrees), alt=LO..HI (a side may be left out), align=F "
+                        "(0..1, overrides --align), e.g. trees:6:1:slope<=30:alt=0..800")
     p.add_argument("--density", metavar="IMG", help="grayscale density image (row 0 = north), all layers")
     p.add_argument("--density-extent", type=float, nargs=4, metavar=("X0", "Y0", "X1", "Y1"),
                    help="world rectangle the density image covers (default: --region)")
+    p.add_argument("--terrain", metavar="IMG",
+                   help="height image (16-bit PNG/TIFF, EXR; row 0 = north): z of every instance, the layers' "
+                        "slope/altitude limits and --align")
+    p.add_argument("--terrain-extent", type=float, nargs=4, metavar=("X0", "Y0", "X1", "Y1"),
+                   help="world rectangle the terrain image covers (default: --region)")
+    p.add_argument("--terrain-height", type=float, nargs=2, metavar=("LO", "HI"),
+                   help="heights of the image's 0 and full scale (integer images; a float EXR: LO + (HI - LO) "
+                        "x value; default 0 1)")
+    p.add_argument("--terrain-registration", choices=("area", "point"), default="area",
+                   help="pixel values at pixel centres (area, default) or on the extent's edges (point)")
+    p.add_argument("--align", type=float, metavar="F", default=None,
+                   help="tilt every instance towards the terrain normal by F in 0..1 (1: its +Z is the normal; "
+                        "default 0: upright); a layer's align=F overrides it")
     p.add_argument("--tile-of", type=int, nargs=2, metavar=("K", "N"),
                    help="write only part K (0-based) of N of the region (whole cells of the grid; the parts "
                         "concatenated in order equal the whole)")
@@ -163,8 +182,15 @@ def run(args) -> int:
                   else (x0, y0, x1, y1))
     elif args.density_extent:
         raise CornerTilesError("--density-extent needs --density IMG")
+    terrain, terrain_info = _terrain(args, (x0, y0, x1, y1))
+    align = 0.0
+    if args.align is not None:
+        if not (args.align == args.align and 0 <= args.align <= 1):
+            raise CornerTilesError(f"--align must lie in 0..1, not {args.align!r}")
+        align = float(args.align)
     dist = Distribution(layers, mode=args.mode, pointtiles=pointtiles,
-                        density=density, density_rect=extent, scale_range=tuple(args.scale_range))
+                        density=density, density_rect=extent, scale_range=tuple(args.scale_range),
+                        terrain=terrain, align=align)
     if not args.tile_of:  # before the band height, which a huge count makes tiny
         _check_count(args, dist.expected_count(x0, y0, x1, y1))
     region = (x0, y0, x1, y1)
@@ -173,7 +199,7 @@ def run(args) -> int:
     if args.dask:
         from .cluster import job_of, run_dask
         job = job_of(dist, args.tiles, args.method, density, extent)
-        return run_dask(args, dist, grid, target, fmt, density_info=dens_info, job=job)
+        return run_dask(args, dist, grid, target, fmt, density_info=dens_info, job=job, terrain_info=terrain_info)
     part = None
     if args.tile_of:
         k, n = args.tile_of
@@ -184,7 +210,7 @@ def run(args) -> int:
     cells = list(part.cells()) if part is not None else None
     est = (sum(dist.expected_count(*c) for c in cells) if cells is not None else dist.expected_count(*region))
     _check_count(args, est)
-    header = describe(dist, grid, part, density=dens_info)
+    header = describe(dist, grid, part, density=dens_info, terrain=terrain_info)
     writer = open_writer(target, header, fmt)
     progress = _Progress(int(est), enabled=not args.quiet)
     per_area = dist.density_per_area()
@@ -203,6 +229,21 @@ def run(args) -> int:
         print(f"wrote {writer.count:,} instances ({fmt}) to {'stdout' if target.stdout else args.out}",
               file=sys.stderr)
     return 0
+
+
+def _terrain(args, region):
+    """(Terrain or None, its description for the outputs) from --terrain and its options."""
+    if not args.terrain:
+        for flag, v in (("--terrain-extent", args.terrain_extent), ("--terrain-height", args.terrain_height)):
+            if v:
+                raise CornerTilesError(f"{flag} needs --terrain IMG")
+        return None, None
+    from ..terrain import Terrain
+    extent = (validate.region(*args.terrain_extent, name="--terrain-extent") if args.terrain_extent
+              else tuple(region))
+    height = tuple(args.terrain_height) if args.terrain_height else (0.0, 1.0)
+    t = Terrain.from_file(args.terrain, extent, height, registration=args.terrain_registration)
+    return t, {"image": str(args.terrain)}
 
 
 def _check_count(args, est: float) -> None:

@@ -40,7 +40,7 @@ from ..errors import CornerTilesError
 
 MANIFEST = "manifest.json"
 MANIFEST_FORMAT = "corner-tiles-scatter-manifest"
-MANIFEST_VERSION = 1
+MANIFEST_VERSION = 2  # 2: parts with the columns z, qw, qx, qy, qz (issue #16)
 DASK_PINS = "dask==2025.12.0 distributed==2025.12.0"
 MAX_LOCAL_WORKERS = 256
 WAIT_FOR_WORKERS_S = 60
@@ -124,7 +124,12 @@ def job_of(dist, tiles=None, method: str = "fpo", density=None, density_rect=Non
     point set (a path or a bundled method), the density image array and its extent."""
     import uuid
 
-    return {"token": uuid.uuid4().hex, "layers": [(la.name, la.spacing, int(la.seed), la.radius) for la in dist.layers],
+    t = dist.terrain
+    terrain = None if t is None else {"image": t._raw, "extent": tuple(t.extent), "height_range": tuple(t.height_range),
+                                      "registration": t.registration}
+    return {"token": uuid.uuid4().hex,
+            "layers": [(la.name, la.spacing, int(la.seed), la.radius, la.slope, la.altitude, la.align)
+                       for la in dist.layers], "terrain": terrain, "align": dist.align,
             "mode": dist.mode, "scale_range": tuple(dist.scale_range), "tiles": None if tiles is None else str(tiles),
             "method": method, "density": density, "density_rect": None if density_rect is None else tuple(density_rect)}
 
@@ -139,8 +144,14 @@ def _distribution(job: dict):
         from ..points.region import resolve_pointtiles
         from .engine import Distribution, Layer
         pt = resolve_pointtiles(job["tiles"], None) if job["tiles"] else resolve_pointtiles(None, None, job["method"])
+        terrain = None
+        if job.get("terrain") is not None:
+            from ..terrain import Terrain
+            tj = job["terrain"]
+            terrain = Terrain(tj["image"], tj["extent"], tj["height_range"], registration=tj["registration"])
         d = Distribution([Layer(*la) for la in job["layers"]], mode=job["mode"], pointtiles=pt,
-                         density=job["density"], density_rect=job["density_rect"], scale_range=job["scale_range"])
+                         density=job["density"], density_rect=job["density_rect"], scale_range=job["scale_range"],
+                         terrain=terrain, align=job.get("align", 0.0))
         _DISTRIBUTIONS.clear()
         _DISTRIBUTIONS[job["token"]] = d
     return d
@@ -157,7 +168,8 @@ def compute_part(job: dict, part: dict, path: str, fmt: str, density_info=None) 
     t0, c0 = time.perf_counter(), time.process_time()
     dist = _distribution(job)
     p = Part.from_dict(part)
-    with open_writer(path, describe(dist, p.grid, p, density=density_info), fmt) as w:
+    with open_writer(path, describe(dist, p.grid, p, density=density_info, terrain=job.get("terrain_info")),
+                     fmt) as w:
         write_cells(dist, p.cells(), w)
     return {"index": p.index, "count": w.count, "bytes": os.path.getsize(path),
             "wall_s": time.perf_counter() - t0, "cpu_s": time.process_time() - c0,
@@ -238,7 +250,7 @@ def _connect(kind: str, value, dask, quiet: bool):
     return None, client
 
 
-def run_dask(args, dist, grid, target, fmt: str, density_info=None, job=None) -> int:
+def run_dask(args, dist, grid, target, fmt: str, density_info=None, job=None, terrain_info=None) -> int:
     """``scatter --dask``: module docstring. ``target``: the checked output folder."""
     from ..atomic import AtomicDir, write_text
     from .progress import Progress, note_empty
@@ -246,6 +258,8 @@ def run_dask(args, dist, grid, target, fmt: str, density_info=None, job=None) ->
     from .writers import describe
 
     dask, _ = require_dask()
+    if job is not None:
+        job = dict(job, terrain_info=terrain_info)
     kind, value = check_address(args.dask)
     t_start = time.perf_counter()
     cluster, client = _connect(kind, value, dask, args.quiet)
@@ -292,7 +306,7 @@ def run_dask(args, dist, grid, target, fmt: str, density_info=None, job=None) ->
             wall = time.perf_counter() - t_submit
             stats = [results[k] for k in range(n)]
             manifest = _manifest(args, dist, grid, parts, stats, fmt, density_info, describe, threads, wall,
-                                 time.perf_counter() - t_start)
+                                 time.perf_counter() - t_start, terrain_info)
             write_text(tmp / MANIFEST, json.dumps(manifest, indent=1) + "\n", option=None)
         total = manifest["count"]
         progress.update(int(est), total, final=True)
@@ -311,10 +325,12 @@ def run_dask(args, dist, grid, target, fmt: str, density_info=None, job=None) ->
             cluster.close()
 
 
-def _manifest(args, dist, grid, parts, stats, fmt, density_info, describe, threads, wall, total_wall) -> dict:
-    head = describe(dist, grid, None, density=density_info)
+def _manifest(args, dist, grid, parts, stats, fmt, density_info, describe, threads, wall, total_wall,
+              terrain_info=None) -> dict:
+    from .engine import layer_spec
+    head = describe(dist, grid, None, density=density_info, terrain=terrain_info)
     equivalent = ["python", "-m", "core", "scatter", "--region", *(repr(v) for v in grid.region),
-                  *sum((["--layer", f"{la.name}:{la.spacing!r}:{la.seed}:{la.r!r}"] for la in dist.layers), []),
+                  *sum((["--layer", layer_spec(la)] for la in dist.layers), []),
                   "--mode", dist.mode, "--scale-range", *(repr(v) for v in dist.scale_range),
                   "--band", repr(grid.band)] + (["--column", repr(grid.column)] if grid.column is not None else [])
     if args.tiles:
@@ -324,6 +340,13 @@ def _manifest(args, dist, grid, parts, stats, fmt, density_info, describe, threa
     if density_info:
         equivalent += ["--density", density_info["image"],
                        "--density-extent", *(repr(v) for v in density_info["extent"])]
+    terrain = head.get("terrain")
+    if terrain:
+        equivalent += ["--terrain", terrain["image"], "--terrain-extent", *(repr(v) for v in terrain["extent"]),
+                       "--terrain-height", *(repr(v) for v in terrain["height_range"]),
+                       "--terrain-registration", terrain["registration"]]
+    if dist.align:
+        equivalent += ["--align", repr(dist.align)]
     equivalent += ["--format", fmt]
     return dict(
         head, format=MANIFEST_FORMAT, version=MANIFEST_VERSION, part_format=fmt,

@@ -10,7 +10,7 @@ larger layer a (radius defaults to spacing / 4: discs of that radius cover about
 ground; with spacing / 2 they would touch and leave no room for anything smaller).
 
 Layers of **equal spacing share one set of sites**: one region query with the seed of the first of
-them (in the given order), each site given to member ``floor(hash_unit(id, seed, SPECIES_STREAM) * k)``
+them (in the given order), each site given to member ``core.instances.picks(id, seed, k)`` (stream 2)
 of the k members; members do not avoid each other, and each treats the other layers as above with
 its own radius (and uses its own seed for rotation and scale).
 
@@ -31,10 +31,21 @@ at a time (bounded memory), and splitting a region at band boundaries (what
 the whole, in order. Bands may be cut into columns too (:mod:`core.distribution.parts`: the grid,
 2-D parts, the row order of every output).
 
-Per-instance values: ``rotation`` about Z in [0, 2 pi) and ``scale`` in ``scale_range``, both from
-a 64-bit hash of the point's stable id and the layer's seed (:func:`hash_unit`), so they too do not
-depend on the region. ``id`` is :func:`core.points.region.point_ids` of the point in its own layer:
-``(layer, id)`` is unique in the world.
+Per-instance values: one instance model (:mod:`core.instances`, docs/architecture.md "Instance
+model"), the same numbers the geometry-nodes scatter and Blender's export give: ``rotation`` about
++Z in [0, 2 pi) and ``scale`` in ``scale_range`` from the instance hash of the point's stable id and
+the layer's seed (streams 0 and 1), and the full orientation as a unit quaternion ``(qw, qx, qy,
+qz)`` (Blender's order, ``w >= 0``): the rotation about +Z, tilted towards the terrain normal by the
+layer's alignment factor (:func:`core.instances.orientation`, spin about the aligned up axis); none
+of them depends on the region. ``id`` is :func:`core.points.region.point_ids` of the point in its
+own layer: ``(layer, id)`` is unique in the world. The shared sites of equal-spacing layers go to
+member :func:`core.instances.picks` (stream 2) of the first member's seed.
+
+Terrain (:class:`core.terrain.Terrain`, optional): ``z`` is the terrain's height at the point (0
+without terrain); a layer's ``slope`` (degrees, inclusive) and ``altitude`` (inclusive) limits drop
+its points *before* the avoidance between layers, so a point a limit removes does not block
+smaller layers (it is not there). The limits depend only on the point's own position, so the
+margins above stay exact and any region is still the crop of the world.
 """
 
 from __future__ import annotations
@@ -46,33 +57,41 @@ from typing import Callable, Iterator, Sequence
 
 import numpy as np
 
-from .. import validate
+from .. import instances, validate
 from ..errors import CornerTilesError
 from ..points.region import (_check_query, density_image_array, expected_count, points_in_region,
                             resolve_pointtiles, sample_image)
 
-#: Fields of an instance row (npy: a structured array with these names, x and y first).
-FIELDS = ("x", "y", "rotation", "scale", "layer", "id")
-DTYPE = np.dtype([("x", "<f8"), ("y", "<f8"), ("rotation", "<f8"), ("scale", "<f8"),
-                  ("layer", "<i2"), ("id", "<i8")])
+#: Fields of an instance row, in every format's column order (npy: a structured array with these
+#: names): position, orientation quaternion (w, x, y, z; Blender's order), rotation about +Z,
+#: scale, layer index, id -- :data:`core.instances.INSTANCE_DTYPE` with the layer before the id.
+FIELDS = ("x", "y", "z", "qw", "qx", "qy", "qz", "rotation", "scale", "layer", "id")
+DTYPE = np.dtype([("x", "<f8"), ("y", "<f8"), ("z", "<f8"), ("qw", "<f8"), ("qx", "<f8"), ("qy", "<f8"),
+                  ("qz", "<f8"), ("rotation", "<f8"), ("scale", "<f8"), ("layer", "<i2"), ("id", "<i8")])
 DEFAULT_CHUNK_POINTS = 500_000
 MAX_LAYERS = 64
 #: At most this many extra points per layer query from the avoidance margin (see Distribution._check_margins).
 MAX_MARGIN_POINTS = 20_000_000
-#: Hash stream that assigns the shared sites of equal-spacing layers to their members.
-SPECIES_STREAM = 2
+#: Hash stream that assigns the shared sites of equal-spacing layers to their members
+#: (:data:`core.instances.STREAM_PICK`: ``picks(ids, seed of the first member, members)``).
+SPECIES_STREAM = instances.STREAM_PICK
 _NAME_RE = re.compile(r"^[A-Za-z0-9_.-]{1,64}$")
 
 
 @dataclass(frozen=True)
 class Layer:
     """One kind of object: ``name``, ``spacing`` (d_max, world units), ``seed`` (uint32) and the
-    object ``radius`` used for the distance to other layers (None: spacing / 4)."""
+    object ``radius`` used for the distance to other layers (None: spacing / 4). With a terrain:
+    ``slope`` (lo, hi) degrees and ``altitude`` (lo, hi) limits (inclusive; None: none) and the
+    ``align`` factor in [0, 1] towards the terrain normal (None: the distribution's default)."""
 
     name: str
     spacing: float
     seed: int = 0
     radius: float | None = None
+    slope: tuple[float, float] | None = None
+    altitude: tuple[float, float] | None = None
+    align: float | None = None
 
     @property
     def r(self) -> float:
@@ -80,31 +99,88 @@ class Layer:
         return self.spacing / 4.0 if self.radius is None else float(self.radius)
 
 
-def parse_layer(text: str) -> Layer:
-    """``"name:spacing[:seed[:radius]]"`` -> :class:`Layer` (CornerTilesError naming the problem)."""
-    parts = str(text).split(":")
-    if not 2 <= len(parts) <= 4:
-        raise CornerTilesError(f"--layer {text!r}: expected name:spacing[:seed[:radius]], e.g. trees:6:1")
-    name = parts[0]
-    if not _NAME_RE.match(name):
-        raise CornerTilesError(f"--layer {text!r}: the name {name!r} must be 1-64 letters, digits, '_', '-' or '.'")
+LAYER_SYNTAX = "name:spacing[:seed[:radius]][:slope<=DEG][:slope=LO..HI][:alt=LO..HI][:align=F]"
+
+
+def _range(text: str, key: str, where: str) -> tuple[float, float]:
+    """``LO..HI`` (either side may be left out: ``..HI``, ``LO..``) -> (lo, hi) floats."""
+    if ".." not in text:
+        raise CornerTilesError(f"{where}: {key}= needs LO..HI (e.g. {key}=0..800; a side may be left out), "
+                               f"not {text!r}")
+    a, b = text.split("..", 1)
     try:
-        spacing = float(parts[1])
+        lo = float(a) if a.strip() else -math.inf
+        hi = float(b) if b.strip() else math.inf
     except ValueError:
-        raise CornerTilesError(f"--layer {text!r}: the spacing {parts[1]!r} is not a number") from None
+        raise CornerTilesError(f"{where}: {key}={text!r} is not LO..HI numbers") from None
+    if math.isnan(lo) or math.isnan(hi) or lo > hi:
+        raise CornerTilesError(f"{where}: {key}={text!r} needs LO <= HI")
+    return lo, hi
+
+
+def parse_layer(text: str) -> Layer:
+    """``"name:spacing[:seed[:radius]][:OPTION...]"`` -> :class:`Layer` (CornerTilesError naming the
+    problem). Options (:data:`LAYER_SYNTAX`, any order, after the positional fields): ``slope<=DEG``
+    or ``slope=LO..HI`` (degrees), ``alt=LO..HI`` (world units; a side may be left out) and
+    ``align=F`` (0..1); they need a terrain."""
+    where = f"--layer {text!r}"
+    fields = str(text).split(":")
+    pos, opts = [], []
+    for f in fields:
+        if opts or "=" in f or "<" in f or ">" in f:
+            opts.append(f)
+        else:
+            pos.append(f)
+    if not 2 <= len(pos) <= 4:
+        raise CornerTilesError(f"{where}: expected {LAYER_SYNTAX}, e.g. trees:6:1 or trees:6:1:slope<=30:alt=0..800")
+    name = pos[0]
+    if not _NAME_RE.match(name):
+        raise CornerTilesError(f"{where}: the name {name!r} must be 1-64 letters, digits, '_', '-' or '.'")
+    try:
+        spacing = float(pos[1])
+    except ValueError:
+        raise CornerTilesError(f"{where}: the spacing {pos[1]!r} is not a number") from None
     seed = 0
-    if len(parts) > 2 and parts[2] != "":
+    if len(pos) > 2 and pos[2] != "":
         try:
-            seed = int(parts[2])
+            seed = int(pos[2])
         except ValueError:
-            raise CornerTilesError(f"--layer {text!r}: the seed {parts[2]!r} is not a whole number") from None
+            raise CornerTilesError(f"{where}: the seed {pos[2]!r} is not a whole number") from None
     radius = None
-    if len(parts) > 3 and parts[3] != "":
+    if len(pos) > 3 and pos[3] != "":
         try:
-            radius = float(parts[3])
+            radius = float(pos[3])
         except ValueError:
-            raise CornerTilesError(f"--layer {text!r}: the radius {parts[3]!r} is not a number") from None
-    return check_layer(Layer(name, spacing, seed, radius))
+            raise CornerTilesError(f"{where}: the radius {pos[3]!r} is not a number") from None
+    slope = altitude = align = None
+    for o in opts:
+        if o.startswith("slope<="):
+            if slope is not None:
+                raise CornerTilesError(f"{where}: the slope limit is given twice")
+            try:
+                slope = (0.0, float(o[7:]))
+            except ValueError:
+                raise CornerTilesError(f"{where}: slope<={o[7:]!r} is not a number of degrees") from None
+        elif o.startswith("slope="):
+            if slope is not None:
+                raise CornerTilesError(f"{where}: the slope limit is given twice")
+            slope = _range(o[6:], "slope", where)
+            slope = (max(slope[0], 0.0), min(slope[1], 90.0))
+        elif o.startswith("alt="):
+            if altitude is not None:
+                raise CornerTilesError(f"{where}: the altitude limit is given twice")
+            altitude = _range(o[4:], "alt", where)
+        elif o.startswith("align="):
+            if align is not None:
+                raise CornerTilesError(f"{where}: align is given twice")
+            try:
+                align = float(o[6:])
+            except ValueError:
+                raise CornerTilesError(f"{where}: align={o[6:]!r} is not a number in 0..1") from None
+        else:
+            raise CornerTilesError(f"{where}: unknown option {o!r} (known: slope<=DEG, slope=LO..HI, alt=LO..HI, "
+                                   "align=F)")
+    return check_layer(Layer(name, spacing, seed, radius, slope, altitude, align))
 
 
 def worst_case_delta_x(pointtiles) -> float | None:
@@ -140,7 +216,55 @@ def check_layer(layer: Layer) -> Layer:
         raise CornerTilesError(f"layer {layer.name!r}: the seed must be a 32-bit unsigned integer, not {layer.seed}")
     if layer.radius is not None and not (math.isfinite(layer.radius) and layer.radius >= 0):
         raise CornerTilesError(f"layer {layer.name!r}: the radius must be zero or positive, not {layer.radius!r}")
+    if layer.slope is not None:
+        lo, hi = (float(v) for v in layer.slope)
+        if not (0 <= lo <= hi <= 90):
+            raise CornerTilesError(f"layer {layer.name!r}: the slope limit must lie in 0..90 degrees with low <= high, "
+                                   f"not {layer.slope!r}")
+        object.__setattr__(layer, "slope", (lo, hi))
+    if layer.altitude is not None:
+        lo, hi = (float(v) for v in layer.altitude)
+        if math.isnan(lo) or math.isnan(hi) or lo > hi:
+            raise CornerTilesError(f"layer {layer.name!r}: the altitude limit needs low <= high, "
+                                   f"not {layer.altitude!r}")
+        object.__setattr__(layer, "altitude", (lo, hi))
+    if layer.align is not None:
+        if not (math.isfinite(layer.align) and 0 <= layer.align <= 1):
+            raise CornerTilesError(f"layer {layer.name!r}: align must lie in 0..1, not {layer.align!r}")
+        object.__setattr__(layer, "align", float(layer.align))
     return layer
+
+
+def layer_spec(layer: Layer) -> str:
+    """The ``--layer`` text of ``layer`` (exact: floats with repr), what a manifest's command shows."""
+    t = f"{layer.name}:{layer.spacing!r}:{int(layer.seed)}:{layer.r!r}"
+    if layer.slope is not None:
+        t += f":slope={layer.slope[0]!r}..{layer.slope[1]!r}"
+    if layer.altitude is not None:
+        lo, hi = layer.altitude
+        t += f":alt={'' if lo == -math.inf else repr(lo)}..{'' if hi == math.inf else repr(hi)}"
+    if layer.align is not None:
+        t += f":align={layer.align!r}"
+    return t
+
+
+def terrain_mask(terrain, x, y, slope, altitude):
+    """Keep-mask of points (x, y) under a layer's ``slope`` / ``altitude`` limits (inclusive), and
+    their heights. The slope test is ``|grad h|^2 <= tan(hi)^2`` (and ``>= tan(lo)^2``) on the exact
+    bilinear gradient: additions and multiplications only, so the decision of a point does not
+    depend on which other points are evaluated with it (locality)."""
+    h, g = terrain._evaluate(x, y, slope is not None)
+    keep = np.ones(len(h), bool)
+    if slope is not None:
+        g2 = g[:, 0] * g[:, 0] + g[:, 1] * g[:, 1]
+        lo, hi = slope
+        if hi < 90:
+            keep &= g2 <= math.tan(math.radians(hi)) ** 2
+        if lo > 0:
+            keep &= g2 >= math.tan(math.radians(lo)) ** 2
+    if altitude is not None:
+        keep &= (h >= altitude[0]) & (h <= altitude[1])
+    return keep
 
 
 # ----------------------------------------------------------------------------- per-id hashing
@@ -158,7 +282,9 @@ def _mix64(z: np.ndarray) -> np.ndarray:
 
 
 def hash_unit(ids, seed: int, stream: int = 0) -> np.ndarray:
-    """Uniform float64 in [0, 1) per id, a deterministic function of (id, seed, stream) only."""
+    """Uniform float64 in [0, 1) per id, a deterministic function of (id, seed, stream) only
+    (splitmix64). No longer used for instances (:mod:`core.instances` is the one instance model);
+    kept for scripts that called it."""
     z = np.asarray(ids, np.int64).astype(np.uint64)
     with np.errstate(over="ignore"):
         key = _mix64(np.array([(int(seed) << 8) | (int(stream) & 0xFF)], np.uint64) + _GOLDEN)[0]
@@ -228,11 +354,13 @@ class Distribution:
     stretched over ``density_rect`` (required with an image: a fixed world rectangle, so that any
     sub-region sees the same density). ``pointtiles``/``colors``/``mode`` as in
     :func:`core.points.region.points_in_region`. ``scale_range``: (min, max) of the per-instance scale.
+    ``terrain``: a :class:`core.terrain.Terrain` (z, the layers' slope/altitude limits and alignment)
+    or None; ``align``: the alignment factor of layers that do not give their own (0: upright).
     """
 
     def __init__(self, layers: Sequence[Layer], *, mode: str = "deterministic", pointtiles=None,
                  colors: int | None = None, density=None, density_rect=None,
-                 scale_range: tuple[float, float] = (0.8, 1.2)) -> None:
+                 scale_range: tuple[float, float] = (0.8, 1.2), terrain=None, align: float = 0.0) -> None:
         layers = [check_layer(la) for la in layers]
         if not layers:
             raise CornerTilesError("at least one layer is needed")
@@ -249,6 +377,15 @@ class Distribution:
         if not (math.isfinite(lo) and math.isfinite(hi) and 0 < lo <= hi):
             raise CornerTilesError(f"the scale range must be 0 < min <= max, not {scale_range!r}")
         self.scale_range = (lo, hi)
+        self.terrain = terrain
+        if not (isinstance(align, (int, float)) and math.isfinite(align) and 0 <= align <= 1):
+            raise CornerTilesError(f"--align must lie in 0..1, not {align!r}")
+        self.align = float(align)
+        if terrain is None:
+            needs = [la.name for la in layers if la.slope is not None or la.altitude is not None or la.align]
+            if needs or self.align:
+                raise CornerTilesError("slope, altitude and alignment need a terrain (--terrain IMG): "
+                                       + (f"layer {needs[0]!r} sets them" if needs else "--align is given"))
         self._dens = self._density_fn(density, density_rect)
         # processing order: larger spacing first, then the given order
         self.order = sorted(range(len(layers)), key=lambda k: (-layers[k].spacing, k))
@@ -262,6 +399,11 @@ class Distribution:
             a = self.order[p]
             smaller = [b for b in self.order[p + 1:] if layers[b].spacing < layers[a].spacing]
             self.margins[a] = max((self.margins[b] + layers[a].r + layers[b].r for b in smaller), default=0.0)
+
+    def alignment(self, li: int) -> float:
+        """The alignment factor of layer ``li`` (its own, else the distribution's)."""
+        a = self.layers[li].align
+        return self.align if a is None else a
 
     @staticmethod
     def _density_fn(density, rect) -> Callable | None:
@@ -320,14 +462,17 @@ class Distribution:
                                             self.layers[head].seed, self.mode, self._dens, return_ids=True,
                                             max_points=None)
                 species = (None if len(group) == 1 else
-                           np.floor(hash_unit(ids, self.layers[head].seed, SPECIES_STREAM) * len(group)))
+                           instances.hashes_table(ids, self.layers[head].seed, (SPECIES_STREAM,))[0])
                 sites[head] = (pts[:, :2], ids, species)
             xy, ids, species = sites[head]
             if species is not None:
-                mine = species == group.index(li)
+                mine = (species * len(group)) // instances.HASH_RANGE == group.index(li)
                 xy, ids = xy[mine], ids[mine]
             crop[li] = m > 0
             keep = np.ones(len(xy), bool)
+            if self.terrain is not None and (la.slope is not None or la.altitude is not None) and len(xy):
+                # before the avoidance: a point a limit removes does not block smaller layers
+                keep = terrain_mask(self.terrain, xy[:, 0], xy[:, 1], la.slope, la.altitude)
             for lj, (oxy, _) in kept.items():
                 r = la.r + self.layers[lj].r
                 if lj in group or r <= 0 or len(oxy) == 0 or not keep.any():
@@ -341,16 +486,35 @@ class Distribution:
             if crop[li]:  # queried with a margin: crop to the rectangle
                 inside = (xy[:, 0] >= x0) & (xy[:, 0] < x1) & (xy[:, 1] >= y0) & (xy[:, 1] < y1)
                 xy, ids = xy[inside], ids[inside]
-            out = np.empty(len(xy), DTYPE)
-            out["x"], out["y"] = xy[:, 0], xy[:, 1]
-            seed = self.layers[li].seed
-            out["rotation"] = hash_unit(ids, seed, 0) * (2.0 * math.pi)
-            lo, hi = self.scale_range
-            out["scale"] = lo + (hi - lo) * hash_unit(ids, seed, 1) if hi > lo else lo
-            out["layer"] = li
-            out["id"] = ids
-            parts.append(out)
+            parts.append(self.rows(li, xy, ids))
         return np.concatenate(parts) if parts else np.empty(0, DTYPE)
+
+    def rows(self, li: int, xy: np.ndarray, ids: np.ndarray) -> np.ndarray:
+        """:data:`DTYPE` rows of layer ``li`` for points ``xy`` (n, 2) with ``ids``: the instance model
+        (:mod:`core.instances`; z and the alignment from the terrain)."""
+        out = np.empty(len(xy), DTYPE)
+        out["x"], out["y"] = xy[:, 0], xy[:, 1]
+        out["layer"] = li
+        out["id"] = ids
+        if not len(xy):
+            return out
+        seed = self.layers[li].seed
+        rot_h, scale_h = instances.hashes_table(ids, seed, (instances.STREAM_ROTATION, instances.STREAM_SCALE))
+        out["rotation"] = instances.rotation_from_hash(rot_h)
+        out["scale"] = instances.scale_from_hash(scale_h, self.scale_range)
+        f = self.alignment(li)
+        normals = None
+        if self.terrain is not None:
+            h, g = self.terrain._evaluate(xy[:, 0], xy[:, 1], f > 0)
+            out["z"] = h
+            if f > 0:
+                from ..terrain import normals_from_gradient
+                normals = normals_from_gradient(g)
+        else:
+            out["z"] = 0.0
+        q = instances.orientation(out["rotation"], normals, f)
+        out["qw"], out["qx"], out["qy"], out["qz"] = (q + 0.0).T  # + 0.0: no -0.0 in the text formats
+        return out
 
     def _check_margins(self, width: float, height: float) -> None:
         """Refuse radii so large that the margin around a query (module docstring) would add more

@@ -10,12 +10,13 @@ on :meth:`commit`, removed on :meth:`abort`), takes one chunk at a time and keep
 count, so memory does not grow with the output. A writer is also a context manager (commit on
 success, abort on any exception).
 
-* **npy**: a structured array (fields x, y, rotation, scale, layer, id) whose header is rewritten
+* **npy**: a structured array (fields x, y, z, qw, qx, qy, qz, rotation, scale, layer, id:
+  :data:`core.distribution.engine.FIELDS`, the column order of every format) whose header is rewritten
   with the final count; beside it ``FILE.json`` (the *sidecar*, :data:`SIDECAR_FORMAT`): the
   :func:`describe` dict and the count -- layer names, region, grid and part, seeds, spacing
   convention, units, up axis. Not written for ``--out -``.
 * **csv**, **json**: as before (docs/distribution.md).
-* **parquet** (needs ``pyarrow``, :data:`PYARROW_PIN`): the same six columns (``layer`` int16 with
+* **parquet** (needs ``pyarrow``, :data:`PYARROW_PIN`): the same eleven columns (``layer`` int16 with
   the names in its field metadata), the :func:`describe` dict as JSON under the schema metadata key
   ``corner_tiles``, one row group per chunk written (one per band, or per cell with columns).
 """
@@ -31,9 +32,9 @@ from ..errors import CornerTilesError
 
 FORMATS = ("csv", "npy", "json", "parquet")
 JSON_FORMAT = "corner-tiles-scatter"
-JSON_VERSION = 1
+JSON_VERSION = 2  # 2: columns z, qw, qx, qy, qz (the instance model, issue #16)
 SIDECAR_FORMAT = "corner-tiles-scatter-sidecar"
-SIDECAR_VERSION = 1
+SIDECAR_VERSION = 2  # 2: the same
 #: The pyarrow release tested with the project's numpy pin (requirements-extras.txt).
 PYARROW_PIN = "pyarrow==21.0.0"
 SPACING_CONVENTION = (
@@ -56,17 +57,25 @@ def require_pyarrow():
     return pyarrow
 
 
-def describe(dist, grid, part=None, *, density=None, point_set=None) -> dict:
+def describe(dist, grid, part=None, *, density=None, point_set=None, terrain=None) -> dict:
     """What an output holds (JSON-able): layers (index, name, spacing, min_distance, seed, radius,
     sites: the layer whose seed places the shared sites), the whole region and its grid, the part
     (or None), mode, scale range, point set, density, and the conventions (spacing, units, up
-    axis, row order). The npy sidecar, the Parquet schema metadata and the Dask manifest carry it."""
+    axis, row order), the terrain (image, extent, height range, registration; None without) and the
+    instance model. The npy sidecar, the Parquet schema metadata and the Dask manifest carry it."""
     from .engine import DTYPE, FIELDS, min_distance, worst_case_delta_x
 
     pt = dist.pointtiles
     layers = [{"index": i, "name": la.name, "spacing": la.spacing, "min_distance": min_distance(pt, la.spacing),
-               "seed": int(la.seed), "radius": la.r, "sites": dist.layers[dist.groups[i][0]].name}
+               "seed": int(la.seed), "radius": la.r, "sites": dist.layers[dist.groups[i][0]].name,
+               "slope": list(la.slope) if la.slope is not None else None,
+               "altitude": _finite_pair(la.altitude), "align": dist.alignment(i)}
               for i, la in enumerate(dist.layers)]
+    t = dist.terrain
+    if t is not None and terrain is None:
+        terrain = {"image": None}
+    if terrain is not None:
+        terrain = dict(terrain, extent=list(t.extent), height_range=list(t.height_range), registration=t.registration)
     p = None
     if part is not None:
         b = part.bounds
@@ -78,14 +87,29 @@ def describe(dist, grid, part=None, *, density=None, point_set=None) -> dict:
         "mode": dist.mode, "scale_range": list(dist.scale_range),
         "point_set": point_set or {"method": getattr(pt, "method", None), "colors": getattr(pt, "colors", None),
                                    "worst_case_delta_x": worst_case_delta_x(pt)},
-        "density": density,
+        "density": density, "terrain": terrain,
+        "instance_model": INSTANCE_MODEL,
         "spacing_convention": SPACING_CONVENTION,
         "units": "world units: those of --region (metres if the region is in metres)",
         "up_axis": "z",
         "handedness": "right-handed: x east, y north, z up; rotation in radians about +z, counter-clockwise "
-                      "seen from above, in [0, 2 pi)",
+                      "seen from above, in [0, 2 pi); orientation (qw, qx, qy, qz) a unit quaternion, w >= 0, "
+                      "Blender's order: the rotation about +z, tilted towards the terrain normal by the layer's align",
         "order": ORDER,
     }
+
+
+INSTANCE_MODEL = ("core.instances (docs/architecture.md, Instance model): rotation = 2 pi u and scale = "
+                  "lo + (hi - lo) u "
+                  "from the instance hash of (id, layer seed), streams 0 and 1; orientation = align(normal, align) * "
+                  "rotation about +z; the same numbers as Blender's scatter and export_scatter_transforms")
+
+
+def _finite_pair(pair):
+    """(lo, hi) as JSON (an infinite side as null)."""
+    if pair is None:
+        return None
+    return [v if abs(v) != float("inf") else None for v in pair]
 
 
 def sidecar_path(npy) -> Path:
@@ -161,6 +185,21 @@ class _Writer:
         return False
 
 
+def _text_rows(chunk: np.ndarray, names, name_fmt: str, sep: str) -> list[str]:
+    """Rows of ``chunk`` as text, fields in :data:`FIELDS` order: floats with ``repr`` (exact round
+    trip), the layer as its (formatted) name, the id as an integer."""
+    from .engine import FIELDS
+    cols = []
+    for f in FIELDS:
+        if f == "layer":
+            cols.append(np.asarray([name_fmt(n) for n in names], dtype=object)[chunk["layer"]].tolist())
+        elif f == "id":
+            cols.append([str(v) for v in chunk["id"].tolist()])
+        else:
+            cols.append([repr(v) for v in chunk[f].tolist()])
+    return [sep.join(r) for r in zip(*cols)]
+
+
 class CsvWriter(_Writer):
     def start(self) -> None:
         self.fh.write((",".join(_fields()) + "\n").encode())
@@ -168,10 +207,7 @@ class CsvWriter(_Writer):
     def write(self, chunk: np.ndarray) -> None:
         if not len(chunk):
             return
-        names = np.asarray(self.names, dtype=object)[chunk["layer"]]
-        rows = zip(chunk["x"].tolist(), chunk["y"].tolist(), chunk["rotation"].tolist(),
-                   chunk["scale"].tolist(), names.tolist(), chunk["id"].tolist())
-        self.fh.write("".join("%r,%r,%r,%r,%s,%d\n" % r for r in rows).encode())
+        self.fh.write("".join(r + "\n" for r in _text_rows(chunk, self.names, str, ",")).encode())
         self.count += len(chunk)
 
 
@@ -184,11 +220,9 @@ class JsonWriter(_Writer):
     def write(self, chunk: np.ndarray) -> None:
         if not len(chunk):
             return
-        names = np.asarray([json.dumps(n) for n in self.names], dtype=object)[chunk["layer"]]
-        rows = zip(chunk["x"].tolist(), chunk["y"].tolist(), chunk["rotation"].tolist(),
-                   chunk["scale"].tolist(), names.tolist(), chunk["id"].tolist())
+        rows = _text_rows(chunk, self.names, json.dumps, ", ")
         sep = "\n  " if self.count == 0 else ",\n  "
-        self.fh.write((sep + ",\n  ".join("[%r, %r, %r, %r, %s, %d]" % r for r in rows)).encode())
+        self.fh.write((sep + ",\n  ".join("[" + r + "]" for r in rows)).encode())
         self.count += len(chunk)
 
     def finish(self) -> None:

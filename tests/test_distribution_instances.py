@@ -1,0 +1,40 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
+"""The scene distribution uses the one instance model (core.instances): rotation, scale, orientation."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from core import instances
+from core.distribution import DTYPE, FIELDS, Distribution, Layer
+
+
+def test_hashes_table_equals_hashes_for_every_stream():
+    rng = np.random.default_rng(5)
+    n = 20000
+    ids = (rng.integers(0, 2 ** 23, n) << 39) | (rng.integers(0, 2 ** 23, n) << 16) | rng.integers(0, 2 ** 16, n)
+    ids[:4] = [0, 2 ** 62 - 1, (2 ** 22 << 39) | (2 ** 22 << 16), (2 ** 23 - 1) << 39]
+    for seed in (0, 1, 5, 2 ** 24 - 1, 2 ** 32 - 1, 123456789):
+        a = instances.hashes(ids, seed, (0, 1, 2, 3))
+        b = instances.hashes_table(ids, seed, (0, 1, 2, 3))
+        for x, y in zip(a, b):
+            assert x.dtype == y.dtype == np.int64 and np.array_equal(x, y)
+
+
+def test_rows_are_the_instance_model():
+    assert FIELDS == ("x", "y", "z", "qw", "qx", "qy", "qz", "rotation", "scale", "layer", "id")
+    assert DTYPE.names == FIELDS
+    d = Distribution([Layer("trees", 6, 1), Layer("grass", 1.0, 9)], scale_range=(0.5, 2.0))
+    rows = d.query(-30, -20, 40, 50)
+    for li, seed in ((0, 1), (1, 9)):
+        r = rows[rows["layer"] == li]
+        assert len(r) > 50
+        assert np.array_equal(r["rotation"], instances.rotations(r["id"], seed))
+        assert np.array_equal(r["scale"], instances.scales(r["id"], seed, (0.5, 2.0)))
+        q = np.stack([r[k] for k in ("qw", "qx", "qy", "qz")], 1)
+        assert np.allclose(q, instances.orientation(r["rotation"]), atol=1e-15)
+        assert (r["z"] == 0).all()
+        # the same rows as core.instances.instances() (its dtype plus the layer)
+        ref = instances.instances(r["id"], seed, r["x"], r["y"], scale_range=(0.5, 2.0))
+        for f in ref.dtype.names:
+            assert np.allclose(r[f], ref[f], rtol=0, atol=1e-15), f
