@@ -23,8 +23,12 @@ Evaluation (world mode; everything in world space, results mapped back by the in
 5. keep points inside the footprint, raycast them down (-Z) onto the surface (UV mode: points over
    the UV bounding box mapped with Sample UV Surface), keep ``rank < density`` (times the viewport
    fraction in the viewport);
-6. Instance on Points (Pick Instance for collections), scale and rotation random per stable id
-   ``hash(i, j, k)``, aligned to the normal by a factor.
+6. Instance on Points (Pick Instance for collections), rotation, scale and object pick from
+   ``core.instances`` (one instance model with the CLI): the id fields ``a = i + 2^22``,
+   ``b = j + 2^22``, ``k`` (INT attributes ``ct_id_a/b/k``), their hash as exact float32 Math nodes
+   in the shared nested group ``CT Instance Hash`` (``instance_hash`` through ``NodeOps``), the
+   rotation about the up axis ``2 pi h / P^2``, the scale ``lo + (hi - lo) h / P^2``, the pick
+   ``pick_from_lanes`` / weighted as ``weighted_picks``; aligned to the normal by a factor.
 """
 
 from __future__ import annotations
@@ -38,7 +42,8 @@ from ..core.tiling.formula import SEED_MAX_NODES
 from ..core.points.hexagonal import tile_side_factor
 from ..shader_nodes import schema
 from ..shader_nodes.builders import NodeBuilder, by_id
-from ..shader_nodes.compat import active_camera, camera_nodes, set_transform_matrix_mode, stable_id
+from ..core import instances as model
+from ..shader_nodes.compat import active_camera, camera_nodes, set_transform_matrix_mode
 from ..shader_nodes.ops import code_digest
 
 GROUP_PREFIX = schema.SCATTER_GROUP_PREFIX
@@ -198,7 +203,7 @@ def scatter_builder_key() -> str:
     from ..shader_nodes import lattice_nodes
 
     return code_digest(_build, set_transform_matrix_mode, camera_nodes, active_camera, tile_side_factor, schema,
-                       lattice_nodes)
+                       lattice_nodes, model)
 
 
 def tile_index_builder_key() -> str:
@@ -522,7 +527,7 @@ def _cell_tiles(builder, inputs, cells, pt, tiling, tiles_ob):
 
 def _tile_points(builder, duplicates, tiles_geometry, tile_side):
     """Step 4: duplicate ``k`` of a cell takes vertex ``offset + k`` of the point-tile mesh, at world
-    position ``(i + x, j + y) * L``, with its rank and the stable id ``hash(i, j, k)``."""
+    position ``(i + x, j + y) * L``, with its rank and the id fields ``(i + 2^22, j + 2^22, k)``."""
     builder.column()
     duplicate = duplicates.outputs["Duplicate Index"]
     # offset + k as a float sum: exact below 2^24 (point tile sets hold far fewer points)
@@ -533,9 +538,13 @@ def _tile_points(builder, duplicates, tiles_geometry, tile_side):
     cell_position = builder.node("GeometryNodeInputPosition").outputs[0]
     world = builder.vmath("SCALE", builder.vmath("ADD", cell_position, local), tile_side)
     cell_i, cell_j, _ = builder.xyz(cell_position)
-    with_rank = builder.store(duplicates.outputs["Geometry"], ATTR_RANK, rank, "FLOAT")
-    with_id = builder.store(with_rank, ATTR_ID, stable_id(builder, cell_i, cell_j, duplicate), "INT")
-    moved = builder.node("GeometryNodeSetPosition", with_id, True, world)
+    geometry = builder.store(duplicates.outputs["Geometry"], ATTR_RANK, rank, "FLOAT")
+    # the id fields of core.instances (exact integers below 2^23 in float32 and int32)
+    for name, value in ((schema.ATTR_ID_A, builder.math("ADD", cell_i, float(model.CELL_OFFSET))),
+                        (schema.ATTR_ID_B, builder.math("ADD", cell_j, float(model.CELL_OFFSET))),
+                        (schema.ATTR_ID_K, duplicate)):
+        geometry = builder.store(geometry, name, value, "INT")
+    moved = builder.node("GeometryNodeSetPosition", geometry, True, world)
     return moved.outputs[0]
 
 
@@ -822,21 +831,108 @@ def _cull(builder, inputs, camera: _Camera, points):
     return _culled_by(builder, inputs, camera, builder.boolean("NOT", in_view), too_far, points)
 
 
+def instance_hash_builder_key() -> str:
+    """The :data:`schema.BUILDER_KEY` of the instance-hash group: this module and ``core.instances``."""
+    return code_digest(ensure_instance_hash_group, model)
+
+
+#: the instance-hash group's outputs, in order (hashes in [0, P^2), the pick in [0, Count))
+HASH_OUTPUTS = ("Rotation Hash", "Scale Hash", "Pick", "Weight Hash")
+
+
+def ensure_instance_hash_group():
+    """Node group (a, b, k, Seed, Count) -> Rotation Hash, Scale Hash, Pick, Weight Hash:
+    ``core.instances.instance_hash`` of the id fields for the four streams, emitted by
+    ``shader_nodes.ops.NodeOps`` as Math nodes (exact integers in float32 on 4.2-5.x), and the
+    uniform pick ``pick_from_lanes`` of ``Count`` objects. Shared by every scatter group (a small
+    tree builds faster, as the tile-index group)."""
+    import bpy
+
+    from ..shader_nodes.ops import NodeOps
+
+    name = schema.INSTANCE_HASH_GROUP
+    ng = bpy.data.node_groups.get(name)
+    if ng is not None and ng.get(schema.BUILDER_KEY) == instance_hash_builder_key():
+        return ng
+    if ng is None:
+        ng = bpy.data.node_groups.new(name, "GeometryNodeTree")
+    else:
+        ng.nodes.clear()
+        ng.interface.clear()
+    for nm in ("a", "b", "k", "Seed", "Count"):
+        ng.interface.new_socket(name=nm, in_out="INPUT", socket_type="NodeSocketInt")
+    for nm in HASH_OUTPUTS:
+        ng.interface.new_socket(name=nm, in_out="OUTPUT", socket_type="NodeSocketFloat")
+    try:
+        gin = ng.nodes.new("NodeGroupInput")
+        gin.location = (-300.0, 0.0)
+        ops = NodeOps(ng)
+        a, b, k = (ops.input(gin.outputs[nm], 0, 2 ** bits - 1) for nm, bits in zip("abk", model.FIELD_BITS))
+        seed = ops.input(gin.outputs["Seed"], 0, SEED_MAX_NODES)
+        state = model.id_state(ops, model.seed_state(ops, seed), a, b, k)
+        count = ops.input(gin.outputs["Count"], 1, model.MAX_PICK)
+        values = (model.stream_hash(ops, state, model.STREAM_ROTATION),
+                  model.stream_hash(ops, state, model.STREAM_SCALE),
+                  model.pick_from_lanes(ops, *model.stream_lanes(ops, state, model.STREAM_PICK), count),
+                  model.stream_hash(ops, state, model.STREAM_WEIGHT))
+        gout = ng.nodes.new("NodeGroupOutput")
+        gout.location = (ops.width + 200.0, 0.0)
+        for nm, v in zip(HASH_OUTPUTS, values):
+            ng.links.new(ops.socket(v), gout.inputs[nm])
+        ops.finish()
+    except Exception:
+        bpy.data.node_groups.remove(ng)
+        raise
+    ng[schema.BUILDER_KEY] = instance_hash_builder_key()
+    schema.stamp(ng)
+    return ng
+
+
+def _instance_hash(builder, inputs, count):
+    """A Group node of the instance-hash group on the points' id fields: its outputs by name."""
+    node = builder.node("GeometryNodeGroup")
+    node.node_tree = ensure_instance_hash_group()
+    for nm, attr in (("a", schema.ATTR_ID_A), ("b", schema.ATTR_ID_B), ("k", schema.ATTR_ID_K)):
+        builder.link(builder.named(attr, "INT"), node.inputs[nm])
+    builder.link(inputs["Seed"], node.inputs["Seed"])
+    # Count: the collection's children (at least 1, at most MAX_PICK: the range the group is exact for)
+    builder.link(builder.math("MINIMUM", builder.math("MAXIMUM", count, 1.0), float(model.MAX_PICK)),
+                 node.inputs["Count"])
+    return {nm: node.outputs[nm] for nm in HASH_OUTPUTS}
+
+
+def _unit(builder, h):
+    """``u = h / P^2`` as node math does it (``core.instances.rotation_float32``)."""
+    return builder.math("DIVIDE", h, float(model.HASH_RANGE))
+
+
 def _instances(builder, inputs, points):
-    """Step 6: Instance on Points (Pick Instance for collections), scale and rotation random per
-    stable id, aligned to the normal by a factor."""
+    """Step 6: Instance on Points (Pick Instance for collections); rotation, scale and pick from
+    ``core.instances`` (module docstring), aligned to the normal by a factor."""
     builder.column()
-    point_id = builder.named(ATTR_ID, "INT")
     object_info = builder.node("GeometryNodeObjectInfo", inputs["Instance Object"], True, transform_space="ORIGINAL")
     collection_info = builder.node("GeometryNodeCollectionInfo", inputs["Instance Collection"], True, True,
                                    transform_space="ORIGINAL")
     instance = builder.switch("GEOMETRY", inputs["Use Collection"], object_info.outputs["Geometry"],
                               collection_info.outputs[0])
-    random_scale = _random_value(builder, "FLOAT", point_id, inputs["Seed"], 0, inputs["Scale Min"],
-                                 inputs["Scale Max"])
-    random_angle = _random_value(builder, "FLOAT", point_id, inputs["Seed"], 1, 0.0, 2.0 * math.pi)
-    random_pick = _random_value(builder, "INT", point_id, inputs["Seed"], 2, 0, 1 << 30)
-    rotation = _rotation(builder, inputs, random_angle)
+    size = builder.node("GeometryNodeAttributeDomainSize", component="INSTANCES")
+    builder.link(collection_info.outputs[0], size.inputs[0])
+    children_count = size.outputs["Instance Count"]
+    hashed = _instance_hash(builder, inputs, children_count)
+    # the float steps of core.instances.rotation_float32 / scale_float32
+    model_angle = builder.math("MULTIPLY", _unit(builder, hashed["Rotation Hash"]), 2.0 * math.pi)
+    model_scale = builder.math("ADD", builder.math("MULTIPLY", _unit(builder, hashed["Scale Hash"]),
+                                                   builder.math("SUBTRACT", inputs["Scale Max"], inputs["Scale Min"])),
+                               inputs["Scale Min"])
+    rotation = _rotation(builder, inputs, model_angle)
+    # what exporters read: the model's rotation, the alignment applied, Blender's 24-bit id
+    points = builder.store(points, schema.ATTR_ROTATION, model_angle, "FLOAT")
+    points = builder.store(points, schema.ATTR_ALIGNMENT, inputs["Align to Normal"], "FLOAT")
+    # Blender's int32 id (motion blur): h_rotation + P^2 (k mod 4) < 2^24, exact in float32
+    k_mod_4 = builder.math("FLOORED_MODULO", builder.named(schema.ATTR_ID_K, "INT"), 4.0)
+    blender_id = builder.math("ADD", hashed["Rotation Hash"],
+                              builder.math("MULTIPLY", k_mod_4, float(model.HASH_RANGE)))
+    points = builder.store(points, ATTR_ID, blender_id, "INT")
     display = _display(builder, inputs)
     shown = builder.node("GeometryNodeIndexSwitch", data_type="GEOMETRY")
     builder.link(display, shown.inputs["Index"])
@@ -853,11 +949,9 @@ def _instances(builder, inputs, points):
                                                builder.math("SUBTRACT", builder.named(schema.ATTR_MASK), 1.0)), 1.0)
     on_points = builder.node("GeometryNodeInstanceOnPoints", points, True, shown.outputs[0])
     builder.link(builder.boolean("AND", inputs["Use Collection"], full), on_points.inputs["Pick Instance"])
-    builder.link(_weighted_pick(builder, inputs, collection_info.outputs[0], point_id,
-                                random_pick),
-                 on_points.inputs["Instance Index"])
+    builder.link(_weighted_pick(builder, inputs, children_count, hashed), on_points.inputs["Instance Index"])
     builder.link(rotation, on_points.inputs["Rotation"])
-    builder.link(builder.math("MULTIPLY", random_scale, by_mask), on_points.inputs["Scale"])
+    builder.link(builder.math("MULTIPLY", model_scale, by_mask), on_points.inputs["Scale"])
     # points display: the points themselves, a tenth of the spacing in radius
     dots = builder.node("GeometryNodeSetPointRadius", points, True, builder.math("MULTIPLY", inputs["Spacing"], 0.1))
     return builder.switch("GEOMETRY", builder.compare("EQUAL", display, float(DISPLAY_MODES["POINTS"])),
@@ -875,18 +969,6 @@ def _display(builder, inputs):
     return builder.switch("INT", builder.node("GeometryNodeIsViewport").outputs[0], 0, inputs["Display"])
 
 
-def _random_value(builder, data_type, point_id, seed, seed_offset, minimum, maximum):
-    """The output of a Random Value node of ``data_type`` in [minimum, maximum] (values or sockets),
-    keyed on the point id, with seed ``seed + seed_offset`` (a stream of its own per use)."""
-    node = builder.node("FunctionNodeRandomValue", data_type=data_type)
-    suffix = {"FLOAT": "_001", "INT": "_002"}[data_type]
-    builder.set(by_id(node.inputs, "Min" + suffix), minimum)
-    builder.set(by_id(node.inputs, "Max" + suffix), maximum)
-    builder.link(point_id, node.inputs["ID"])
-    builder.link(seed if seed_offset == 0 else builder.math("ADD", seed, float(seed_offset)), node.inputs["Seed"])
-    return _value_out(node, data_type)
-
-
 def _rotation(builder, inputs, angle):
     """The instance rotation by Rotation Mode: aligned to the normal (by Align to Normal), turned by
     ``angle`` about the normal, or about world Z."""
@@ -900,8 +982,7 @@ def _rotation(builder, inputs, angle):
     builder.link(inputs["Rotation Mode"], by_mode.inputs["Index"])
     builder.link(align.outputs[0], by_mode.inputs[1])
     builder.link(about_normal.outputs[0], by_mode.inputs[2])
-    if len([s for s in by_mode.inputs if s.name != "Index"]) < 3:
-        by_mode.index_switch_items.new()
+    _index_items(by_mode, 3)  # (the virtual __extend__ socket is no item: mode Z was the identity before)
     builder.link(about_z.outputs[0], by_mode.inputs[3])
     return by_mode.outputs[0]
 
@@ -938,15 +1019,11 @@ def _place(builder, points, valid, position, normal, density, attribute):
     return builder.node("GeometryNodeSetPosition", geometry, True, captured[1]).outputs[0]
 
 
-def _weighted_pick(builder, inputs, children, point_id, uniform):
-    """Instance index: uniform, or by the weights of the first children (Collection Info order).
-
-    A draw uniform in [0, W) (W = sum of the weights of the existing children); the index is the
-    number of cumulative weights at or below the draw.
+def _weighted_pick(builder, inputs, children_count, hashed):
+    """Instance index: uniform (``core.instances.picks``), or by the weights of the first children
+    (Collection Info order, ``core.instances.weighted_picks``): the number of cumulative weights at
+    or below ``r = u * W`` (``u`` of the weight stream, W = sum of the weights of the existing children).
     """
-    size = builder.node("GeometryNodeAttributeDomainSize", component="INSTANCES")
-    builder.link(children, size.inputs[0])
-    children_count = size.outputs["Instance Count"]
     cumulative = []
     total = 0.0
     for child in range(PICK_WEIGHTS):
@@ -954,21 +1031,12 @@ def _weighted_pick(builder, inputs, children, point_id, uniform):
                               builder.math("GREATER_THAN", children_count, child + 0.5))
         total = weight if child == 0 else builder.math("ADD", total, weight)
         cumulative.append(total)
-    draw = _random_value(builder, "FLOAT", point_id, inputs["Seed"], 3, 0.0, total)
+    draw = builder.math("MULTIPLY", _unit(builder, hashed["Weight Hash"]), total)
     index = None
     for threshold in cumulative[:-1]:
         step = builder.math("GREATER_THAN", builder.math("SUBTRACT", draw, threshold), -1e-12)  # draw >= threshold
         index = step if index is None else builder.math("ADD", index, step)
-    return builder.switch("INT", inputs["Use Weights"], uniform, index)
-
-
-def _value_out(random_node, data_type):
-    """The Random Value output of ``data_type`` (identifiers differ between Blender versions)."""
-    ident = {"FLOAT_VECTOR": "Value", "FLOAT": "Value_001", "INT": "Value_002", "BOOLEAN": "Value_003"}[data_type]
-    for s in random_node.outputs:
-        if s.identifier == ident:
-            return s
-    return random_node.outputs[0]
+    return builder.switch("INT", inputs["Use Weights"], hashed["Pick"], index)
 
 
 def _image_density(builder, inputs, uv):

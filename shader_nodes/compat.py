@@ -10,10 +10,10 @@ Differences handled here (found by building and evaluating every tree on 4.2.23,
 
 * **Transform Geometry by a matrix**: Blender 5.0 has a ``Mode`` menu *socket*; 4.2 to 4.5 have a
   ``mode`` *property* on the node (``'MATRIX'``).
-* **Hash Value** (``FunctionNodeHashValue``) exists from 4.3 on. On 4.2 a per-instance id is made
-  from Random Value nodes instead (see :func:`stable_id`): a tree built on 4.2 gives other random
-  rotations and scales than one built on 4.3+, and keeps giving its own when opened in 5.0.
-* **Integer Math** exists from 4.3 on: not used; exact integer sums are made with Math nodes.
+* **Hash Value** (``FunctionNodeHashValue``) and **Integer Math** exist from 4.3 on: not used. The
+  scatter's per-instance rotation, scale and pick come from ``core.instances``' hash emitted as
+  Math nodes (``shader_nodes.ops.NodeOps``, exact integers in float32), so 4.2, 4.3+ and 5.x
+  build the same tree and give the same instances (the CLI's too).
 * **Evaluated geometry from Python** (``Object.evaluated_geometry()``, ``bpy.types.GeometrySet``)
   exists from 4.3 on; before, instances are read from the depsgraph's object instances.
 * **Camera Info** (``GeometryNodeCameraInfo``: projection matrix, focal length, orthographic) is
@@ -29,7 +29,6 @@ from __future__ import annotations
 
 from typing import NamedTuple
 
-ID_BITS_RANDOM_VALUE_MAX = (1 << 24) - 1  # the largest per-instance id on 4.2 (see stable_id)
 NAME_LIMIT_BYTES = 63  # the shortest data-block name limit of the supported versions (4.x)
 
 
@@ -51,46 +50,6 @@ def set_transform_matrix_mode(node) -> None:
         mode.default_value = "Matrix"
     else:  # 4.2 .. 4.5: a node property
         node.mode = "MATRIX"
-
-
-def expected_shared_ids(n: int) -> float:
-    """How many of ``n`` instance ids are expected to repeat one (0 where ids are 32-bit hashes)."""
-    if has_node_type("FunctionNodeHashValue"):
-        return 0.0
-    return n * (n - 1) / 2.0 / (ID_BITS_RANDOM_VALUE_MAX + 1)
-
-
-def stable_id(b, i, j, k):
-    """An integer id per (cell ``i``, cell ``j``, duplicate ``k``) that stays with the instance.
-
-    4.3+: the Hash Value node chained over the three values (32-bit hashes). 4.2: Random Value
-    nodes (integer mode) chained the same way; they hash their ID and Seed inputs too but map the
-    hash through a float, so ids have 24 bits: among n instances about n^2 / 2^25 pairs share one
-    (a shared id only means the same random scale and rotation for two far-apart instances).
-    ``b`` is a :class:`shader_nodes.builders.NodeBuilder`.
-    """
-    if has_node_type("FunctionNodeHashValue"):
-        out = None
-        for v in (i, j, k):
-            h = b.node("FunctionNodeHashValue", data_type="INT")
-            b.link(v, h.inputs["Value"])
-            if out is not None:
-                b.link(out, h.inputs["Seed"])
-            out = h.outputs[0]
-        return out
-    out = None
-    for v in (i, j, k):
-        r = b.node("FunctionNodeRandomValue", data_type="INT")
-        for s in r.inputs:
-            if s.identifier == "Min_002":
-                s.default_value = 0
-            elif s.identifier == "Max_002":  # the node maps a float in [0, 1): 24 bits are exact
-                s.default_value = ID_BITS_RANDOM_VALUE_MAX
-        b.link(v, r.inputs["ID"])
-        if out is not None:
-            b.link(out, r.inputs["Seed"])
-        out = next(s for s in r.outputs if s.identifier == "Value_002")
-    return out
 
 
 def has_camera_info() -> bool:

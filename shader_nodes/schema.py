@@ -96,7 +96,16 @@ ATTR_RANK = "ct_rank"            # float: rank of the point in its tile (progres
 ATTR_TILE = "ct_tile"            # int: the tile the point belongs to
 ATTR_OFFSET = "ct_tile_offset"   # int, vertex t < C^4: first vertex of tile t
 ATTR_COUNT = "ct_tile_count"     # int, vertex t < C^4: number of points of tile t
-ATTR_ID = "id"                   # int on the instances: the stable id hash(i, j, k)
+ATTR_ID = "id"                   # int on the instances: Blender's id (motion blur): a 24-bit hash of (a, b, k)
+#: int on the points and instances: the fields of the instance id (``core.instances``):
+#: ``id = (a << 39) | (b << 16) | k``, a = i + 2^22, b = j + 2^22 (cell i, j), k the point in its tile
+ATTR_ID_A = "ct_id_a"
+ATTR_ID_B = "ct_id_b"
+ATTR_ID_K = "ct_id_k"
+#: float on the instances: the model's rotation about the up axis (radians, ``core.instances``)
+ATTR_ROTATION = "ct_rotation"
+#: float on the instances: the alignment factor to the normal (ct_normal) the scatter applied (its Align to Normal)
+ATTR_ALIGNMENT = "ct_alignment"
 ATTR_NORMAL = "ct_normal"        # float vector, stored while the group evaluates: the surface normal
 ATTR_DENSITY = "ct_density"      # float, stored while the group evaluates: the density at the point
 ATTR_MASK = "ct_mask"            # float on the instances: density x combined masks (what the rank is kept below)
@@ -124,6 +133,9 @@ REALIZE_GROUP = "CT Realize Instances"
 MASK_GROUP = "CT Masks"
 CULL_GROUP = "CT Camera Cull"
 EARLY_CULL_GROUP = "CT Camera Cull Early"
+#: nested in every scatter group, shared (issue #16): core.instances' hash of the id fields as exact
+#: Math nodes (rotation, scale, pick and weighted-pick streams)
+INSTANCE_HASH_GROUP = "CT Instance Hash"
 
 # ----------------------------------------------------------------------------- RNA properties (addon.properties)
 # property groups saved with the file; read by name when the add-on is enabled again

@@ -65,7 +65,12 @@ def test_export_matches_the_instances_in_every_format(bpy_clean, tmp_path):
     ob.location = (100.0, -20.0, 3.0)
     ob.rotation_euler = (0.0, 0.0, math.pi / 2)
     rows = api.export_scatter_transforms(ob, tmp_path / "t.npy", modifier=mod)
-    assert rows.dtype.names == ("x", "y", "z", "rotation", "scale", "id") and len(rows) == n
+    from corner_tiles.addon.export import EXPORT_DTYPE
+    from corner_tiles.core import instances as ins
+    assert rows.dtype == EXPORT_DTYPE and len(rows) == n
+    # the row model of core.instances first, in its order; then the normal and the alignment
+    assert rows.dtype.names[:len(ins.INSTANCE_DTYPE.names)] == ins.INSTANCE_DTYPE.names
+    assert rows.dtype.names[len(ins.INSTANCE_DTYPE.names):] == ("nx", "ny", "nz", "alignment")
     order = np.argsort(rows["id"])
     ref = np.argsort(ids)
     # world space: object rotated 90 deg about Z, then moved
@@ -78,6 +83,11 @@ def test_export_matches_the_instances_in_every_format(bpy_clean, tmp_path):
     dr = np.angle(np.exp(1j * (rows["rotation"][order] - (rz[ref] + math.pi / 2))))
     assert np.abs(dr).max() < 1e-4 and (rows["rotation"] >= 0).all() and (rows["rotation"] < 2 * math.pi).all()
     np.testing.assert_allclose(rows["scale"][order], sc[ref], rtol=1e-5)
+    # the full orientation: here a turn about Z by rz + pi/2 (other instancers: no normal, alignment 0)
+    q = ins.z_rotation_quaternion(rz[ref] + math.pi / 2)
+    got = np.c_[rows["qw"], rows["qx"], rows["qy"], rows["qz"]][order]
+    assert np.minimum(np.abs(got - q).max(1), np.abs(got + q).max(1)).max() < 1e-5
+    assert (rows["alignment"] == 0).all() and (rows["nz"] == 1).all()
 
     assert np.array_equal(np.load(tmp_path / "t.npy"), rows)
     api.export_scatter_transforms(ob, tmp_path / "t.csv")
@@ -85,10 +95,10 @@ def test_export_matches_the_instances_in_every_format(bpy_clean, tmp_path):
         table = list(csv.reader(fh))
     assert table[0] == list(rows.dtype.names)
     assert [float(r[0]) for r in table[1:]] == rows["x"].tolist()
-    assert [int(r[5]) for r in table[1:]] == rows["id"].tolist()
+    assert [int(r[9]) for r in table[1:]] == rows["id"].tolist()
     api.export_scatter_transforms(ob, tmp_path / "t.txt", format="json")
     doc = json.loads((tmp_path / "t.txt").read_text())
-    assert doc["count"] == n and [r[5] for r in doc["instances"]] == rows["id"].tolist()
+    assert doc["count"] == n and [r[9] for r in doc["instances"]] == rows["id"].tolist()
 
 
 def test_export_of_one_modifier_and_of_nothing(bpy_clean, tmp_path):
@@ -118,9 +128,8 @@ def test_scatter_reexports_round_trip(bpy_clean, tmp_path):
     mod = api.add_scatter(ground, rock, spacing=0.5, seed=2)
     rows = api.export_scatter_transforms(ground, modifier=mod)
     assert len(rows) == api.scatter_instance_count(ground, mod) > 100
-    from corner_tiles.shader_nodes.compat import expected_shared_ids
     assert (rows["x"] >= 0).all() and (rows["x"] < 8).all()
-    assert len(rows) - len(np.unique(rows["id"])) <= 4 * expected_shared_ids(len(rows))  # unique ids
+    assert len(np.unique(rows["id"])) == len(rows)  # the int64 ids of core.instances
     # the Blender scatter and the scene-distribution CLI place the same points (float32 in nodes)
     from scipy.spatial import cKDTree
     from corner_tiles.core.distribution import Distribution, Layer
@@ -128,5 +137,6 @@ def test_scatter_reexports_round_trip(bpy_clean, tmp_path):
     assert len(cli) == len(rows)
     d, _ = cKDTree(np.c_[cli["x"], cli["y"]]).query(np.c_[rows["x"], rows["y"]])
     assert d.max() < 1e-5
+    assert np.array_equal(np.sort(rows["id"]), np.sort(cli["id"]))  # and give them the same ids
     api.remove_scatter(ground, mod)
     assert len(ground.modifiers) == 0

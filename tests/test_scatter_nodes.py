@@ -67,7 +67,7 @@ def _instances(bpy, ob, with_matrices=False):
 
     dg = bpy.context.evaluated_depsgraph_get()
     dg.update()
-    m, attrs = evaluated_instances(ob, dg, ("ct_rank", "id", "ct_tile"))
+    m, attrs = evaluated_instances(ob, dg, ("ct_rank", "id", "ct_tile", "ct_id_a", "ct_id_b", "ct_id_k"))
     world = np.array(ob.matrix_world, np.float64)
     t = m[:, :3, 3] @ world[:3, :3].T + world[:3, 3]
     if with_matrices:
@@ -314,11 +314,13 @@ def test_stable_ids_under_density_edits(scene):
     mod[ids["Density"]] = 0.5
     ob.update_tag()
     t2, a2 = _instances(bpy, ob)
-    from corner_tiles.shader_nodes.compat import expected_shared_ids
-    # ids are unique (32-bit hashes); on Blender 4.2, 24-bit: allow the expected birthday collisions
-    assert len(t1) - len(np.unique(a1["id"])) <= 4 * expected_shared_ids(len(t1))
-    pos1 = {int(i): tuple(np.round(p, 5)) for i, p in zip(a1["id"], t1)}
-    assert all(pos1[int(i)] == tuple(np.round(p, 5)) for i, p in zip(a2["id"], t2))
+    from corner_tiles.core.instances import ids_from_fields
+
+    # the int64 ids of core.instances (from the three id fields) are unique on every version
+    id1, id2 = (ids_from_fields(a["ct_id_a"], a["ct_id_b"], a["ct_id_k"]) for a in (a1, a2))
+    assert len(np.unique(id1)) == len(t1)
+    pos1 = {int(i): tuple(np.round(p, 5)) for i, p in zip(id1, t1)}
+    assert all(pos1[int(i)] == tuple(np.round(p, 5)) for i, p in zip(id2, t2))
 
 
 def test_apply_scatter_realizes(scene):
