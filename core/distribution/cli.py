@@ -10,7 +10,8 @@
          [--align F]] [--band H] [--column W] [--tile-of K N]
         [--dask local:N | tcp://HOST:PORT [--parts N]]
         [--mode deterministic|stochastic] [--scale-range MIN MAX] [--tiles SET.npz] [--method fpo|ccvt]
-        [--format csv|npy|json|parquet] --out FILE|-|DIR/ [--no-clobber] [--max-points N | --force] [--quiet]
+        [--format csv|npy|json|parquet|usd [--prototype NAME=PATH.usd[:/PRIM] ...]]
+        --out FILE|-|DIR/ [--no-clobber] [--max-points N | --force] [--quiet]
 
 Rows: x, y, z, qw, qx, qy, qz (orientation quaternion), rotation (radians about Z), scale, layer, id
 (the instance model of :mod:`core.instances`; :mod:`core.distribution.engine`). csv and json give the
@@ -99,6 +100,9 @@ def add_parser(subparsers) -> None:
     p.add_argument("--tiles", metavar="NPZ", help="point tile set (default: bundled FPO set)")
     p.add_argument("--method", default="fpo", choices=("fpo", "ccvt"), help="bundled point set to use")
     p.add_argument("--format", choices=FORMATS, help="output format (default: from the file name; npy with --dask)")
+    p.add_argument("--prototype", action="append", default=[], metavar="NAME=PATH.usd[:/PRIM]",
+                   help="with --format usd: the prototype of layer NAME (a reference to PATH's default prim, or "
+                        "PRIM); a layer without one gets a placeholder cone")
     p.add_argument("--out", required=True, metavar="FILE",
                    help="output file (npy: FILE.json beside it describes it); - for stdout (csv by default, "
                         "or json; npy only into a file); with --dask a folder")
@@ -157,7 +161,7 @@ def run(args) -> int:
         check_replaceable(target)
         fmt = args.format or "npy"
         if fmt == "json":
-            raise CornerTilesError("--dask writes npy, parquet or csv parts, not json")
+            raise CornerTilesError("--dask writes npy, parquet, csv or usd parts, not json")
         if args.tile_of:
             raise CornerTilesError("--tile-of and --dask are two ways to split a run; give one")
     else:
@@ -165,12 +169,20 @@ def run(args) -> int:
             raise CornerTilesError("--parts belongs to --dask (one process writes one file; use --tile-of K N)")
         target = check_output(args.out, no_clobber=args.no_clobber, allow_stdout=True)
         fmt = format_of(args.out, args.format)
+        if target.stdout and fmt == "usd":
+            raise CornerTilesError("--out - --format usd: a USD stage needs a file name (FILE.usda text, FILE.usdc "
+                                   "binary)")
         if target.stdout and fmt in ("npy", "parquet") and not _seekable_stdout():
             raise CornerTilesError(f"--out - --format {fmt}: {fmt} needs a file (or stdout redirected to a file); "
                                    "use --format csv or json for a pipe")
     if fmt == "parquet":
         from .writers import require_pyarrow
         require_pyarrow()
+    if fmt == "usd":
+        from .usd import require_usd
+        require_usd()
+    elif args.prototype:
+        raise CornerTilesError("--prototype belongs to --format usd")
     x0, y0, x1, y1 = validate.region(*args.region)
     pointtiles = resolve_pointtiles(args.tiles, None) if args.tiles else resolve_pointtiles(None, None, args.method)
     layers = _layers(args, pointtiles)
@@ -182,6 +194,14 @@ def run(args) -> int:
                   else (x0, y0, x1, y1))
     elif args.density_extent:
         raise CornerTilesError("--density-extent needs --density IMG")
+    prototypes = {}
+    if args.prototype:
+        from .usd import parse_prototype
+        for t in args.prototype:
+            name, file, prim = parse_prototype(t, [la.name for la in layers])
+            if name in prototypes:
+                raise CornerTilesError(f"--prototype: layer {name!r} is given twice")
+            prototypes[name] = (file, prim)
     terrain, terrain_info = _terrain(args, (x0, y0, x1, y1))
     align = 0.0
     if args.align is not None:
@@ -198,7 +218,7 @@ def run(args) -> int:
     dens_info = None if density is None else {"image": str(args.density), "extent": list(extent)}
     if args.dask:
         from .cluster import job_of, run_dask
-        job = job_of(dist, args.tiles, args.method, density, extent)
+        job = dict(job_of(dist, args.tiles, args.method, density, extent), prototypes=prototypes)
         return run_dask(args, dist, grid, target, fmt, density_info=dens_info, job=job, terrain_info=terrain_info)
     part = None
     if args.tile_of:
@@ -211,7 +231,7 @@ def run(args) -> int:
     est = (sum(dist.expected_count(*c) for c in cells) if cells is not None else dist.expected_count(*region))
     _check_count(args, est)
     header = describe(dist, grid, part, density=dens_info, terrain=terrain_info)
-    writer = open_writer(target, header, fmt)
+    writer = open_writer(target, header, fmt, prototypes=prototypes)
     progress = _Progress(int(est), enabled=not args.quiet)
     per_area = dist.density_per_area()
     try:

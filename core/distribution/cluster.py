@@ -169,7 +169,7 @@ def compute_part(job: dict, part: dict, path: str, fmt: str, density_info=None) 
     dist = _distribution(job)
     p = Part.from_dict(part)
     with open_writer(path, describe(dist, p.grid, p, density=density_info, terrain=job.get("terrain_info")),
-                     fmt) as w:
+                     fmt, prototypes=job.get("prototypes")) as w:
         write_cells(dist, p.cells(), w)
     return {"index": p.index, "count": w.count, "bytes": os.path.getsize(path),
             "wall_s": time.perf_counter() - t0, "cpu_s": time.process_time() - c0,
@@ -307,6 +307,9 @@ def run_dask(args, dist, grid, target, fmt: str, density_info=None, job=None, te
             stats = [results[k] for k in range(n)]
             manifest = _manifest(args, dist, grid, parts, stats, fmt, density_info, describe, threads, wall,
                                  time.perf_counter() - t_start, terrain_info)
+            if fmt == "usd":  # one stage that references every part
+                from .usd import write_parts_stage
+                manifest["stage"] = write_parts_stage(tmp, manifest["parts"]).name
             write_text(tmp / MANIFEST, json.dumps(manifest, indent=1) + "\n", option=None)
         total = manifest["count"]
         progress.update(int(est), total, final=True)

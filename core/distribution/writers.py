@@ -16,6 +16,7 @@ success, abort on any exception).
   :func:`describe` dict and the count -- layer names, region, grid and part, seeds, spacing
   convention, units, up axis. Not written for ``--out -``.
 * **csv**, **json**: as before (docs/distribution.md).
+* **usd** (needs ``usd-core``): :mod:`core.distribution.usd`, one PointInstancer per tile.
 * **parquet** (needs ``pyarrow``, :data:`PYARROW_PIN`): the same eleven columns (``layer`` int16 with
   the names in its field metadata), the :func:`describe` dict as JSON under the schema metadata key
   ``corner_tiles``, one row group per chunk written (one per band, or per cell with columns).
@@ -30,7 +31,7 @@ import numpy as np
 
 from ..errors import CornerTilesError
 
-FORMATS = ("csv", "npy", "json", "parquet")
+FORMATS = ("csv", "npy", "json", "parquet", "usd")
 JSON_FORMAT = "corner-tiles-scatter"
 JSON_VERSION = 2  # 2: columns z, qw, qx, qy, qz (the instance model, issue #16)
 SIDECAR_FORMAT = "corner-tiles-scatter-sidecar"
@@ -322,20 +323,32 @@ def format_of(out, fmt: str | None = None) -> str:
     """``fmt``, else the format named by ``out``'s suffix (CornerTilesError when neither tells)."""
     from ..atomic import STDOUT
     f = fmt or ("csv" if str(out) == STDOUT else Path(str(out)).suffix.lower().lstrip("."))
+    if f in ("usda", "usdc"):
+        f = "usd"
     if f not in FORMATS:
         raise CornerTilesError(f"--out {out}: cannot tell the format from the file name; "
                                f"use --format {'|'.join(FORMATS)}")
     return f
 
 
-def open_writer(out, header: dict, fmt: str | None = None, *, no_clobber: bool = False) -> _Writer:
+def open_writer(out, header: dict, fmt: str | None = None, *, no_clobber: bool = False,
+                prototypes: dict | None = None) -> _Writer:
     """A streaming writer of ``fmt`` (default: from ``out``'s suffix) to ``out`` (a path, ``-`` or a
     :class:`core.atomic.Target`): ``w.write(chunk)`` per chunk, then ``w.commit()`` (or use it as a
-    context manager). ``header``: :func:`describe`."""
+    context manager). ``header``: :func:`describe`. ``prototypes`` (usd only): {layer name: (file,
+    prim or None)} (:mod:`core.distribution.usd`)."""
     from ..atomic import Target
     f = format_of(out.given if isinstance(out, Target) else out, fmt)
     if f == "parquet":
         require_pyarrow()
+    if f == "usd":
+        from .usd import UsdWriter, require_usd
+        require_usd()
+
+        class _Usd(UsdWriter, _Writer):
+            pass
+        _Usd.prototypes = dict(prototypes or {})
+        return _Usd(out, header, no_clobber=no_clobber)
     return WRITERS[f](out, header, no_clobber=no_clobber)
 
 
@@ -343,7 +356,10 @@ def write_cells(dist, cells, writer, progress=None) -> int:
     """Compute each cell (``(x0, y0, x1, y1)``, in order) with ``dist.query_rect`` and write it; returns
     the instances written. ``progress(done_area, count)`` after each cell."""
     done = 0.0
+    begin = getattr(writer, "begin_cell", None)  # the USD writer makes one instancer per tile
     for x0, y0, x1, y1 in cells:
+        if begin is not None:
+            begin((x0, y0, x1, y1))
         writer.write(dist.query_rect(x0, y0, x1, y1))
         done += (x1 - x0) * (y1 - y0)
         if progress is not None:
