@@ -131,3 +131,36 @@ def test_a_running_scheduler_with_dasks_default_worker_environment(tmp_path, cap
     doc = read_manifest(tmp_path / "w")
     assert [w["malloc_trim_threshold"] for w in doc["run"]["workers"].values()] == ["65536"]
     assert concatenate_npy(tmp_path / "w").tobytes() == np.load(single).tobytes()
+
+
+def test_dask_with_a_terrain_and_usd_parts(tmp_path):
+    """Terrain limits and alignment on the workers (the image travels in the job); usd parts and the
+    stage.usda that references them."""
+    from core.texture.imageio import write_png
+
+    x, y = np.meshgrid(np.linspace(0, 1, 64), np.linspace(1, 0, 64))
+    write_png(tmp_path / "t.png", np.round(65535 * (x * x + 0.5 * y)).astype(np.uint16))
+    args = ["--region", "-10", "-5", "30", "45", "--layer", "trees:6:1:slope<=40:align=1",
+            "--layer", "grass:0.7:3:alt=..20", "--terrain", str(tmp_path / "t.png"), "--terrain-extent", "-10", "-5",
+            "30", "45", "--terrain-height", "0", "30", "--align", "0.5", "--band", "8", "--column", "16", "--quiet"]
+    single = tmp_path / "single.npy"
+    assert main(["scatter", *args, "--out", str(single)]) == 0
+    ref = np.load(single)
+    assert 0 < (ref["layer"] == 0).sum() and (ref["z"] > 0).all()
+    out = tmp_path / "world"
+    assert main(["scatter", *args, "--dask", "local:2", "--parts", "5", "--out", str(out)]) == 0
+    assert concatenate_npy(out).tobytes() == ref.tobytes()
+    doc = read_manifest(out)
+    assert doc["version"] == 2 and "--terrain" in doc["single_process"] and "slope=0.0..40.0" in doc["single_process"]
+    pxr = pytest.importorskip("pxr", reason="usd-core is an optional extra (requirements-extras.txt)")
+    uout = tmp_path / "usd"
+    assert main(["scatter", *args, "--dask", "local:2", "--parts", "5", "--format", "usd", "--out", str(uout)]) == 0
+    udoc = read_manifest(uout)
+    assert udoc["stage"] == "stage.usda" and all(p["file"].endswith(".usd") for p in udoc["parts"])
+    stage = pxr.Usd.Stage.Open(str(uout / "stage.usda"))
+    ids = []
+    for prim in stage.Traverse():
+        if prim.IsA(pxr.UsdGeom.PointInstancer):
+            ids.append(np.array(pxr.UsdGeom.PointInstancer(prim).GetIdsAttr().Get(), np.int64))
+    ids = np.concatenate(ids)
+    assert len(ids) == len(ref) and np.array_equal(np.sort(ids), np.sort(ref["id"]))
