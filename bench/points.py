@@ -11,7 +11,10 @@ peak traced memory, iterations and how the run ended, and δX of the 1/4 and 1/2
 progressive order. FPO: the default engine (locally updated Delaunay triangulation) for three
 seeds, the kNN engine for one. Baselines: uniform random, and scipy's ``qmc.PoissonDisk`` (not
 periodic: measured as an open set, border points left out, as in docs/reference-figures.md).
-Absolute figures only: no ratio against figures measured elsewhere.
+Absolute figures only: no ratio against figures measured elsewhere. FPO runs with its default
+``kernel="auto"`` (compiled with numba when installed, loaded before timing) and once with
+``kernel="numpy"``; the compile cost is measured on whole processes with an empty and then a warm
+``NUMBA_CACHE_DIR`` (the side-by-side pairs run on that warm cache).
 
 Side by side (only with a reference the user built and names; the project never ships, builds or
 downloads one): ``--reference-fpo`` / ``--reference-ccvt`` take a command line, split like a shell
@@ -276,7 +279,8 @@ def main(argv=None):
         (pd, wall, cpu, mem) = run(lambda: qmc.PoissonDisk(d=2, radius=r, seed=n).fill_space())
         rows.append(row("scipy qmc.PoissonDisk fill_space, r = 0.725 d_max (open square)", n, pd,
                         wall, cpu, mem, torus=False, prefix=False))
-        fpo(np.random.default_rng(0).random((64, 2)), max_iterations=1)  # load (or compile) the kernels
+        # load (or compile) the kernels before timing: 300 points, so that kernel="auto" takes them
+        fpo(np.random.default_rng(0).random((300, 2)), max_iterations=1)
         for engine, seeds, kernel in (("dynamic", (0, 1, 2), "auto"), ("dynamic", (0,), "numpy"),
                                       ("knn", (0,), "auto")):
             for seed in seeds if not quick else seeds[:1]:

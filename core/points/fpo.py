@@ -19,7 +19,9 @@ Two engines:
   instead (largest circle to the worst point). Insertions whose cavities would interact wait for
   the next pass of the round; none may come closer to a point than the global mindist at the start
   of the iteration, so δX never decreases. Points that could not join a batch because a neighbour
-  went first stay at the front of the queue.
+  went first stay at the front of the queue. ``kernel``: with numba installed the triangulation
+  updates and the re-insertion passes run compiled (``core/points/_torus_kernel.py``,
+  ``_fpo_kernel.py``), with bit-identical results (docs/points.md).
 - **kNN** (the plane, ``torus=False``, used for tile windows with a fixed ring of points; also
   available on the torus): for each point p of a batch, the candidate empty circles are the
   circumcircles of all triples of p's k nearest neighbours (``neighbours``, p itself left out), each

@@ -32,6 +32,11 @@ Batches, vectorised over all points of a batch:
   footprints (cavity plus adjacent triangles) meet no better candidate's footprint; the others wait
   for the next batch.
 
+With numba installed, ``TorusTriangulation(points, kernel=kernel_module("numba"))`` runs
+``remove``, ``insert``, ``locate``, ``independent`` and ``nearest_distances`` compiled
+(``core/points/_torus_kernel.py``) on the same arrays, with bit-identical results; the numpy methods
+here are the reference implementation.
+
 Nothing is ever rebuilt: every batch touches only the triangles of its stars and cavities (plus
 one O(M) pass to find independent sets and nearest-neighbour distances, which is a few vector
 operations). Numerically doubtful holes or cavities (an ear or fan triangle that is not strictly
