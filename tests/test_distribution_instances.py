@@ -32,9 +32,21 @@ def test_rows_are_the_instance_model():
         assert np.array_equal(r["rotation"], instances.rotations(r["id"], seed))
         assert np.array_equal(r["scale"], instances.scales(r["id"], seed, (0.5, 2.0)))
         q = np.stack([r[k] for k in ("qw", "qx", "qy", "qz")], 1)
-        assert np.allclose(q, instances.orientation(r["rotation"]), atol=1e-15)
+        assert np.array_equal(q, instances.orientation(r["rotation"]) + 0.0)  # bit for bit (no -0.0)
         assert (r["z"] == 0).all()
         # the same rows as core.instances.instances() (its dtype plus the layer)
         ref = instances.instances(r["id"], seed, r["x"], r["y"], scale_range=(0.5, 2.0))
         for f in ref.dtype.names:
             assert np.allclose(r[f], ref[f], rtol=0, atol=1e-15), f
+
+
+def test_the_z_orientation_fast_path_is_bit_for_bit():
+    from core.distribution.engine import _z_orientation
+
+    rng = np.random.default_rng(3)
+    rot = np.concatenate([[0.0, np.pi / 2, np.pi, 1.5 * np.pi, np.nextafter(2 * np.pi, 0)],
+                          instances.rotations(rng.integers(0, 2 ** 62, 200000), 11)])
+    w, z = _z_orientation(rot)
+    ref = instances.orientation(rot) + 0.0
+    assert np.array_equal(w, ref[:, 0]) and np.array_equal(z, ref[:, 3])
+    assert not np.any(ref[:, 1:3])

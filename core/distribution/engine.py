@@ -235,6 +235,18 @@ def check_layer(layer: Layer) -> Layer:
     return layer
 
 
+def _z_orientation(rotation):
+    """(w, z) of ``core.instances.orientation(rotation)`` (no normals), bit for bit, with the same
+    operations on two lanes instead of four (x and y are 0: their squares add exact zeros to the
+    norm), about 4x faster (tests/test_distribution_instances.py)."""
+    half = 0.5 * rotation
+    c, s = np.cos(half), np.sin(half)
+    n = np.sqrt(c * c + s * s)
+    w, z = c / n, s / n
+    flip = w < 0
+    return np.where(flip, -w, w), np.where(flip, -z, z)
+
+
 def layer_spec(layer: Layer) -> str:
     """The ``--layer`` text of ``layer`` (exact: floats with repr), what a manifest's command shows."""
     t = f"{layer.name}:{layer.spacing!r}:{int(layer.seed)}:{layer.r!r}"
@@ -512,6 +524,10 @@ class Distribution:
                 normals = normals_from_gradient(g)
         else:
             out["z"] = 0.0
+        if normals is None:
+            out["qw"], out["qz"] = _z_orientation(out["rotation"])
+            out["qx"] = out["qy"] = 0.0
+            return out
         q = instances.orientation(out["rotation"], normals, f)
         out["qw"], out["qx"], out["qy"], out["qz"] = (q + 0.0).T  # + 0.0: no -0.0 in the text formats
         return out
