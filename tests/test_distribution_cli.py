@@ -14,7 +14,7 @@ import pytest
 from scipy.spatial import cKDTree
 
 from core.cli import main
-from core.distribution import DTYPE, FIELDS, Distribution, Layer, hash_unit, parse_layer, shard
+from core.distribution import DTYPE, FIELDS, Distribution, Layer, parse_layer, shard
 from core.errors import CornerTilesError
 from core.points.region import points_in_region
 
@@ -176,13 +176,21 @@ def test_density_image_thins_all_layers_and_keeps_sharding(tmp_path):
 
 
 def test_rotation_and_scale_depend_on_id_and_seed_only():
-    ids = np.arange(1000, dtype=np.int64) * 7919 + 12345
-    u = hash_unit(ids, 3)
-    assert np.array_equal(u, hash_unit(ids.copy(), 3))
-    assert np.array_equal(u[::-1], hash_unit(ids[::-1], 3))  # per element, no dependence on position
-    assert not np.array_equal(u, hash_unit(ids, 4))
-    assert not np.array_equal(u, hash_unit(ids, 3, stream=1))
-    assert (u >= 0).all() and (u < 1).all() and abs(u.mean() - 0.5) < 0.05
+    from core import instances
+
+    ids = point_ids_sample = np.arange(1000, dtype=np.int64) * 7919 + (((2 ** 22) << 39) | ((2 ** 22) << 16))
+    u = instances.rotations(ids, 3)
+    assert np.array_equal(u, instances.rotations(ids.copy(), 3))
+    assert np.array_equal(u[::-1], instances.rotations(point_ids_sample[::-1], 3))  # per element
+    assert not np.array_equal(u, instances.rotations(ids, 4))
+    s = instances.scales(ids, 3, (0.5, 1.5))
+    assert not np.array_equal((u / (2 * np.pi)), s - 0.5)  # the scale is its own stream
+    assert (u >= 0).all() and (u < 2 * np.pi).all() and abs(u.mean() / (2 * np.pi) - 0.5) < 0.05
+    # and the distribution uses exactly these values, wherever the query rectangle is
+    d = Distribution([Layer("a", 1.0, seed=3)], scale_range=(0.5, 1.5))
+    rows = d.query(0, 0, 20, 20)
+    assert np.array_equal(rows["rotation"], instances.rotations(rows["id"], 3))
+    assert np.array_equal(rows["scale"], instances.scales(rows["id"], 3, (0.5, 1.5)))
 
 
 def test_cli_entry_point_and_progress_on_stderr(tmp_path):

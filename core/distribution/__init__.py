@@ -23,7 +23,7 @@ import importlib
 _EXPORTS = {
     "DTYPE": "engine", "FIELDS": "engine", "DEFAULT_CHUNK_POINTS": "engine", "MAX_LAYERS": "engine",
     "MAX_MARGIN_POINTS": "engine", "Layer": "engine", "parse_layer": "engine", "check_layer": "engine",
-    "hash_unit": "engine", "near_any": "engine", "Distribution": "engine", "min_distance": "engine",
+    "near_any": "engine", "Distribution": "engine", "min_distance": "engine",
     "spacing_for_min_distance": "engine",
     "shard": "parts", "plan": "parts", "Plan": "parts", "Part": "parts", "Grid": "parts", "grid_for": "parts",
     "part_of": "parts",

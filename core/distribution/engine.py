@@ -279,31 +279,6 @@ def terrain_mask(terrain, x, y, slope, altitude):
     return keep
 
 
-# ----------------------------------------------------------------------------- per-id hashing
-
-_M1 = np.uint64(0xBF58476D1CE4E5B9)
-_M2 = np.uint64(0x94D049BB133111EB)
-_GOLDEN = np.uint64(0x9E3779B97F4A7C15)
-
-
-def _mix64(z: np.ndarray) -> np.ndarray:
-    """splitmix64 finaliser on uint64 arrays (wrapping arithmetic)."""
-    z = (z ^ (z >> np.uint64(30))) * _M1
-    z = (z ^ (z >> np.uint64(27))) * _M2
-    return z ^ (z >> np.uint64(31))
-
-
-def hash_unit(ids, seed: int, stream: int = 0) -> np.ndarray:
-    """Uniform float64 in [0, 1) per id, a deterministic function of (id, seed, stream) only
-    (splitmix64). No longer used for instances (:mod:`core.instances` is the one instance model);
-    kept for scripts that called it."""
-    z = np.asarray(ids, np.int64).astype(np.uint64)
-    with np.errstate(over="ignore"):
-        key = _mix64(np.array([(int(seed) << 8) | (int(stream) & 0xFF)], np.uint64) + _GOLDEN)[0]
-        z = _mix64(_mix64(z ^ key) + _GOLDEN)
-    return (z >> np.uint64(11)).astype(np.float64) * (1.0 / 9007199254740992.0)
-
-
 # ----------------------------------------------------------------------------- avoidance
 
 def near_any(q: np.ndarray, p: np.ndarray, r: float) -> np.ndarray:
