@@ -22,8 +22,10 @@
 * :func:`set_layer_masks`, :func:`set_culling`, :func:`set_display`, :func:`scatter_options` -- a
   scatter's masks (slope, altitude, facing, distance to objects, attribute), camera culling and
   viewport display (also ``add_scatter(masks=..., culling=..., display=...)``);
+* :func:`set_radius`, :func:`scatter_layers` -- the scatters of an object as one ecosystem
+  (``core.distribution``'s rules: smaller layers avoid larger ones; equal spacings share sites);
 * :func:`export_scatter_transforms` -- the evaluated instances of an object as rows
-  (x, y, z, rotation, scale, id);
+  (``core.instances``' row model: x, y, z, quaternion, rotation, scale, int64 id; normal, alignment);
 * :func:`image_to_array` -- a ``bpy`` image's pixels as the stored values (uint8 or uint16);
 * :func:`probability_map` -- per-color weight images (``bpy`` images, files or arrays) and an extent
   as the ``core.tiling.lattice.ProbabilityMap`` of a semi-stochastic tiling.
@@ -55,7 +57,8 @@ from .tilesets import (CancelFn, ProgressFn, build_tileset, default_tileset_dir,
 
 __all__ = ["CornerTilesError", "EXPORT_DTYPE", "add_scatter", "add_tiling_material", "apply_scatter",
            "build_tileset", "export_scatter_transforms", "image_to_array", "probability_map", "remove_scatter",
-           "scatter_instance_count", "scatter_options", "set_culling", "set_display", "set_layer_masks",
+           "scatter_instance_count", "scatter_layers", "scatter_options", "set_culling", "set_display",
+           "set_layer_masks", "set_radius",
            "tiling_group", "tiling_node_settings", "update_tiling_node"]
 
 
@@ -106,6 +109,16 @@ def set_culling(obj: "bpy.types.Object", mod: "bpy.types.NodesModifier", **kwarg
 def set_display(obj: "bpy.types.Object", mod: "bpy.types.NodesModifier", *args: Any, **kwargs: Any) -> Any:
     """Set the viewport display of a scatter (see ``addon.scatter.set_display``)."""
     return _scatter().set_display(obj, mod, *args, **kwargs)
+
+
+def set_radius(obj: "bpy.types.Object", mod: "bpy.types.NodesModifier", radius: Any = None) -> None:
+    """Set the avoidance radius of a scatter (None: spacing / 4; see ``addon.scatter.set_radius``)."""
+    return _scatter().set_radius(obj, mod, radius)
+
+
+def scatter_layers(obj: "bpy.types.Object") -> list:
+    """The scatter modifiers of ``obj`` in rank order, larger spacing first (``addon.scatter.ecosystem``)."""
+    return _scatter().ecosystem(obj)
 
 
 def scatter_options(obj: "bpy.types.Object", mod: "bpy.types.NodesModifier") -> dict:

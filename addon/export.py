@@ -171,17 +171,16 @@ def export_scatter_transforms(obj: "bpy.types.Object", path: str | os.PathLike |
         raise CornerTilesError(f"export_scatter_transforms needs an object, not {type(obj).__name__}")
     if path is not None:
         _export_target(path, format)  # a bad path or format is refused before anything is evaluated
+    from .scatter import isolate, restore
+
     hidden = []
     if modifier is not None:
         mod = obj.modifiers.get(modifier) if isinstance(modifier, str) else modifier
         if mod is None or mod.name not in obj.modifiers or obj.modifiers[mod.name] != mod:
             raise CornerTilesError(f"{obj.name} has no modifier {getattr(modifier, 'name', modifier)!r}")
-        for m in obj.modifiers:
-            if m != mod and m.type == "NODES" and m.show_viewport:
-                hidden.append(m)
-                m.show_viewport = False
+        hidden = isolate(obj, mod, all_nodes=True)  # the scatters above still pass their layers down
         if not mod.show_viewport:
-            hidden.append((mod,))
+            hidden.append((mod, None, False))
             mod.show_viewport = True
     displayed = _full_display(obj)
     try:
@@ -189,11 +188,7 @@ def export_scatter_transforms(obj: "bpy.types.Object", path: str | os.PathLike |
         dg.update()
         rows = _instances_from_geometry(obj, dg)
     finally:
-        for m in hidden:
-            if isinstance(m, tuple):
-                m[0].show_viewport = False
-            else:
-                m.show_viewport = True
+        restore(obj, hidden)
         for m, ident, value in displayed:
             m[ident] = value
         if hidden or displayed:

@@ -334,9 +334,13 @@ def push_layer(ob, layer, changed: str | None = None) -> None:
     elif src != "IMAGE":
         put("Use Density Image", False)
     _push_options(layer, put)
+    if hasattr(layer, "auto_radius"):
+        put("Auto Radius", bool(layer.auto_radius))
+        put("Radius", float(layer.radius))
     _scatter().update_camera_drivers(ob, mod)  # Blender 4.2 only (no Camera Info node)
     ob.update_tag()
     schedule_count(ob, layer)
+    _scatter().sync_layers(ob)  # last: it may reorder the layer list (moving layers in memory)
 
 
 def _push_options(layer, put) -> None:

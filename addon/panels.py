@@ -277,6 +277,12 @@ class CORNER_TILES_PT_scatter(bpy.types.Panel):
         col.prop(layer, "rotation")
         col.prop(layer, "align_to_normal")
         col.prop(layer, "viewport_percentage")
+        if hasattr(layer, "auto_radius"):  # avoidance of the larger layers above (issue #17)
+            row = col.row(align=True)
+            row.prop(layer, "auto_radius")
+            sub = row.row(align=True)
+            sub.enabled = not layer.auto_radius
+            sub.prop(layer, "radius")
         _draw_layer_options(layout, context, ob, layer)
 
         count, exact, over = operators_scatter.layer_count(ob, layer)

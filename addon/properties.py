@@ -246,6 +246,13 @@ class CornerTilesScatterLayer(bpy.types.PropertyGroup):
                            description="Why the last edit was not applied to the scatter (empty: it was)")
     viewport_percentage: FloatProperty(update=_layer_update, name="Viewport Display", default=100.0, min=0.0, max=100.0,
                                        subtype="PERCENTAGE")
+    # layers that avoid each other (issue #17): the avoidance radius (core.distribution's Layer.r)
+    auto_radius: BoolProperty(update=_layer_update, name="Auto Radius", default=True,
+                              description="Avoidance radius spacing / 4, as the CLI's default")
+    radius: FloatProperty(update=_layer_update, name="Radius", default=0.125, min=0.0, soft_max=100.0,
+                          subtype="DISTANCE",
+                          description="A point of a smaller layer is dropped closer than the sum of the two "
+                                      "radii to a kept point of a larger layer (the scatters above this one)")
 
     # masks (issue #17): each thins by the progressive rank like density does; all off by default
     mask_combine: EnumProperty(

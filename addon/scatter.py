@@ -283,7 +283,8 @@ def _checked_tiling(tiling) -> str:
 def add_scatter(target, instance, spacing=1.0, seed=0, mode="WORLD", density=None, scale_range=(1.0, 1.0),
                 rotation="NORMAL", align=1.0, viewport_percent=100.0, name=None, *,
                 tiling="deterministic", pointtiles=None, uv_map=None, keep_surface=True,
-                max_instances=DEFAULT_LIMIT, force=False, weights=None, masks=None, culling=None, display=None):
+                max_instances=DEFAULT_LIMIT, force=False, weights=None, masks=None, culling=None, display=None,
+                radius=None):
     """Add a tiled scatter of ``instance`` (object or collection) on mesh object ``target``.
 
     ``density``: None (all points), a float in [0, 1], a vertex-group name, a ``bpy.types.Image``
@@ -310,11 +311,106 @@ def add_scatter(target, instance, spacing=1.0, seed=0, mode="WORLD", density=Non
     _check_instance_limit(target, settings, rect)
     pt = _resolve_pointtiles(settings.pointtiles)
     _check_lattice_cells(target, settings, rect, pt)
+    radius = _check_radius(radius)
     with _nothing_left_on_failure(target):
         mod = _make_scatter(target, settings, pt, uv_name)
         if options:
             _write_options(target, mod, options)
+        set_radius(target, mod, radius)
+        sync_layers(target)
         return mod
+
+
+def _check_radius(radius):
+    if radius is None:
+        return None
+    if isinstance(radius, bool) or not isinstance(radius, (int, float)) or not math.isfinite(radius) or radius < 0:
+        raise CornerTilesError(f"the radius must be None (spacing / 4) or a number >= 0, not {radius!r}")
+    return float(radius)
+
+
+# ----------------------------------------------------------------------------- the ecosystem (issue #17)
+
+def _spacing_of(mod) -> float:
+    return float(mod[_inputs(mod.node_group)["Spacing"]])
+
+
+def set_radius(obj, mod, radius=None) -> None:
+    """The avoidance radius of scatter ``mod``: None for spacing / 4 (``core.distribution.Layer.r``),
+    or a distance >= 0 (0: the layer neither blocks nor is blocked by a zero-radius partner)."""
+    _check_mod(obj, mod)
+    radius = _check_radius(radius)
+    ids = _inputs(mod.node_group)
+    if "Auto Radius" not in ids:
+        raise CornerTilesError(f"{mod.name!r} was made by an older add-on without layer avoidance: re-add the scatter")
+    mod[ids["Auto Radius"]] = radius is None
+    if radius is not None:
+        mod[ids["Radius"]] = radius
+    layer = _layer_of(obj, mod)
+    if layer is not None and hasattr(layer, "auto_radius"):
+        mod_name, layer.modifier = layer.modifier, ""  # naming no modifier: no callback pushes (_store_options)
+        try:
+            layer.auto_radius = radius is None
+            if radius is not None:
+                layer.radius = radius
+        finally:
+            layer.modifier = mod_name
+    obj.update_tag()
+
+
+def _layer_of(obj, mod):
+    settings = getattr(obj, sn.schema.OBJECT_SCATTER, None)
+    if settings is None:
+        return None
+    return next((la for la in settings.layers if la.modifier == mod.name), None)
+
+
+def ecosystem(obj) -> list:
+    """The scatter modifiers of ``obj`` in their rank (``core.distribution``): larger spacing first,
+    equal spacings in stack order (they share one set of sites)."""
+    mods = [m for m in obj.modifiers if is_scatter_modifier(m) and "Sites Seed" in _inputs(m.node_group)]
+    return sorted(mods, key=lambda m: -_spacing_of(m))  # stable: equal spacings keep their order
+
+
+def sync_layers(obj) -> None:
+    """Make the scatters of ``obj`` one ecosystem with the CLI's rules: the scatter modifiers take the
+    stack positions they hold, in rank order (larger spacing first; a layer avoids the scatters
+    above it), and each set of equal spacings shares the sites of its first member (Sites Seed,
+    Sites Members, Sites Member), as ``core.distribution`` does for equal-spacing layers given
+    in that order. The layer list follows the stack. Called after adding a scatter and after a
+    spacing edit; an upper layer's instances never depend on the layers below it."""
+    ranked = ecosystem(obj)
+    if not ranked:
+        return
+    slots = [k for k, m in enumerate(obj.modifiers) if m in ranked]
+    names = [m.name for m in ranked]
+    for slot, name in zip(slots, names):
+        at = [m.name for m in obj.modifiers].index(name)
+        if at != slot:
+            obj.modifiers.move(at, slot)
+    k = 0
+    while k < len(ranked):
+        group = [ranked[k]]
+        while k + len(group) < len(ranked) and _spacing_of(ranked[k + len(group)]) == _spacing_of(ranked[k]):
+            group.append(ranked[k + len(group)])
+        head_seed = int(group[0][_inputs(group[0].node_group)["Seed"]])
+        for member, mod in enumerate(group):
+            ids = _inputs(mod.node_group)
+            values = {"Sites Seed": head_seed, "Sites Members": len(group), "Sites Member": member}
+            for key, value in values.items():
+                if int(mod[ids[key]]) != value:
+                    mod[ids[key]] = value
+        k += len(group)
+    settings = getattr(obj, sn.schema.OBJECT_SCATTER, None)
+    if settings is not None:  # the layer list in stack order (by name: moving items moves them in memory)
+        for target_index, name in enumerate(names):
+            at = next((i for i, la in enumerate(settings.layers) if la.modifier == name), None)
+            if at is not None and at != target_index and target_index < len(settings.layers):
+                active = settings.layers[settings.active_layer_index].modifier if settings.layers else ""
+                settings.layers.move(at, target_index)
+                settings.active_layer_index = next(
+                    (i for i, la in enumerate(settings.layers) if la.modifier == active), 0)
+    obj.update_tag()
 
 
 def _options(target, masks, culling, display) -> dict:
@@ -542,7 +638,8 @@ def _purge_unused(ng):
         return
     tiles = [n.inputs["Object"].default_value for n in ng.nodes
              if n.bl_idname == "GeometryNodeObjectInfo" and n.inputs["Object"].default_value is not None]
-    nested = [n.node_tree for n in ng.nodes if n.bl_idname == "GeometryNodeGroup" and n.node_tree is not None]
+    nested = list({n.node_tree.name: n.node_tree for n in ng.nodes  # once each (a group may be used twice)
+                   if n.bl_idname == "GeometryNodeGroup" and n.node_tree is not None}.values())
     # the shared sub-formula groups further down (deterministic mode: inside the tile-index group)
     shared = list({g.name: g for t in [ng] + nested for g in nested_groups(t)}.values())
     bpy.data.node_groups.remove(ng)
@@ -569,13 +666,44 @@ def remove_scatter(obj, mod) -> None:
     _purge_unused(ng)
 
 
-def _evaluated_instances(obj, mod):
-    """Evaluated instance point cloud of ``mod`` alone (other scatters muted while evaluating)."""
-    muted = []
-    for m in obj.modifiers:
-        if m != mod and is_scatter_modifier(m) and m.show_viewport:
+def isolate(obj, mod, all_nodes: bool = False) -> list:
+    """Make the viewport evaluation of ``obj`` show the instances of ``mod`` alone, as it makes them in
+    its ecosystem: the scatters above it keep running (the layers ``mod`` avoids) with no instances
+    of their own (Viewport Percent 0: what they pass down is their full kept set), the scatters
+    below are switched off (with ``all_nodes``, every other geometry-nodes modifier below or not a
+    scatter too). Returns what :func:`restore` puts back."""
+    undo = []
+    names = [m.name for m in obj.modifiers]
+    at = names.index(mod.name)
+    for k, m in enumerate(obj.modifiers):
+        if m == mod or not m.show_viewport:
+            continue
+        if k < at and is_scatter_modifier(m):
+            ident = _inputs(m.node_group).get("Viewport Percent")
+            undo.append((m, ident, m[ident]))
+            m[ident] = 0.0
+        elif is_scatter_modifier(m) or (all_nodes and m.type == "NODES"):
+            undo.append((m, None, True))
             m.show_viewport = False
-            muted.append(m)
+    if undo:
+        obj.update_tag()
+    return undo
+
+
+def restore(obj, undo) -> None:
+    """Undo :func:`isolate`."""
+    for m, ident, value in reversed(undo):
+        if ident is None:
+            m.show_viewport = value
+        else:
+            m[ident] = value
+    if undo:
+        obj.update_tag()
+
+
+def _evaluated_instances(obj, mod):
+    """Evaluated instance count of ``mod`` alone in its ecosystem (:func:`isolate`)."""
+    undo = isolate(obj, mod)
     try:
         dg = bpy.context.evaluated_depsgraph_get()
         dg.update()
@@ -583,8 +711,7 @@ def _evaluated_instances(obj, mod):
         if _display_mode(mod) == "POINTS":  # the viewport shows the points, not instances
             n += evaluated_point_count(obj, dg)
     finally:
-        for m in muted:
-            m.show_viewport = True
+        restore(obj, undo)
     return n
 
 
@@ -614,7 +741,19 @@ def _realize_group():
     go = ng.nodes.new("NodeGroupOutput")
     r = ng.nodes.new("GeometryNodeRealizeInstances")
     ng.links.new(gi.outputs[0], r.inputs["Geometry"])
-    ng.links.new(r.outputs[0], go.inputs[0])
+    # without the avoidance vertices the scatters pass down the stack (issue #17)
+    attr = ng.nodes.new("GeometryNodeInputNamedAttribute")
+    attr.data_type = "FLOAT"
+    attr.inputs["Name"].default_value = sn.schema.ATTR_AVOID_SPACING
+    marked = ng.nodes.new("FunctionNodeCompare")
+    marked.operation = "GREATER_THAN"
+    ng.links.new(attr.outputs["Attribute"], marked.inputs[0])
+    marked.inputs[1].default_value = 0.0
+    drop = ng.nodes.new("GeometryNodeDeleteGeometry")
+    drop.domain = "POINT"
+    ng.links.new(r.outputs[0], drop.inputs["Geometry"])
+    ng.links.new(marked.outputs[0], drop.inputs["Selection"])
+    ng.links.new(drop.outputs[0], go.inputs[0])
     return ng
 
 
@@ -623,14 +762,20 @@ def apply_scatter(obj, mod):
 
     Returns the new object (linked to the collections of ``obj``); its mesh holds the instance
     geometry only (the target surface stays as it was). The instances are those the scatter makes
-    with its masks and culling (for the camera at the current frame), shown FULL whatever its
-    viewport display.
+    with its masks and culling (for the camera at the current frame) and avoiding the scatters
+    above it, shown FULL whatever its viewport display.
     """
     _check_mod(obj, mod)
     tmp = obj.copy()
     tmp.data = obj.data
+    above = [m.name for m in obj.modifiers[:list(obj.modifiers).index(mod)]
+             if is_scatter_modifier(m) and m.show_viewport]
     for m in list(tmp.modifiers):
-        if m.name != mod.name:
+        if m.name in above:  # the layers mod avoids: their kept points, no instances, no surface
+            ids = _inputs(m.node_group)
+            m[ids["Viewport Percent"]] = 0.0
+            m[ids["Keep Surface"]] = False
+        elif m.name != mod.name:
             tmp.modifiers.remove(m)
     tmod = tmp.modifiers[mod.name]
     tmod_inputs = _inputs(tmod.node_group)

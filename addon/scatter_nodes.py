@@ -134,7 +134,18 @@ DRIVEN_CAMERA_INPUTS = (
     ("Driven Camera Shift Y", "NodeSocketFloat", 0.0, {}),
     ("Driven Camera Orthographic", "NodeSocketFloat", 0.0, {}),
 )
-INPUTS = INPUTS + MASK_INPUTS + CULL_INPUTS + DISPLAY_INPUTS + DRIVEN_CAMERA_INPUTS
+#: layers that avoid each other (issue #17, core.distribution's rules), appended after the above
+AVOID_INPUTS = (
+    ("Avoid Larger Layers", "NodeSocketBool", True, {}),
+    ("Auto Radius", "NodeSocketBool", True, {}),
+    ("Radius", "NodeSocketFloat", 0.25, {"min_value": 0.0, **_DIST}),
+    ("Sites Seed", "NodeSocketInt", 0, {"min_value": 0, "max_value": SEED_MAX_NODES}),
+    ("Sites Members", "NodeSocketInt", 1, {"min_value": 1, "max_value": 64}),
+    ("Sites Member", "NodeSocketInt", 0, {"min_value": 0, "max_value": 63}),
+)
+#: larger layers a layer avoids at most (scatters above it in the stack)
+MAX_AVOIDED = 8
+INPUTS = INPUTS + MASK_INPUTS + CULL_INPUTS + DISPLAY_INPUTS + DRIVEN_CAMERA_INPUTS + AVOID_INPUTS
 #: the value a hard mask edge divides by (a falloff of 0 gives 0 or 1 but for 1e-9 of a unit)
 HARD_EDGE = 1e-9
 
@@ -258,7 +269,7 @@ def _interface(ng):
 
 #: closed panels of the modifier's inputs (made after every socket, so the sockets keep their identifiers)
 INTERFACE_PANELS = (("Masks", MASK_INPUTS), ("Camera Culling", CULL_INPUTS), ("Viewport Display", DISPLAY_INPUTS),
-                    ("Driven Camera (Blender 4.2)", DRIVEN_CAMERA_INPUTS))
+                    ("Driven Camera (Blender 4.2)", DRIVEN_CAMERA_INPUTS), ("Layers", AVOID_INPUTS))
 
 
 def _interface_panels(ng):
@@ -426,12 +437,14 @@ def _build(ng, pt, tiling, tiles_ob):
     inputs = {s.name: s for s in group_in.outputs if s.name}
     group_out = builder.node("NodeGroupOutput", col=40)
 
-    target = _world_target(builder, inputs)
+    surface, above = _split_avoidance(builder, inputs)
+    target = _world_target(builder, inputs, surface)
     footprint = _footprint(builder, inputs, target)
     tile_side = _tile_side(builder, inputs, pt)
     cells = _cell_grid(builder, footprint, tile_side)
     duplicates, tiles_geometry = _cell_tiles(builder, inputs, cells, pt, tiling, tiles_ob)
     tile_points = _tile_points(builder, duplicates, tiles_geometry, tile_side)
+    tile_points = _sites_member(builder, inputs, tile_points)
     points = _clip_to_footprint(builder, tile_points, footprint)
     bottom = builder.math("SUBTRACT", builder.xyz(target.bound_box.outputs["Min"])[2], 1.0)
     top = builder.math("ADD", builder.xyz(target.bound_box.outputs["Max"])[2], 1.0)
@@ -440,18 +453,28 @@ def _build(ng, pt, tiling, tiles_ob):
     by_uv = _map_by_uv(builder, inputs, target, points)
     placed = builder.switch("GEOMETRY", inputs["UV Mode"], on_surface, by_uv)
     masked = _call_group(builder, MASK_GROUP, inputs, placed)
-    kept = _thin_by_rank(builder, inputs, masked)
-    visible = _call_group(builder, CULL_GROUP, inputs, kept)
+    kept = _thin_by_rank(builder, inputs, masked, viewport=False)
+    kept, passed_down = _avoid(builder, inputs, kept, above)
+    shown = _thin_by_rank(builder, inputs, kept, viewport=True)
+    visible = _call_group(builder, CULL_GROUP, inputs, shown)
     instances = _instances(builder, inputs, visible)
-    _output(builder, inputs, target, instances, group_out)
+    _output(builder, inputs, target, instances, group_out, surface, above, passed_down)
     builder.finish()
 
 
-def _world_target(builder, inputs) -> _Target:
+def _split_avoidance(builder, inputs):
+    """The input geometry without, and the avoidance vertices of the scatters above (object space)."""
+    separate = builder.node("GeometryNodeSeparateGeometry", inputs["Geometry"],
+                            builder.compare("GREATER_THAN", builder.named(schema.ATTR_AVOID_SPACING), 0.0),
+                            domain="POINT", col=1)
+    return separate.outputs["Inverted"], separate.outputs["Selection"]
+
+
+def _world_target(builder, inputs, surface) -> _Target:
     """The target's geometry in world space (and its bounding box), and the matrix back to object space."""
     self_object = builder.node("GeometryNodeSelfObject", col=1)
     self_info = builder.node("GeometryNodeObjectInfo", self_object.outputs[0], transform_space="ORIGINAL")
-    world = builder.node("GeometryNodeTransform", inputs["Geometry"], col=2)
+    world = builder.node("GeometryNodeTransform", surface, col=2)
     set_transform_matrix_mode(world)
     builder.link(self_info.outputs["Transform"], world.inputs["Transform"])
     inverse = builder.node("FunctionNodeInvertMatrix", self_info.outputs["Transform"])
@@ -511,7 +534,10 @@ def _cell_tiles(builder, inputs, cells, pt, tiling, tiles_ob):
     tile_index.node_tree = ensure_tile_index_group(pt.colors, tiling)
     builder.link(cell_i, tile_index.inputs["i"])
     builder.link(cell_j, tile_index.inputs["j"])
-    builder.link(inputs["Seed"], tile_index.inputs["Seed"])
+    # equal-spacing layers share the sites of the first member (its seed keys the lattice)
+    sites_seed = builder.switch("INT", builder.compare("GREATER_THAN", inputs["Sites Members"], 1.5), inputs["Seed"],
+                                inputs["Sites Seed"])
+    builder.link(sites_seed, tile_index.inputs["Seed"])
     builder.column(10)
     tiles_info = builder.node("GeometryNodeObjectInfo", transform_space="ORIGINAL")
     tiles_info.inputs["Object"].default_value = tiles_ob
@@ -716,10 +742,14 @@ def _masks(builder, inputs, placed):
     return builder.store(placed, schema.ATTR_MASK, value, "FLOAT")
 
 
-def _thin_by_rank(builder, inputs, placed):
-    """Step 5, last part: keep ``rank < mask`` (the density times the masks; times the viewport
-    fraction in the viewport)."""
+def _thin_by_rank(builder, inputs, placed, viewport: bool):
+    """Step 5, last part: keep ``rank < mask`` (the density times the masks), or (``viewport``) times
+    the viewport fraction in the viewport (what the layers below avoid is the full set)."""
     builder.column()
+    if not viewport:
+        keep = builder.compare("LESS_THAN", builder.named(ATTR_RANK), builder.named(schema.ATTR_MASK))
+        return builder.node("GeometryNodeDeleteGeometry", placed, builder.boolean("NOT", keep),
+                            domain="POINT").outputs[0]
     viewport = builder.switch("FLOAT", builder.node("GeometryNodeIsViewport").outputs[0], 1.0,
                               builder.math("MULTIPLY", inputs["Viewport Percent"], 0.01))
     keep = builder.compare("LESS_THAN", builder.named(ATTR_RANK),
@@ -987,16 +1017,103 @@ def _rotation(builder, inputs, angle):
     return by_mode.outputs[0]
 
 
-def _output(builder, inputs, target: _Target, instances, group_out):
-    """The instances back in object space, joined with the surface (if Keep Surface)."""
-    back = builder.node("GeometryNodeTransform", instances)
+def _output(builder, inputs, target: _Target, instances, group_out, surface, above, passed_down):
+    """The instances and this layer's avoidance vertices back in object space, joined with the
+    surface (if Keep Surface) and the avoidance vertices of the scatters above (always)."""
+    mine = builder.node("GeometryNodeJoinGeometry")
+    builder.link(passed_down, mine.inputs[0])
+    builder.link(instances, mine.inputs[0])
+    back = builder.node("GeometryNodeTransform", mine.outputs[0])
     set_transform_matrix_mode(back)
     builder.link(target.to_object, back.inputs["Transform"])
-    surface = builder.switch("GEOMETRY", inputs["Keep Surface"], None, inputs["Geometry"])
+    kept_surface = builder.switch("GEOMETRY", inputs["Keep Surface"], None, surface)
     join = builder.node("GeometryNodeJoinGeometry")
     builder.link(back.outputs[0], join.inputs[0])
-    builder.link(surface, join.inputs[0])
+    builder.link(above, join.inputs[0])
+    builder.link(kept_surface, join.inputs[0])
     builder.link(join.outputs[0], group_out.inputs["Geometry"])
+
+
+def _layer_radius(builder, inputs):
+    """The radius in effect: Radius, or spacing / 4 (Auto Radius; ``core.distribution.Layer.r``)."""
+    auto = builder.math("MULTIPLY", inputs["Spacing"], 0.25)
+    return builder.switch("FLOAT", inputs["Auto Radius"], inputs["Radius"], auto)
+
+
+def _sites_member(builder, inputs, points):
+    """Layers of equal spacing share one set of sites (``core.distribution``): with Sites Members
+    k > 1, the lattice is keyed by the Sites Seed (the first member's seed) and a site is this layer's
+    iff ``core.instances.picks(id, Sites Seed, k)`` is its Sites Member index."""
+    builder.column()
+    node = builder.node("GeometryNodeGroup")
+    node.node_tree = ensure_instance_hash_group()
+    for nm, attr in (("a", schema.ATTR_ID_A), ("b", schema.ATTR_ID_B), ("k", schema.ATTR_ID_K)):
+        builder.link(builder.named(attr, "INT"), node.inputs[nm])
+    builder.link(inputs["Sites Seed"], node.inputs["Seed"])
+    members = builder.math("MINIMUM", builder.math("MAXIMUM", inputs["Sites Members"], 1.0), 64.0)
+    builder.link(members, node.inputs["Count"])
+    shared = builder.compare("GREATER_THAN", inputs["Sites Members"], 1.5)
+    other = builder.compare("NOT_EQUAL", node.outputs["Pick"], inputs["Sites Member"])
+    drop = builder.boolean("AND", shared, other)
+    return builder.node("GeometryNodeDeleteGeometry", points, drop, domain="POINT").outputs[0]
+
+
+def _avoid(builder, inputs, kept, above):
+    """Layers that avoid each other (``core.distribution``'s rule): drop a point closer (in XY) than
+    ``radius(a) + radius(this)`` to a kept point of a scatter ``a`` above with a larger spacing
+    (its avoidance vertices, one group per scatter). Returns (the kept points, this layer's
+    avoidance vertices: the kept points at z = 0 with spacing, radius and layer number)."""
+    builder.column()
+    above_world = builder.node("GeometryNodeTransform", above)
+    set_transform_matrix_mode(above_world)
+    self_info = builder.node("GeometryNodeObjectInfo", builder.node("GeometryNodeSelfObject").outputs[0],
+                             transform_space="ORIGINAL")
+    builder.link(self_info.outputs["Transform"], above_world.inputs["Transform"])
+    carriers = above_world.outputs[0]
+    radius = _layer_radius(builder, inputs)
+    x, y, _ = builder.xyz(builder.node("GeometryNodeInputPosition").outputs[0])
+    flat = builder.combine(x, y, 0.0)
+    layer = builder.named(schema.ATTR_AVOID_LAYER, "INT")
+    blocked = None
+    for slot in range(1, MAX_AVOIDED + 1):
+        in_slot = builder.compare("EQUAL", layer, float(slot))
+        stats = {}
+        for name in (schema.ATTR_AVOID_SPACING, schema.ATTR_AVOID_RADIUS):
+            stat = builder.node("GeometryNodeAttributeStatistic", data_type="FLOAT", domain="POINT")
+            builder.link(carriers, stat.inputs["Geometry"])
+            builder.link(in_slot, stat.inputs["Selection"])
+            builder.link(builder.named(name), stat.inputs["Attribute"])
+            stats[name] = stat.outputs["Max"]
+        reach = builder.math("ADD", stats[schema.ATTR_AVOID_RADIUS], radius)
+        larger = builder.compare("GREATER_THAN", stats[schema.ATTR_AVOID_SPACING], inputs["Spacing"])
+        near = builder.node("GeometryNodeProximity", target_element="POINTS")
+        builder.link(carriers, near.inputs[0])
+        builder.link(layer, near.inputs["Group ID"])
+        builder.set(near.inputs["Sample Group ID"], slot)
+        builder.link(flat, near.inputs["Sample Position"])
+        close = builder.compare("LESS_THAN", near.outputs["Distance"], reach)
+        hit = builder.boolean("AND", builder.boolean("AND", larger, near.outputs["Is Valid"]),
+                              builder.boolean("AND", close, builder.compare("GREATER_THAN", reach, 0.0)))
+        blocked = hit if blocked is None else builder.boolean("OR", blocked, hit)
+    blocked = builder.boolean("AND", inputs["Avoid Larger Layers"], blocked)
+    kept = builder.node("GeometryNodeDeleteGeometry", kept, blocked, domain="POINT").outputs[0]
+    # this layer's avoidance vertices: fresh points (no other attributes) at the kept points, z = 0
+    size = builder.node("GeometryNodeAttributeDomainSize", component="POINTCLOUD")
+    builder.link(kept, size.inputs[0])
+    index = builder.node("GeometryNodeInputIndex").outputs[0]
+    where = builder.sample_index(kept, flat, index, "FLOAT_VECTOR")
+    fresh = builder.node("GeometryNodePoints")
+    builder.link(size.outputs["Point Count"], fresh.inputs["Count"])
+    builder.link(where, fresh.inputs["Position"])
+    top = builder.node("GeometryNodeAttributeStatistic", data_type="FLOAT", domain="POINT")
+    builder.link(carriers, top.inputs["Geometry"])
+    builder.link(layer, top.inputs["Attribute"])
+    mine = builder.math("ADD", top.outputs["Max"], 1.0)
+    verts = builder.node("GeometryNodePointsToVertices", fresh.outputs[0]).outputs[0]
+    verts = builder.store(verts, schema.ATTR_AVOID_SPACING, inputs["Spacing"], "FLOAT")
+    verts = builder.store(verts, schema.ATTR_AVOID_RADIUS, radius, "FLOAT")
+    verts = builder.store(verts, schema.ATTR_AVOID_LAYER, mine, "INT")
+    return kept, verts
 
 
 def _place(builder, points, valid, position, normal, density, attribute):

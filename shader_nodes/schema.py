@@ -106,6 +106,11 @@ ATTR_ID_K = "ct_id_k"
 ATTR_ROTATION = "ct_rotation"
 #: float on the instances: the alignment factor to the normal (ct_normal) the scatter applied (its Align to Normal)
 ATTR_ALIGNMENT = "ct_alignment"
+#: on the loose vertices a scatter passes down the modifier stack (issue #17, layers that avoid each
+#: other): its kept points (after masks and its own avoidance, before culling), world XY at z = 0
+ATTR_AVOID_SPACING = "ct_avoid_spacing"  # float: the layer's spacing (> 0 marks an avoidance vertex)
+ATTR_AVOID_RADIUS = "ct_avoid_radius"    # float: the layer's radius
+ATTR_AVOID_LAYER = "ct_avoid_layer"      # int: 1 for the top scatter of the stack, +1 per scatter below
 ATTR_NORMAL = "ct_normal"        # float vector, stored while the group evaluates: the surface normal
 ATTR_DENSITY = "ct_density"      # float, stored while the group evaluates: the density at the point
 ATTR_MASK = "ct_mask"            # float on the instances: density x combined masks (what the rank is kept below)
@@ -119,7 +124,9 @@ ATTR_PROBE_TRANSFORM = "ct_probe_transform"
 #: "Weight 8", in ``addon.scatter_nodes.MASK_INPUTS`` / ``CULL_INPUTS`` / ``DISPLAY_INPUTS`` order,
 #: every default off ("Display" 0 = full, "Use Scene Camera" True), then the six "Driven Camera ..."
 #: inputs (``scatter_nodes.DRIVEN_CAMERA_INPUTS``): on Blender 4.2 only, drivers on the modifier write
-#: them while culling is on (``compat.DRIVEN_CAMERA``); no custom-property keys
+#: them while culling is on (``compat.DRIVEN_CAMERA``); no custom-property keys. Then the layer
+#: inputs of issue #17 (``scatter_nodes.AVOID_INPUTS``: "Avoid Larger Layers", "Auto Radius", "Radius",
+#: "Sites Seed", "Sites Members", "Sites Member"), set by ``addon.scatter.sync_layers`` / ``set_radius``
 SCATTER_MASK_INPUTS_SINCE = "Mask Combine"
 
 #: data-block names (prefixes) the add-on recognises

@@ -130,7 +130,10 @@ def test_remove_and_apply(scene):
         assert bpy.ops.corner_tiles.scatter_add("EXEC_DEFAULT", True, instance="rock", tiling=FAST) == {"FINISHED"}
     st = ground.corner_tiles_scatter
     first, second = st.layers[0].modifier, st.layers[1].modifier
-    n_first = st.layers[0].instance_count
+    # two layers of equal spacing share one set of sites (issue #17): the first keeps its share
+    from corner_tiles.addon.scatter import scatter_instance_count
+    n_first = scatter_instance_count(ground, ground.modifiers[first])
+    assert 0 < n_first < st.layers[0].instance_count
     with_two = _state(bpy)
 
     st.active_layer_index = 1

@@ -1,0 +1,154 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
+"""Layers that avoid each other (issue #17): the scatters of one object form one ecosystem with
+core.distribution's rules, tested instance by instance (ids and positions per layer).
+
+Reference: core.distribution's own steps on the target (``points_in_region`` of each layer over
+the plane, the shared sites of equal spacings split by ``core.instances.picks`` of the first
+member's seed, ``near_any`` against the kept points of every larger layer) and, away from the
+plane's border (where the CLI's unbounded world has points outside the plane that block), the
+CLI's ``Distribution.query`` itself.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+pytestmark = pytest.mark.blender
+
+HALF = 10.0
+#: (name, spacing, seed, radius or None): an equal-spacing pair below a larger layer
+LAYERS = (("trees", 2.0, 3, None), ("bushes", 0.8, 5, None), ("ferns", 0.8, 9, 0.15))
+
+
+def _ground(bpy):
+    me = bpy.data.meshes.new("ground")
+    h = HALF
+    me.from_pydata([(-h, -h, 0), (h, -h, 0), (h, h, 0), (-h, h, 0)], [], [(0, 1, 2, 3)])
+    ob = bpy.data.objects.new("ground", me)
+    bpy.context.scene.collection.objects.link(ob)
+    return ob
+
+
+def _rock(bpy, name):
+    ob = bpy.data.objects.new(name, bpy.data.meshes.new(name))
+    bpy.context.scene.collection.objects.link(ob)
+    return ob
+
+
+def _reference(layers):
+    """{name: (ids, xy)} of core.distribution's rules on the bounded target [-HALF, HALF)^2."""
+    from corner_tiles.core import instances as ins
+    from corner_tiles.core.distribution.engine import Layer, near_any
+    from corner_tiles.core.points.region import points_in_region, resolve_pointtiles
+
+    pt = resolve_pointtiles(None, None)
+    objs = [Layer(n, s, seed, r) for n, s, seed, r in layers]
+    order = sorted(range(len(objs)), key=lambda k: (-objs[k].spacing, k))
+    kept = {}
+    for li in order:
+        la = objs[li]
+        group = [k for k in order if objs[k].spacing == la.spacing]
+        head = objs[group[0]]
+        pts, ids = points_in_region(pt, -HALF, -HALF, HALF, HALF, la.spacing, head.seed, "deterministic",
+                                    return_ids=True, max_points=None)
+        xy = pts[:, :2]
+        if len(group) > 1:
+            mine = ins.picks(ids, head.seed, len(group)) == group.index(li)
+            xy, ids = xy[mine], ids[mine]
+        keep = np.ones(len(xy), bool)
+        for lj, (_, oxy) in kept.items():
+            r = la.r + objs[lj].r
+            if lj in group or r <= 0 or not len(oxy):
+                continue
+            keep &= ~near_any(xy, oxy, r)
+        kept[li] = (ids[keep], xy[keep])
+    return {objs[k].name: kept[k] for k in range(len(objs))}
+
+
+def _layer_rows(api, ground, mods):
+    return {name: api.export_scatter_transforms(ground, modifier=m) for name, m in mods.items()}
+
+
+def _same(rows, ids, xy, what):
+    o = np.argsort(rows["id"])
+    r = rows[o]
+    w = np.argsort(ids)
+    assert np.array_equal(r["id"], ids[w]), (what, len(r), len(ids), len(np.setxor1d(r["id"], ids)))
+    assert np.abs(np.c_[r["x"], r["y"]] - xy[w]).max() < 2e-6, what
+
+
+def test_three_layers_match_core_distribution_instance_by_instance(bpy_clean):
+    bpy = bpy_clean
+    from corner_tiles.addon import api
+    from corner_tiles.addon.scatter import ecosystem
+    from corner_tiles.core.distribution import Distribution, Layer
+
+    ground = _ground(bpy)
+    mods = {}
+    # added smallest first: the add-on ranks the stack by spacing (larger first) as the CLI does
+    for name, spacing, seed, radius in reversed(LAYERS):
+        mods[name] = api.add_scatter(ground, _rock(bpy, name), spacing=spacing, seed=seed, radius=radius, name=name)
+    assert [m.name for m in ecosystem(ground)] == ["trees", "ferns", "bushes"]  # equal spacings: stack order
+    # the CLI's given order of the equal pair is the stack order
+    cli_layers = (LAYERS[0], LAYERS[2], LAYERS[1])
+    ref = _reference(cli_layers)
+    rows = _layer_rows(api, ground, mods)
+    for name in mods:
+        _same(rows[name], *ref[name], name)
+    assert len(rows["trees"]) > 50 and len(rows["bushes"]) > 100 and len(rows["ferns"]) > 100
+    # the equal pair shares one set of sites: disjoint ids, together the sites minus what trees block
+    assert not set(rows["bushes"]["id"]) & set(rows["ferns"]["id"])
+
+    # the CLI itself, away from the border (its world goes on beyond the plane)
+    cli = Distribution([Layer(n, s, seed, r) for n, s, seed, r in cli_layers]).query(-HALF, -HALF, HALF, HALF)
+    inner = HALF - 2.0
+    for li, (name, *_rest) in enumerate(cli_layers):
+        c = cli[cli["layer"] == li]
+        inside = lambda r: (np.abs(r["x"]) < inner) & (np.abs(r["y"]) < inner)  # noqa: E731
+        got, want = rows[name][inside(rows[name])], c[inside(c)]
+        _same(got, want["id"], np.c_[want["x"], want["y"]], f"cli {name}")
+
+    # every kept pair of different-spacing layers keeps the promised distance
+    from scipy.spatial import cKDTree
+    xy = {n: np.c_[rows[n]["x"], rows[n]["y"]] for n in rows}
+    for low, r_low in (("bushes", 0.2), ("ferns", 0.15)):
+        d, _ = cKDTree(xy["trees"]).query(xy[low])
+        assert d.min() >= 0.5 + r_low - 1e-6
+
+    # editing a lower layer never moves an upper one; and the lower one follows its new settings
+    before = {n: rows[n]["id"].copy() for n in ("trees",)}
+    ids = {it.name: it.identifier for it in mods["ferns"].node_group.interface.items_tree
+           if getattr(it, "in_out", "") == "INPUT"}
+    mods["ferns"][ids["Radius"]] = 0.4
+    ground.update_tag()
+    after = _layer_rows(api, ground, mods)
+    assert np.array_equal(np.sort(after["trees"]["id"]), np.sort(before["trees"]))
+    ref2 = _reference((LAYERS[0], LAYERS[2][:3] + (0.4,), LAYERS[1]))
+    for name in mods:
+        _same(after[name], *ref2[name], f"edited {name}")
+
+
+def test_culled_upper_instances_still_block_and_masked_ones_do_not(bpy_clean):
+    bpy = bpy_clean
+    from corner_tiles.addon import api
+    from corner_tiles.addon.scatter import set_display, set_layer_masks
+
+    ground = _ground(bpy)
+    trees = api.add_scatter(ground, _rock(bpy, "t"), spacing=2.0, seed=3, name="trees")
+    grass = api.add_scatter(ground, _rock(bpy, "g"), spacing=0.5, seed=1, name="grass")
+    base = api.export_scatter_transforms(ground, modifier=grass)
+    # the display of the upper layer changes nothing below
+    set_display(ground, trees, "POINTS")
+    assert np.array_equal(api.export_scatter_transforms(ground, modifier=grass), base)
+    # viewport percentage of the upper layer (a sparse preview) changes nothing below
+    ids = {it.name: it.identifier for it in trees.node_group.interface.items_tree
+           if getattr(it, "in_out", "") == "INPUT"}
+    trees[ids["Viewport Percent"]] = 10.0
+    ground.update_tag()
+    assert np.array_equal(api.export_scatter_transforms(ground, modifier=grass), base)
+    # a mask that removes every tree: nothing blocks the grass any more
+    set_layer_masks(ground, trees, altitude=(5.0, 6.0))
+    free = api.export_scatter_transforms(ground, modifier=grass)
+    assert len(api.export_scatter_transforms(ground, modifier=trees)) == 0
+    assert len(free) > len(base)
