@@ -1054,8 +1054,8 @@ def _sites_member(builder, inputs, points):
     builder.link(members, node.inputs["Count"])
     shared = builder.compare("GREATER_THAN", inputs["Sites Members"], 1.5)
     other = builder.compare("NOT_EQUAL", node.outputs["Pick"], inputs["Sites Member"])
-    drop = builder.boolean("AND", shared, other)
-    return builder.node("GeometryNodeDeleteGeometry", points, drop, domain="POINT").outputs[0]
+    mine = builder.node("GeometryNodeDeleteGeometry", points, other, domain="POINT").outputs[0]
+    return builder.switch("GEOMETRY", shared, points, mine)  # lazy: no hash for a layer of its own
 
 
 def _avoid(builder, inputs, kept, above):
@@ -1095,8 +1095,12 @@ def _avoid(builder, inputs, kept, above):
         hit = builder.boolean("AND", builder.boolean("AND", larger, near.outputs["Is Valid"]),
                               builder.boolean("AND", close, builder.compare("GREATER_THAN", reach, 0.0)))
         blocked = hit if blocked is None else builder.boolean("OR", blocked, hit)
-    blocked = builder.boolean("AND", inputs["Avoid Larger Layers"], blocked)
-    kept = builder.node("GeometryNodeDeleteGeometry", kept, blocked, domain="POINT").outputs[0]
+    avoided = builder.node("GeometryNodeDeleteGeometry", kept, blocked, domain="POINT").outputs[0]
+    # lazy switches: nothing above (or avoidance off) costs no proximity query
+    above_count = builder.node("GeometryNodeAttributeDomainSize", component="MESH")
+    builder.link(carriers, above_count.inputs[0])
+    any_above = builder.compare("GREATER_THAN", above_count.outputs["Point Count"], 0.5)
+    kept = builder.switch("GEOMETRY", builder.boolean("AND", inputs["Avoid Larger Layers"], any_above), kept, avoided)
     # this layer's avoidance vertices: fresh points (no other attributes) at the kept points, z = 0
     size = builder.node("GeometryNodeAttributeDomainSize", component="POINTCLOUD")
     builder.link(kept, size.inputs[0])

@@ -152,3 +152,41 @@ def test_culled_upper_instances_still_block_and_masked_ones_do_not(bpy_clean):
     free = api.export_scatter_transforms(ground, modifier=grass)
     assert len(api.export_scatter_transforms(ground, modifier=trees)) == 0
     assert len(free) > len(base)
+
+
+def test_saved_ecosystem_evaluates_the_same_without_the_addon(bpy_clean, tmp_path):
+    import os
+    import subprocess
+    import sys
+    import textwrap
+
+    bpy = bpy_clean
+    from corner_tiles.addon import api
+
+    ground = _ground(bpy)
+    for name, spacing, seed, radius in LAYERS:
+        api.add_scatter(ground, _rock(bpy, name), spacing=spacing, seed=seed, radius=radius, name=name)
+    dg = bpy.context.evaluated_depsgraph_get()
+    dg.update()
+    want = sorted((i.object.original.name, round(i.matrix_world.translation.x, 5),
+                   round(i.matrix_world.translation.y, 5))
+                  for i in dg.object_instances if i.is_instance and i.parent and i.parent.original == ground)
+    assert len(want) > 300
+    blend = tmp_path / "eco.blend"
+    bpy.ops.wm.save_as_mainfile(filepath=str(blend))
+    out = tmp_path / "eco.txt"
+    code = textwrap.dedent(f"""
+        import sys, bpy
+        assert 'corner_tiles' not in sys.modules
+        bpy.ops.wm.open_mainfile(filepath={str(blend)!r})
+        dg = bpy.context.evaluated_depsgraph_get()
+        ob = bpy.data.objects['ground']
+        rows = sorted((i.object.original.name, round(i.matrix_world.translation.x, 5),
+                       round(i.matrix_world.translation.y, 5))
+                      for i in dg.object_instances if i.is_instance and i.parent and i.parent.original == ob)
+        open({str(out)!r}, 'w').write(repr(rows))
+    """)
+    env = dict(os.environ, BLENDER_USER_RESOURCES=str(tmp_path / "user"))
+    subprocess.run([sys.executable, "-c", code], check=True, env=env, cwd=str(tmp_path), timeout=120)
+    import ast
+    assert ast.literal_eval(out.read_text()) == want
