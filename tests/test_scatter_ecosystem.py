@@ -190,3 +190,31 @@ def test_saved_ecosystem_evaluates_the_same_without_the_addon(bpy_clean, tmp_pat
     subprocess.run([sys.executable, "-c", code], check=True, env=env, cwd=str(tmp_path), timeout=120)
     import ast
     assert ast.literal_eval(out.read_text()) == want
+
+
+def test_layer_stack_follows_the_spacing_rank(ui):
+    bpy, _addon = ui
+    from corner_tiles.addon import api
+
+    ground = _ground(bpy)
+    small = api.add_scatter(ground, _rock(bpy, "s"), spacing=0.5, seed=1, name="small")
+    big = api.add_scatter(ground, _rock(bpy, "b"), spacing=2.0, seed=2, name="big")
+    assert [m.name for m in ground.modifiers] == ["big", "small"]
+    layers = ground.corner_tiles_scatter.layers
+    assert [la.modifier for la in layers] == ["big", "small"]
+    # a spacing edit in the panel re-ranks the stack and the list
+    next(la for la in layers if la.modifier == "small").spacing = 3.0
+    assert [m.name for m in ground.modifiers] == ["small", "big"]
+    assert [la.modifier for la in layers] == ["small", "big"]
+    assert [m.name for m in api.scatter_layers(ground)] == ["small", "big"]
+    # the per-layer radius setting reaches the modifier
+    la = next(la for la in layers if la.modifier == "big")
+    la.auto_radius = False
+    la.radius = 0.3
+    ids = {it.name: it.identifier for it in big.node_group.interface.items_tree if getattr(it, "in_out", "") == "INPUT"}
+    assert big[ids["Auto Radius"]] == 0 and abs(big[ids["Radius"]] - 0.3) < 1e-6
+    # equal spacings share sites: the second member's Sites inputs name the first's seed
+    next(la for la in layers if la.modifier == "big").spacing = 3.0
+    assert (small[ids["Sites Members"]], big[ids["Sites Members"]]) == (2, 2)
+    assert small[ids["Sites Seed"]] == big[ids["Sites Seed"]] == 1
+    assert sorted((small[ids["Sites Member"]], big[ids["Sites Member"]])) == [0, 1]

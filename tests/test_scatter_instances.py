@@ -61,6 +61,10 @@ def test_flat_plane_matches_the_cli_instance_by_instance(bpy_clean):
     assert np.array_equal(rows["id"], cli["id"])  # exact int64 ids
     assert np.abs(rows["x"] - cli["x"]).max() < 2e-6 and np.abs(rows["y"] - cli["y"]).max() < 2e-6  # float32
     assert np.abs(rows["z"]).max() < 1e-6
+    # the CLI's own rows carry the same model values (rotation about Z; quaternion where it writes one)
+    assert np.abs(rows["rotation"] - cli["rotation"]).max() < 1e-6
+    if "qw" in cli.dtype.names:
+        assert _quat_error(_quat(rows), _quat(cli)) < 1e-6
     want_rot = ins.rotations(rows["id"], 3)
     want_scale = ins.scales(rows["id"], 3, (0.5, 2.0))
     assert np.abs(rows["rotation"] - want_rot).max() < 1e-6
