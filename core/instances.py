@@ -44,8 +44,9 @@ numpy gives.
   point for the id, 29 per stream (0.15-0.3 s per million points for two streams, Blender 5.0).
 * Blender versions: only Math node operations that 4.2 already has (Add, Subtract, Multiply,
   Floor, Wrap, Floored Modulo, Multiply Add), so 4.2, 4.3+ and 5.x build the same tree and give the
-  same integers (unlike ``shader_nodes.compat.stable_id``). ``NodeOps`` notes that ``mod 1024`` of
-  a seed of 2**23 or more uses Floored Modulo: with a power-of-two modulus that is exact anyway.
+  same integers (the scatter's earlier Hash Value / Random Value ids differed between 4.2 and 4.3+).
+  ``NodeOps`` notes that ``mod 1024`` of a seed of 2**23 or more uses Floored Modulo: with a
+  power-of-two modulus that is exact anyway.
 
 Rotation and scale
 ------------------
