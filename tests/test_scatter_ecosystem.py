@@ -4,9 +4,9 @@ core.distribution's rules, tested instance by instance (ids and positions per la
 
 Reference: core.distribution's own steps on the target (``points_in_region`` of each layer over
 the plane, the shared sites of equal spacings split by ``core.instances.picks`` of the first
-member's seed, ``near_any`` against the kept points of every larger layer) and, away from the
-plane's border (where the CLI's unbounded world has points outside the plane that block), the
-CLI's ``Distribution.query`` itself.
+member's seed, ``near_any`` against the kept points of every larger layer) and, over the whole
+plane, the CLI's own ``Distribution(world=footprint).query(footprint)`` (``scatter --world``: in
+Blender nothing exists beyond the target, so the CLI's world is bounded by the same rectangle).
 """
 
 from __future__ import annotations
@@ -66,6 +66,22 @@ def _reference(layers):
     return {objs[k].name: kept[k] for k in range(len(objs))}
 
 
+def footprint(ground):
+    """The world rectangle the scatter uses: the target's XY bounding box as the Bound Box node gives
+    it (float32), half-open ``[x0, x1) x [y0, y1)`` like core.distribution (scatter_nodes step 5)."""
+    from corner_tiles.addon.scatter import world_footprint
+
+    return tuple(float(np.float32(v)) for v in world_footprint(ground))
+
+
+def _cli_world(ground, layers):
+    """``scatter --world <footprint> --region <footprint>``: Distribution(world=footprint).query(footprint)."""
+    from corner_tiles.core.distribution import Distribution, Layer
+
+    fp = footprint(ground)
+    return Distribution([Layer(n, s, seed, r) for n, s, seed, r in layers], world=fp).query(*fp)
+
+
 def _layer_rows(api, ground, mods):
     return {name: api.export_scatter_transforms(ground, modifier=m) for name, m in mods.items()}
 
@@ -75,14 +91,15 @@ def _same(rows, ids, xy, what):
     r = rows[o]
     w = np.argsort(ids)
     assert np.array_equal(r["id"], ids[w]), (what, len(r), len(ids), len(np.setxor1d(r["id"], ids)))
-    assert np.abs(np.c_[r["x"], r["y"]] - xy[w]).max() < 2e-6, what
+    err = np.abs(np.c_[r["x"], r["y"]] - xy[w]).max() if len(r) else 0.0
+    assert err < 2e-6, (what, err)
+    return err
 
 
 def test_three_layers_match_core_distribution_instance_by_instance(bpy_clean):
     bpy = bpy_clean
     from corner_tiles.addon import api
     from corner_tiles.addon.scatter import ecosystem
-    from corner_tiles.core.distribution import Distribution, Layer
 
     ground = _ground(bpy)
     mods = {}
@@ -100,14 +117,12 @@ def test_three_layers_match_core_distribution_instance_by_instance(bpy_clean):
     # the equal pair shares one set of sites: disjoint ids, together the sites minus what trees block
     assert not set(rows["bushes"]["id"]) & set(rows["ferns"]["id"])
 
-    # the CLI itself, away from the border (its world goes on beyond the plane)
-    cli = Distribution([Layer(n, s, seed, r) for n, s, seed, r in cli_layers]).query(-HALF, -HALF, HALF, HALF)
-    inner = HALF - 2.0
+    # the CLI itself over the WHOLE plane: a world bounded by the scatter's footprint (nothing exists
+    # beyond the target in Blender), instance by instance
+    cli = _cli_world(ground, cli_layers)
     for li, (name, *_rest) in enumerate(cli_layers):
         c = cli[cli["layer"] == li]
-        inside = lambda r: (np.abs(r["x"]) < inner) & (np.abs(r["y"]) < inner)  # noqa: E731
-        got, want = rows[name][inside(rows[name])], c[inside(c)]
-        _same(got, want["id"], np.c_[want["x"], want["y"]], f"cli {name}")
+        _same(rows[name], c["id"], np.c_[c["x"], c["y"]], f"cli {name}")
 
     # every kept pair of different-spacing layers keeps the promised distance
     from scipy.spatial import cKDTree
@@ -127,6 +142,34 @@ def test_three_layers_match_core_distribution_instance_by_instance(bpy_clean):
     ref2 = _reference((LAYERS[0], LAYERS[2][:3] + (0.4,), LAYERS[1]))
     for name in mods:
         _same(after[name], *ref2[name], f"edited {name}")
+    cli2 = _cli_world(ground, (LAYERS[0], LAYERS[2][:3] + (0.4,), LAYERS[1]))
+    for li, name in enumerate(("trees", "ferns", "bushes")):
+        c = cli2[cli2["layer"] == li]
+        _same(after[name], c["id"], np.c_[c["x"], c["y"]], f"edited cli {name}")
+
+
+def test_off_grid_plane_equals_the_cli_world_of_its_float32_footprint(bpy_clean):
+    """A plane whose edges are not representable (x0 = -7.3 ...): the scatter's world is the float32
+    bounding box, half-open; ``Distribution(world=that).query(that)`` gives the same instances."""
+    bpy = bpy_clean
+    from corner_tiles.addon import api
+
+    me = bpy.data.meshes.new("odd")
+    x0, y0, x1, y1 = -7.3, -4.1, 11.7, 8.9
+    me.from_pydata([(x0, y0, 0), (x1, y0, 0), (x1, y1, 0), (x0, y1, 0)], [], [(0, 1, 2, 3)])
+    ground = bpy.data.objects.new("odd", me)
+    bpy.context.scene.collection.objects.link(ground)
+    layers = (("trees", 2.5, 7, None), ("bushes", 0.9, 2, 0.3), ("grass", 0.9, 11, None), ("moss", 0.35, 4, None))
+    mods = {n: api.add_scatter(ground, _rock(bpy, n), spacing=s, seed=seed, radius=r, name=n)
+            for n, s, seed, r in layers}
+    fp = footprint(ground)
+    assert fp != (x0, y0, x1, y1) and fp == tuple(float(np.float32(v)) for v in (x0, y0, x1, y1))
+    rows = _layer_rows(api, ground, mods)
+    cli = _cli_world(ground, layers)
+    for li, (name, *_rest) in enumerate(layers):
+        c = cli[cli["layer"] == li]
+        _same(rows[name], c["id"], np.c_[c["x"], c["y"]], f"odd {name}")
+        assert len(c) > 20, name
 
 
 def test_culled_upper_instances_still_block_and_masked_ones_do_not(bpy_clean):

@@ -3,7 +3,7 @@
 
 ::
 
-    python -m core scatter --region X0 Y0 X1 Y1 (--spacing D | --min-distance D) [--seed S]
+    python -m core scatter --region X0 Y0 X1 Y1 [--world X0 Y0 X1 Y1] (--spacing D | --min-distance D) [--seed S]
         | --layer NAME:SPACING[:SEED[:RADIUS]][:slope<=DEG][:alt=LO..HI][:align=F] ... (SPACING may be min=D)
         [--density IMG [--density-extent X0 Y0 X1 Y1]]
         [--terrain IMG --terrain-extent X0 Y0 X1 Y1 --terrain-height LO HI [--terrain-registration area|point]
@@ -51,6 +51,10 @@ def add_parser(subparsers) -> None:
                     "layer, id) of tiled blue-noise "
                     "scatter layers inside [X0,X1) x [Y0,Y1) of an unbounded world. " + SPACING_HELP + ".")
     p.add_argument("--region", type=float, nargs=4, required=True, metavar=("X0", "Y0", "X1", "Y1"))
+    p.add_argument("--world", type=float, nargs=4, metavar=("X0", "Y0", "X1", "Y1"),
+                   help="bound the world to [X0,X1) x [Y0,Y1): points of any layer outside it do not exist, so they "
+                        "neither appear nor block smaller layers (a scene with edges, as Blender's scatter of one "
+                        "target: --world its footprint); default: unbounded")
     p.add_argument("--spacing", type=float, help="spacing (d_max) of a single layer named 'default' (" + SPACING_HELP
                    + ")")
     p.add_argument("--min-distance", type=float, metavar="D",
@@ -184,6 +188,7 @@ def run(args) -> int:
     elif args.prototype:
         raise CornerTilesError("--prototype belongs to --format usd")
     x0, y0, x1, y1 = validate.region(*args.region)
+    world = validate.region(*args.world, name="--world") if args.world else None
     pointtiles = resolve_pointtiles(args.tiles, None) if args.tiles else resolve_pointtiles(None, None, args.method)
     layers = _layers(args, pointtiles)
     density = None
@@ -210,7 +215,7 @@ def run(args) -> int:
         align = float(args.align)
     dist = Distribution(layers, mode=args.mode, pointtiles=pointtiles,
                         density=density, density_rect=extent, scale_range=tuple(args.scale_range),
-                        terrain=terrain, align=align)
+                        terrain=terrain, align=align, world=world)
     if not args.tile_of:  # before the band height, which a huge count makes tiny
         _check_count(args, dist.expected_count(x0, y0, x1, y1))
     region = (x0, y0, x1, y1)

@@ -131,7 +131,8 @@ def job_of(dist, tiles=None, method: str = "fpo", density=None, density_rect=Non
             "layers": [(la.name, la.spacing, int(la.seed), la.radius, la.slope, la.altitude, la.align)
                        for la in dist.layers], "terrain": terrain, "align": dist.align,
             "mode": dist.mode, "scale_range": tuple(dist.scale_range), "tiles": None if tiles is None else str(tiles),
-            "method": method, "density": density, "density_rect": None if density_rect is None else tuple(density_rect)}
+            "method": method, "density": density, "density_rect": None if density_rect is None else tuple(density_rect),
+            "world": dist.world}
 
 
 _DISTRIBUTIONS: dict[str, object] = {}
@@ -151,7 +152,7 @@ def _distribution(job: dict):
             terrain = Terrain(tj["image"], tj["extent"], tj["height_range"], registration=tj["registration"])
         d = Distribution([Layer(*la) for la in job["layers"]], mode=job["mode"], pointtiles=pt,
                          density=job["density"], density_rect=job["density_rect"], scale_range=job["scale_range"],
-                         terrain=terrain, align=job.get("align", 0.0))
+                         terrain=terrain, align=job.get("align", 0.0), world=job.get("world"))
         _DISTRIBUTIONS.clear()
         _DISTRIBUTIONS[job["token"]] = d
     return d
@@ -350,6 +351,8 @@ def _manifest(args, dist, grid, parts, stats, fmt, density_info, describe, threa
                        "--terrain-registration", terrain["registration"]]
     if dist.align:
         equivalent += ["--align", repr(dist.align)]
+    if dist.world is not None:
+        equivalent += ["--world", *(repr(v) for v in dist.world)]
     equivalent += ["--format", fmt]
     return dict(
         head, format=MANIFEST_FORMAT, version=MANIFEST_VERSION, part_format=fmt,

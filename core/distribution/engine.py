@@ -46,6 +46,13 @@ without terrain); a layer's ``slope`` (degrees, inclusive) and ``altitude`` (inc
 its points *before* the avoidance between layers, so a point a limit removes does not block
 smaller layers (it is not there). The limits depend only on the point's own position, so the
 margins above stay exact and any region is still the crop of the world.
+
+Bounded world (``world=(x0, y0, x1, y1)``, optional; default unbounded): points of any layer
+outside the half-open world rectangle ``[x0, x1) x [y0, y1)`` do not exist, so they neither appear
+nor block smaller layers -- a scene with edges, what Blender's scatter of one target is (nothing
+exists beyond the target's footprint). Each layer's query rectangle grown by its margin is
+intersected with the world (a margin beyond the world is simply empty), so any sub-rectangle is
+still exactly the crop of the whole world and parts, bands and columns concatenate as before.
 """
 
 from __future__ import annotations
@@ -343,11 +350,14 @@ class Distribution:
     :func:`core.points.region.points_in_region`. ``scale_range``: (min, max) of the per-instance scale.
     ``terrain``: a :class:`core.terrain.Terrain` (z, the layers' slope/altitude limits and alignment)
     or None; ``align``: the alignment factor of layers that do not give their own (0: upright).
+    ``world``: None (unbounded) or the half-open rectangle ``(x0, y0, x1, y1)`` outside which no point
+    of any layer exists (module docstring, bounded world).
     """
 
     def __init__(self, layers: Sequence[Layer], *, mode: str = "deterministic", pointtiles=None,
                  colors: int | None = None, density=None, density_rect=None,
-                 scale_range: tuple[float, float] = (0.8, 1.2), terrain=None, align: float = 0.0) -> None:
+                 scale_range: tuple[float, float] = (0.8, 1.2), terrain=None, align: float = 0.0,
+                 world=None) -> None:
         layers = [check_layer(la) for la in layers]
         if not layers:
             raise CornerTilesError("at least one layer is needed")
@@ -374,6 +384,12 @@ class Distribution:
                 raise CornerTilesError("slope, altitude and alignment need a terrain (--terrain IMG): "
                                        + (f"layer {needs[0]!r} sets them" if needs else "--align is given"))
         self._dens = self._density_fn(density, density_rect)
+        if world is not None:
+            world = tuple(world)
+            if len(world) != 4:
+                raise CornerTilesError(f"the world rectangle needs X0 Y0 X1 Y1, not {world!r}")
+            world = validate.region(*world, name="--world")
+        self.world = world
         # processing order: larger spacing first, then the given order
         self.order = sorted(range(len(layers)), key=lambda k: (-layers[k].spacing, k))
         # layers of equal spacing share one set of sites (module docstring): members in given order
@@ -445,9 +461,12 @@ class Distribution:
             m = max(self.margins[g] for g in group)
             head = group[0]
             if head not in sites:  # one region query per set of sites (a group of equal spacings)
-                pts, ids = points_in_region(self.pointtiles, x0 - m, y0 - m, x1 + m, y1 + m, la.spacing,
-                                            self.layers[head].seed, self.mode, self._dens, return_ids=True,
-                                            max_points=None)
+                q = self._clip(x0 - m, y0 - m, x1 + m, y1 + m)
+                if q is None:  # entirely outside a bounded world: nothing exists there
+                    pts, ids = np.empty((0, 2)), np.empty(0, np.int64)
+                else:
+                    pts, ids = points_in_region(self.pointtiles, *q, la.spacing, self.layers[head].seed,
+                                                self.mode, self._dens, return_ids=True, max_points=None)
                 species = (None if len(group) == 1 else
                            instances.hashes_table(ids, self.layers[head].seed, (SPECIES_STREAM,))[0])
                 sites[head] = (pts[:, :2], ids, species)
@@ -475,6 +494,14 @@ class Distribution:
                 xy, ids = xy[inside], ids[inside]
             parts.append(self.rows(li, xy, ids))
         return np.concatenate(parts) if parts else np.empty(0, DTYPE)
+
+    def _clip(self, x0: float, y0: float, x1: float, y1: float):
+        """The rectangle intersected with the world (itself when unbounded; None when empty)."""
+        if self.world is None:
+            return x0, y0, x1, y1
+        wx0, wy0, wx1, wy1 = self.world
+        x0, y0, x1, y1 = max(x0, wx0), max(y0, wy0), min(x1, wx1), min(y1, wy1)
+        return (x0, y0, x1, y1) if x1 > x0 and y1 > y0 else None
 
     def rows(self, li: int, xy: np.ndarray, ids: np.ndarray) -> np.ndarray:
         """:data:`DTYPE` rows of layer ``li`` for points ``xy`` (n, 2) with ``ids``: the instance model

@@ -97,7 +97,7 @@ def describe(dist, grid, part=None, *, density=None, point_set=None, terrain=Non
                       "seen from above, in [0, 2 pi); orientation (qw, qx, qy, qz) a unit quaternion, w >= 0, "
                       "Blender's order: the rotation about +z, tilted towards the terrain normal by the layer's align",
         "order": ORDER,
-    }
+    } | ({} if getattr(dist, "world", None) is None else {"world": list(dist.world)})
 
 
 INSTANCE_MODEL = ("core.instances (docs/architecture.md, Instance model): rotation = 2 pi u and scale = "
