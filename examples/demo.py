@@ -48,6 +48,10 @@ if str(ROOT) not in sys.path:
 
 from examples.script_common import alias_repo_package  # noqa: E402
 
+# the checkout as the package corner_tiles, with core the same modules as corner_tiles.core: before
+# any core import (the CPU steps use core, the Blender step corner_tiles.shader_nodes)
+alias_repo_package()
+
 TINT = np.array([1.0, 0.9, 0.76])  # warm sand: the bundled textures are gray
 PANEL_GAP = 8  # px of white between side-by-side panels
 # sizes of the full demo and of --quick (tests read these). colors / tile_size None: the builder's
@@ -160,7 +164,6 @@ def blender_scene(out: Path, tileset_dir: Path, res: tuple[int, int], samples: i
     os.environ.setdefault("BLENDER_USER_RESOURCES", str(out / ".blender_user"))
     import bpy
 
-    alias_repo_package()
     from corner_tiles.shader_nodes import build_tiling_group
 
     bpy.ops.wm.read_factory_settings(use_empty=True)

@@ -13,10 +13,18 @@ pytestmark = [pytest.mark.blender, pytest.mark.slow]
 
 @pytest.fixture(scope="module")
 def demo_out(tmp_path_factory, bpy_module):
+    """Run as `make demo` runs it: ``python -m examples.demo`` in a fresh process from the checkout
+    (an in-process call would reuse this session's imports and miss start-up faults)."""
+    import subprocess
+    import sys
+
     from examples import demo
 
+    root = Path(__file__).resolve().parents[1]
     out = tmp_path_factory.mktemp("demo_out")
-    assert demo.main(["--quick", "--out", str(out)]) == 0
+    r = subprocess.run([sys.executable, "-m", "examples.demo", "--quick", "--out", str(out)], cwd=root,
+                       capture_output=True, text=True, timeout=1200)
+    assert r.returncode == 0, r.stderr[-3000:]
     yield out, demo.SIZES["quick"], demo.PANEL_GAP
     bpy_module.ops.wm.read_factory_settings(use_empty=True)
 
