@@ -11,8 +11,7 @@ Public API::
 See docs/texture.md for the method, the format and the sampling convention.
 """
 
-import importlib
-import importlib.util
+from .._lazy import lazy_exports
 
 #: public name -> the module that defines it; imported on first use (PEP 562), so that importing a
 #: light module of this package (the CLI's argument parser, the tile-set reader) does not load the
@@ -23,16 +22,4 @@ _LAZY = {"Example": "build", "build_tileset": "build", "load_example": "build",
 
 __all__ = sorted(_LAZY)
 
-
-def __getattr__(name):
-    if name in _LAZY:
-        value = getattr(importlib.import_module(f".{_LAZY[name]}", __name__), name)
-        globals()[name] = value
-        return value
-    if importlib.util.find_spec(f"{__name__}.{name}") is not None:  # a submodule, as attribute
-        return importlib.import_module(f".{name}", __name__)
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-
-
-def __dir__():
-    return sorted(set(globals()) | set(_LAZY))
+__getattr__, __dir__ = lazy_exports(__name__, globals(), _LAZY)
