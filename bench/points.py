@@ -96,14 +96,17 @@ def _child(argv):
     if method == "fpo":
         from core.points.fpo import fpo
 
+        c0 = time.process_time()
         pts, info = fpo(pts0, seed=int(seed))
     else:
         from core.points.ccvt import ccvt
 
+        c0 = time.process_time()
         pts, info = ccvt(pts0, seed=int(seed), points_per_site=int(argv[5]))
+    c1 = time.process_time()
     np.savetxt(out, pts, fmt="%.17g")
-    print(f"iterations {info['iterations']} stopped {info['stopped']} kernel {info.get('kernel')}",
-          file=sys.stderr)
+    print(f"iterations {info['iterations']} stopped {info['stopped']} kernel {info.get('kernel')} "
+          f"optimiser_cpu {c1 - c0:.4f}", file=sys.stderr)
 
 
 GNU_TIME = "/usr/bin/time"  # reports the peak RSS of the measured process itself (see _process)
@@ -138,6 +141,11 @@ def _process(cmd, stdout_path, env=None):
 def _iterations(text):
     m = re.search(r"iterations\s+(\d+)", text)
     return int(m.group(1)) if m else None
+
+
+def _optimiser_cpu(text):
+    m = re.search(r"optimiser_cpu\s+([0-9.]+)", text)
+    return float(m.group(1)) if m else None
 
 
 def _kernel(text):
@@ -175,6 +183,7 @@ def side_by_side(method, template, n, seeds, pairs, pps=None, env=None):
     from core.points.measures import measure
 
     ref_cpu, our_cpu, ratios, ref_mem, our_mem, ref_it, our_it, ref_q, our_q = ([] for _ in range(9))
+    opt_ratios, our_opt = [], []
     kernels = set()
     with tempfile.TemporaryDirectory() as tmp:
         k = 0
@@ -199,6 +208,9 @@ def side_by_side(method, template, n, seeds, pairs, pps=None, env=None):
                 ref_cpu.append(rc)
                 our_cpu.append(oc)
                 ratios.append(oc / rc)
+                if _optimiser_cpu(otext) is not None:
+                    our_opt.append(_optimiser_cpu(otext))
+                    opt_ratios.append(our_opt[-1] / rc)
                 ref_mem.append(rm)
                 our_mem.append(om)
                 if rep == 0:  # quality and iterations do not depend on the repetition
@@ -222,13 +234,38 @@ def side_by_side(method, template, n, seeds, pairs, pps=None, env=None):
 
     what = f"{method.upper()} {n}" + (f", {pps} samples per site" if pps else "")
     lo, hi = min(ratios), max(ratios)
+    opt = (f"{med(our_opt):.2f} s, {med(opt_ratios):.2f}x ({min(opt_ratios):.2f}–{max(opt_ratios):.2f})"
+           if opt_ratios else "–")
     return [
-        f"| {what} | reference | {med(ref_cpu):.2f} s | – | {med(ref_mem):.0f} MiB | {its(ref_it)} | "
+        f"| {what} | reference | {med(ref_cpu):.2f} s | – | – | {med(ref_mem):.0f} MiB | {its(ref_it)} | "
         f"{q(ref_q, 'delta_min')} | {q(ref_q, 'delta_avg')} |",
         f"| {what} | this project" + (f" (kernel {', '.join(sorted(kernels))})" if method == "fpo" else "")
-        + f" | {med(our_cpu):.2f} s | {med(ratios):.1f}x ({lo:.1f}–{hi:.1f}) | "
+        + f" | {med(our_cpu):.2f} s | {med(ratios):.1f}x ({lo:.1f}–{hi:.1f}) | {opt} | "
         f"{med(our_mem):.0f} MiB | {its(our_it)} | {q(our_q, 'delta_min')} | {q(our_q, 'delta_avg')} |",
     ]
+
+
+def iteration_rows(template, n, seeds, env=None):
+    """FPO iterations to the target over more seeds than the timed pairs (one process each side,
+    same initial points): a row of medians and ranges, and the per-seed lists."""
+    ref_it, our_it = [], []
+    with tempfile.TemporaryDirectory() as tmp:
+        for seed in seeds:
+            init = os.path.join(tmp, "init.txt")
+            np.savetxt(init, np.random.default_rng(seed).random((n, 2)), fmt="%.17g")
+            ref_cmd = [a.format(n=n, seed=seed, init=init, pps=None) for a in shlex.split(template)]
+            our_cmd = [sys.executable, str(Path(__file__).resolve()), "--child", "fpo", str(n), str(seed),
+                       init, os.path.join(tmp, "ours.txt")]
+            ref_it.append(_iterations(_process(ref_cmd, os.path.join(tmp, "r.txt"))[3]))
+            our_it.append(_iterations(_process(our_cmd, os.path.join(tmp, "o.txt"), env)[3]))
+
+    def summary(v):
+        v = [x for x in v if x is not None]
+        return (f"{statistics.median(v):g} (mean {statistics.mean(v):.1f}, {min(v)}–{max(v)})"
+                if v else "?")
+
+    return [f"| FPO {n}, seeds {seeds[0]}–{seeds[-1]} | {summary(ref_it)} | {summary(our_it)} | "
+            f"{', '.join(map(str, ref_it))} | {', '.join(map(str, our_it))} |"]
 
 
 def startup_rows(env=None, reps=5):
@@ -256,6 +293,9 @@ def main(argv=None):
     ap.add_argument("--quick", action="store_true", help="n = 1024 only, one seed per engine")
     ap.add_argument("--reference-fpo", metavar="'PATH ARGS'",
                     help="command of a reference FPO you built ({n} {seed} {init}); points on stdout")
+    ap.add_argument("--iteration-seeds", type=int, default=10, metavar="K",
+                    help="with --reference-fpo: also count FPO iterations on seeds 1..K, both sides "
+                         "(0: skip; default 10)")
     ap.add_argument("--reference-ccvt", metavar="'PATH ARGS'",
                     help="command of a reference CCVT you built ({n} {seed} {init} {pps}); points on stdout")
     ap.add_argument("--pairs", type=int, default=1,
@@ -281,16 +321,16 @@ def main(argv=None):
                         wall, cpu, mem, torus=False, prefix=False))
         # load (or compile) the kernels before timing: 300 points, so that kernel="auto" takes them
         fpo(np.random.default_rng(0).random((300, 2)), max_iterations=1)
-        for engine, seeds, kernel in (("dynamic", (0, 1, 2), "auto"), ("dynamic", (0,), "numpy"),
-                                      ("knn", (0,), "auto")):
+        for engine, seeds, kernel, schedule in (
+                ("dynamic", (0, 1, 2), "auto", "auto"), ("dynamic", (0,), "auto", "batched"),
+                ("dynamic", (0,), "numpy", "auto"), ("knn", (0,), "auto", "auto")):
             for seed in seeds if not quick else seeds[:1]:
                 init = np.random.default_rng(1000 * n + seed).random((n, 2))
-                (res, wall, cpu, mem) = run(
-                    lambda: fpo(init, seed=seed, engine=engine, kernel=kernel),
-                    lambda: fpo(init, seed=seed, engine=engine, kernel=kernel, max_iterations=3))
+                kw = dict(seed=seed, engine=engine, kernel=kernel, schedule=schedule)
+                (res, wall, cpu, mem) = run(lambda: fpo(init, **kw), lambda: fpo(init, max_iterations=3, **kw))
                 pts, info = res
-                label = (f"locally updated Delaunay (default), kernel {info['kernel']}" if engine == "dynamic"
-                         else "kNN engine (the plane's engine)")
+                label = (f"locally updated Delaunay (default), kernel {info['kernel']}, {info['schedule']}"
+                         if engine == "dynamic" else "kNN engine (the plane's engine)")
                 rows.append(row(f"FPO (ours, {label}), seed {seed}", n, pts, wall, cpu, mem,
                                 f"{info['iterations']} ({info['stopped']})"))
         for pps in ((256, 512) if n > 1024 or quick else (256, 512, 1024)):
@@ -349,9 +389,24 @@ def main(argv=None):
             "`bench/points.py --child`, the optimiser alone with its defaults), median over the pairs; "
             "ratio = median of the per-pair ratios (range in brackets); memory = median peak resident "
             "set (a Python process with numpy and scipy starts at about 70 MiB); iterations per seed "
-            "1, 2, 3; δX, δ̄X: range over the seeds, both measured by core.points.measures.\n\n"
-            "| case | side | CPU (median) | project / reference | peak RSS | iterations | δX | δ̄X |\n"
-            "|---|---|---|---|---|---|---|---|\n" + "\n".join(side) + "\n")
+            "1, 2, 3; δX, δ̄X: range over the seeds, both measured by core.points.measures. Optimiser "
+            "alone: CPU of the optimiser call inside the project's process (`time.process_time`, "
+            "start-up, imports, kernel cache load and file input/output left out), median, and its "
+            "per-pair ratio to the reference's whole process (whose start-up is about a millisecond).\n\n"
+            "| case | side | CPU (median) | project / reference | optimiser alone / reference | peak RSS "
+            "| iterations | δX | δ̄X |\n"
+            "|---|---|---|---|---|---|---|---|---|\n" + "\n".join(side) + "\n")
+        if args.reference_fpo and args.iteration_seeds:
+            seeds = tuple(range(1, args.iteration_seeds + 1))
+            its = []
+            for n in ((1024,) if quick else (1024, 4096)):
+                its += iteration_rows(args.reference_fpo, n, seeds, env)
+            body += (
+                "\nFPO iterations to the target δX 0.925 over more seeds (one process per side and "
+                "seed, same initial points; the counts scatter widely with the seed, so three seeds "
+                "cannot rank the two): median (mean, range).\n\n"
+                "| case | reference | this project | reference per seed | this project per seed |\n"
+                "|---|---|---|---|---|\n" + "\n".join(its) + "\n")
     body += (
         "\n### CLI start-up\n\nCPU time (user + system) of the whole `python -m core ...` process, median "
         "of 5 (range):\n\n| request | CPU |\n|---|---|\n" + "\n".join(startup_rows(env)) + "\n\n"

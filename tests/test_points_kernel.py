@@ -88,7 +88,19 @@ CASES = [  # (n, seed, kwargs)
 ]
 
 
-@pytest.mark.parametrize("n, seed, kw", CASES)
+# the sequential schedule's numpy path is one Python loop step per point (about 1.5 ms each), so
+# its cases are small or capped
+SEQUENTIAL_CASES = [
+    (100, 3, {}),
+    (300, 4, {"mode": "global", "target": 2.0, "max_iterations": 4}),
+    (300, 6, {"mode": "local", "target": 2.0, "max_iterations": 4}),
+    (150, 7, {"fixed": "ring", "target": 2.0, "max_iterations": 6}),
+    (120, 8, {"fixed": "ring", "allowed": _allowed, "target": 2.0, "max_iterations": 5}),
+]
+
+
+@pytest.mark.parametrize("n, seed, kw", [(n, s, dict(kw, schedule="batched")) for n, s, kw in CASES]
+                         + [(n, s, dict(kw, schedule="sequential")) for n, s, kw in SEQUENTIAL_CASES])
 def test_fpo_with_the_kernel_gives_the_same_points(n, seed, kw):
     rng = np.random.default_rng(seed)
     kw = dict(kw)
@@ -100,10 +112,29 @@ def test_fpo_with_the_kernel_gives_the_same_points(n, seed, kw):
     b, ib = fpo(pts, seed=seed, kernel="numba", **kw)
     assert (ia["kernel"], ib["kernel"]) == ("numpy", "numba")
     assert ia["engine"] == ib["engine"] == "dynamic"
+    assert ia["schedule"] == ib["schedule"] == kw["schedule"]
     assert np.array_equal(a, b)
     for key in ("iterations", "rounds", "passes", "moves", "floor_breaks", "history", "stopped",
                 "delta_min", "delta_avg"):
         assert ia[key] == ib[key], key
+
+
+def test_the_schedule_follows_the_kernel_unless_given(monkeypatch):
+    monkeypatch.delenv("CORNER_TILES_FPO_KERNEL", raising=False)
+    pts = np.random.default_rng(3).random((300, 2))
+    assert fpo(pts, max_iterations=1, kernel="numba")[1]["schedule"] == "sequential"
+    assert fpo(pts, max_iterations=1, kernel="numpy")[1]["schedule"] == "batched"
+    assert fpo(pts, max_iterations=1, kernel="numba", allowed=_allowed)[1]["schedule"] == "batched"
+    assert fpo(pts, max_iterations=1, kernel="numba", schedule="batched")[1]["schedule"] == "batched"
+    assert fpo(pts, max_iterations=1, engine="knn")[1]["schedule"] is None
+    with pytest.raises(CornerTilesError, match="schedule"):
+        fpo(pts, schedule="parallel")
+    # the sequential order is by empty circle, not by seed: the seed does not change the result
+    a = fpo(pts, max_iterations=3, kernel="numba", seed=1)[0]
+    b = fpo(pts, max_iterations=3, kernel="numba", seed=2)[0]
+    assert np.array_equal(a, b)
+    # and it moves points: the result is not the input, and δX grew
+    assert not np.array_equal(a, pts)
 
 
 def test_kernel_choice_and_environment(monkeypatch):

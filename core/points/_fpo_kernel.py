@@ -17,7 +17,7 @@ import math
 
 import numpy as np
 
-from ._torus_kernel import _mod1, _wrap, insert, kernel, locate
+from ._torus_kernel import _mod1, _wrap, insert_with, kernel, locate, remove_with
 
 
 @kernel
@@ -25,6 +25,18 @@ def _largest(R, skip, k):
     """Up to ``k`` triangle ids with the largest positive ``R`` (``skip``-marked ones left out),
     largest first, equal radii by ascending id."""
     M = len(R)
+    if k == 1:  # the largest positive unskipped radius, the lowest id among equal ones
+        bt = -1
+        best = 0.0
+        for t in range(M):
+            if not skip[t] and R[t] > best:
+                best = R[t]
+                bt = t
+        if bt < 0:
+            return np.zeros(0, dtype=np.intp)
+        out1 = np.empty(1, dtype=np.intp)
+        out1[0] = bt
+        return out1
     vals = np.empty(M)
     for t in range(M):
         vals[t] = -1.0 if skip[t] else R[t]
@@ -63,17 +75,27 @@ def reinsert(P, T, N, C, R, VT, free, pending, old, own, near, t0, use_global, f
     """``_reinsert`` of fpo.py: returns (moved, passes, floor_breaks, free slots used, status:
     0 fine, 1 out of free slots, 2 a point could not be re-inserted, 3 location failed,
     4 not all re-inserted in 64 passes)."""
+    M = T.shape[0]
+    moved, passes, breaks, used, status, _ = reinsert_with(
+        P, T, N, C, R, VT, free, pending, old, own, near, t0, use_global, floor, gain_eps, n,
+        np.zeros(M, dtype=np.bool_), np.full((3, M), -1, dtype=np.int64), 0)
+    return moved, passes, breaks, used, status
+
+
+@kernel
+def reinsert_with(P, T, N, C, R, VT, free, pending, old, own, near, t0, use_global, floor, gain_eps, n,
+                  skip, marks, base):
+    """:func:`reinsert` with its scratch arrays given (``skip`` all False, left so; ``marks`` and
+    ``base`` as :func:`insert_with`'s); also returns the next ``base``."""
     moved = 0
     passes = 0
     breaks = 0
     used = 0
     strict = True
-    M = T.shape[0]
-    skip = np.zeros(M, dtype=np.bool_)
     for npass in range(64):
         k = len(pending)
         if k == 0:
-            return moved, passes, breaks, used, 0
+            return moved, passes, breaks, used, 0, base
         passes += 1
         if npass:
             hint = np.empty(k, dtype=np.intp)
@@ -81,7 +103,7 @@ def reinsert(P, T, N, C, R, VT, free, pending, old, own, near, t0, use_global, f
                 hint[i] = VT[near[i]]
             t0, ok = locate(P, T, N, old, hint, n)
             if not ok:
-                return moved, passes, breaks, used, 3
+                return moved, passes, breaks, used, 3, base
         ring = np.empty((k, 13), dtype=np.intp)
         for i in range(k):
             t = t0[i]
@@ -144,11 +166,12 @@ def reinsert(P, T, N, C, R, VT, free, pending, old, own, near, t0, use_global, f
         for i in range(k):
             xo[i, 0] = _mod1(xy[order[i], 0])
             xo[i, 1] = _mod1(xy[order[i], 1])
-        acc_o, f, status = insert(P, T, N, C, R, VT, free[used:], xo, seed[order], pending[order], False,
-                                  floor * (1.0 - 1e-9) if strict else 0.0, n)
+        acc_o, f, status = insert_with(P, T, N, C, R, VT, free[used:], xo, seed[order], pending[order],
+                                       False, floor * (1.0 - 1e-9) if strict else 0.0, n, marks, base)
+        base += k
         used += f
         if status:
-            return moved, passes, breaks, used, 1
+            return moved, passes, breaks, used, 1, base
         acc = np.zeros(k, dtype=np.bool_)
         nacc = 0
         for i in range(k):
@@ -157,7 +180,7 @@ def reinsert(P, T, N, C, R, VT, free, pending, old, own, near, t0, use_global, f
                 nacc += 1
         if nacc == 0:
             if not strict:
-                return moved, passes, breaks, used, 2
+                return moved, passes, breaks, used, 2, base
             strict = False
             breaks += 1
             continue
@@ -168,5 +191,45 @@ def reinsert(P, T, N, C, R, VT, free, pending, old, own, near, t0, use_global, f
         keep = ~acc
         pending, old, own, near, t0 = pending[keep], old[keep], own[keep], near[keep], t0[keep]
     if len(pending) == 0:
-        return moved, passes, breaks, used, 0
-    return moved, passes, breaks, used, 4
+        return moved, passes, breaks, used, 0, base
+    return moved, passes, breaks, used, 4, base
+
+
+@kernel
+def sequential(P, T, N, C, R, VT, free, order, use_global, floor, gain_eps, n):
+    """``_sequential_iteration`` of fpo.py: every vertex of ``order`` in turn is removed (``remove``
+    of a batch of one) and re-inserted (``reinsert`` of a batch of one). Returns (moved, passes,
+    floor_breaks, free slots left, status as ``reinsert``'s)."""
+    # the free slots as a queue: removal appends its two spare slots, insertion takes from the front
+    buf = np.empty(len(free) + 2 * len(order), dtype=np.intp)
+    buf[:len(free)] = free
+    head, tail = 0, len(free)
+    S = np.empty(1, dtype=np.intp)
+    old = np.empty((1, 2))
+    M = T.shape[0]
+    rowof = np.full(n, -1, dtype=np.intp)
+    skip = np.zeros(M, dtype=np.bool_)
+    marks = np.full((3, M), -1, dtype=np.int64)
+    base = 0
+    moved = 0
+    passes = 0
+    breaks = 0
+    for i in range(len(order)):
+        S[0] = order[i]
+        removed, own, near, cell, spare = remove_with(P, T, N, C, R, VT, S, n, rowof)
+        for q in range(len(spare)):
+            buf[tail] = spare[q]
+            tail += 1
+        if len(removed) == 0:
+            continue
+        old[0, 0], old[0, 1] = P[removed[0], 0], P[removed[0], 1]
+        m, p, b, used, status, base = reinsert_with(P, T, N, C, R, VT, buf[head:tail], removed, old, own,
+                                                    near, cell, use_global, floor, gain_eps, n, skip,
+                                                    marks, base)
+        head += used
+        moved += m
+        passes += p
+        breaks += b
+        if status:
+            return moved, passes, breaks, buf[head:tail].copy(), status
+    return moved, passes, breaks, buf[head:tail].copy(), 0

@@ -361,6 +361,13 @@ def locate(P, T, N, xy, hint, n):
 @kernel
 def remove(P, T, N, C, R, VT, S, n):
     """TorusTriangulation.remove: returns (removed, own, near, cell, spare)."""
+    return remove_with(P, T, N, C, R, VT, S, n, np.full(n, -1, dtype=np.intp))
+
+
+@kernel
+def remove_with(P, T, N, C, R, VT, S, n, rowof):
+    """:func:`remove` with its (n,) scratch array ``rowof`` given (all -1; left all -1), so that a
+    caller removing one vertex at a time does not allocate and fill it for every vertex."""
     B = len(S)
     deg = np.zeros(B, dtype=np.intp)
     for r in range(B):
@@ -478,7 +485,6 @@ def remove(P, T, N, C, R, VT, S, n):
     # outer triangles are the star of another removed vertex (hops=1 batches)
     bslot = np.zeros((B, D), dtype=np.intp)
     other = np.full((B, D), -1, dtype=np.intp)
-    rowof = np.full(n, -1, dtype=np.intp)
     nok = 0
     for r in range(B):
         if ok[r]:
@@ -586,6 +592,8 @@ def remove(P, T, N, C, R, VT, S, n):
             VT[T[sl, 2]] = sl
     for m in range(nok):
         VT[removed[m]] = -1
+    for r in range(B):
+        rowof[S[r]] = -1
     return removed, own_out, near, cell_out, spare
 
 
@@ -593,12 +601,19 @@ def remove(P, T, N, C, R, VT, S, n):
 def insert(P, T, N, C, R, VT, free, xy, seed, vid, fill, min_dist, n):
     """TorusTriangulation.insert (``xy`` already wrapped): returns (accepted mask, free slots used,
     status: 0 fine, 1 out of free slots)."""
-    k = len(xy)
     M = T.shape[0]
+    marks = np.full((3, M), -1, dtype=np.int64)
+    return insert_with(P, T, N, C, R, VT, free, xy, seed, vid, fill, min_dist, n, marks, 0)
+
+
+@kernel
+def insert_with(P, T, N, C, R, VT, free, xy, seed, vid, fill, min_dist, n, marks, base):
+    """:func:`insert` with its scratch marks given: ``marks`` (3, M) int64, every entry below
+    ``base``; candidate j stamps ``base + j``, so a caller inserting again passes ``base`` raised
+    by at least ``len(xy)`` and never resets them."""
+    k = len(xy)
     acc = np.zeros(k, dtype=np.bool_)
-    markcav = np.zeros(M, dtype=np.bool_)
-    markfoot = np.zeros(M, dtype=np.bool_)
-    stamp = np.full(M, -1, dtype=np.int64)
+    markcav, markfoot, stamp = marks[0], marks[1], marks[2]
     cav = np.empty(64, dtype=np.intp)
     md2 = min_dist * min_dist
     fptr = 0
@@ -608,10 +623,10 @@ def insert(P, T, N, C, R, VT, free, xy, seed, vid, fill, min_dist, n):
             break
         x, y = xy[j, 0], xy[j, 1]
         s = seed[j]
-        if markfoot[s]:
+        if markfoot[s] == base:
             continue
         cav[0] = s
-        stamp[s] = j
+        stamp[s] = base + j
         nc = 1
         i = 0
         conflict = False
@@ -620,12 +635,12 @@ def insert(P, T, N, C, R, VT, free, xy, seed, vid, fill, min_dist, n):
             i += 1
             for e in range(3):
                 o = N[t, e]
-                if stamp[o] == j:
+                if stamp[o] == base + j:
                     continue
                 dx = _wrap(x - C[o, 0])
                 dy = _wrap(y - C[o, 1])
                 if dx * dx + dy * dy < R[o] * R[o] * (1.0 - 1e-12):
-                    if markfoot[o]:
+                    if markfoot[o] == base:
                         conflict = True
                         break
                     if nc == len(cav):
@@ -634,8 +649,8 @@ def insert(P, T, N, C, R, VT, free, xy, seed, vid, fill, min_dist, n):
                         cav = grown
                     cav[nc] = o
                     nc += 1
-                    stamp[o] = j
-                elif markcav[o]:
+                    stamp[o] = base + j
+                elif markcav[o] == base:
                     conflict = True
                     break
         if conflict:
@@ -648,7 +663,7 @@ def insert(P, T, N, C, R, VT, free, xy, seed, vid, fill, min_dist, n):
             t = cs[ci]
             for e in range(3):
                 o = N[t, e]
-                if stamp[o] == j:
+                if stamp[o] == base + j:
                     continue
                 nb += 1
                 a = T[t, (e + 1) % 3]
@@ -686,13 +701,13 @@ def insert(P, T, N, C, R, VT, free, xy, seed, vid, fill, min_dist, n):
         q = 0
         for ci in range(nc):
             t = cs[ci]
-            markcav[t] = True
-            markfoot[t] = True
+            markcav[t] = base
+            markfoot[t] = base
             for e in range(3):
                 o = N[t, e]
-                if stamp[o] == j:
+                if stamp[o] == base + j:
                     continue
-                markfoot[o] = True
+                markfoot[o] = base
                 ba[q] = T[t, (e + 1) % 3]
                 bb[q] = T[t, (e + 2) % 3]
                 bo[q] = o

@@ -9,8 +9,11 @@ therefore never decreases. One "iteration" takes every movable point once, in a 
 Two engines:
 
 - **dynamic** (default on the torus): one toroidal Delaunay triangulation
-  (:class:`core.points.torus_dt.TorusTriangulation`), updated locally and never rebuilt. Points are
-  taken in batches ("rounds") of the iteration's order: a batch is a set of points no two of which
+  (:class:`core.points.torus_dt.TorusTriangulation`), updated locally and never rebuilt. Two
+  schedules (``schedule``). *Sequential* (the default with the compiled kernel): the reference
+  algorithm's loop, one point at a time, each iteration in decreasing order of the points' empty
+  circles; the whole iteration is one compiled call. *Batched* (the default for numpy, where a
+  Python step per point would cost about 1.5 ms): points are taken in batches ("rounds") of the iteration's order: a batch is a set of points no two of which
   are within two Delaunay edges of each other (so their holes neither overlap nor touch), removed
   together (each hole re-triangulated on its own) and re-inserted together by Bowyer–Watson. Each
   removed point goes to the largest empty circle around its old place (the triangles within two
@@ -133,7 +136,7 @@ def fpo(points, *, fixed=None, allowed=None, torus: bool = True, target: float =
         max_iterations: int | None = None, seed: int = 0, progress=None, d_max: float | None = None,
         mode: str = "hybrid", batch: float | None = None,
         hybrid_switch: float = 0.93, patience: int = 10, engine: str = "auto", neighbours: int = 6,
-        worst_fraction: float = 0.02, kernel: str = "auto"):
+        worst_fraction: float = 0.02, kernel: str = "auto", schedule: str = "auto"):
     """Farthest-point optimisation of ``points`` (batched, see the module docstring).
 
     Parameters
@@ -157,7 +160,8 @@ def fpo(points, *, fixed=None, allowed=None, torus: bool = True, target: float =
         no bound; the target (or ``patience``) ends the run. A bound that ends it first gives
         ``stopped == "max_iterations"``.
     seed : int
-        Seed of the random order; the result is deterministic for a given seed.
+        Seed of the random order of the batched schedule and the kNN engine; the result is
+        deterministic for a given seed (the sequential schedule's order comes from the points).
     progress : callable ``(fraction) -> None``, optional
         Called after every iteration with the fraction done (of ``max_iterations``; without a bound,
         δX / ``target``), and with 1.0 at the end.
@@ -187,6 +191,16 @@ def fpo(points, *, fixed=None, allowed=None, torus: bool = True, target: float =
         "auto": numba when it can be imported and the set has at least ``AUTO_KERNEL_MIN_POINTS``
         (256) points, else numpy; the environment variable ``CORNER_TILES_FPO_KERNEL=numpy|numba``
         overrides "auto". Ignored by the kNN engine.
+    schedule : "auto" | "sequential" | "batched"
+        How the dynamic engine takes the points of an iteration. "sequential": one at a time (the
+        reference algorithm's loop), every iteration in decreasing order of the points' empty
+        circles (ties by index; measured to need fewer iterations than a random order, and it does
+        not depend on ``seed``): remove the point, re-insert it at the largest empty circle (global
+        phase: of the whole set; local phase: around its old place) or where it was. "batched": in
+        rounds of points at least three edges apart (module docstring), which numpy needs to run
+        fast. "auto": sequential when the compiled kernel runs
+        and no ``allowed`` region is given, else batched. Both kernels give bit-identical points for
+        the same schedule; ``info["schedule"]`` says which ran. Ignored by the kNN engine.
     neighbours : int
         k of the kNN engine (candidate circles from all triples of the k nearest neighbours).
     worst_fraction : float
@@ -202,16 +216,19 @@ def fpo(points, *, fixed=None, allowed=None, torus: bool = True, target: float =
         (per iteration ``(delta_min, delta_avg)``), ``floor_breaks`` (dynamic engine: insertion
         passes that had to place a point closer than the iteration's mindist; 0 in practice),
         ``stopped`` ("target", "converged", "max_iterations",
-        "nothing to move"), ``kernel`` ("numba" or "numpy"; None for the kNN engine) and ``seconds``.
+        "nothing to move"), ``kernel`` ("numba" or "numpy"; None for the kNN engine), ``schedule``
+        ("sequential" or "batched"; None for the kNN engine) and ``seconds``.
     """
     t0 = time.perf_counter()
     mov, fix, dm, allow, rng = _checked_arguments(points, fixed, allowed, torus, max_iterations, seed,
                                                   d_max, mode, batch)
+    if schedule not in ("auto", "sequential", "batched"):
+        raise CornerTilesError(f"unknown FPO schedule {schedule!r}; use 'auto', 'sequential' or 'batched'.")
     n = len(mov)
     allp = np.vstack([mov, fix])
     info = {"iterations": 0, "rounds": 0, "passes": 0, "floor_breaks": 0, "moves": 0, "proposed": 0,
             "d_max": dm, "history": [],
-            "engine": engine, "kernel": None}
+            "engine": engine, "kernel": None, "schedule": None}
     if n == 0:
         return _finished(allp, n, torus, dm, "nothing to move", info, progress, t0)
     engine, tri = _chosen_engine(engine, torus, allp, kernel)
@@ -219,9 +236,12 @@ def fpo(points, *, fixed=None, allowed=None, torus: bool = True, target: float =
     if tri is not None:
         info["kernel"] = "numpy" if tri.kernel is None else "numba"
     if engine == "dynamic":
+        if schedule == "auto":
+            schedule = "sequential" if tri.kernel is not None and allowed is None else "batched"
+        info["schedule"] = schedule
         allp, stopped = _fpo_dynamic(tri, n, allow, dm, target, max_iterations, rng, mode,
                                      1.0 if batch is None else batch, hybrid_switch, patience,
-                                     progress, info)
+                                     progress, info, schedule == "sequential")
     else:
         allp, stopped = _fpo_knn(allp, n, torus, allow, dm, target, max_iterations, rng, mode, batch,
                                  hybrid_switch, patience, neighbours, worst_fraction, progress, info)
@@ -564,7 +584,7 @@ def _update_own(cand, ctree, own, nnidx, moving, n, torus):
 # dynamic engine: one toroidal Delaunay triangulation, updated locally (core/points/torus_dt.py)
 # --------------------------------------------------------------------------------------------------
 def _fpo_dynamic(tri, n, allow, dm, target, max_iterations, rng, mode, batch, hybrid_switch, patience,
-                 progress, info):
+                 progress, info, sequential=False):
     """FPO on the locally updated triangulation ``tri`` (module docstring). The movable points are
     vertices 0..n-1. Returns (all points, stopped)."""
     own = tri.nearest_distances()
@@ -574,6 +594,12 @@ def _fpo_dynamic(tri, n, allow, dm, target, max_iterations, rng, mode, batch, hy
     while not watch.stopped:
         use_global = mode == "global" or (mode == "hybrid" and own[:n].mean() / dm < hybrid_switch)
         floor = own[:n].min()
+        if sequential:
+            # the largest empty circles first (measured: fewer iterations than a random order)
+            _sequential_iteration(tri, np.argsort(-own[:n], kind="stable"), use_global, allow, floor, info)
+            own = tri.nearest_distances()
+            watch.done(own[:n])
+            continue
         # one iteration takes n points; points kept out of a round by an earlier neighbour stay at
         # the front of the queue
         fresh = rng.permutation(n)
@@ -596,6 +622,40 @@ def _fpo_dynamic(tri, n, allow, dm, target, max_iterations, rng, mode, batch, hy
     return tri.P.copy(), watch.stopped
 
 
+def _sequential_iteration(tri, order, use_global, allow, floor, info):
+    """One iteration of the sequential schedule: every vertex of ``order`` in turn is removed and
+    re-inserted by :func:`_reinsert` (a batch of one). With the compiled kernel and no ``allowed``
+    region the whole iteration is one call of ``core/points/_fpo_kernel.sequential`` (the same
+    steps, bit-identical)."""
+    if allow is None and tri.kernel is not None:
+        from ._fpo_kernel import sequential
+
+        moved, passes, breaks, free, status = sequential(
+            tri.P, tri.T, tri.N, tri.C, tri.R, tri.VT, tri.free, order, bool(use_global), float(floor),
+            _GAIN_EPS, tri.n)
+        tri.free = free
+        info["passes"] += int(passes)
+        info["floor_breaks"] += int(breaks)
+        info["rounds"] += len(order)
+        if status:
+            raise CornerTilesError(_KERNEL_STATUS[int(status)])
+        info["moves"] += int(moved)
+        return
+    one = np.zeros(1, dtype=np.intp)
+    for v in order:
+        one[0] = v
+        removed, rem = tri.remove(one)
+        if len(removed):
+            info["moves"] += _reinsert(tri, removed, rem, use_global, allow, floor, info)
+        info["rounds"] += 1
+
+
+_KERNEL_STATUS = {1: "internal error: no free triangle slots (torus triangulation).",
+                  2: "internal error: FPO could not re-insert a point.",
+                  3: "internal error: point location did not terminate (torus triangulation).",
+                  4: "internal error: FPO could not re-insert all points."}
+
+
 def _reinsert_compiled(tri, pending, old, own, near, t0, use_global, floor, info):
     """:func:`_reinsert` in one call of the compiled kernel (core/points/_fpo_kernel.py; same
     passes, same result)."""
@@ -608,10 +668,7 @@ def _reinsert_compiled(tri, pending, old, own, near, t0, use_global, floor, info
     info["passes"] += int(passes)
     info["floor_breaks"] += int(breaks)
     if status:
-        raise CornerTilesError({1: "internal error: no free triangle slots (torus triangulation).",
-                                2: "internal error: FPO could not re-insert a point.",
-                                3: "internal error: point location did not terminate (torus triangulation).",
-                                4: "internal error: FPO could not re-insert all points."}[int(status)])
+        raise CornerTilesError(_KERNEL_STATUS[int(status)])
     return int(moved)
 
 
