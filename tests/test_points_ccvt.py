@@ -49,3 +49,15 @@ def test_ccvt_bad_arguments():
         ccvt(np.zeros((3, 2)))
     with pytest.raises(CornerTilesError, match="points_per_site"):
         ccvt(np.random.default_rng(0).random((10, 2)), points_per_site=1)
+
+
+def test_ccvt_kernel_argument(monkeypatch):
+    pts = np.random.default_rng(0).random((16, 2))
+    monkeypatch.delenv("CORNER_TILES_CCVT_KERNEL", raising=False)
+    _, info = ccvt(pts, points_per_site=16, max_iterations=2, kernel="numpy")
+    assert info["kernel"] == "numpy"
+    with pytest.raises(CornerTilesError, match="unknown CCVT kernel"):
+        ccvt(pts, kernel="fortran")
+    monkeypatch.setenv("CORNER_TILES_CCVT_KERNEL", "gpu")
+    with pytest.raises(CornerTilesError, match="CORNER_TILES_CCVT_KERNEL"):
+        ccvt(pts, points_per_site=16)

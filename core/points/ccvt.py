@@ -14,6 +14,9 @@ all times. An iteration
    sum of their gains is positive), i.e. the lowest-energy split with both capacities kept;
 3. moves every movable site to the (toroidal) centroid of its samples.
 
+Steps 2 and 3 run compiled when numba is installed (``kernel``; ``core/points/_ccvt_kernel.py``),
+with bit-identical results; the numpy code here is the reference and runs without numba.
+
 It stops when an iteration swaps nothing (the paper's "stable"), or at most ``tolerance`` of the
 samples ("tolerance"), or after ``max_iterations`` if one is given.
 """
@@ -22,6 +25,7 @@ from __future__ import annotations
 
 import itertools
 import math
+import os
 import time
 
 import numpy as np
@@ -32,12 +36,52 @@ from .measures import TorusDelaunay, as_points, d_max as _d_max
 
 __all__ = ["ccvt"]
 
+KERNEL_ENV = "CORNER_TILES_CCVT_KERNEL"  # numpy | numba: overrides kernel="auto"
+# kernel="auto" compiles only from this many samples (sites x samples per site) on: below it,
+# importing numba and loading the cached kernels (about 0.9 s of CPU) costs about what they save
+AUTO_KERNEL_MIN_SAMPLES = 1 << 18
 
-def _sq_dist(x: np.ndarray, s: np.ndarray, torus: bool) -> np.ndarray:
-    d = x - s
+
+def kernel_module(choice: str = "auto", samples: int | None = None):
+    """The compiled CCVT kernels (``core/points/_ccvt_kernel.py``, numba) for ``choice``: "numba"
+    (an error if numba is missing), "numpy" (None: the numpy code) or "auto" (numba when it can be
+    imported and there are at least ``AUTO_KERNEL_MIN_SAMPLES`` samples; the environment variable
+    ``CORNER_TILES_CCVT_KERNEL=numpy|numba`` overrides "auto")."""
+    if choice not in ("auto", "numba", "numpy"):
+        raise CornerTilesError(f"unknown CCVT kernel {choice!r}; use 'auto', 'numba' or 'numpy'.")
+    if choice == "auto":
+        env = os.environ.get(KERNEL_ENV, "").strip().lower()
+        if env not in ("", "auto", "numba", "numpy"):
+            raise CornerTilesError(f"unknown CCVT kernel {env!r} in {KERNEL_ENV}; use 'auto', "
+                                   "'numba' or 'numpy'.")
+        if env in ("", "auto") and samples is not None and samples < AUTO_KERNEL_MIN_SAMPLES:
+            return None
+        choice = env if env in ("numba", "numpy") else "auto"
+    if choice == "numpy":
+        return None
+    try:
+        from . import _ccvt_kernel
+    except ImportError:
+        if choice == "numba":
+            raise CornerTilesError("the numba CCVT kernel needs numba: pip install 'numba>=0.61' "
+                                   "(or kernel='numpy').") from None
+        return None
+    return _ccvt_kernel
+
+
+def _energy(X: np.ndarray, Y: np.ndarray, sites: np.ndarray, torus: bool) -> float:
+    """Mean squared distance of the samples (coordinates by site ``X``, ``Y``) to their sites; the
+    same sums, in the same order, as the mean of ``|samples[members] − site|²`` over all of them,
+    with temporaries of a third of the size."""
+    q = X - sites[:, 0:1]
+    t = Y - sites[:, 1:2]
     if torus:
-        d -= np.round(d)
-    return (d * d).sum(axis=-1)
+        q -= np.rint(q)
+        t -= np.rint(t)
+    q *= q
+    t *= t
+    q += t
+    return float(q.mean())
 
 
 def _site_edges(sites: np.ndarray, torus: bool) -> np.ndarray:
@@ -64,45 +108,56 @@ def _matchings_idx(edges: np.ndarray, active: np.ndarray, nsites: int, rng: np.r
         remaining = remaining[~take]
 
 
+def _take_nearest(owner, room, un, site, dun):
+    """Samples ``un`` offered to sites ``site`` (distances ``dun``) that have less room than
+    candidates: each site takes the nearest ones it has room for (ties by sample index)."""
+    o = np.lexsort((dun, site))
+    un, site = un[o], site[o]
+    start = np.searchsorted(site, site, side="left")
+    rank = np.arange(len(site)) - start
+    ok = rank < room[site]
+    owner[un[ok]] = site[ok]
+    room -= np.bincount(site[ok], minlength=len(room))
+
+
 def _initial_assignment(samples: np.ndarray, sites: np.ndarray, m: int, torus: bool,
                         rng: np.random.Generator, k: int = 8) -> np.ndarray:
     """Members matrix (nsites, m): each sample to one of its nearest sites with room left."""
     ns = len(sites)
     tree = cKDTree(sites, boxsize=1.0 if torus else None)
     kk = min(k, ns)
-    owner = np.full(len(samples), -1, dtype=np.intp)
     room = np.full(ns, m, dtype=np.intp)
     # round r offers every sample still without a site its r-th nearest site; the first round needs
-    # only the nearest site, the later ones (a few percent of the samples) query k neighbours
+    # only the nearest site, the later ones (a few percent of the samples) query k neighbours.
+    # A site with room for all its candidates takes them all; the others take the nearest ones
+    # (rank within the site's candidates by distance, ties by sample index).
     dist, near = tree.query(samples, k=1)
-    sub = np.arange(len(samples))
-    for r in range(kk):
-        if r == 1:
-            sub = np.flatnonzero(owner < 0)
-            if len(sub) == 0:
-                break
-            dist, near = tree.query(samples[sub], k=kk)
-        col = 0 if r == 0 else r
+    count = np.bincount(near, minlength=ns)
+    full = count > room
+    hard = full[near]  # round 0 offers every sample: no index arrays over all of them
+    owner = np.where(hard, -1, near)
+    room -= np.where(full, 0, count)
+    un = np.flatnonzero(hard)
+    site, dun = near[un], dist[un]
+    del dist, near, hard, count, full
+    _take_nearest(owner, room, un, site, dun)
+    sub = np.flatnonzero(owner < 0)
+    if len(sub):
+        dist, near = tree.query(samples[sub], k=kk)
+    for r in range(1, kk):
+        if len(sub) == 0:
+            break
         live = owner[sub] < 0
         un = sub[live]
         if len(un) == 0:
             break
-        site = (near if r == 0 else near[:, col])[live]
-        dun = (dist if r == 0 else dist[:, col])[live]
-        # a site with room for all its candidates takes them all; the others take the nearest
-        # ones (rank within the site's candidates by distance, ties by sample index)
+        site = near[:, r][live]
+        dun = dist[:, r][live]
         full = np.bincount(site, minlength=ns) > room
         easy = ~full[site]
         owner[un[easy]] = site[easy]
         room -= np.bincount(site[easy], minlength=ns)
-        un, site, dun = un[~easy], site[~easy], dun[~easy]
-        o = np.lexsort((dun, site))
-        un, site = un[o], site[o]
-        start = np.searchsorted(site, site, side="left")
-        rank = np.arange(len(site)) - start
-        ok = rank < room[site]
-        owner[un[ok]] = site[ok]
-        room -= np.bincount(site[ok], minlength=ns)
+        _take_nearest(owner, room, un[~easy], site[~easy], dun[~easy])
     un = np.flatnonzero(owner < 0)
     if len(un):
         slots = np.repeat(np.arange(ns), room)
@@ -119,8 +174,11 @@ def _stratified_samples(count: int, rng: np.random.Generator) -> np.ndarray:
     g = int(math.ceil(math.sqrt(count)))
     cells = rng.permutation(g * g)[:count]
     cells.sort()
-    xy = np.stack([cells % g, cells // g], axis=1).astype(np.float64)
-    out = (xy + rng.random((count, 2))) / g
+    out = rng.random((count, 2))  # (cell + jitter) / g, built in place
+    out[:, 0] += cells % g
+    out[:, 1] += cells // g
+    del cells
+    out /= g
     out[out >= 1.0] = np.nextafter(1.0, 0.0)
     return out
 
@@ -143,28 +201,34 @@ def _centroids(x: np.ndarray, y: np.ndarray, sites: np.ndarray, torus: bool):
 def _half_gain(x, y, si, e, ee, torus):
     """``|p − s_i|² − |p − s_j|²`` for the samples (x, y) (P, K) of pairs with sites s_i (P, 2) and
     e = s_j − s_i (wrapped), ee = |e|² (P, 1). With d = p − s_i (wrapped) this is 2 d·e − |e|², exact
-    as long as d − e needs no wrap (always for samples near their sites); otherwise computed
-    directly. ``x`` and ``y`` are fresh copies and are overwritten (no temporaries of their size
-    beyond one)."""
+    as long as d − e needs no wrap (always for samples near their sites: max |d| + max |e| <= 0.5,
+    per coordinate); the pairs where that does not hold are computed directly. ``x`` and ``y`` are
+    fresh copies and are overwritten (no temporaries of their size beyond one)."""
     dx, dy = x, y
     dx -= si[:, 0:1]
     dy -= si[:, 1:2]
+    direct = None
     if torus:
         r = np.rint(dx)  # np.round(d) for whole numbers
         dx -= r
         np.rint(dy, out=r)
         dy -= r
-        if max(dx.max(), -dx.min(), dy.max(), -dy.min()) + np.abs(e).max() > 0.5:
-            fx = dx - e[:, 0:1]
-            fy = dy - e[:, 1:2]
+        big = np.maximum(np.maximum(dx.max(axis=1), -dx.min(axis=1)),
+                         np.maximum(dy.max(axis=1), -dy.min(axis=1)))
+        far = np.flatnonzero(big + np.abs(e).max(axis=1) > 0.5)
+        if len(far):
+            fx = dx[far] - e[far, 0:1]
+            fy = dy[far] - e[far, 1:2]
             fx -= np.round(fx)
             fy -= np.round(fy)
-            return dx * dx + dy * dy - (fx * fx + fy * fy)
+            direct = dx[far] * dx[far] + dy[far] * dy[far] - (fx * fx + fy * fy)
     dx *= e[:, 0:1]
     dy *= e[:, 1:2]
     dx += dy
     dx *= 2.0
     dx -= ee
+    if direct is not None:
+        dx[far] = direct
     return dx
 
 
@@ -223,15 +287,30 @@ def _split_pairs(X, Y, members, sites, i, j, m, torus, chunk=64):
     return act, i[act], j[act], swaps
 
 
-def _solve(sites, n, ns, m, torus, rng, max_iterations, report, tolerance):
+def _solve(sites, n, ns, m, torus, rng, max_iterations, report, tolerance, kmod=None):
     """Run the swapping iterations at capacity m from the given sites (at most ``max_iterations``,
-    None: until the tolerance is met; ``report(iteration)`` after each); returns state."""
+    None: until the tolerance is met; ``report(iteration)`` after each; ``kmod``: the compiled
+    kernels or None); returns state."""
     samples = _stratified_samples(ns * m, rng)
     members = _initial_assignment(samples, sites, m, torus, rng)
     # the samples' coordinates by site (kept in step with members): contiguous rows to read
     X, Y = samples[members, 0], samples[members, 1]
+    del samples  # members and X, Y say all that is needed from here on
+    if kmod is None:
+        def centroids(rows):
+            return _centroids(X[rows], Y[rows], sites[rows], torus)
+
+        def split(i, j):
+            return _split_pairs(X, Y, members, sites, i, j, m, torus)
+    else:
+        def centroids(rows):
+            return kmod.centroids(X, Y, sites, rows, torus)
+
+        def split(i, j):
+            act, nsw = kmod.split_pairs(X, Y, members, sites, i, j, torus)
+            return act, i[act], j[act], nsw
     if n:
-        sites[:n] = _centroids(X[:n], Y[:n], sites[:n], torus)
+        sites[:n] = centroids(np.arange(n))
     swaps_hist = []
     stopped = "max_iterations"
     it = 0
@@ -256,7 +335,7 @@ def _solve(sites, n, ns, m, torus, rng, max_iterations, report, tolerance):
         for match_idx in _matchings_idx(edges, active_edges, ns, rng):
             step += 1
             i, j = edges[match_idx, 0], edges[match_idx, 1]
-            act, ia, ja, nsw = _split_pairs(X, Y, members, sites, i, j, m, torus)
+            act, ia, ja, nsw = split(i, j)
             edge_step[match_idx[~act]] = step
             if not len(ia):
                 continue
@@ -268,7 +347,7 @@ def _solve(sites, n, ns, m, torus, rng, max_iterations, report, tolerance):
         step += 1
         mv = np.flatnonzero(changed[:n])
         if len(mv):
-            sites[mv] = _centroids(X[mv], Y[mv], sites[mv], torus)
+            sites[mv] = centroids(mv)
             last_change[mv] = step
         ok = edge_step > 0
         o = np.argsort(keys[ok])
@@ -280,12 +359,12 @@ def _solve(sites, n, ns, m, torus, rng, max_iterations, report, tolerance):
             break
     else:
         it = max_iterations
-    return sites, members, samples, swaps_hist, stopped, it
+    return sites, members, X, Y, swaps_hist, stopped, it
 
 
 def ccvt(points, *, fixed=None, torus: bool = True, points_per_site: int = 512,
          max_iterations: int | None = None, seed: int = 0, progress=None, d_max: float | None = None,
-        coarse_to_fine: bool = True, tolerance: float = 3e-4):
+        coarse_to_fine: bool = True, tolerance: float = 3e-4, kernel: str = "auto"):
     """Capacity-constrained Voronoi tessellation of ``points`` (sites), discrete and vectorised.
 
     Parameters
@@ -320,6 +399,12 @@ def ccvt(points, *, fixed=None, torus: bool = True, points_per_site: int = 512,
         Called after every iteration, and with 1.0 at the end.
     d_max : float, optional
         Normalisation of the reported δX/δ̄X (default: hexagonal spacing of n + m points).
+    kernel : "auto" | "numba" | "numpy"
+        "numba": the pair re-splits and the centroids run compiled (``core/points/_ccvt_kernel.py``;
+        needs the optional numba, ``pip install .[fast]``), with bit-identical results; "numpy":
+        the numpy code; "auto" (default): numba when it is installed and there are at least
+        ``AUTO_KERNEL_MIN_SAMPLES`` samples. The environment variable
+        ``CORNER_TILES_CCVT_KERNEL=numpy|numba`` overrides "auto".
 
     Returns
     -------
@@ -327,7 +412,7 @@ def ccvt(points, *, fixed=None, torus: bool = True, points_per_site: int = 512,
     info : dict with ``iterations, swaps`` (per iteration), ``stopped`` ("stable", "tolerance" or
         "max_iterations"), ``delta_min, delta_avg`` (movable sites against all sites),
         ``capacities`` (samples per site, all equal), ``energy`` (mean squared sample-site distance
-        at the end) and ``seconds``.
+        at the end), ``kernel`` ("numba" or "numpy") and ``seconds``.
     """
     t0 = time.perf_counter()
     mov = as_points(points, name="points", min_points=0, torus=torus)
@@ -345,11 +430,12 @@ def ccvt(points, *, fixed=None, torus: bool = True, points_per_site: int = 512,
             f"{ns} sites x {m} samples per site is too many samples ({ns * m}); lower points_per_site.")
     if max_iterations is not None and not max_iterations >= 0:
         raise CornerTilesError(f"max_iterations must be >= 0 or None, got {max_iterations}.")
+    kmod = kernel_module(kernel, ns * m)
     rng = np.random.default_rng(seed)
     sites = np.vstack([mov, fix])
     levels = [m] if not coarse_to_fine else sorted({max(16, m // 16), max(16, m // 4), m})
     swaps_hist, it_total = [], 0
-    stopped, members, samples = "max_iterations", None, None
+    stopped, members, X, Y = "max_iterations", None, None, None
     for k, lvl in enumerate(levels):
         def report(it, k=k, done=it_total):
             if progress is None:
@@ -359,9 +445,10 @@ def ccvt(points, *, fixed=None, torus: bool = True, points_per_site: int = 512,
             else:  # no cap: each level a share, approached as its iterations go on
                 progress(min(0.99, (k + it / (it + 20.0)) / len(levels)))
         # coarse levels: 10x the tolerance, at most 1e-4 (they set up the long-range moves)
-        sites, members, samples, sw, stopped, it = _solve(
+        members = X = Y = None  # the previous level's, not needed any more
+        sites, members, X, Y, sw, stopped, it = _solve(
             sites, n, ns, lvl, torus, rng, max_iterations, report,
-            tolerance if lvl == levels[-1] else min(10 * tolerance, 1e-4))
+            tolerance if lvl == levels[-1] else min(10 * tolerance, 1e-4), kmod)
         swaps_hist += sw
         it_total += it
     m = levels[-1]
@@ -375,7 +462,7 @@ def ccvt(points, *, fixed=None, torus: bool = True, points_per_site: int = 512,
     info = {
         "iterations": it if max_iterations != 0 else 0,
         "swaps": swaps_hist,
-        "energy": float(_sq_dist(samples[members], sites[:, None, :], torus).mean()),
+        "energy": _energy(X, Y, sites, torus),
         "stopped": stopped if max_iterations != 0 else "max_iterations",
         "points_per_site": m,
         "capacities": np.bincount(owner, minlength=ns),
@@ -383,6 +470,7 @@ def ccvt(points, *, fixed=None, torus: bool = True, points_per_site: int = 512,
         "d_max": dm,
         "delta_min": float(own.min() / dm),
         "delta_avg": float(own.mean() / dm),
+        "kernel": "numpy" if kmod is None else "numba",
         "seconds": time.perf_counter() - t0,
     }
     if progress is not None:
