@@ -123,6 +123,7 @@ def test_the_schedule_follows_the_kernel_unless_given(monkeypatch):
     monkeypatch.delenv("CORNER_TILES_FPO_KERNEL", raising=False)
     pts = np.random.default_rng(3).random((300, 2))
     assert fpo(pts, max_iterations=1, kernel="numba")[1]["schedule"] == "sequential"
+    assert fpo(pts[:200], max_iterations=1, kernel="numba")[1]["schedule"] == "batched"  # small set
     assert fpo(pts, max_iterations=1, kernel="numpy")[1]["schedule"] == "batched"
     assert fpo(pts, max_iterations=1, kernel="numba", allowed=_allowed)[1]["schedule"] == "batched"
     assert fpo(pts, max_iterations=1, kernel="numba", schedule="batched")[1]["schedule"] == "batched"

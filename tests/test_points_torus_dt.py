@@ -134,3 +134,17 @@ def test_dynamic_fpo_reaches_the_reference_quality():
     assert measure(np.random.default_rng(0).random((n, 2)))["delta_avg"] < 0.5
     assert np.all((pts >= 0) & (pts < 1))
     assert d_max(n) == pytest.approx(info["d_max"])
+
+
+@pytest.mark.parametrize("n, margin", [(300, None), (2000, None), (300, 0.002)])
+def test_the_band_of_copies_gives_the_triangles_of_all_copies(n, margin):
+    # the triangulation is built from the copies in a band around the square (widened until every
+    # kept circumcircle lies inside it); it must be exactly the one of all eight copies
+    from core.points.torus_dt import _periodic_triangles
+
+    pts = np.random.default_rng(n).random((n, 2))
+    band, _ = _periodic_triangles(pts, margin=margin)
+    full, _ = _periodic_triangles(pts, margin=1.0)
+    assert len(band) == 2 * n
+    assert np.array_equal(band, full)
+    assert (band[:, 0] < band[:, 1]).all() and (band[:, 0] < band[:, 2]).all()  # lowest id first

@@ -17,7 +17,7 @@ import math
 
 import numpy as np
 
-from ._torus_kernel import _mod1, _wrap, insert_with, kernel, locate, remove_with
+from ._torus_kernel import _mod1, _wrap, insert_with, kernel, locate, nearest_distances, remove_with, tree_build
 
 
 @kernel
@@ -78,15 +78,19 @@ def reinsert(P, T, N, C, R, VT, free, pending, old, own, near, t0, use_global, f
     M = T.shape[0]
     moved, passes, breaks, used, status, _ = reinsert_with(
         P, T, N, C, R, VT, free, pending, old, own, near, t0, use_global, floor, gain_eps, n,
-        np.zeros(M, dtype=np.bool_), np.full((3, M), -1, dtype=np.int64), 0)
+        np.zeros(M, dtype=np.bool_), np.full((3, M), -1, dtype=np.int64), 0, np.zeros(0, dtype=np.intp))
     return moved, passes, breaks, used, status
 
 
 @kernel
 def reinsert_with(P, T, N, C, R, VT, free, pending, old, own, near, t0, use_global, floor, gain_eps, n,
-                  skip, marks, base):
+                  skip, marks, base, tree):
     """:func:`reinsert` with its scratch arrays given (``skip`` all False, left so; ``marks`` and
-    ``base`` as :func:`insert_with`'s); also returns the next ``base``."""
+    ``base`` as :func:`insert_with`'s); also returns the next ``base``. ``tree``: the max tree over
+    ``R`` (``_torus_kernel.tree_build``), kept up to date, or an empty array. With a tree and one
+    pending point the global candidate is the tree's root unless that lies in the point's ring (then
+    no circle outside the ring can beat the ring's best or the old place, which is what the scan of
+    :func:`_largest` finds too: same choice, without scanning every triangle)."""
     moved = 0
     passes = 0
     breaks = 0
@@ -143,7 +147,18 @@ def reinsert_with(P, T, N, C, R, VT, free, pending, old, own, near, t0, use_glob
                 seed[i] = t0[i]
                 xy[i, 0], xy[i, 1] = old[i, 0], old[i, 1]
                 radius[i] = stay
-        if use_global:
+        if use_global and k == 1 and len(tree):
+            g = tree[1]
+            inring = g < 0 or not R[g] > 0.0
+            for c in range(13):
+                if ring[0, c] == g:
+                    inring = True
+            if not inring and R[g] > radius[0] * (1.0 + gain_eps):
+                seed[0] = g
+                xy[0, 0], xy[0, 1] = C[g, 0], C[g, 1]
+                radius[0] = R[g]
+                go[0] = True
+        elif use_global:
             for i in range(k):
                 for c in range(13):
                     skip[ring[i, c]] = True
@@ -167,7 +182,8 @@ def reinsert_with(P, T, N, C, R, VT, free, pending, old, own, near, t0, use_glob
             xo[i, 0] = _mod1(xy[order[i], 0])
             xo[i, 1] = _mod1(xy[order[i], 1])
         acc_o, f, status = insert_with(P, T, N, C, R, VT, free[used:], xo, seed[order], pending[order],
-                                       False, floor * (1.0 - 1e-9) if strict else 0.0, n, marks, base)
+                                       False, floor * (1.0 - 1e-9) if strict else 0.0, n, marks, base,
+                                       tree)
         base += k
         used += f
         if status:
@@ -199,7 +215,8 @@ def reinsert_with(P, T, N, C, R, VT, free, pending, old, own, near, t0, use_glob
 def sequential(P, T, N, C, R, VT, free, order, use_global, floor, gain_eps, n):
     """``_sequential_iteration`` of fpo.py: every vertex of ``order`` in turn is removed (``remove``
     of a batch of one) and re-inserted (``reinsert`` of a batch of one). Returns (moved, passes,
-    floor_breaks, free slots left, status as ``reinsert``'s)."""
+    floor_breaks, free slots left, nearest-neighbour distances afterwards, status as
+    ``reinsert``'s)."""
     # the free slots as a queue: removal appends its two spare slots, insertion takes from the front
     buf = np.empty(len(free) + 2 * len(order), dtype=np.intp)
     buf[:len(free)] = free
@@ -211,12 +228,13 @@ def sequential(P, T, N, C, R, VT, free, order, use_global, floor, gain_eps, n):
     skip = np.zeros(M, dtype=np.bool_)
     marks = np.full((3, M), -1, dtype=np.int64)
     base = 0
+    tree = tree_build(R) if use_global else np.zeros(0, dtype=np.intp)
     moved = 0
     passes = 0
     breaks = 0
     for i in range(len(order)):
         S[0] = order[i]
-        removed, own, near, cell, spare = remove_with(P, T, N, C, R, VT, S, n, rowof)
+        removed, own, near, cell, spare = remove_with(P, T, N, C, R, VT, S, n, rowof, tree)
         for q in range(len(spare)):
             buf[tail] = spare[q]
             tail += 1
@@ -225,11 +243,11 @@ def sequential(P, T, N, C, R, VT, free, order, use_global, floor, gain_eps, n):
         old[0, 0], old[0, 1] = P[removed[0], 0], P[removed[0], 1]
         m, p, b, used, status, base = reinsert_with(P, T, N, C, R, VT, buf[head:tail], removed, old, own,
                                                     near, cell, use_global, floor, gain_eps, n, skip,
-                                                    marks, base)
+                                                    marks, base, tree)
         head += used
         moved += m
         passes += p
         breaks += b
         if status:
-            return moved, passes, breaks, buf[head:tail].copy(), status
-    return moved, passes, breaks, buf[head:tail].copy(), 0
+            return moved, passes, breaks, buf[head:tail].copy(), np.zeros(0), status
+    return moved, passes, breaks, buf[head:tail].copy(), nearest_distances(P, T, n), 0

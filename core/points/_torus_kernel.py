@@ -133,6 +133,44 @@ def _circle(ax, ay, bx_, by_, cx_, cy_):
     return ax + ux, ay + uy, r
 
 
+# a max tree over the circumradii: leaf t (at L + t, L = len(tree) // 2) is triangle t, every inner
+# node the better of its children, better = larger R, the lower id among equal R; -1 = no triangle.
+# Its root is the largest circle of the whole triangulation in O(1), kept up to date in O(log M)
+# per changed triangle (the sequential FPO schedule's global phase asks for it at every point).
+@kernel(inline="always")
+def _better(R, a, b):
+    if a < 0:
+        return b
+    if b < 0:
+        return a
+    if R[b] > R[a] or (R[b] == R[a] and b < a):
+        return b
+    return a
+
+
+@kernel
+def tree_build(R):
+    """The max tree over ``R`` (see above)."""
+    L = 1
+    while L < len(R):
+        L *= 2
+    tree = np.full(2 * L, -1, dtype=np.intp)
+    for t in range(len(R)):
+        tree[L + t] = t
+    for i in range(L - 1, 0, -1):
+        tree[i] = _better(R, tree[2 * i], tree[2 * i + 1])
+    return tree
+
+
+@kernel
+def tree_update(tree, R, t):
+    """Triangle ``t``'s radius changed: mend its path to the root."""
+    i = (len(tree) // 2 + t) // 2
+    while i >= 1:
+        tree[i] = _better(R, tree[2 * i], tree[2 * i + 1])
+        i //= 2
+
+
 @kernel
 def nearest_distances(P, T, n):
     out = np.full(n, np.inf)
@@ -361,13 +399,14 @@ def locate(P, T, N, xy, hint, n):
 @kernel
 def remove(P, T, N, C, R, VT, S, n):
     """TorusTriangulation.remove: returns (removed, own, near, cell, spare)."""
-    return remove_with(P, T, N, C, R, VT, S, n, np.full(n, -1, dtype=np.intp))
+    return remove_with(P, T, N, C, R, VT, S, n, np.full(n, -1, dtype=np.intp), np.zeros(0, dtype=np.intp))
 
 
 @kernel
-def remove_with(P, T, N, C, R, VT, S, n, rowof):
+def remove_with(P, T, N, C, R, VT, S, n, rowof, tree):
     """:func:`remove` with its (n,) scratch array ``rowof`` given (all -1; left all -1), so that a
-    caller removing one vertex at a time does not allocate and fill it for every vertex."""
+    caller removing one vertex at a time does not allocate and fill it for every vertex; ``tree``:
+    a max tree over ``R`` (:func:`tree_build`) kept up to date, or an empty array."""
     B = len(S)
     deg = np.zeros(B, dtype=np.intp)
     for r in range(B):
@@ -534,6 +573,8 @@ def remove_with(P, T, N, C, R, VT, S, n, rowof):
             C[sl, 0] = _mod1(P[s, 0] + ecx[r, e])
             C[sl, 1] = _mod1(P[s, 1] + ecy[r, e])
             R[sl] = er[r, e]
+            if len(tree):
+                tree_update(tree, R, sl)
     for m in range(2 * nok):
         sp = spare[m]
         T[sp, 0] = -1
@@ -543,6 +584,8 @@ def remove_with(P, T, N, C, R, VT, S, n, rowof):
         N[sp, 1] = -1
         N[sp, 2] = -1
         R[sp] = -1.0
+        if len(tree):
+            tree_update(tree, R, sp)
     # neighbours: diagonals within the hole, boundary edges to the outer triangle (or, when that
     # was the star of another removed vertex, to that hole's new triangle)
     for r in range(B):
@@ -603,14 +646,14 @@ def insert(P, T, N, C, R, VT, free, xy, seed, vid, fill, min_dist, n):
     status: 0 fine, 1 out of free slots)."""
     M = T.shape[0]
     marks = np.full((3, M), -1, dtype=np.int64)
-    return insert_with(P, T, N, C, R, VT, free, xy, seed, vid, fill, min_dist, n, marks, 0)
+    return insert_with(P, T, N, C, R, VT, free, xy, seed, vid, fill, min_dist, n, marks, 0, np.zeros(0, dtype=np.intp))
 
 
 @kernel
-def insert_with(P, T, N, C, R, VT, free, xy, seed, vid, fill, min_dist, n, marks, base):
+def insert_with(P, T, N, C, R, VT, free, xy, seed, vid, fill, min_dist, n, marks, base, tree):
     """:func:`insert` with its scratch marks given: ``marks`` (3, M) int64, every entry below
     ``base``; candidate j stamps ``base + j``, so a caller inserting again passes ``base`` raised
-    by at least ``len(xy)`` and never resets them."""
+    by at least ``len(xy)`` and never resets them. ``tree`` as :func:`remove_with`'s."""
     k = len(xy)
     acc = np.zeros(k, dtype=np.bool_)
     markcav, markfoot, stamp = marks[0], marks[1], marks[2]
@@ -738,6 +781,8 @@ def insert_with(P, T, N, C, R, VT, free, xy, seed, vid, fill, min_dist, n, marks
             C[sl, 0] = _mod1(x + cx)
             C[sl, 1] = _mod1(y + cy)
             R[sl] = rad
+            if len(tree):
+                tree_update(tree, R, sl)
         for q in range(nb):
             sl = slots[q]
             VT[T[sl, 0]] = sl

@@ -13,18 +13,19 @@ Two engines:
   schedules (``schedule``). *Sequential* (the default with the compiled kernel): the reference
   algorithm's loop, one point at a time, each iteration in decreasing order of the points' empty
   circles; the whole iteration is one compiled call. *Batched* (the default for numpy, where a
-  Python step per point would cost about 1.5 ms): points are taken in batches ("rounds") of the iteration's order: a batch is a set of points no two of which
-  are within two Delaunay edges of each other (so their holes neither overlap nor touch), removed
-  together (each hole re-triangulated on its own) and re-inserted together by Bowyer–Watson. Each
-  removed point goes to the largest empty circle around its old place (the triangles within two
-  steps), or stays where it was when that circle is not larger than its own; in the global phase
-  the points with the smallest such circles are offered the largest circles of the whole set
-  instead (largest circle to the worst point). Insertions whose cavities would interact wait for
-  the next pass of the round; none may come closer to a point than the global mindist at the start
-  of the iteration, so δX never decreases. Points that could not join a batch because a neighbour
-  went first stay at the front of the queue. ``kernel``: with numba installed the triangulation
-  updates and the re-insertion passes run compiled (``core/points/_torus_kernel.py``,
-  ``_fpo_kernel.py``), with bit-identical results (docs/points.md).
+  Python step per point would cost about 1.5 ms): points are taken in batches ("rounds") of the
+  iteration's order: a batch is a set of points no two of which are within two Delaunay edges of
+  each other (so their holes neither overlap nor touch), removed together (each hole re-triangulated
+  on its own) and re-inserted together by Bowyer–Watson. Each removed point goes to the largest
+  empty circle around its old place (the triangles within two steps), or stays where it was when
+  that circle is not larger than its own; in the global phase the points with the smallest such
+  circles are offered the largest circles of the whole set instead (largest circle to the worst
+  point). Insertions whose cavities would interact wait for the next pass of the round; none may
+  come closer to a point than the global mindist at the start of the iteration, so δX never
+  decreases. Points that could not join a batch because a neighbour went first stay at the front of
+  the queue. ``kernel``: with numba installed the triangulation updates and the re-insertion passes
+  run compiled (``core/points/_torus_kernel.py``, ``_fpo_kernel.py``), with bit-identical results
+  (docs/points.md).
 - **kNN** (the plane, ``torus=False``, used for tile windows with a fixed ring of points; also
   available on the torus): for each point p of a batch, the candidate empty circles are the
   circumcircles of all triples of p's k nearest neighbours (``neighbours``, p itself left out), each
@@ -198,8 +199,11 @@ def fpo(points, *, fixed=None, allowed=None, torus: bool = True, target: float =
         not depend on ``seed``): remove the point, re-insert it at the largest empty circle (global
         phase: of the whole set; local phase: around its old place) or where it was. "batched": in
         rounds of points at least three edges apart (module docstring), which numpy needs to run
-        fast. "auto": sequential when the compiled kernel runs
-        and no ``allowed`` region is given, else batched. Both kernels give bit-identical points for
+        fast. "auto": sequential when the compiled kernel runs, no ``allowed`` region is given and
+        at least ``AUTO_KERNEL_MIN_POINTS`` (256) points move, else batched. (On small sets every
+        variant sometimes stalls below the target, the sequential one most: of 40 random sets of
+        64 / 128 points, sequential 9 / 8, batched 5 / 5, the C++ reference 4 / 3; from 256 points
+        on none of 90 sets (256 and 512 points) did.) Both kernels give bit-identical points for
         the same schedule; ``info["schedule"]`` says which ran. Ignored by the kNN engine.
     neighbours : int
         k of the kNN engine (candidate circles from all triples of the k nearest neighbours).
@@ -237,7 +241,8 @@ def fpo(points, *, fixed=None, allowed=None, torus: bool = True, target: float =
         info["kernel"] = "numpy" if tri.kernel is None else "numba"
     if engine == "dynamic":
         if schedule == "auto":
-            schedule = "sequential" if tri.kernel is not None and allowed is None else "batched"
+            schedule = ("sequential" if tri.kernel is not None and allowed is None and n >= AUTO_KERNEL_MIN_POINTS
+                        else "batched")
         info["schedule"] = schedule
         allp, stopped = _fpo_dynamic(tri, n, allow, dm, target, max_iterations, rng, mode,
                                      1.0 if batch is None else batch, hybrid_switch, patience,
@@ -587,7 +592,7 @@ def _fpo_dynamic(tri, n, allow, dm, target, max_iterations, rng, mode, batch, hy
                  progress, info, sequential=False):
     """FPO on the locally updated triangulation ``tri`` (module docstring). The movable points are
     vertices 0..n-1. Returns (all points, stopped)."""
-    own = tri.nearest_distances()
+    own = tri.nearest_distances(compiled=False)  # the sequential kernel computes the later ones itself
     queue = np.zeros(0, dtype=np.intp)
     size = max(1, int(round(batch * n)))
     watch = _Watch(own[:n], info, dm, target, patience, max_iterations, progress)
@@ -596,8 +601,8 @@ def _fpo_dynamic(tri, n, allow, dm, target, max_iterations, rng, mode, batch, hy
         floor = own[:n].min()
         if sequential:
             # the largest empty circles first (measured: fewer iterations than a random order)
-            _sequential_iteration(tri, np.argsort(-own[:n], kind="stable"), use_global, allow, floor, info)
-            own = tri.nearest_distances()
+            key = -own[:n]
+            own = _sequential_iteration(tri, np.argsort(key, kind="stable"), use_global, allow, floor, info)
             watch.done(own[:n])
             continue
         # one iteration takes n points; points kept out of a round by an earlier neighbour stay at
@@ -626,11 +631,11 @@ def _sequential_iteration(tri, order, use_global, allow, floor, info):
     """One iteration of the sequential schedule: every vertex of ``order`` in turn is removed and
     re-inserted by :func:`_reinsert` (a batch of one). With the compiled kernel and no ``allowed``
     region the whole iteration is one call of ``core/points/_fpo_kernel.sequential`` (the same
-    steps, bit-identical)."""
+    steps, bit-identical). Returns the nearest-neighbour distances afterwards."""
     if allow is None and tri.kernel is not None:
         from ._fpo_kernel import sequential
 
-        moved, passes, breaks, free, status = sequential(
+        moved, passes, breaks, free, own, status = sequential(
             tri.P, tri.T, tri.N, tri.C, tri.R, tri.VT, tri.free, order, bool(use_global), float(floor),
             _GAIN_EPS, tri.n)
         tri.free = free
@@ -640,7 +645,7 @@ def _sequential_iteration(tri, order, use_global, allow, floor, info):
         if status:
             raise CornerTilesError(_KERNEL_STATUS[int(status)])
         info["moves"] += int(moved)
-        return
+        return own
     one = np.zeros(1, dtype=np.intp)
     for v in order:
         one[0] = v
@@ -648,6 +653,7 @@ def _sequential_iteration(tri, order, use_global, allow, floor, info):
         if len(removed):
             info["moves"] += _reinsert(tri, removed, rem, use_global, allow, floor, info)
         info["rounds"] += 1
+    return tri.nearest_distances()
 
 
 _KERNEL_STATUS = {1: "internal error: no free triangle slots (torus triangulation).",

@@ -45,6 +45,7 @@ counter-clockwise) are skipped, leaving that part of the triangulation as it was
 
 from __future__ import annotations
 
+import math
 import os
 
 import numpy as np
@@ -114,6 +115,39 @@ def _cross(ax, ay, bx, by):
     return ax * by - ay * bx
 
 
+def _periodic_triangles(P, margin=None):
+    """The Delaunay triangles of the periodic set ``P + Z²``, each once, counter-clockwise, as
+    vertex ids (k, 3), and their circumradii. Triangulates ``P`` with its copies in a band of width
+    ``margin`` around the unit square (default ``6 / sqrt(n)``, about six spacings: 1.4n points at
+    4096 instead of the 9n of all eight neighbouring copies) and keeps the copy of each triangle
+    whose centroid lies in [0,1)². Such a triangle is a triangle of the periodic set when its
+    circumcircle lies inside the band (every periodic point that could be inside the circle is then
+    in the triangulated set); if one does not, the band is widened, up to all eight copies. Rows
+    start at their lowest vertex id and are sorted, so the result does not depend on qhull's order
+    nor on the band."""
+    n = len(P)
+    m = min(1.0, 6.0 / math.sqrt(n)) if margin is None else margin
+    while True:
+        td = TorusDelaunay(P, margin=m)
+        allp, owner, s = td.all_points, td.owner, td.simplices.copy()
+        cen = allp[s].mean(axis=1)
+        keep = np.all((cen >= 0.0) & (cen < 1.0), axis=1)
+        s = s[keep]
+        a, b, c = allp[s[:, 0]], allp[s[:, 1]], allp[s[:, 2]]
+        ccw = _cross(b[:, 0] - a[:, 0], b[:, 1] - a[:, 1], c[:, 0] - a[:, 0], c[:, 1] - a[:, 1]) > 0
+        s[~ccw] = s[~ccw][:, [0, 2, 1]]
+        cc, true_r = circumcircles(allp[s[:, 0]], allp[s[:, 1]], allp[s[:, 2]])
+        inside = (np.all(cc - true_r[:, None] > -m, axis=1) & np.all(cc + true_r[:, None] < 1.0 + m, axis=1))
+        if m >= 1.0 or inside.all():
+            break
+        m = min(1.0, 2.0 * m)
+    T = owner[s]
+    first = np.argmin(T, axis=1)  # rotate (keeps the orientation) to the lowest id
+    T = T[np.arange(len(T))[:, None], (first[:, None] + np.arange(3)) % 3]
+    order = np.lexsort((T[:, 2], T[:, 1], T[:, 0]))
+    return T[order], true_r[order]
+
+
 class TorusTriangulation:
     """Delaunay triangulation of ``points`` on the unit torus with batched local updates.
 
@@ -128,21 +162,10 @@ class TorusTriangulation:
         n = len(P)
         if P.ndim != 2 or P.shape[1] != 2 or n < 16:
             raise CornerTilesError(f"a torus triangulation needs at least 16 points (n, 2), got {P.shape}.")
-        # the periodic-copies triangulation of the measures; each toroidal triangle once: the copy
-        # whose centroid lies in [0,1)²
-        td = TorusDelaunay(P)
-        allp, owner, s = td.all_points, td.owner, td.simplices.copy()
-        cen = allp[s].mean(axis=1)
-        keep = np.all((cen >= 0.0) & (cen < 1.0), axis=1)
-        s = s[keep]
-        a, b, c = allp[s[:, 0]], allp[s[:, 1]], allp[s[:, 2]]
-        ccw = _cross(b[:, 0] - a[:, 0], b[:, 1] - a[:, 1], c[:, 0] - a[:, 0], c[:, 1] - a[:, 1]) > 0
-        s[~ccw] = s[~ccw][:, [0, 2, 1]]
-        _, true_r = circumcircles(allp[s[:, 0]], allp[s[:, 1]], allp[s[:, 2]])
+        T, true_r = _periodic_triangles(P)
         if not true_r.max() < 0.25:  # the minimum-image convention below needs edges < 1/2
             raise CornerTilesError("the point set has an empty circle of radius >= 1/4; too sparse for the "
                                    "toroidal triangulation.")
-        T = owner[s]
         if len(T) != 2 * n:
             raise CornerTilesError(f"the torus triangulation of {n} points has {len(T)} triangles, not {2 * n}: "
                                    "duplicate points, or four or more on one circle (an exact grid); "
@@ -225,9 +248,11 @@ class TorusTriangulation:
         d = wrap(self.P[b] - self.P[a])
         return a, b, np.hypot(d[:, 0], d[:, 1])
 
-    def nearest_distances(self) -> np.ndarray:
-        """Distance from every vertex to its nearest neighbour (always a Delaunay neighbour)."""
-        if self.kernel is not None:
+    def nearest_distances(self, compiled: bool = True) -> np.ndarray:
+        """Distance from every vertex to its nearest neighbour (always a Delaunay neighbour).
+        ``compiled=False``: the numpy code even with the kernel (bit-identical; spares loading the
+        kernel's compiled code where nothing else calls it)."""
+        if self.kernel is not None and compiled:
             return self.kernel.nearest_distances(self.P, self.T, self.n)
         a, b, length = self.edges()
         out = np.full(self.n, np.inf)
