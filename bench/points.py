@@ -93,14 +93,21 @@ def _child(argv):
     method, n, seed, init, out = argv[:5]
     pts0 = np.loadtxt(init).reshape(-1, 2)
     assert len(pts0) == int(n)
+    # "optimiser alone" is timed after a tiny run of the same method has imported numba and loaded
+    # the compiled kernel (that tiny run, about 10-30 ms, stays in the whole-process figure)
     if method == "fpo":
-        from core.points.fpo import fpo
+        from core.points.fpo import AUTO_KERNEL_MIN_POINTS, fpo
 
+        small = int(n) < AUTO_KERNEL_MIN_POINTS  # kernel="auto" stays on numpy there
+        fpo(np.random.default_rng(0).random((300, 2)), max_iterations=1, kernel="numpy" if small else "auto")
         c0 = time.process_time()
         pts, info = fpo(pts0, seed=int(seed))
     else:
-        from core.points.ccvt import ccvt
+        from core.points.ccvt import AUTO_KERNEL_MIN_SAMPLES, ccvt, kernel_module
 
+        small = int(n) * int(argv[5]) < AUTO_KERNEL_MIN_SAMPLES
+        ccvt(np.random.default_rng(0).random((16, 2)), points_per_site=64, max_iterations=1,
+             kernel="numpy" if small or kernel_module("auto") is None else "numba")
         c0 = time.process_time()
         pts, info = ccvt(pts0, seed=int(seed), points_per_site=int(argv[5]))
     c1 = time.process_time()
@@ -169,12 +176,23 @@ def jit_rows(cache_dir, n=1024, seed=1, reps=3):
         warm = [_process(cmd, os.path.join(tmp, "out.txt"), env)[0] for _ in range(reps)]
         numpy_env = dict(env, CORNER_TILES_FPO_KERNEL="numpy")
         plain = [_process(cmd, os.path.join(tmp, "out.txt"), numpy_env)[0] for _ in range(max(1, reps - 2))]
+        # CCVT's kernels (256 sites x 1024 samples: 2^18, where kernel="auto" takes numba)
+        np.savetxt(init, np.random.default_rng(seed).random((256, 2)), fmt="%.17g")
+        ccmd = [sys.executable, str(Path(__file__).resolve()), "--child", "ccvt", "256", str(seed), init,
+                os.path.join(tmp, "o.txt"), "1024"]
+        ccold, _, _, ctext = _process(ccmd, os.path.join(tmp, "out.txt"), env)
+        cwarm = [_process(ccmd, os.path.join(tmp, "out.txt"), env)[0] for _ in range(reps)]
     w = statistics.median(warm)
+    cw = statistics.median(cwarm)
     rows.append(f"| FPO {n}, seed {seed}, kernel {kern}, empty cache (compiles) | {cold:.2f} s | "
                 f"{cold - w:.2f} s |")
     rows.append(f"| FPO {n}, seed {seed}, kernel {kern}, warm cache (median of {reps}) | {w:.2f} s | – |")
     rows.append(f"| FPO {n}, seed {seed}, kernel numpy (median of {len(plain)}) | "
                 f"{statistics.median(plain):.2f} s | – |")
+    rows.append(f"| CCVT 256 sites, 1024 samples per site, kernel {_kernel(ctext)}, empty cache (compiles) | "
+                f"{ccold:.2f} s | {ccold - cw:.2f} s |")
+    rows.append(f"| CCVT 256 sites, 1024 samples per site, kernel {_kernel(ctext)}, warm cache (median of {reps}) | "
+                f"{cw:.2f} s | – |")
     return rows, env
 
 
@@ -363,10 +381,11 @@ def main(argv=None):
     cache = tempfile.TemporaryDirectory()
     jit, env = jit_rows(cache.name)
     body += (
-        "\n### FPO's compiled kernel: compile cost\n\n"
+        "\n### The compiled kernels: compile cost\n\n"
         "`fpo()` runs the triangulation updates and re-insertion passes compiled with numba when numba is "
         "installed (`kernel=\"auto\"`; optional, `requirements-extras.txt` / `pip install .[fast]`), else "
-        "the numpy methods; both give bit-identical points. numba stores the machine code (`cache=True`); "
+        "the numpy methods; both give bit-identical points; `ccvt()` likewise its pair re-splits and "
+        "centroids. numba stores the machine code (`cache=True`); "
         "the first process on a machine compiles it. CPU = user + system of the whole `bench/points.py "
         "--child` process (start-up, imports, numba import and cache load included), with a fresh "
         "`NUMBA_CACHE_DIR`; compile cost = empty-cache run minus the warm median. The side-by-side "
@@ -390,9 +409,10 @@ def main(argv=None):
             "ratio = median of the per-pair ratios (range in brackets); memory = median peak resident "
             "set (a Python process with numpy and scipy starts at about 70 MiB); iterations per seed "
             "1, 2, 3; δX, δ̄X: range over the seeds, both measured by core.points.measures. Optimiser "
-            "alone: CPU of the optimiser call inside the project's process (`time.process_time`, "
-            "start-up, imports, kernel cache load and file input/output left out), median, and its "
-            "per-pair ratio to the reference's whole process (whose start-up is about a millisecond).\n\n"
+            "alone: CPU of the optimiser call inside the project's process (`time.process_time`; "
+            "start-up, imports, numba's import and kernel load (done by a tiny run of the same method "
+            "first) and file input/output left out), median, and its per-pair ratio to the reference's "
+            "whole process (whose start-up is about a millisecond).\n\n"
             "| case | side | CPU (median) | project / reference | optimiser alone / reference | peak RSS "
             "| iterations | δX | δ̄X |\n"
             "|---|---|---|---|---|---|---|---|---|\n" + "\n".join(side) + "\n")

@@ -25,13 +25,13 @@ from __future__ import annotations
 
 import itertools
 import math
-import os
 import time
 
 import numpy as np
 from scipy.spatial import cKDTree
 
 from ..errors import CornerTilesError
+from .kernels import compiled
 from .measures import TorusDelaunay, as_points, d_max as _d_max
 
 __all__ = ["ccvt"]
@@ -43,30 +43,11 @@ AUTO_KERNEL_MIN_SAMPLES = 1 << 18
 
 
 def kernel_module(choice: str = "auto", samples: int | None = None):
-    """The compiled CCVT kernels (``core/points/_ccvt_kernel.py``, numba) for ``choice``: "numba"
-    (an error if numba is missing), "numpy" (None: the numpy code) or "auto" (numba when it can be
-    imported and there are at least ``AUTO_KERNEL_MIN_SAMPLES`` samples; the environment variable
-    ``CORNER_TILES_CCVT_KERNEL=numpy|numba`` overrides "auto")."""
-    if choice not in ("auto", "numba", "numpy"):
-        raise CornerTilesError(f"unknown CCVT kernel {choice!r}; use 'auto', 'numba' or 'numpy'.")
-    if choice == "auto":
-        env = os.environ.get(KERNEL_ENV, "").strip().lower()
-        if env not in ("", "auto", "numba", "numpy"):
-            raise CornerTilesError(f"unknown CCVT kernel {env!r} in {KERNEL_ENV}; use 'auto', "
-                                   "'numba' or 'numpy'.")
-        if env in ("", "auto") and samples is not None and samples < AUTO_KERNEL_MIN_SAMPLES:
-            return None
-        choice = env if env in ("numba", "numpy") else "auto"
-    if choice == "numpy":
-        return None
-    try:
-        from . import _ccvt_kernel
-    except ImportError:
-        if choice == "numba":
-            raise CornerTilesError("the numba CCVT kernel needs numba: pip install 'numba>=0.61' "
-                                   "(or kernel='numpy').") from None
-        return None
-    return _ccvt_kernel
+    """The compiled CCVT kernels (``core/points/_ccvt_kernel.py``, numba) for ``choice`` ("auto",
+    "numba", "numpy"; None: the numpy code), by the rule of :mod:`core.points.kernels`, with
+    ``CORNER_TILES_CCVT_KERNEL``; "auto" keeps numpy below ``AUTO_KERNEL_MIN_SAMPLES`` samples."""
+    return compiled("._ccvt_kernel", "CCVT", KERNEL_ENV, choice,
+                    samples is not None and samples < AUTO_KERNEL_MIN_SAMPLES)
 
 
 def _energy(X: np.ndarray, Y: np.ndarray, sites: np.ndarray, torus: bool) -> float:

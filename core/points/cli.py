@@ -161,8 +161,10 @@ def _cmd_optimize(args) -> int:
     save_points(target, pts)
     m = measure(pts)
     log = info_stream(target)
+    how = ", ".join(x for x in (f"kernel {info['kernel']}" if info.get("kernel") else "",
+                                info.get("schedule") or "") if x)
     print(f"{args.method}: {len(pts)} points, {info['iterations']} iterations "
-          f"({info['stopped']}), {time.perf_counter() - t0:.2f} s", file=log)
+          f"({info['stopped']}), {time.perf_counter() - t0:.2f} s" + (f" ({how})" if how else ""), file=log)
     print(f"delta_X {m['delta_min']:.4f}  mean delta_X {m['delta_avg']:.4f}  "
           f"psi6 (thesis) {m['psi6_bond']:.4f}  psi6 (PSA) {m['psi6_psa']:.4f}", file=log)
     print(f"wrote {'stdout' if target.stdout else args.out} (rank order)", file=log)

@@ -47,7 +47,6 @@ neighbourhood), "hybrid" (global until δ̄X reaches ``hybrid_switch``, then loc
 from __future__ import annotations
 
 import math
-import os
 import time
 
 import numpy as np
@@ -55,7 +54,7 @@ from scipy.spatial import Delaunay, QhullError, cKDTree
 
 from ..errors import CornerTilesError
 from .measures import as_points, d_max as _d_max
-from .torus_dt import KERNEL_ENV, TorusTriangulation, circumcircles, kernel_module, wrap
+from .torus_dt import TorusTriangulation, circumcircles, kernel_module, wrap
 
 __all__ = ["fpo", "circumcircles", "empty_circles"]
 
@@ -308,6 +307,7 @@ def _chosen_engine(engine, torus, allp, kernel="auto"):
     ``kernel`` asks for them (:func:`core.points.torus_dt.kernel_module`)."""
     if engine not in ("auto", "dynamic", "knn"):
         raise CornerTilesError(f"unknown FPO engine {engine!r}; use 'auto', 'dynamic' or 'knn'.")
+    small = len(allp) < AUTO_KERNEL_MIN_POINTS  # importing numba costs more than it saves here
     if kernel not in ("auto", "numba", "numpy"):
         kernel_module(kernel)  # raises: unknown kernel
     if engine == "knn":
@@ -316,10 +316,7 @@ def _chosen_engine(engine, torus, allp, kernel="auto"):
         if engine == "dynamic":
             raise CornerTilesError("the dynamic FPO engine works on the torus only; use engine='knn'.")
         return "knn", None
-    if kernel == "auto" and len(allp) < AUTO_KERNEL_MIN_POINTS and not os.environ.get(KERNEL_ENV):
-        kmod = None  # importing numba and loading the kernels costs more than they save here
-    else:
-        kmod = kernel_module(kernel)  # imports numba (when asked for and installed) only here
+    kmod = kernel_module(kernel, small)  # imports numba (when asked for and installed) only here
     try:
         return "dynamic", TorusTriangulation(allp, kernel=kmod)  # too sparse / degenerate sets raise here
     except CornerTilesError:

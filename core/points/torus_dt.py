@@ -46,10 +46,10 @@ counter-clockwise) are skipped, leaving that part of the triangulation as it was
 from __future__ import annotations
 
 import math
-import os
 
 import numpy as np
 from ..errors import CornerTilesError
+from .kernels import compiled
 from .measures import TorusDelaunay, _wrap as wrap  # per-axis toroidal difference
 
 __all__ = ["TorusTriangulation", "circumcircles", "kernel_module", "wrap"]
@@ -57,25 +57,12 @@ __all__ = ["TorusTriangulation", "circumcircles", "kernel_module", "wrap"]
 KERNEL_ENV = "CORNER_TILES_FPO_KERNEL"
 
 
-def kernel_module(choice: str = "auto"):
-    """The compiled kernels (``core/points/_torus_kernel.py``, numba) for ``choice``: "numba" (an
-    error if numba is missing), "numpy" (None: the numpy methods) or "auto" (numba when it can be
-    imported; the environment variable ``CORNER_TILES_FPO_KERNEL=numpy|numba`` overrides "auto")."""
-    if choice == "auto":
-        choice = os.environ.get(KERNEL_ENV, "").strip().lower() or "auto"
-    if choice not in ("auto", "numba", "numpy"):
-        raise CornerTilesError(f"unknown FPO kernel {choice!r}; use 'auto', 'numba' or 'numpy' "
-                               f"(also in {KERNEL_ENV}).")
-    if choice == "numpy":
-        return None
-    try:
-        from . import _torus_kernel
-    except ImportError:
-        if choice == "numba":
-            raise CornerTilesError("the numba FPO kernel needs numba: pip install 'numba>=0.61' "
-                                   "(or kernel='numpy').") from None
-        return None
-    return _torus_kernel
+def kernel_module(choice: str = "auto", small: bool = False):
+    """The compiled kernels (``core/points/_torus_kernel.py``, numba) for ``choice`` ("auto",
+    "numba", "numpy"; None: the numpy methods), by the rule of :mod:`core.points.kernels`, with
+    ``CORNER_TILES_FPO_KERNEL``."""
+    return compiled("._torus_kernel", "FPO", KERNEL_ENV, choice, small)
+
 
 _NEXT = np.array([1, 2, 0])
 _PREV = np.array([2, 0, 1])
