@@ -337,8 +337,10 @@ def main(argv=None):
         (pd, wall, cpu, mem) = run(lambda: qmc.PoissonDisk(d=2, radius=r, seed=n).fill_space())
         rows.append(row("scipy qmc.PoissonDisk fill_space, r = 0.725 d_max (open square)", n, pd,
                         wall, cpu, mem, torus=False, prefix=False))
-        # load (or compile) the kernels before timing: 300 points, so that kernel="auto" takes them
-        fpo(np.random.default_rng(0).random((300, 2)), max_iterations=1)
+        # load (or compile) the kernels of both schedules before timing: 300 points, so that
+        # kernel="auto" takes them
+        for schedule in ("sequential", "batched"):
+            fpo(np.random.default_rng(0).random((300, 2)), max_iterations=1, schedule=schedule)
         for engine, seeds, kernel, schedule in (
                 ("dynamic", (0, 1, 2), "auto", "auto"), ("dynamic", (0,), "auto", "batched"),
                 ("dynamic", (0,), "numpy", "auto"), ("knn", (0,), "auto", "auto")):

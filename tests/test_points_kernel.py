@@ -171,9 +171,12 @@ def test_an_unwritable_cache_compiles_in_memory():
     code = ("import numba.core.caching as c\n"
             "def refuse(self):\n    raise OSError('read-only')\n"
             "c._CacheLocator.ensure_cache_path = refuse\n"
-            "import numpy as np\nfrom core.points.fpo import fpo\n"
-            "p, i = fpo(np.random.default_rng(0).random((64, 2)), max_iterations=2, kernel='numba')\n"
-            "from core.points import _torus_kernel as k\nprint(i['kernel'], k._CACHE)")
+            "import numpy as np\nfrom core.points.torus_dt import TorusTriangulation, kernel_module\n"
+            "k = kernel_module('numba')\n"
+            "t = TorusTriangulation(np.random.default_rng(0).random((64, 2)), kernel=k)\n"
+            "same = np.array_equal(t.nearest_distances(), t.nearest_distances(compiled=False))\n"
+            "print(k.nearest_distances.signatures != [], same, k._CACHE)")
     r = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, timeout=600)
     assert r.returncode == 0, r.stderr
-    assert r.stdout.split() == ["numba", "False"]
+    # one small kernel compiled in memory (compiling all of FPO's would take most of a minute)
+    assert r.stdout.split() == ["True", "True", "False"]
