@@ -229,20 +229,38 @@ def group_name(pt, tiling: str) -> str:
     return f"{GROUP_PREFIX} {pointtiles_key(pt)} {tiling}"
 
 
+def _current_group(name: str, key: str):
+    """The file's geometry node group ``name`` if this code version built it (its
+    :data:`schema.BUILDER_KEY` is ``key``), else None."""
+    import bpy
+
+    ng = bpy.data.node_groups.get(name)
+    return ng if ng is not None and ng.get(schema.BUILDER_KEY) == key else None
+
+
+def _empty_group(name: str):
+    """The geometry node group ``name`` with no nodes and no sockets: new, or the file's stale one
+    emptied in place (users of the group keep pointing at it)."""
+    import bpy
+
+    ng = bpy.data.node_groups.get(name)
+    if ng is None:
+        return bpy.data.node_groups.new(name, "GeometryNodeTree")
+    ng.nodes.clear()
+    ng.interface.clear()
+    return ng
+
+
 def ensure_scatter_group(pt, tiling: str = "deterministic", rebuild: bool = False):
     """The scatter node group for point tile set ``pt`` and lattice mode ``tiling`` (built once)."""
     import bpy
 
     name = group_name(pt, tiling)
-    ng = bpy.data.node_groups.get(name)
-    if ng is not None and not rebuild and ng.get(schema.BUILDER_KEY) == scatter_builder_key():
+    ng = None if rebuild else _current_group(name, scatter_builder_key())
+    if ng is not None:
         return ng
     tiles_ob = ensure_pointtiles_object(pt)
-    if ng is None:
-        ng = bpy.data.node_groups.new(name, "GeometryNodeTree")
-    else:
-        ng.nodes.clear()
-        ng.interface.clear()
+    ng = _empty_group(name)
     try:
         _build(ng, pt, tiling, tiles_ob)
     except Exception:
@@ -298,16 +316,12 @@ def ensure_tile_index_group(colors: int, tiling: str):
     from ..shader_nodes.ops import nested_groups, remove_unused_groups
 
     name = tile_index_group_name(colors, tiling)
-    ng = bpy.data.node_groups.get(name)
-    if ng is not None and ng.get(schema.BUILDER_KEY) == tile_index_builder_key():
+    ng = _current_group(name, tile_index_builder_key())
+    if ng is not None:
         return ng
-    shared = []
-    if ng is None:
-        ng = bpy.data.node_groups.new(name, "GeometryNodeTree")
-    else:
-        shared = nested_groups(ng)
-        ng.nodes.clear()
-        ng.interface.clear()
+    stale = bpy.data.node_groups.get(name)
+    shared = nested_groups(stale) if stale is not None else []
+    ng = _empty_group(name)
     for nm, typ in (("i", "NodeSocketFloat"), ("j", "NodeSocketFloat"), ("Seed", "NodeSocketInt")):
         ng.interface.new_socket(name=nm, in_out="INPUT", socket_type=typ)
     ng.interface.new_socket(name="Tile", in_out="OUTPUT", socket_type="NodeSocketFloat")
@@ -367,14 +381,10 @@ def ensure_nested_group(name: str):
     """The shared masks / culling group ``name`` of :data:`NESTED_GROUPS` (built once per file)."""
     import bpy
 
-    ng = bpy.data.node_groups.get(name)
-    if ng is not None and ng.get(schema.BUILDER_KEY) == nested_builder_key():
+    ng = _current_group(name, nested_builder_key())
+    if ng is not None:
         return ng
-    if ng is None:
-        ng = bpy.data.node_groups.new(name, "GeometryNodeTree")
-    else:
-        ng.nodes.clear()
-        ng.interface.clear()
+    ng = _empty_group(name)
     sockets, step = NESTED_GROUPS[name]
     for nm, typ in (("Geometry", "NodeSocketGeometry"),) + sockets:
         ng.interface.new_socket(name=nm, in_out="INPUT", socket_type=typ)
@@ -881,14 +891,10 @@ def ensure_instance_hash_group():
     from ..shader_nodes.ops import NodeOps
 
     name = schema.INSTANCE_HASH_GROUP
-    ng = bpy.data.node_groups.get(name)
-    if ng is not None and ng.get(schema.BUILDER_KEY) == instance_hash_builder_key():
+    ng = _current_group(name, instance_hash_builder_key())
+    if ng is not None:
         return ng
-    if ng is None:
-        ng = bpy.data.node_groups.new(name, "GeometryNodeTree")
-    else:
-        ng.nodes.clear()
-        ng.interface.clear()
+    ng = _empty_group(name)
     for nm in ("a", "b", "k", "Seed", "Count"):
         ng.interface.new_socket(name=nm, in_out="INPUT", socket_type="NodeSocketInt")
     for nm in HASH_OUTPUTS:

@@ -314,7 +314,14 @@ def _probe_points(obj) -> int:
     to_verts = ng.nodes.new("GeometryNodePointsToVertices")
     ng.links.new(only.outputs["Point Cloud"], to_verts.inputs["Points"])
     ng.links.new(to_verts.outputs[0], gout.inputs[0])
-    mod = obj.modifiers.new("CT point probe", "NODES")
+    return _probe(obj, ng, "CT point probe", lambda me: len(me.vertices))
+
+
+def _probe(obj, ng, label, read):
+    """``read(mesh)`` of ``obj`` evaluated with the probe group ``ng`` as a temporary last geometry
+    nodes modifier ``label``; the modifier and the group are removed again whatever happens."""
+    bpy = _bpy()
+    mod = obj.modifiers.new(label, "NODES")
     try:
         mod.node_group = ng
         dg = bpy.context.evaluated_depsgraph_get()
@@ -322,37 +329,23 @@ def _probe_points(obj) -> int:
         ev = obj.evaluated_get(dg)
         me = ev.to_mesh()
         try:
-            n = len(me.vertices)
+            return read(me)
         finally:
             ev.to_mesh_clear()
     finally:
         obj.modifiers.remove(mod)
         bpy.data.node_groups.remove(ng)
         bpy.context.evaluated_depsgraph_get().update()
-    return n
 
 
 def _probe_instances(obj, names):
     import numpy as np
 
-    bpy = _bpy()
-    ng = _probe_group()
-    mod = obj.modifiers.new("CT instance probe", "NODES")
-    try:
-        mod.node_group = ng
-        dg = bpy.context.evaluated_depsgraph_get()
-        dg.update()
-        ev = obj.evaluated_get(dg)
-        me = ev.to_mesh()
-        try:
-            n = len(me.vertices)
-            attrs = _read_attributes(me.attributes, n, (_PROBE_TRANSFORM, *names))
-        finally:
-            ev.to_mesh_clear()
-    finally:
-        obj.modifiers.remove(mod)
-        bpy.data.node_groups.remove(ng)
-        bpy.context.evaluated_depsgraph_get().update()
+    def read(me):
+        n = len(me.vertices)
+        return n, _read_attributes(me.attributes, n, (_PROBE_TRANSFORM, *names))
+
+    n, attrs = _probe(obj, _probe_group(), "CT instance probe", read)
     if n == 0 or _PROBE_TRANSFORM not in attrs:
         return np.empty((0, 4, 4)), {}
     return attrs.pop(_PROBE_TRANSFORM), attrs

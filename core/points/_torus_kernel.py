@@ -216,18 +216,28 @@ def _spread(x, T, n, hops):
 
 
 @kernel
-def _independent_triangles(T, n, cand, hops, sweeps):
+def _priorities(cand, n):
+    """Luby's priorities: candidate i of ``cand`` gets i, every other vertex _BIG (out)."""
     pr = np.full(n, _BIG, dtype=np.int64)
     for i in range(len(cand)):
         pr[cand[i]] = i
+    return pr
+
+
+@kernel
+def _any_live(pr):
+    for v in range(len(pr)):
+        if pr[v] < _BIG:
+            return True
+    return False
+
+
+@kernel
+def _independent_triangles(T, n, cand, hops, sweeps):
+    pr = _priorities(cand, n)
     chosen = np.zeros(n, dtype=np.bool_)
     for sweep in range(sweeps):
-        live = False
-        for v in range(n):
-            if pr[v] < _BIG:
-                live = True
-                break
-        if not live:
+        if not _any_live(pr):
             break
         sp = _spread(pr, T, n, hops)
         win = np.zeros(n, dtype=np.bool_)
@@ -245,6 +255,12 @@ def _independent_triangles(T, n, cand, hops, sweeps):
         for v in range(n):
             if near[v] == 0:
                 pr[v] = _BIG
+    return _chosen_in_order(cand, chosen)
+
+
+@kernel
+def _chosen_in_order(cand, chosen):
+    """The entries of ``cand`` marked in ``chosen`` (indexed by vertex), in ``cand``'s order."""
     m = 0
     for i in range(len(cand)):
         if chosen[cand[i]]:
@@ -300,18 +316,11 @@ def independent(T, n, cand, hops, sweeps):
         if T[t, 0] < 0:  # free slots (between a removal and the insertion): the triangle version
             return _independent_triangles(T, n, cand, hops, sweeps)
     start, nb = _adjacency(T, n)
-    pr = np.full(n, _BIG, dtype=np.int64)
-    for i in range(len(cand)):
-        pr[cand[i]] = i
+    pr = _priorities(cand, n)
     chosen = np.zeros(n, dtype=np.bool_)
     ring = np.empty(64, dtype=np.intp)
     for sweep in range(sweeps):
-        live = False
-        for v in range(n):
-            if pr[v] < _BIG:
-                live = True
-                break
-        if not live:
+        if not _any_live(pr):
             break
         sp = _spread_adj(pr, start, nb, n, hops)
         nwin = 0
@@ -342,17 +351,7 @@ def independent(T, n, cand, hops, sweeps):
                 lo = end
             for i in range(hi):
                 pr[ring[i]] = _BIG
-    m = 0
-    for i in range(len(cand)):
-        if chosen[cand[i]]:
-            m += 1
-    out = np.empty(m, dtype=cand.dtype)
-    m = 0
-    for i in range(len(cand)):
-        if chosen[cand[i]]:
-            out[m] = cand[i]
-            m += 1
-    return out
+    return _chosen_in_order(cand, chosen)
 
 
 @kernel
