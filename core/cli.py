@@ -25,7 +25,7 @@ import sys
 
 from .errors import CornerTilesError
 
-# the modules that each add one sub-command (imported when the parser is built), relative to this
+# the modules that add the sub-commands (imported when the parser is built), relative to this
 # package: it is ``core`` in a checkout and ``corner_tiles.core`` installed or inside Blender
 SUBCOMMAND_MODULES = (
     ".tiling.cli",
@@ -33,6 +33,15 @@ SUBCOMMAND_MODULES = (
     ".texture.cli",
     ".distribution.cli",
 )
+# which module adds which command: a command line naming one imports only its module (start-up);
+# tests/test_fuzz_cli.py checks that this matches what the modules add
+COMMAND_MODULES = {
+    "tiling": ".tiling.cli",
+    "packing": ".tiling.cli",
+    "points": ".points.cli",
+    "texture": ".texture.cli",
+    "scatter": ".distribution.cli",
+}
 
 
 # "-5e4", "-.5", "-1_000", "-inf", "-nan": negative numbers, not options (argparse's own pattern
@@ -49,10 +58,13 @@ class _Parser(argparse.ArgumentParser):
         self.exit(2, f"error: {message}\n")
 
 
-def build_parser() -> argparse.ArgumentParser:
+def build_parser(argv=None) -> argparse.ArgumentParser:
+    """The parser of every sub-command; or, when ``argv`` starts with a known command, of the
+    sub-command module that adds it only (the others are not imported)."""
     parser = _Parser(prog="python -m core", description="Corner Tiles command line.")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
-    for name in SUBCOMMAND_MODULES:
+    first = argv[0] if argv else None
+    for name in (COMMAND_MODULES[first],) if first in COMMAND_MODULES else SUBCOMMAND_MODULES:
         importlib.import_module(name, __package__).add_parser(sub)
     return parser
 
@@ -74,7 +86,7 @@ HANDLED_SIGNALS = tuple(s for s in (getattr(signal, n, None) for n in ("SIGTERM"
 
 
 def main(argv=None) -> int:
-    parser = build_parser()
+    parser = build_parser(sys.argv[1:] if argv is None else list(argv))
     try:
         args = parser.parse_args(argv)
     except SystemExit as exc:  # argparse: usage errors (exit 2, one line) and --help (exit 0)

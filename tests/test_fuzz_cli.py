@@ -12,6 +12,7 @@ was tried and what the user gets is docs/reliability.md.
 
 from __future__ import annotations
 
+import argparse
 import errno
 import os
 import resource
@@ -676,3 +677,31 @@ def test_texture_build_outputs(tmp_path, run, refused):
     a_file = tmp_path / "a_file"
     a_file.write_text("x")
     refused(tmp_path, [*build, "--out", a_file], str(a_file), "not a folder")
+
+
+def test_each_command_comes_from_the_module_the_map_names():
+    # core.cli imports only the module of the command on the command line (start-up); the map must
+    # name every command, and the module that really adds it
+    import importlib
+
+    import core.cli as cli
+
+    full = next(a for a in build_parser()._actions if isinstance(a.choices, dict)).choices
+    assert set(full) == set(cli.COMMAND_MODULES)
+    for command, module in cli.COMMAND_MODULES.items():
+        only = next(a for a in build_parser([command])._actions if isinstance(a.choices, dict)).choices
+        assert command in only
+        sub = argparse.ArgumentParser().add_subparsers()
+        importlib.import_module(module, "core").add_parser(sub)
+        assert set(sub.choices) == set(only)
+
+
+def test_a_named_command_does_not_import_the_other_commands():
+    import json
+
+    code = ("import json, sys\nfrom core.cli import main\n"
+            "try:\n    main(['points', 'measure', '--help'])\nexcept SystemExit:\n    pass\n"
+            "sys.stdout = sys.__stdout__\n"
+            "print(json.dumps(sorted(m for m in sys.modules if m.startswith('core.') and m.endswith('.cli'))))")
+    r = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, timeout=120)
+    assert json.loads(r.stdout.strip().splitlines()[-1]) == ["core.cli", "core.points.cli"]
