@@ -25,15 +25,8 @@ import sys
 
 from .errors import CornerTilesError
 
-# the modules that add the sub-commands (imported when the parser is built), relative to this
-# package: it is ``core`` in a checkout and ``corner_tiles.core`` installed or inside Blender
-SUBCOMMAND_MODULES = (
-    ".tiling.cli",
-    ".points.cli",
-    ".texture.cli",
-    ".distribution.cli",
-)
-# which module adds which command: a command line naming one imports only its module (start-up);
+# which module (relative to this package: ``core`` in a checkout, ``corner_tiles.core`` installed or
+# inside Blender) adds which command: a command line naming one imports only its module (start-up);
 # tests/test_fuzz_cli.py checks that this matches what the modules add
 COMMAND_MODULES = {
     "tiling": ".tiling.cli",
@@ -42,6 +35,8 @@ COMMAND_MODULES = {
     "texture": ".texture.cli",
     "scatter": ".distribution.cli",
 }
+# every sub-command module once, in that order (the parser of every command)
+SUBCOMMAND_MODULES = tuple(dict.fromkeys(COMMAND_MODULES.values()))
 
 
 # "-5e4", "-.5", "-1_000", "-inf", "-nan": negative numbers, not options (argparse's own pattern

@@ -211,11 +211,31 @@ def instance_hash(ops, a, b, k, seed, stream: int):
 
 
 def hashes(ids, seed: int, streams=(STREAM_ROTATION, STREAM_SCALE)) -> list[np.ndarray]:
-    """numpy: :func:`instance_hash` of int64 ``ids`` for each stream in ``streams`` (one absorption)."""
+    """numpy: :func:`instance_hash` of int64 ``ids`` for each stream in ``streams`` (one absorption),
+    computed with a table of cubes on int32 lanes: the very same integers as the ops definition
+    (tested for every stream, tests/test_distribution_instances.py), 5-10x faster than running it
+    on int64 arrays."""
     seed = _check_seed(seed)
+    for s in streams:
+        if not (isinstance(s, int) and 0 <= s < STREAMS):
+            raise CornerTilesError(f"the hash stream must be 0..{STREAMS - 1}, not {s!r}")
     a, b, k = id_fields(ids)
-    state = id_state(formula.NP, seed_state(formula.NP, np.int64(seed)), a, b, k)
-    return [np.asarray(stream_hash(formula.NP, state, s), np.int64) for s in streams]
+    cube = _cube_table()
+    sx, sy = seed_state(formula.NP, np.int64(seed))
+    x, y = np.int32(sx), np.int32(sy)
+    digits = ((a & 1023), (a >> 10) & 1023, (b & 1023), (b >> 10) & 1023, k & 1023, k >> 10,
+              (a >> 20) + 8 * (b >> 20))
+    for d, (c, e) in zip(digits, _ID_ROUNDS):
+        x = cube[x + y + d.astype(np.int32) + np.int32(c)]
+        y = cube[y + x + np.int32(e)]
+    out = []
+    for s in streams:
+        u, v = x, y
+        for c, e in _STREAM_ROUNDS[s]:
+            u = cube[u + v + np.int32(c)]
+            v = cube[v + u + np.int32(e)]
+        out.append(u.astype(np.int64) * P + v)
+    return out
 
 
 def _check_seed(seed) -> int:
@@ -504,33 +524,3 @@ def _cube_table() -> np.ndarray:
     return _CUBE_TABLE
 
 
-def hashes_table(ids, seed: int, streams=(STREAM_ROTATION, STREAM_SCALE)) -> list[np.ndarray]:
-    """:func:`hashes` computed with a table of cubes on int32 lanes: the very same integers (tested
-    for every stream, tests/test_distribution_instances.py), 5-10x faster on large arrays. What the
-    scene distribution (``core.distribution``) uses."""
-    seed = _check_seed(seed)
-    a, b, k = id_fields(ids)
-    cube = _cube_table()
-    sx, sy = seed_state(formula.NP, np.int64(seed))
-    sx, sy = int(sx), int(sy)
-    digits = ((a & 1023), (a >> 10) & 1023, (b & 1023), (b >> 10) & 1023, k & 1023, k >> 10,
-              (a >> 20) + 8 * (b >> 20))
-    x = y = None
-    for r, (d, (c, e)) in enumerate(zip(digits, _ID_ROUNDS)):
-        d = d.astype(np.int32)
-        if r == 0:
-            x = cube[d + np.int32(sx + sy + c)]
-            y = cube[x + np.int32(sy + e)]
-        else:
-            x = cube[x + y + d + np.int32(c)]
-            y = cube[y + x + np.int32(e)]
-    out = []
-    for s in streams:
-        if not (isinstance(s, int) and 0 <= s < STREAMS):
-            raise CornerTilesError(f"the hash stream must be 0..{STREAMS - 1}, not {s!r}")
-        u, v = x, y
-        for c, e in _STREAM_ROUNDS[s]:
-            u = cube[u + v + np.int32(c)]
-            v = cube[v + u + np.int32(e)]
-        out.append(u.astype(np.int64) * P + v)
-    return out

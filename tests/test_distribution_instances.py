@@ -6,17 +6,20 @@ from __future__ import annotations
 import numpy as np
 
 from core import instances
+from core.tiling import formula
 from core.distribution import DTYPE, FIELDS, Distribution, Layer
 
 
-def test_hashes_table_equals_hashes_for_every_stream():
+def test_the_table_hashes_equal_the_ops_definition_for_every_stream():
     rng = np.random.default_rng(5)
     n = 20000
     ids = (rng.integers(0, 2 ** 23, n) << 39) | (rng.integers(0, 2 ** 23, n) << 16) | rng.integers(0, 2 ** 16, n)
     ids[:4] = [0, 2 ** 62 - 1, (2 ** 22 << 39) | (2 ** 22 << 16), (2 ** 23 - 1) << 39]
     for seed in (0, 1, 5, 2 ** 24 - 1, 2 ** 32 - 1, 123456789):
-        a = instances.hashes(ids, seed, (0, 1, 2, 3))
-        b = instances.hashes_table(ids, seed, (0, 1, 2, 3))
+        fa, fb, fk = instances.id_fields(ids)
+        a = [np.asarray(instances.instance_hash(formula.NP, fa, fb, fk, np.int64(seed), s), np.int64)
+             for s in (0, 1, 2, 3)]
+        b = instances.hashes(ids, seed, (0, 1, 2, 3))
         for x, y in zip(a, b):
             assert x.dtype == y.dtype == np.int64 and np.array_equal(x, y)
 

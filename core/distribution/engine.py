@@ -79,9 +79,6 @@ DEFAULT_CHUNK_POINTS = 500_000
 MAX_LAYERS = 64
 #: At most this many extra points per layer query from the avoidance margin (see Distribution._check_margins).
 MAX_MARGIN_POINTS = 20_000_000
-#: Hash stream that assigns the shared sites of equal-spacing layers to their members
-#: (:data:`core.instances.STREAM_PICK`: ``picks(ids, seed of the first member, members)``).
-SPECIES_STREAM = instances.STREAM_PICK
 _NAME_RE = re.compile(r"^[A-Za-z0-9_.-]{1,64}$")
 
 
@@ -467,12 +464,14 @@ class Distribution:
                 else:
                     pts, ids = points_in_region(self.pointtiles, *q, la.spacing, self.layers[head].seed,
                                                 self.mode, self._dens, return_ids=True, max_points=None)
+                # the shared sites of equal-spacing layers go to their members by a uniform pick
+                # (seed of the first member)
                 species = (None if len(group) == 1 else
-                           instances.hashes_table(ids, self.layers[head].seed, (SPECIES_STREAM,))[0])
+                           instances.picks(ids, self.layers[head].seed, len(group)))
                 sites[head] = (pts[:, :2], ids, species)
             xy, ids, species = sites[head]
             if species is not None:
-                mine = (species * len(group)) // instances.HASH_RANGE == group.index(li)
+                mine = species == group.index(li)
                 xy, ids = xy[mine], ids[mine]
             crop[li] = m > 0
             keep = np.ones(len(xy), bool)
@@ -513,7 +512,7 @@ class Distribution:
         if not len(xy):
             return out
         seed = self.layers[li].seed
-        rot_h, scale_h = instances.hashes_table(ids, seed, (instances.STREAM_ROTATION, instances.STREAM_SCALE))
+        rot_h, scale_h = instances.hashes(ids, seed, (instances.STREAM_ROTATION, instances.STREAM_SCALE))
         out["rotation"] = instances.rotation_from_hash(rot_h)
         out["scale"] = instances.scale_from_hash(scale_h, self.scale_range)
         f = self.alignment(li)
