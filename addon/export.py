@@ -188,9 +188,7 @@ def export_scatter_transforms(obj: "bpy.types.Object", path: str | os.PathLike |
         dg.update()
         rows = _instances_from_geometry(obj, dg)
     finally:
-        restore(obj, hidden)
-        for m, ident, value in displayed:
-            m[ident] = value
+        restore(obj, hidden + displayed)  # the same (modifier, input, old value) entries
         if hidden or displayed:
             obj.update_tag()
             bpy.context.evaluated_depsgraph_get().update()

@@ -174,7 +174,7 @@ def test_an_unwritable_cache_compiles_in_memory():
             "import numpy as np\nfrom core.points.torus_dt import TorusTriangulation, kernel_module\n"
             "k = kernel_module('numba')\n"
             "t = TorusTriangulation(np.random.default_rng(0).random((64, 2)), kernel=k)\n"
-            "same = np.array_equal(t.nearest_distances(), t.nearest_distances(compiled=False))\n"
+            "same = np.array_equal(t.nearest_distances(), t.nearest_distances(use_kernel=False))\n"
             "print(k.nearest_distances.signatures != [], same, k._CACHE)")
     r = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, timeout=600)
     assert r.returncode == 0, r.stderr

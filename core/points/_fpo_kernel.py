@@ -25,18 +25,6 @@ def _largest(R, skip, k):
     """Up to ``k`` triangle ids with the largest positive ``R`` (``skip``-marked ones left out),
     largest first, equal radii by ascending id."""
     M = len(R)
-    if k == 1:  # the largest positive unskipped radius, the lowest id among equal ones
-        bt = -1
-        best = 0.0
-        for t in range(M):
-            if not skip[t] and R[t] > best:
-                best = R[t]
-                bt = t
-        if bt < 0:
-            return np.zeros(0, dtype=np.intp)
-        out1 = np.empty(1, dtype=np.intp)
-        out1[0] = bt
-        return out1
     vals = np.empty(M)
     for t in range(M):
         vals[t] = -1.0 if skip[t] else R[t]

@@ -53,6 +53,7 @@ import numpy as np
 from scipy.spatial import Delaunay, QhullError, cKDTree
 
 from ..errors import CornerTilesError
+from .kernels import CHOICES
 from .measures import as_points, d_max as _d_max
 from .torus_dt import TorusTriangulation, circumcircles, kernel_module, wrap
 
@@ -308,7 +309,7 @@ def _chosen_engine(engine, torus, allp, kernel="auto"):
     if engine not in ("auto", "dynamic", "knn"):
         raise CornerTilesError(f"unknown FPO engine {engine!r}; use 'auto', 'dynamic' or 'knn'.")
     small = len(allp) < AUTO_KERNEL_MIN_POINTS  # importing numba costs more than it saves here
-    if kernel not in ("auto", "numba", "numpy"):
+    if kernel not in CHOICES:
         kernel_module(kernel)  # raises: unknown kernel
     if engine == "knn":
         return "knn", None
@@ -589,7 +590,7 @@ def _fpo_dynamic(tri, n, allow, dm, target, max_iterations, rng, mode, batch, hy
                  progress, info, sequential=False):
     """FPO on the locally updated triangulation ``tri`` (module docstring). The movable points are
     vertices 0..n-1. Returns (all points, stopped)."""
-    own = tri.nearest_distances(compiled=False)  # the sequential kernel computes the later ones itself
+    own = tri.nearest_distances(use_kernel=False)  # the sequential kernel computes the later ones itself
     queue = np.zeros(0, dtype=np.intp)
     size = max(1, int(round(batch * n)))
     watch = _Watch(own[:n], info, dm, target, patience, max_iterations, progress)

@@ -89,6 +89,31 @@ _OFFSETS = np.array([(0, 0)] + [(u, v) for u in (-1, 0, 1) for v in (-1, 0, 1) i
                     dtype=np.float64)
 
 
+def periodic_copies(pts: np.ndarray, margin: float | None = None):
+    """``pts`` and their copies shifted by the eight neighbouring unit offsets, all of them, or with
+    ``margin`` < 1 only those within ``margin`` of the unit square (the originals always, first):
+    ``(points, owner)``, owner = the index of the original."""
+    n = len(pts)
+    allp = (pts[None, :, :] + _OFFSETS[:, None, :]).reshape(-1, 2)
+    owner = np.tile(np.arange(n), len(_OFFSETS))
+    if margin is not None and margin < 1.0:
+        keep = np.all((allp > -margin) & (allp < 1.0 + margin), axis=1)
+        keep[:n] = True
+        allp, owner = allp[keep], owner[keep]
+    return allp, owner
+
+
+def delaunay(allp: np.ndarray):
+    """scipy's (qhull's) Delaunay triangulation of ``allp``, a :class:`CornerTilesError` for too
+    few or degenerate points."""
+    if len(allp) < 3:
+        raise CornerTilesError(f"a Delaunay triangulation needs at least 3 points, got {len(allp)}.")
+    try:
+        return Delaunay(allp)
+    except Exception as exc:  # qhull: degenerate input (all points on a line, duplicates)
+        raise CornerTilesError(f"cannot triangulate the point set ({exc}).".split("\n")[0]) from None
+
+
 class TorusDelaunay:
     """Delaunay triangulation of points on the unit torus (or in the plane when ``torus=False``).
 
@@ -102,25 +127,8 @@ class TorusDelaunay:
         n = len(pts)
         self.points = pts
         self.torus = torus
-        if torus:
-            if margin is None or margin >= 1.0:
-                offs = _OFFSETS
-                allp = (pts[None, :, :] + offs[:, None, :]).reshape(-1, 2)
-                owner = np.tile(np.arange(n), len(offs))
-            else:
-                allp = (pts[None, :, :] + _OFFSETS[:, None, :]).reshape(-1, 2)
-                owner = np.tile(np.arange(n), len(_OFFSETS))
-                keep = np.all((allp > -margin) & (allp < 1.0 + margin), axis=1)
-                keep[:n] = True
-                allp, owner = allp[keep], owner[keep]
-        else:
-            allp, owner = pts, np.arange(n)
-        if len(allp) < 3:
-            raise CornerTilesError(f"a Delaunay triangulation needs at least 3 points, got {n}.")
-        try:
-            tri = Delaunay(allp)
-        except Exception as exc:  # qhull: degenerate input (all points on a line, duplicates)
-            raise CornerTilesError(f"cannot triangulate the point set ({exc}).".split("\n")[0]) from None
+        allp, owner = periodic_copies(pts, margin) if torus else (pts, np.arange(n))
+        tri = delaunay(allp)
         self.all_points = allp
         self.owner = owner
         self.simplices = tri.simplices

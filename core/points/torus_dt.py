@@ -50,7 +50,7 @@ import math
 import numpy as np
 from ..errors import CornerTilesError
 from .kernels import compiled
-from .measures import TorusDelaunay, _wrap as wrap  # per-axis toroidal difference
+from .measures import _wrap as wrap, delaunay, periodic_copies  # wrap: per-axis toroidal difference
 
 __all__ = ["TorusTriangulation", "circumcircles", "kernel_module", "wrap"]
 
@@ -115,8 +115,8 @@ def _periodic_triangles(P, margin=None):
     n = len(P)
     m = min(1.0, 6.0 / math.sqrt(n)) if margin is None else margin
     while True:
-        td = TorusDelaunay(P, margin=m)
-        allp, owner, s = td.all_points, td.owner, td.simplices.copy()
+        allp, owner = periodic_copies(P, m)
+        s = delaunay(allp).simplices.copy()
         cen = allp[s].mean(axis=1)
         keep = np.all((cen >= 0.0) & (cen < 1.0), axis=1)
         s = s[keep]
@@ -235,11 +235,11 @@ class TorusTriangulation:
         d = wrap(self.P[b] - self.P[a])
         return a, b, np.hypot(d[:, 0], d[:, 1])
 
-    def nearest_distances(self, compiled: bool = True) -> np.ndarray:
+    def nearest_distances(self, use_kernel: bool = True) -> np.ndarray:
         """Distance from every vertex to its nearest neighbour (always a Delaunay neighbour).
-        ``compiled=False``: the numpy code even with the kernel (bit-identical; spares loading the
+        ``use_kernel=False``: the numpy code even with the kernel (bit-identical; spares loading the
         kernel's compiled code where nothing else calls it)."""
-        if self.kernel is not None and compiled:
+        if self.kernel is not None and use_kernel:
             return self.kernel.nearest_distances(self.P, self.T, self.n)
         a, b, length = self.edges()
         out = np.full(self.n, np.inf)
