@@ -764,8 +764,11 @@ def _thin_by_rank(builder, inputs, placed, viewport: bool):
                               builder.math("MULTIPLY", inputs["Viewport Percent"], 0.01))
     keep = builder.compare("LESS_THAN", builder.named(ATTR_RANK),
                            builder.math("MULTIPLY", builder.named(schema.ATTR_MASK), viewport))
-    return builder.node("GeometryNodeDeleteGeometry", placed, builder.boolean("NOT", keep),
-                        domain="POINT").outputs[0]
+    thinned = builder.node("GeometryNodeDeleteGeometry", placed, builder.boolean("NOT", keep),
+                           domain="POINT").outputs[0]
+    # a fraction of 1 (renders, 100 % in the viewport) keeps every point that ``rank < mask`` kept
+    # already: the (lazy) switch skips that delete pass instead of testing every point again
+    return builder.switch("GEOMETRY", builder.compare("LESS_THAN", viewport, 1.0), placed, thinned)
 
 
 class _Camera(NamedTuple):
